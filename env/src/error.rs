@@ -5,8 +5,8 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A scenario file could not be read.
-    #[error("{file}: cannot read scenario: {reason}")]
+    /// A file could not be read or written (a scenario, an output file).
+    #[error("{file}: {reason}")]
     Io { file: String, reason: String },
     /// A scenario file is not valid TOML.
     #[error("{file}: TOML syntax error: {message}")]

@@ -30,6 +30,7 @@ pub mod experiments;
 pub mod mechanics;
 pub mod npz;
 pub mod params;
+pub mod plot;
 pub mod pneumatics;
 pub mod program;
 pub mod scenario;

@@ -440,7 +440,8 @@ fn parse_toml(text: &str, file: &str) -> Result<toml::Table> {
 
 fn load_tree(path: &Path, stack: &mut Vec<PathBuf>, prov: &mut HashMap<String, String>) -> Result<toml::Table> {
     let label = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::Io { file: label.clone(), reason: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Error::Io { file: label.clone(), reason: format!("cannot read scenario: {e}") })?;
     let own = parse_toml(&text, &label)?;
     let canon = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
     stack.push(canon);

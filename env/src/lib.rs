@@ -26,6 +26,7 @@ pub mod baselines;
 pub mod consts;
 pub mod env;
 pub mod error;
+pub mod evaluate;
 pub mod experiments;
 pub mod mechanics;
 pub mod npz;

@@ -1,0 +1,170 @@
+//! The evaluation harness (issue 9): the same seeds give every policy the same episodes, runs
+//! are bit-identical whatever num_envs, the baselines rank as in the papers, and
+//! `softpneu compare` writes its tables and figures.
+
+mod common;
+
+use softpneu::evaluate::{self, EpisodeRecord, EvalSpec};
+use softpneu::scenario::parse_override;
+use softpneu::{Model, Scenario};
+use std::process::Command;
+use std::sync::Arc;
+
+fn model(id: &str, overrides: &[&str]) -> Arc<Model> {
+    let ov: Vec<_> = overrides.iter().map(|o| parse_override(o).unwrap()).collect();
+    Arc::new(Model::new(Scenario::builtin(evaluate::scenario_of_id(id).unwrap(), &ov).unwrap()).unwrap())
+}
+
+fn spec(episodes: usize, num_envs: usize) -> EvalSpec {
+    EvalSpec { episodes, seed: 7, num_envs, ..EvalSpec::default() }
+}
+
+fn metric(model: &Model, records: &[EpisodeRecord], name: &str) -> Vec<f64> {
+    let k = evaluate::metrics_for(model).iter().position(|d| d.name == name).unwrap();
+    records.iter().map(|r| r.metrics[k]).collect()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn bits(records: &[EpisodeRecord]) -> Vec<Vec<u64>> {
+    records.iter().map(|r| r.metrics.iter().map(|x| x.to_bits()).collect()).collect()
+}
+
+/// Every policy meets the same targets and payloads per episode (and the episodes differ from
+/// each other, so the check is not vacuous); ΔE beats ΔA, which beats no estimate, as in the
+/// ExtenSA paper's static-load experiment (≈ 20 % vs ≈ 60 %).
+#[test]
+fn same_seeds_give_every_policy_the_same_payloads_and_the_estimators_rank_as_in_the_paper() {
+    let m = model("ExtenSA-Estimate-v0", &[]);
+    let runs: Vec<Vec<EpisodeRecord>> =
+        ["model-ff", "ff+delta-a", "ff+delta-e"].iter().map(|p| evaluate::evaluate_baseline(&m, p, &spec(4, 3)).unwrap()).collect();
+    for r in &runs[1..] {
+        for (a, b) in r.iter().zip(&runs[0]) {
+            assert_eq!((a.episode, a.seed), (b.episode, b.seed));
+            assert_eq!(a.conditions, b.conditions, "episode {}", a.episode);
+        }
+    }
+    let events: Vec<_> = runs[0].iter().map(|r| r.conditions.payload_events.clone()).collect();
+    assert!(events.iter().all(|e| e.len() == 1 && e[0].1 > 0.0), "one payload hung per episode: {events:?}");
+    assert!(events.windows(2).all(|w| w[0] != w[1]), "episodes draw their own payloads: {events:?}");
+    let errors: Vec<f64> = runs.iter().map(|r| mean(&metric(&m, r, "load_error_pct"))).collect();
+    println!("load error: no estimate {:.1} %, ΔA {:.1} %, ΔE {:.1} %", errors[0], errors[1], errors[2]);
+    assert_eq!(errors[0], 100.0, "a zero estimate is 100 % wrong");
+    assert!(errors[2] < errors[1] && errors[1] < errors[0], "ΔE < ΔA < none: {errors:?}");
+    // Same feed-forward, so the tracking metrics agree exactly; only the estimate differs.
+    assert_eq!(metric(&m, &runs[0], "rmse_alpha_deg"), metric(&m, &runs[2], "rmse_alpha_deg"));
+}
+
+/// Two runs, and runs with different num_envs (waves of 1, 2 and 5 envs, a partial last wave
+/// included), give the same records bit for bit.
+#[test]
+fn records_are_bit_identical_across_runs_and_num_envs() {
+    let m = model("ExtenSA-Reach-v0", &["task.episode_s=1.5"]);
+    let base = evaluate::evaluate_baseline(&m, "model-ff", &spec(5, 2)).unwrap();
+    for n in [2, 5, 1] {
+        let again = evaluate::evaluate_baseline(&m, "model-ff", &spec(5, n)).unwrap();
+        assert_eq!(bits(&again), bits(&base), "num_envs = {n}");
+        assert_eq!(
+            again.iter().map(|r| r.conditions.clone()).collect::<Vec<_>>(),
+            base.iter().map(|r| r.conditions.clone()).collect::<Vec<_>>()
+        );
+    }
+    let targets: Vec<_> = base.iter().map(|r| r.conditions.target.clone()).collect();
+    assert!(targets.windows(2).all(|w| w[0] != w[1]), "each episode draws its own target");
+    assert_eq!(base.iter().map(|r| r.seed).collect::<Vec<_>>(), vec![7, 8, 9, 10, 11]);
+}
+
+/// BHA: the same target lengths for every policy, feed-forward converges faster than the PID
+/// alone (Fig. 5), and the compliant mode yields to the pushes that the plain controller resists
+/// (Fig. 8), both policies meeting the same pushes.
+#[test]
+fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
+    let reach = model("BHA-Reach-v0", &[]);
+    let pid = evaluate::evaluate_baseline(&reach, "pid", &spec(3, 3)).unwrap();
+    let celm = evaluate::evaluate_baseline(&reach, "ff+pid-celm", &spec(3, 2)).unwrap();
+    for (a, b) in pid.iter().zip(&celm) {
+        assert_eq!(a.conditions.target, b.conditions.target);
+        assert_eq!(a.conditions.target.len(), 9);
+    }
+    let (tp, tc) = (mean(&metric(&reach, &pid, "convergence_time_s")), mean(&metric(&reach, &celm, "convergence_time_s")));
+    let (ep, ec) = (mean(&metric(&reach, &pid, "rmse_chamber_length_mm")), mean(&metric(&reach, &celm, "rmse_chamber_length_mm")));
+    println!("BHA Reach: PID {tp:.1} s / {ep:.1} mm RMSE, CELM+PID {tc:.1} s / {ec:.1} mm");
+    assert!(tc < tp && ec < ep, "feed-forward helps");
+
+    let comp = model("BHA-Compliant-v0", &["task.episode_s=20.0"]);
+    let plain = evaluate::evaluate_baseline(&comp, "ff+pid-celm", &spec(2, 2)).unwrap();
+    let yielding = evaluate::evaluate_baseline(&comp, "compliant-celm", &spec(2, 2)).unwrap();
+    for (a, b) in plain.iter().zip(&yielding) {
+        assert_eq!(a.conditions.push_events, b.conditions.push_events);
+        assert_eq!(a.conditions.push_events.len(), 1, "one push before 20 s");
+    }
+    let (dp, dc) = (mean(&metric(&comp, &plain, "push_deflection_mm")), mean(&metric(&comp, &yielding, "push_deflection_mm")));
+    let (wp, wc) = (mean(&metric(&comp, &plain, "interaction_work_j")), mean(&metric(&comp, &yielding, "interaction_work_j")));
+    println!("BHA Compliant: deflection {dp:.2} → {dc:.2} mm, work {wp:.3} → {wc:.3} J (plain → compliant)");
+    assert!(dc > 2.0 * dp && wc > 2.0 * wp, "the compliant mode gives way");
+}
+
+#[test]
+fn baselines_on_the_wrong_env_and_unknown_names_are_errors() {
+    let m = model("BHA-Reach-v0", &["task.episode_s=0.1"]);
+    let e = evaluate::evaluate_baseline(&m, "model-ff", &spec(1, 1)).err().unwrap().to_string();
+    assert!(e.contains("model-ff") && e.contains("bha"), "{e}");
+    let e = evaluate::evaluate_baseline(&m, "my-agent", &spec(1, 1)).err().unwrap().to_string();
+    assert!(e.contains("my-agent") && e.contains("ff+pid-celm"), "{e}");
+    let e = evaluate::evaluate_baseline(&m, "pid", &spec(0, 1)).err().unwrap().to_string();
+    assert!(e.contains("episodes"), "{e}");
+}
+
+fn compare(out: &std::path::Path, num_envs: &str, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["compare", "ExtenSA-Reach-v0", "BHA-Reach-v0", "--policy", "model-ff", "--policy", "pid", "--episodes", "3"])
+        .args(["--set", "task.episode_s=1.0", "--num-envs", num_envs, "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// The command line writes the Markdown and CSV tables (one row per policy and env), every
+/// episode's record and the figures; a second run gives the same CSV byte for byte.
+#[test]
+fn compare_cli_writes_tables_and_figures_and_repeats_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = compare(dir.path(), "2", &[]);
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
+    assert!(stdout.contains("### ExtenSA-Reach-v0") && stdout.contains("| model-ff | 3 |") && stdout.contains("| pid | 3 |"), "{stdout}");
+    let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "header + one row per (policy, env): {csv}");
+    assert!(lines[0].starts_with("env,policy,episodes,return_mean,return_std,return_n,return_ci95_low"));
+    assert!(lines[1].starts_with("ExtenSA-Reach-v0,model-ff,3,") && lines[2].starts_with("BHA-Reach-v0,pid,3,"));
+    let episodes = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
+    assert!(episodes.lines().filter(|l| l.starts_with("BHA-Reach-v0,pid,2,2,")).count() > 3, "episode 2 has seed 0 + 2: {episodes}");
+    for png in ["ExtenSA-Reach-v0_rmse_alpha_deg.png", "BHA-Reach-v0_convergence_time_s.png"] {
+        let bytes = std::fs::read(dir.path().join(png)).unwrap();
+        assert_eq!(&bytes[..4], b"\x89PNG", "{png}");
+    }
+    let again = tempfile::tempdir().unwrap();
+    assert!(compare(again.path(), "3", &["--no-figures"]).status.success());
+    assert_eq!(std::fs::read(again.path().join("compare.csv")).unwrap(), csv.as_bytes());
+    assert_eq!(std::fs::read_to_string(again.path().join("episodes.csv")).unwrap(), episodes);
+}
+
+#[test]
+fn compare_cli_rejects_unknown_and_inapplicable_policies() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = compare(dir.path(), "2", &["--policy", "my-agent"]);
+    assert_eq!(res.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(err.contains("my-agent") && err.contains("model-ff"), "{err}");
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["compare", "ExtenSA-Reach-v0", "--policy", "pid", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(res.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&res.stderr).contains("\"pid\" runs on BHA"));
+}

@@ -518,7 +518,249 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(baselines_py::cross_validate, m)?)?;
     m.add_function(wrap_pyfunction!(baselines_py::convergence_time, m)?)?;
     m.add_function(wrap_pyfunction!(baselines_py::threshold_from_resting_errors, m)?)?;
+    m.add_class::<evaluate_py::NativeEvaluation>()?;
+    m.add_class::<evaluate_py::NativeResult>()?;
+    m.add_function(wrap_pyfunction!(evaluate_py::baseline_names, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::env_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::comparison_markdown, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::comparison_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::comparison_episodes_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::comparison_figures, m)?)?;
     Ok(())
+}
+
+mod evaluate_py {
+    //! The evaluation harness: the Rust [`Evaluation`] stepped from Python (the policy is called
+    //! between steps) or run entirely in Rust for the built-in baselines, and its reports.
+    use super::*;
+    use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation};
+
+    /// An evaluation in progress (waves of episodes on the batched env).
+    #[pyclass(module = "softpneu._softpneu")]
+    pub struct NativeEvaluation {
+        ev: Evaluation,
+        act_len: usize,
+    }
+
+    #[pymethods]
+    impl NativeEvaluation {
+        #[new]
+        #[pyo3(signature = (source, overrides, episodes, seed, num_envs, tube_angle_deg = 2.0, tube_length_mm = 5.0, steady_fraction = 0.2, estimate_settle_s = 5.0))]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            py: Python<'_>,
+            source: &str,
+            overrides: Vec<String>,
+            episodes: usize,
+            seed: u64,
+            num_envs: usize,
+            tube_angle_deg: f64,
+            tube_length_mm: f64,
+            steady_fraction: f64,
+            estimate_settle_s: f64,
+        ) -> PyResult<Self> {
+            let model = guarded(py, || load_model(source, &overrides))?;
+            let params = EvalParams { tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s };
+            let spec = EvalSpec { episodes, seed, num_envs, params };
+            let act_len = guarded(py, || Ok(Env::new(model.clone(), 0)?.action_space().len()))?;
+            let ev = guarded(py, || Evaluation::new(model, spec))?;
+            Ok(Self { ev, act_len })
+        }
+
+        /// The metrics: (name, unit, "lower"/"higher", definition).
+        fn metrics(&self) -> Vec<(&'static str, &'static str, &'static str, &'static str)> {
+            self.ev
+                .metrics()
+                .iter()
+                .map(|d| (d.name, d.unit, if d.better == evaluate::Better::Lower { "lower" } else { "higher" }, d.doc))
+                .collect()
+        }
+
+        /// Steps per episode.
+        #[getter]
+        fn episode_steps(&self) -> u64 {
+            self.ev.episode_steps()
+        }
+
+        /// The first episode of the current wave.
+        #[getter]
+        fn wave_first(&self) -> usize {
+            self.ev.wave_first()
+        }
+
+        /// Envs in the current wave.
+        #[getter]
+        fn wave_len(&self) -> usize {
+            self.ev.wave_len()
+        }
+
+        /// Steps taken in the current wave.
+        #[getter]
+        fn step_index(&self) -> u64 {
+            self.ev.step_index()
+        }
+
+        /// The reset seed of episode k.
+        fn seed_of(&self, k: usize) -> u64 {
+            self.ev.seed_of(k)
+        }
+
+        /// Whether the built-in baseline `name` runs on this env (an error for unknown names).
+        fn baseline_applies(&self, py: Python<'_>, name: &str) -> PyResult<bool> {
+            guarded(py, || evaluate::baseline_applies(name, self.ev.model()))
+        }
+
+        /// Resets the envs for the next wave; False when every episode has run.
+        fn next_wave(&mut self, py: Python<'_>) -> PyResult<bool> {
+            let ev = &mut self.ev;
+            flatten_value(py, py.detach(|| catch_unwind(AssertUnwindSafe(|| ev.next_wave()))))
+        }
+
+        /// The wave's observations, shape (wave_len, obs_len), float32.
+        fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+            let n = self.ev.wave_len().max(1);
+            Array2::from_shape_vec((n, self.ev.obs().len() / n), self.ev.obs().to_vec()).expect("shape").into_pyarray(py)
+        }
+
+        /// Steps the wave with physical actions of shape (wave_len, act_len); returns
+        /// (observations, whether the wave's episodes have ended).
+        fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<(Bound<'py, PyArray2<f32>>, bool)> {
+            let (n, al) = (self.ev.wave_len(), self.act_len);
+            if actions.shape() != [n, al] {
+                return Err(to_py(
+                    py,
+                    Error::ActionShape {
+                        expected: n * al,
+                        got: actions.len(),
+                        layout: format!("actions of shape ({n}, {al}), got {:?}", actions.shape()),
+                    },
+                ));
+            }
+            let a: Vec<f64> = actions.as_array().iter().copied().collect();
+            let ev = &mut self.ev;
+            let done = flatten_value(py, py.detach(|| catch_unwind(AssertUnwindSafe(|| ev.step(&a)))))?;
+            Ok((self.obs(py), done))
+        }
+
+        /// Runs every remaining episode with the built-in baseline `name`, in Rust, without the GIL.
+        fn run_baseline(&mut self, py: Python<'_>, name: &str) -> PyResult<()> {
+            let model = self.ev.model().clone();
+            guarded(py, || evaluate::baseline(name, &model).map(|_| ()))?;
+            let ev = &mut self.ev;
+            let name = name.to_string();
+            flatten_value(py, py.detach(|| catch_unwind(AssertUnwindSafe(|| ev.run(&mut || evaluate::baseline(&name, &model))))))
+        }
+
+        /// The finished episodes as a result labelled with the env and the policy.
+        fn result(&self, env: String, policy: String) -> NativeResult {
+            NativeResult { inner: Evaluated { env, policy, metrics: self.ev.metrics().to_vec(), records: self.ev.records().to_vec() } }
+        }
+    }
+
+    fn flatten_value<T>(py: Python<'_>, res: std::thread::Result<softpneu::Result<T>>) -> PyResult<T> {
+        match res {
+            Ok(Ok(v)) => Ok(v),
+            Ok(Err(e)) => Err(to_py(py, e)),
+            Err(_) => Err(raise(py, "SoftpneuError", "internal error in the evaluation (please report)", None)),
+        }
+    }
+
+    /// One policy's evaluation on one env.
+    #[pyclass(module = "softpneu._softpneu")]
+    pub struct NativeResult {
+        pub(crate) inner: Evaluated,
+    }
+
+    #[pymethods]
+    impl NativeResult {
+        #[getter]
+        fn env(&self) -> &str {
+            &self.inner.env
+        }
+
+        #[getter]
+        fn policy(&self) -> &str {
+            &self.inner.policy
+        }
+
+        /// One dict per episode: episode, seed, target, payload_kg, payload_events,
+        /// push_events and every metric.
+        fn records<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+            let out = PyList::empty(py);
+            for r in &self.inner.records {
+                let d = PyDict::new(py);
+                d.set_item("episode", r.episode)?;
+                d.set_item("seed", r.seed)?;
+                d.set_item("target", r.conditions.target.clone())?;
+                d.set_item("payload_kg", r.conditions.payload_kg)?;
+                d.set_item("payload_events", r.conditions.payload_events.clone())?;
+                d.set_item("push_events", r.conditions.push_events.clone())?;
+                for (def, v) in self.inner.metrics.iter().zip(&r.metrics) {
+                    d.set_item(def.name, *v)?;
+                }
+                out.append(d)?;
+            }
+            Ok(out)
+        }
+
+        /// {metric: {"mean", "std", "n", "ci95_low", "ci95_high", "unit"}}.
+        fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+            let out = PyDict::new(py);
+            for s in self.inner.summary() {
+                let d = PyDict::new(py);
+                d.set_item("mean", s.mean)?;
+                d.set_item("std", s.std)?;
+                d.set_item("n", s.n)?;
+                d.set_item("ci95_low", s.mean - s.ci95)?;
+                d.set_item("ci95_high", s.mean + s.ci95)?;
+                d.set_item("unit", s.def.unit)?;
+                out.set_item(s.def.name, d)?;
+            }
+            Ok(out)
+        }
+    }
+
+    fn collect(results: &[PyRef<'_, NativeResult>]) -> Vec<Evaluated> {
+        results.iter().map(|r| r.inner.clone()).collect()
+    }
+
+    /// The built-in baselines: (name, envs it runs on, description).
+    #[pyfunction]
+    pub fn baseline_names() -> Vec<(&'static str, &'static str, &'static str)> {
+        evaluate::BASELINES.to_vec()
+    }
+
+    /// The built-in scenario of an env id, or None.
+    #[pyfunction]
+    pub fn env_scenario(id: &str) -> Option<&'static str> {
+        evaluate::scenario_of_id(id)
+    }
+
+    /// The comparison as Markdown (one table per env, one row per policy).
+    #[pyfunction]
+    pub fn comparison_markdown(results: Vec<PyRef<'_, NativeResult>>) -> String {
+        evaluate::markdown(&collect(&results))
+    }
+
+    /// The comparison as CSV (one row per policy and env).
+    #[pyfunction]
+    pub fn comparison_csv(results: Vec<PyRef<'_, NativeResult>>) -> String {
+        evaluate::csv(&collect(&results))
+    }
+
+    /// Every episode's conditions and metrics as CSV (long format).
+    #[pyfunction]
+    pub fn comparison_episodes_csv(results: Vec<PyRef<'_, NativeResult>>) -> String {
+        evaluate::episodes_csv(&collect(&results))
+    }
+
+    /// Box-and-strip PNGs of every metric per env into `directory`; their paths.
+    #[pyfunction]
+    pub fn comparison_figures(py: Python<'_>, results: Vec<PyRef<'_, NativeResult>>, directory: &str) -> PyResult<Vec<String>> {
+        let r = collect(&results);
+        let paths = guarded(py, || evaluate::figures(&r, Path::new(directory)))?;
+        Ok(paths.iter().map(|p| p.display().to_string()).collect())
+    }
 }
 
 mod baselines_py {

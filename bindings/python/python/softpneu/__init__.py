@@ -7,15 +7,19 @@
 
     env = gym.make("softpneu/ExtenSA-Reach-v0")
     envs = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=64)  # native, stepped in Rust
+
+``softpneu.evaluate`` and ``softpneu.compare`` put a controller or agent next to the papers'
+baselines on the same episodes (see ``softpneu.evaluation``).
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from . import baselines, exceptions
+from . import baselines, evaluation, exceptions
 from ._softpneu import __version__, builtin_scenario, builtin_scenarios
 from .envs import BHACompliant, BHAReach, ExtenSAEstimate, ExtenSAHold, ExtenSAReach, ExtenSATrack, SoftpneuEnv
+from .evaluation import Comparison, EvaluationResult, batched, compare, evaluate
 from .render import record_episode, save_gif
 from .vector import SoftpneuVectorEnv
 
@@ -42,16 +46,22 @@ __all__ = [
     "ENVS",
     "BHACompliant",
     "BHAReach",
+    "Comparison",
     "ExtenSAEstimate",
     "ExtenSAHold",
     "ExtenSAReach",
     "ExtenSATrack",
+    "EvaluationResult",
     "SoftpneuEnv",
     "SoftpneuVectorEnv",
     "__version__",
     "baselines",
+    "batched",
     "builtin_scenario",
     "builtin_scenarios",
+    "compare",
+    "evaluate",
+    "evaluation",
     "exceptions",
     "record_episode",
     "save_gif",

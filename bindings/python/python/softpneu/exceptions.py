@@ -79,6 +79,11 @@ class NumericalError(SoftpneuError, ArithmeticError):
     """The integration produced a non-finite value (``time_s``); reset the env."""
 
 
+class PolicyError(SoftpneuError, RuntimeError):
+    """A policy under evaluation raised, or returned NaN/inf, an out-of-range or wrongly shaped
+    action (``policy``, ``env_id``, ``episode``, ``seed``, ``step``); the cause is chained."""
+
+
 __all__ = [
     "SoftpneuError",
     "ScenarioError",
@@ -97,4 +102,5 @@ __all__ = [
     "ActionOutOfRangeError",
     "StateError",
     "NumericalError",
+    "PolicyError",
 ]

@@ -1,0 +1,474 @@
+"""Evaluate a controller or an RL agent on softpneu's tasks and compare it with the papers' baselines.
+
+``softpneu.evaluate`` runs one policy on one env for a number of episodes; ``softpneu.compare``
+runs several (the built-in baselines by name among them) on several envs and gives a table
+(Markdown and CSV) and figures (PNG) of the metric distributions.
+
+Every metric is defined once, in Rust (``softpneu::evaluate``), and computed from the ground truth
+of each step (``info``), never from the noisy observations; the command line
+``softpneu compare`` runs the same code and gives the same numbers.
+
+Episode k of an evaluation with ``seed=s`` is reset with seed ``s + k`` whatever ``num_envs``, so
+every policy meets the same targets, payloads and pushes, and two runs give the same numbers bit
+for bit. Each record carries the episode's conditions (``target``, ``payload_kg``,
+``payload_events``, ``push_events``) so that this can be checked.
+
+The policy protocol
+-------------------
+A policy is any of:
+
+- a callable ``obs -> action`` for one env (``obs`` of shape ``(obs_dim,)``, float32); it is
+  called once per env and step, so it must not keep per-episode state across envs;
+- a batched callable (``batched = True`` as an attribute, or decorated with
+  :func:`batched`) taking ``(n, obs_dim)`` and returning ``(n, act_dim)``;
+- an object with ``predict(obs)`` (Stable-Baselines3 agents): batched, called as
+  ``predict(obs, deterministic=True)``, the first element of a returned tuple is the action;
+- the name of a built-in baseline (``"model-ff"``, ``"pid"``, ``"ff+pid-lm"``, …; see
+  :data:`BASELINES`), run entirely in Rust.
+
+Optional: a ``reset(obs)`` method, called at the start of every episode wave with the first
+observations (the batch for batched policies, one env's observation otherwise); a
+``normalize_actions`` attribute overriding the call's ``normalize_actions`` (``True``: actions in
+[−1, 1] as the gymnasium envs take them; ``False``: physical units, kPa setpoints and kg).
+
+A policy that raises, returns NaN/inf, a value outside the action space or a wrongly shaped action
+stops the evaluation with a :class:`~softpneu.exceptions.PolicyError` naming the policy, the env,
+the episode (with its seed) and the step.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable, Union
+
+import numpy as np
+
+from . import _config
+from ._softpneu import (
+    NativeEnv,
+    NativeEvaluation,
+    NativeResult,
+    baseline_names,
+    comparison_csv,
+    comparison_episodes_csv,
+    comparison_figures,
+    comparison_markdown,
+    env_scenario,
+)
+from .exceptions import InconsistentError, PolicyError, UnknownChoiceError
+
+Policy = Union[str, Callable[[Any], Any], Any]
+
+#: The built-in baselines: name → (the envs it runs on, what it is).
+BASELINES: dict[str, tuple[str, str]] = {name: (runs_on, doc) for name, runs_on, doc in baseline_names()}
+
+
+def batched(policy: Any) -> Any:
+    """Marks a callable as batched (``(n, obs_dim) -> (n, act_dim)``); returns it.
+
+    Examples
+    --------
+    >>> @softpneu.batched
+    ... def zero(obs):
+    ...     return np.zeros((obs.shape[0], 6))
+    """
+    policy.batched = True
+    return policy
+
+
+@dataclass
+class EvaluationResult:
+    """One policy's episodes on one env.
+
+    Attributes
+    ----------
+    policy, env_id : str
+        The policy's name and the env's id (or scenario label).
+    records : list of dict
+        One per episode: ``episode``, ``seed``, the conditions (``target``: ExtenSA
+        ``[α* deg, β* deg, L* m]`` or the BHA's nine target lengths in m; ``payload_kg`` at reset;
+        ``payload_events`` as (time s, kg); ``push_events`` as (onset s, peak N)) and every metric.
+    summary : dict
+        Per metric: ``mean``, ``std`` (n − 1), ``n`` (episodes with a finite value),
+        ``ci95_low``, ``ci95_high`` (Student t) and ``unit``.
+    metrics : list of tuple
+        (name, unit, "lower"/"higher" is better, definition), in table order.
+    """
+
+    policy: str
+    env_id: str
+    records: list[dict[str, Any]]
+    summary: dict[str, dict[str, Any]]
+    metrics: list[tuple[str, str, str, str]]
+    native: NativeResult = field(repr=False)
+
+    def values(self, metric: str) -> np.ndarray:
+        """The per-episode values of ``metric`` (NaN where undefined)."""
+        return np.array([r[metric] for r in self.records], dtype=np.float64)
+
+    def conditions(self) -> list[dict[str, Any]]:
+        """What each episode presented: seed, target, payload and push events."""
+        keys = ("episode", "seed", "target", "payload_kg", "payload_events", "push_events")
+        return [{k: r[k] for k in keys} for r in self.records]
+
+
+@dataclass
+class Comparison:
+    """Several policies on several envs, over the same episodes.
+
+    Attributes
+    ----------
+    results : list of EvaluationResult
+        One per (policy, env) pair run.
+    markdown : str
+        One table per env, one row per policy, cells ``mean ± 95 % CI half-width``.
+    csv : str
+        One row per (env, policy): per metric its mean, std, n and CI bounds, full precision.
+    episodes_csv : str
+        Every episode's conditions and metrics (long format).
+    figures : list of str
+        The PNG files written (one per env and metric), if an output directory was given.
+    """
+
+    results: list[EvaluationResult]
+    markdown: str
+    csv: str
+    episodes_csv: str
+    figures: list[str] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        return self.markdown
+
+    def result(self, policy: str, env_id: str) -> EvaluationResult:
+        """The result of ``policy`` on ``env_id``."""
+        for r in self.results:
+            if r.policy == policy and r.env_id == env_id:
+                return r
+        raise KeyError(f"no result for policy {policy!r} on {env_id!r}")
+
+    def write(self, out: str | os.PathLike[str], figures: bool = True) -> dict[str, str]:
+        """Writes ``compare.md``, ``compare.csv``, ``episodes.csv`` and (with ``figures``) the
+        PNGs into ``out``; returns the paths by kind."""
+        out = os.fspath(out)
+        os.makedirs(out, exist_ok=True)
+        paths = {}
+        for key, name, text in (
+            ("markdown", "compare.md", self.markdown),
+            ("csv", "compare.csv", self.csv),
+            ("episodes", "episodes.csv", self.episodes_csv),
+        ):
+            paths[key] = os.path.join(out, name)
+            with open(paths[key], "w", encoding="utf-8") as f:
+                f.write(text)
+        if figures:
+            self.figures = comparison_figures([r.native for r in self.results], out)
+        return paths
+
+
+def _source(env_id: str, scenario: _config.ScenarioArg) -> tuple[str, list[str]]:
+    default = env_scenario(env_id)
+    if default is None:
+        if scenario is None and isinstance(env_id, str):
+            # A built-in scenario name or a TOML path as the env.
+            return env_id, []
+        err = UnknownChoiceError(f"unknown env id {env_id!r}; known: {sorted(i for i in _env_ids())}")
+        err.path, err.file = "env_id", "<evaluate>"
+        raise err
+    return _config.resolve(default, scenario, None)
+
+
+def _env_ids() -> list[str]:
+    from . import ENVS
+
+    return [i.split("/", 1)[1] for i in ENVS]
+
+
+def _name_of(policy: Any) -> str:
+    if isinstance(policy, str):
+        return policy
+    return getattr(policy, "__name__", None) or type(policy).__name__
+
+
+class _Runner:
+    """Calls a Python policy on a wave's observations and checks what it returns."""
+
+    def __init__(self, policy: Any, name: str, env_id: str, native: NativeEvaluation, env: NativeEnv, normalize: bool):
+        self.policy, self.name, self.env_id, self.native = policy, name, env_id, native
+        self.predict = getattr(policy, "predict", None) if not isinstance(policy, type) else None
+        self.batched = self.predict is not None or bool(getattr(policy, "batched", False))
+        if self.predict is None and not callable(policy):
+            raise PolicyError(
+                f"policy {name!r}: not a callable, an object with predict(obs), nor a baseline name "
+                f"(got {type(policy).__name__})"
+            )
+        low, high, names, _ = env.action_space()
+        self.act_dim = len(low)
+        normalize = bool(getattr(policy, "normalize_actions", normalize))
+        self.actions = _config.ActionMap(low, high, names, normalize)
+        self.lo = -np.ones(self.act_dim) if normalize else np.asarray(low, dtype=np.float64)
+        self.hi = np.ones(self.act_dim) if normalize else np.asarray(high, dtype=np.float64)
+
+    def fail(self, step: int, rows: Sequence[int] | None, cause: str) -> PolicyError:
+        first, n = self.native.wave_first, self.native.wave_len
+        rows = list(range(n)) if rows is None else list(rows)
+        episodes = [first + r for r in rows]
+        if len(episodes) == 1:
+            where = f"episode {episodes[0]} (seed {self.native.seed_of(episodes[0])})"
+        else:
+            where = f"episodes {episodes[0]}–{episodes[-1]} (seeds {self.native.seed_of(episodes[0])}–{self.native.seed_of(episodes[-1])})"
+        err = PolicyError(f"policy {self.name!r} on {self.env_id}, {where}, step {step}: {cause}")
+        err.policy, err.env_id, err.step = self.name, self.env_id, step
+        err.episode = episodes[0]
+        err.seed = self.native.seed_of(episodes[0])
+        return err
+
+    def reset(self, obs: np.ndarray) -> None:
+        reset = getattr(self.policy, "reset", None)
+        if not callable(reset) or self.predict is not None:
+            return
+        try:
+            if self.batched:
+                reset(obs)
+            else:
+                for row in obs:
+                    reset(row)
+        except Exception as e:
+            raise self.fail(0, None, f"reset raised {type(e).__name__}: {e}") from e
+
+    def _call(self, obs: np.ndarray) -> Any:
+        if self.predict is not None:
+            try:
+                out = self.predict(obs, deterministic=True)
+            except TypeError:
+                out = self.predict(obs)
+            return out[0] if isinstance(out, tuple) else out
+        return self.policy(obs)
+
+    def act(self, obs: np.ndarray, step: int) -> np.ndarray:
+        n = obs.shape[0]
+        shape = (n, self.act_dim)
+        if self.batched:
+            try:
+                raw = self._call(obs)
+            except Exception as e:
+                raise self.fail(step, None, f"raised {type(e).__name__}: {e}") from e
+            a = self._array(raw, step, None)
+            if a.shape != shape:
+                raise self.fail(step, None, f"returned an action of shape {a.shape}, expected {shape}")
+        else:
+            a = np.empty(shape, dtype=np.float64)
+            for i in range(n):
+                try:
+                    raw = self.policy(obs[i])
+                except Exception as e:
+                    raise self.fail(step, [i], f"raised {type(e).__name__}: {e}") from e
+                row = self._array(raw, step, [i])
+                if row.shape != (self.act_dim,):
+                    raise self.fail(step, [i], f"returned an action of shape {row.shape}, expected ({self.act_dim},)")
+                a[i] = row
+        bad = ~np.isfinite(a)
+        if bad.any():
+            i, j = (int(x) for x in np.argwhere(bad)[0])
+            name = self.actions.names[j]
+            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} is not finite")
+        out = (a < self.lo) | (a > self.hi)
+        if out.any():
+            i, j = (int(x) for x in np.argwhere(out)[0])
+            name = self.actions.names[j]
+            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} outside {self.lo[j]}..={self.hi[j]}")
+        return self.actions.physical(a, shape)
+
+    def _array(self, raw: Any, step: int, rows: Sequence[int] | None) -> np.ndarray:
+        try:
+            a = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise self.fail(step, rows, f"returned {type(raw).__name__}, not an array of numbers ({e})") from e
+        return a
+
+
+def evaluate(
+    policy: Policy,
+    env_id: str,
+    *,
+    episodes: int = 10,
+    seed: int = 0,
+    num_envs: int = 8,
+    scenario: _config.ScenarioArg = None,
+    name: str | None = None,
+    normalize_actions: bool = True,
+    tube_angle_deg: float = 2.0,
+    tube_length_mm: float = 5.0,
+    steady_fraction: float = 0.2,
+    estimate_settle_s: float = 5.0,
+) -> EvaluationResult:
+    """Runs ``policy`` for ``episodes`` episodes of ``env_id`` on the native vector env.
+
+    Parameters
+    ----------
+    policy : callable, batched callable, object with ``predict``, or str
+        See the module's policy protocol; a string names a built-in baseline (:data:`BASELINES`).
+    env_id : str
+        A registered id (``"ExtenSA-Reach-v0"``, with or without ``softpneu/``), or a built-in
+        scenario name or TOML path.
+    episodes : int
+        Number of episodes.
+    seed : int
+        Episode k is reset with seed ``seed + k``, for every policy and whatever ``num_envs``.
+    num_envs : int
+        Envs stepped together (in Rust, in parallel); changes no number.
+    scenario : str, dict or None
+        As for the envs: a TOML file, or a dict of overrides of the env's built-in scenario.
+    name : str, optional
+        The policy's name in the results (default: the baseline name, ``__name__`` or the class name).
+    normalize_actions : bool
+        Whether the policy's actions are in [−1, 1] (as the gymnasium envs take them, the default)
+        or physical units; a policy's own ``normalize_actions`` attribute takes precedence.
+    tube_angle_deg, tube_length_mm : float
+        ExtenSA convergence tube on the tip direction and the length (the BHA's is ``task.tube_m``).
+    steady_fraction : float
+        The final fraction of each episode over which the steady-state errors are averaged.
+    estimate_settle_s : float
+        Estimate tasks: the load error counts from this long after each payload change.
+
+    Returns
+    -------
+    EvaluationResult
+        Per-episode records (conditions and metrics) and a summary per metric with its 95 % CI.
+
+    Raises
+    ------
+    PolicyError
+        The policy raised, or returned NaN/inf, an out-of-range or wrongly shaped action.
+    softpneu.exceptions.SoftpneuError
+        A bad env id, scenario, or a baseline that does not run on this env.
+
+    Examples
+    --------
+    >>> r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=4, seed=0)
+    >>> r.summary["rmse_alpha_deg"]["mean"]  # doctest: +SKIP
+    """
+    label = env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
+    source, overrides = _source(label, scenario)
+    native = NativeEvaluation(
+        source,
+        overrides,
+        int(episodes),
+        int(seed) % 2**64,
+        int(num_envs),
+        tube_angle_deg,
+        tube_length_mm,
+        steady_fraction,
+        estimate_settle_s,
+    )
+    pname = name or _name_of(policy)
+    if isinstance(policy, str):
+        native.run_baseline(policy)
+    else:
+        runner = _Runner(policy, pname, label, native, NativeEnv(source, overrides), normalize_actions)
+        while native.next_wave():
+            obs = native.obs()
+            runner.reset(obs)
+            step = 0
+            while True:
+                actions = runner.act(obs, step)
+                try:
+                    obs, done = native.step(actions)
+                except Exception as e:
+                    raise runner.fail(step, None, f"the env rejected the action: {e}") from e
+                step += 1
+                if done:
+                    break
+    res = native.result(label, pname)
+    return EvaluationResult(pname, label, res.records(), res.summary(), native.metrics(), res)
+
+
+def compare(
+    policies: Mapping[str, Policy | Mapping[str, Policy]] | Sequence[str],
+    env_ids: Sequence[str] | str,
+    *,
+    episodes: int = 10,
+    seed: int = 0,
+    num_envs: int = 8,
+    scenario: _config.ScenarioArg = None,
+    out: str | os.PathLike[str] | None = None,
+    figures: bool = True,
+    normalize_actions: bool = True,
+    **metric_options: float,
+) -> Comparison:
+    """Runs every policy on every env over the same episodes and tabulates the results.
+
+    Parameters
+    ----------
+    policies : dict or list of str
+        ``{name: policy}``; a policy may be a baseline name (``{"ff": "model-ff"}``), any policy of
+        the protocol, or a dict ``{env_id: policy}`` for policies that only run on some envs. A
+        list of names runs those baselines. A baseline is left out of envs it does not run on
+        (``"model-ff"`` on the BHA, ``"pid"`` on the ExtenSA).
+    env_ids : str or list of str
+        Registered ids (``"ExtenSA-Reach-v0"``, ``"BHA-Reach-v0"``, …).
+    episodes, seed, num_envs, scenario, normalize_actions
+        As for :func:`evaluate`; the same for every policy.
+    out : path, optional
+        If given, ``compare.md``, ``compare.csv``, ``episodes.csv`` and (with ``figures``) one PNG
+        per env and metric are written there.
+    figures : bool
+        Whether to draw the figures when ``out`` is given.
+    **metric_options
+        ``tube_angle_deg``, ``tube_length_mm``, ``steady_fraction``, ``estimate_settle_s``.
+
+    Returns
+    -------
+    Comparison
+        The results, the Markdown and CSV tables and the figure paths.
+    """
+    if isinstance(env_ids, str):
+        env_ids = [env_ids]
+    if isinstance(policies, Mapping):
+        named = dict(policies)
+    else:
+        named = {p: p for p in policies}
+    results: list[EvaluationResult] = []
+    ran = dict.fromkeys(named, False)
+    for env_id in env_ids:
+        label = env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
+        for pname, p in named.items():
+            if isinstance(p, Mapping):
+                p = p.get(label, p.get(f"softpneu/{label}"))
+                if p is None:
+                    continue
+            if isinstance(p, str):
+                source, overrides = _source(label, scenario)
+                probe = NativeEvaluation(source, overrides, 1, 0, 1)
+                if not probe.baseline_applies(p):
+                    continue
+            results.append(
+                evaluate(
+                    p,
+                    label,
+                    episodes=episodes,
+                    seed=seed,
+                    num_envs=num_envs,
+                    scenario=scenario,
+                    name=pname,
+                    normalize_actions=normalize_actions,
+                    **metric_options,
+                )
+            )
+            ran[pname] = True
+    unused = [n for n, r in ran.items() if not r]
+    if unused:
+        err = InconsistentError(f"policies {unused} run on none of {list(env_ids)}")
+        err.fields = unused
+        raise err
+    natives = [r.native for r in results]
+    comparison = Comparison(
+        results, comparison_markdown(natives), comparison_csv(natives), comparison_episodes_csv(natives)
+    )
+    if out is not None:
+        comparison.write(out, figures=figures)
+    return comparison
+
+
+__all__ = ["BASELINES", "Comparison", "EvaluationResult", "batched", "compare", "evaluate"]

@@ -5,6 +5,8 @@ mod common;
 
 use proptest::prelude::*;
 use softpneu::env::{BatchEnv, Env, Info};
+use softpneu::experiments::bha::{convergence, interaction, resting_errors, ConvergenceSpec, ModelKind, Models};
+use softpneu::experiments::no_progress;
 use softpneu::program::{collect, Sample};
 use softpneu::scenario::parse_override;
 use softpneu::{step, Action, Model, Scenario};
@@ -246,109 +248,40 @@ fn celm_beats_the_linear_model_on_every_segment() {
     }
 }
 
-fn fitted_models(kind: &str) -> Vec<Arc<dyn softpneu::baselines::bha::InverseModel + Send + Sync>> {
-    use softpneu::baselines::bha::{Celm, CelmParams, LinearModel, Sample as Eq};
+fn fitted_models(kind: ModelKind) -> Models {
     let samples = small_collection(2, 4);
-    (0..3)
-        .map(|seg| {
-            let data: Vec<Eq> = samples
-                .iter()
-                .filter(|s| s.segment == seg)
-                .map(|s| Eq { trial: s.trial, length_m: s.length_m, pressure_mbar: s.pressure_mbar })
-                .collect();
-            let m: Arc<dyn softpneu::baselines::bha::InverseModel + Send + Sync> = match kind {
-                "lm" => Arc::new(LinearModel::fit(&data).unwrap()),
-                _ => Arc::new(Celm::fit(&data, &CelmParams { p_max: [800.0, 1000.0, 1200.0][seg], ..CelmParams::default() }).unwrap()),
-            };
-            m
-        })
-        .collect()
-}
-
-fn controller(
-    models: Vec<Arc<dyn softpneu::baselines::bha::InverseModel + Send + Sync>>,
-    m: &Model,
-    target: &[f64],
-) -> softpneu::baselines::bha::FeedForwardPid {
-    softpneu::baselines::bha::FeedForwardPid {
-        models,
-        pid: softpneu::baselines::bha::Pid::new(9, 3000.0, 1500.0, 0.0),
-        range_kpa: (0..9).map(|i| m.scenario.params.setpoint_range_of(i)).collect(),
-        target_m: target.to_vec(),
-    }
+    let reference = bha("bha.toml", &[]);
+    softpneu::experiments::bha::fit(&samples, &reference, kind).unwrap()
 }
 
 /// Fig. 5: feed-forward + low-gain PID converges faster than the PID alone.
 #[test]
 fn feed_forward_plus_pid_converges_faster_than_pid_alone() {
-    use softpneu::baselines::bha::convergence_time;
-    let m = bha("bha_reach.toml", &["task.episode_s=25.0"]);
-    let mut env = Env::new(m.clone(), 0).unwrap();
-    let mut mean = std::collections::BTreeMap::new();
-    for kind in ["pid", "lm", "celm"] {
-        let mut total = 0.0;
-        let models = if kind == "pid" { Vec::new() } else { fitted_models(kind) };
-        for posture in 0..4u64 {
-            let (_, info) = env.reset(Some(100 + posture)).unwrap();
-            let target: Vec<f64> = info.target_chamber_length_m[..9].to_vec();
-            let mut c = controller(models.clone(), &m, &target);
-            let (mut times, mut lengths) = (vec![], vec![]);
-            let mut sp = [0.0; 9];
-            let mut meas = info.chamber_length_m[..9].to_vec();
-            for k in 0..2000 {
-                c.act(&meas, 0.01, &mut sp);
-                let (obs, _, _, _, info) = env.step(&sp).unwrap();
-                meas = obs[..9].iter().map(|x| *x as f64).collect();
-                times.push(k as f64 * 0.01);
-                lengths.push(info.chamber_length_m[..9].to_vec());
-            }
-            total += convergence_time(&times, &lengths, &target, 0.01).unwrap_or(20.0);
-        }
-        mean.insert(kind, total / 4.0);
-    }
-    println!(
-        "mean convergence time (ε = 1 cm, 4 postures): PID {:.1} s, LM+PID {:.1} s, CELM+PID {:.1} s",
-        mean["pid"], mean["lm"], mean["celm"]
-    );
-    assert!(mean["lm"] < mean["pid"] && mean["celm"] < mean["pid"], "feed-forward helps");
+    let spec = ConvergenceSpec { postures: 4, repetitions: 1, t_end_s: 20.0, eps_m: vec![0.01] };
+    let r = convergence(&spec, &fitted_models(ModelKind::Linear), &fitted_models(ModelKind::Celm), 100, &[], &no_progress).unwrap();
+    let (pid, lm, celm) = (r.mean_s(0, 0), r.mean_s(1, 0), r.mean_s(2, 0));
+    println!("mean convergence time (ε = 1 cm, 4 postures): PID {pid:.1} s, LM+PID {lm:.1} s, CELM+PID {celm:.1} s");
+    assert!(lm < pid && celm < pid, "feed-forward helps");
+    assert_eq!(r.times_s[0][0].len(), 4);
 }
 
 /// Fig. 8: in the compliant mode a push reconfigures the arm, which then holds the new posture;
-/// the plain controller returns to its set-point.
+/// the plain controller resists it.
 #[test]
 fn compliant_mode_lets_a_push_reconfigure_the_arm() {
-    use softpneu::baselines::bha::Compliant;
-    let push = "tip_force.pulses = [{t_s = 8.0, duration_s = 4.0, force_n = [4.0, 0.0, 0.0], section = 0}]";
-    let m = bha("bha.toml", &[push]);
-    let sp0: Vec<f64> = MAX.iter().map(|p| p * 0.3).collect();
-    let run = |compliant: bool| -> (f64, f64, f64) {
-        let mut st = m.reset(0, 0).unwrap();
-        let mut sp = sp0.clone();
-        let mut out = step(&m, &mut st, &Action::Pressure(&sp)).unwrap();
-        for _ in 0..700 {
-            out = step(&m, &mut st, &Action::Pressure(&sp)).unwrap();
-        }
-        let target: Vec<f64> = out.arm.unwrap().chamber_length_m[..9].to_vec();
-        let mut c = Compliant {
-            control: controller(fitted_models("celm"), &m, &target),
-            threshold_mbar: if compliant { 60.0 } else { f64::INFINITY },
-        };
-        let x_before = out.arm.unwrap().tip_m[0];
-        let mut x_push = x_before;
-        for k in 0..3000 {
-            let a = out.arm.unwrap();
-            c.act(&a.cable_meas_m[..9], &out.pressure_meas_kpa[..9], 0.01, &mut sp);
-            out = step(&m, &mut st, &Action::Pressure(&sp)).unwrap();
-            if k == 300 {
-                // The push's peak (t = 10 s).
-                x_push = out.arm.unwrap().tip_m[0];
-            }
-        }
-        (x_before, x_push, out.arm.unwrap().tip_m[0])
-    };
-    let (b0, p0, a0) = run(false);
-    let (b1, p1, a1) = run(true);
-    println!("tip x, plain: {b0:.3} → {p0:.3} (pushed) → {a0:.3} m; compliant: {b1:.3} → {p1:.3} → {a1:.3} m");
-    assert!((a0 - b0).abs() < 0.4 * (p0 - b0).abs(), "the plain controller returns");
-    assert!((a1 - b1).abs() > 0.5 * (p1 - b1).abs(), "the compliant mode keeps the pushed posture");
+    let celm = fitted_models(ModelKind::Celm);
+    let rest = resting_errors(&celm, 4, 20.0, 3, &[], &no_progress).unwrap();
+    println!("resting errors {:?} → T = {:.1} mbar", rest.errors_mbar, rest.threshold_mbar);
+    let compliant = interaction(&celm, rest.threshold_mbar, 7.0, 0.3, 0, &[], &no_progress).unwrap();
+    let plain = interaction(&celm, f64::INFINITY, 7.0, 0.3, 0, &[], &no_progress).unwrap();
+    assert_eq!(compliant.pushes.len(), 2);
+    for (c, p) in compliant.pushes.iter().zip(&plain.pushes) {
+        println!(
+            "push at {:.1} s: compliant moved {:.1} cm, kept {:.0} %; plain moved {:.1} cm, kept {:.0} %",
+            c.t_s[0], c.moved_cm, c.kept_pct, p.moved_cm, p.kept_pct
+        );
+        assert!(c.moved_cm > 2.0 * p.moved_cm, "the compliant mode yields");
+        assert!(c.kept_pct > 75.0, "and holds the new posture");
+    }
+    assert!(compliant.adapting_s > 0.0 && plain.adapting_s == 0.0);
 }

@@ -2,11 +2,16 @@
 //! two agree as the deadzone goes to 0, ΔA and ΔE are never negative under load, and the numbers
 //! come from the simulation (a changed parameter moves them).
 
-use softpneu::experiments::{sinusoid, static_load};
+use softpneu::experiments::extensa::{sinusoid, static_load, EstimateResult, StaticLoadSpec};
+use softpneu::experiments::no_progress;
+
+fn single(mass: f64, overrides: &[String]) -> EstimateResult {
+    static_load(&StaticLoadSpec::single(mass, 30.0, 3.0), 1, overrides, &no_progress).unwrap().results[0]
+}
 
 #[test]
 fn delta_e_beats_delta_a_under_the_deadzone_and_they_agree_without_it() {
-    let with = static_load(0.92, 30.0, 3.0, 1, &[]).unwrap();
+    let with = single(0.92, &[]);
     println!(
         "2 kPa: α {:.2}° → {:.2}°, Eq. 5 {:.2}° → {:.2}°; ΔA {:.3} kg ({:.0} %), ΔE {:.3} kg ({:.0} %), direct {:.3} kg ({:.0} %)",
         with.alpha_free_deg,
@@ -22,19 +27,19 @@ fn delta_e_beats_delta_a_under_the_deadzone_and_they_agree_without_it() {
     );
     assert!(with.delta_a_kg > 0.0 && with.delta_e_kg > 0.0, "never negative under load");
     assert!(with.delta_e_error() < with.delta_a_error(), "ΔE beats ΔA under the deadzone");
-    let without = static_load(0.92, 30.0, 3.0, 1, &["controller.deadzone_kpa=0".into()]).unwrap();
+    let without = single(0.92, &["controller.deadzone_kpa=0".into()]);
     println!("0 kPa: ΔA {:.3} kg, ΔE {:.3} kg", without.delta_a_kg, without.delta_e_kg);
-    let gap = |r: &softpneu::experiments::EstimateResult| (r.delta_e_kg - r.delta_a_kg).abs() / r.delta_e_kg;
+    let gap = |r: &EstimateResult| (r.delta_e_kg - r.delta_a_kg).abs() / r.delta_e_kg;
     assert!(gap(&without) < 0.5 * gap(&with), "ΔA and ΔE come together as the deadzone goes to 0");
     // A parameter change moves the numbers: a stiffer arm bends less under the same load.
-    let stiff = static_load(0.92, 30.0, 3.0, 1, &["arm.stiffness_compression_n_m=700".into()]).unwrap();
+    let stiff = single(0.92, &["arm.stiffness_compression_n_m=700".into()]);
     assert!(stiff.delta_a_kg < with.delta_a_kg);
 }
 
 #[test]
 fn sinusoid_state_change_estimate_after_one_period() {
-    let light = sinusoid(0.5, 100.0, 1, 2, &[]).unwrap();
-    let heavy = sinusoid(0.9, 100.0, 1, 2, &[]).unwrap();
+    let light = sinusoid(0.5, 100.0, 1, 2, &[], &no_progress).unwrap().results[0];
+    let heavy = sinusoid(0.9, 100.0, 1, 2, &[], &no_progress).unwrap().results[0];
     println!(
         "sinusoid, ΔA after one loaded period: 0.5 kg → {:.3} kg ({:.0} %), 0.9 kg → {:.3} kg ({:.0} %)  [paper: 8 %, 37 %]",
         light.delta_a_kg,

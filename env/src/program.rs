@@ -89,6 +89,36 @@ pub struct Sample {
     pub length_m: [f64; 3],
 }
 
+/// A collection as a table: one row per sample (trial, order, segment 1-based, commanded and
+/// measured pressures in mbar, cable lengths in m).
+pub fn samples_trace(samples: &[Sample]) -> Trace {
+    let columns = [
+        "trial",
+        "order",
+        "segment",
+        "p1_mbar",
+        "p2_mbar",
+        "p3_mbar",
+        "p1_meas_mbar",
+        "p2_meas_mbar",
+        "p3_meas_mbar",
+        "l1_m",
+        "l2_m",
+        "l3_m",
+    ];
+    let rows = samples
+        .iter()
+        .map(|s| {
+            let mut r = vec![s.trial as f64, s.order as f64, (s.segment + 1) as f64];
+            r.extend_from_slice(&s.pressure_mbar);
+            r.extend_from_slice(&s.pressure_meas_mbar);
+            r.extend_from_slice(&s.length_m);
+            r
+        })
+        .collect();
+    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows }
+}
+
 /// The grid point of each step of trial `trial` (indices into the per-axis levels), in order.
 pub fn traversal(points: usize, trial: usize, seed: u64) -> Vec<[usize; 3]> {
     let mut grid: Vec<[usize; 3]> = (0..points.pow(3)).map(|k| [k / (points * points), (k / points) % points, k % points]).collect();

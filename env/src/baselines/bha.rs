@@ -388,10 +388,19 @@ impl FeedForwardPid {
     }
 }
 
+/// The distance of a segment from its modelled equilibrium: the mean absolute deviation of the
+/// measured pressures `p` (mbar) from the model's p̂(l) for the measured lengths `l` (m), the
+/// per-sample term of Eq. 6, so that it is on the scale of Table II (the paper's resting errors,
+/// 44 ± 9 mbar, and its T = 60 mbar, sit on that scale).
+pub fn equilibrium_error(model: &dyn InverseModel, l: &[f64; 3], p: &[f64; 3]) -> f64 {
+    let p_hat = model.predict(l);
+    (0..3).map(|k| (p[k] - p_hat[k]).abs()).sum::<f64>() / 3.0
+}
+
 /// Fig. 6: the active compliant mode. When a segment's measured pressures depart from the
-/// inverse model's equilibrium pressures for its measured lengths by more than the threshold T,
-/// ‖p − p̂(L_meas)‖ > T, someone is pushing: the desired lengths become the measured ones, so
-/// the new posture turns into the equilibrium the controller holds.
+/// inverse model's equilibrium pressures for its measured lengths by more than the threshold T
+/// ([`equilibrium_error`] > T), someone is pushing: the desired lengths become the measured ones,
+/// so the new posture turns into the equilibrium the controller holds.
 pub struct Compliant {
     /// The length controller (it must have one model per segment).
     pub control: FeedForwardPid,
@@ -406,9 +415,8 @@ impl Compliant {
         let mut adapted = false;
         for (s, m) in self.control.models.iter().enumerate() {
             let l = [lengths_m[3 * s], lengths_m[3 * s + 1], lengths_m[3 * s + 2]];
-            let p_hat = m.predict(&l);
-            let err: f64 = (0..3).map(|k| (pressures_kpa[3 * s + k] * 10.0 - p_hat[k]).powi(2)).sum::<f64>().sqrt();
-            if err > self.threshold_mbar {
+            let p = [pressures_kpa[3 * s] * 10.0, pressures_kpa[3 * s + 1] * 10.0, pressures_kpa[3 * s + 2] * 10.0];
+            if equilibrium_error(m.as_ref(), &l, &p) > self.threshold_mbar {
                 self.control.target_m[3 * s..3 * s + 3].copy_from_slice(&l);
                 adapted = true;
             }

@@ -1,0 +1,484 @@
+//! The BHA paper's experiments: the data collection (§V-A), the cross-validation of Table II,
+//! the convergence time of the length controller with and without a learned feed-forward model
+//! (Fig. 5), the compliance threshold T from 25 resting postures (§VI-A) and the interaction
+//! with the active compliant mode (Fig. 8).
+
+use super::{builtin, mean_std, Progress, Trace, REPORT_EVERY};
+use crate::baselines::bha::{
+    convergence_time, cross_validate, equilibrium_error, threshold_from_resting_errors, Celm, CelmParams, Compliant, FeedForwardPid,
+    InverseModel, LinearModel, Pid, Sample as Equilibrium,
+};
+use crate::env::{Env, Info, ResetOptions};
+use crate::error::{Error, Result};
+use crate::pneumatics::MAX_CHAMBERS;
+use crate::program::{collect, Sample};
+use crate::sim::{step, Action, Model};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// One inverse equilibrium model per segment, shareable across threads.
+pub type Models = Vec<Arc<dyn InverseModel + Send + Sync>>;
+
+/// Proportional gain of the low-gain length PID, mbar per m of length error.
+pub const PID_KP: f64 = 3000.0;
+/// Integral gain of the low-gain length PID, mbar per (m·s).
+pub const PID_KI: f64 = 1500.0;
+
+/// Which inverse equilibrium model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    /// Eq. 5.
+    Linear,
+    /// Eq. 3–4.
+    Celm,
+}
+
+fn report(k: usize, progress: Progress) {
+    if k % REPORT_EVERY == 0 {
+        progress(REPORT_EVERY as u64);
+    }
+}
+
+/// Runs the collection protocol of the built-in `bha_collect` scenario (with `overrides`, e.g.
+/// `collect.trials=2`) from a reset with `seed`.
+pub fn collection(seed: u64, overrides: &[String], progress: Progress) -> Result<Vec<Sample>> {
+    let m = Arc::new(builtin("bha_collect", overrides)?);
+    collect(m, seed, |k, _| report(k, progress))
+}
+
+/// The samples of segment `seg` as the models take them (measured lengths, commanded pressures).
+pub fn segment_data(samples: &[Sample], seg: usize) -> Vec<Equilibrium> {
+    samples
+        .iter()
+        .filter(|s| s.segment == seg)
+        .map(|s| Equilibrium { trial: s.trial, length_m: s.length_m, pressure_mbar: s.pressure_mbar })
+        .collect()
+}
+
+/// CELM hyper-parameters for segment `seg` of `model`: the defaults with the segment's
+/// pressure bounds.
+pub fn celm_params(model: &Model, seg: usize) -> CelmParams {
+    let (lo, hi) = model.scenario.params.setpoint_range_of(3 * seg);
+    CelmParams { p_min: lo.max(0.0) * 10.0, p_max: hi * 10.0, ..CelmParams::default() }
+}
+
+/// One row of Table II: Eq. 6 errors over the folds (one per trial), mean and std, mbar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CvRow {
+    /// Segment, 1-based as in the paper.
+    pub segment: usize,
+    /// Linear model: train mean, train std, test mean, test std.
+    pub lm: [f64; 4],
+    /// Constrained ELM: train mean, train std, test mean, test std.
+    pub celm: [f64; 4],
+}
+
+/// Table II: each segment's models cross-validated by trial (segments in parallel).
+pub fn table2(samples: &[Sample], model: &Model) -> Result<Vec<CvRow>> {
+    let segments = model.chambers() / 3;
+    (0..segments)
+        .into_par_iter()
+        .map(|seg| {
+            let data = segment_data(samples, seg);
+            let (a, b, c, d) = cross_validate(&data, LinearModel::fit)?;
+            let p = celm_params(model, seg);
+            let (e, f, g, h) = cross_validate(&data, |s| Celm::fit(s, &p))?;
+            Ok(CvRow { segment: seg + 1, lm: [a, b, c, d], celm: [e, f, g, h] })
+        })
+        .collect()
+}
+
+/// Fits one model per segment on all samples.
+pub fn fit(samples: &[Sample], model: &Model, kind: ModelKind) -> Result<Models> {
+    (0..model.chambers() / 3)
+        .into_par_iter()
+        .map(|seg| {
+            let data = segment_data(samples, seg);
+            let m: Arc<dyn InverseModel + Send + Sync> = match kind {
+                ModelKind::Linear => Arc::new(LinearModel::fit(&data)?),
+                ModelKind::Celm => Arc::new(Celm::fit(&data, &celm_params(model, seg))?),
+            };
+            Ok(m)
+        })
+        .collect()
+}
+
+/// Fig. 2: the length controller, feed-forward from `models` (none: the PID alone) plus the
+/// low-gain PID ([`PID_KP`], [`PID_KI`]), holding `target` (m per chamber).
+pub fn length_controller(models: Models, model: &Model, target: &[f64]) -> FeedForwardPid {
+    let n = model.chambers();
+    FeedForwardPid {
+        models,
+        pid: Pid::new(n, PID_KP, PID_KI, 0.0),
+        range_kpa: (0..n).map(|i| model.scenario.params.setpoint_range_of(i)).collect(),
+        target_m: target[..n].to_vec(),
+    }
+}
+
+/// The Fig. 5 protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceSpec {
+    /// Random reachable target postures (the BHA Reach task's draws).
+    pub postures: usize,
+    /// Runs per posture (each with its own sensor noise and start).
+    pub repetitions: usize,
+    /// Length of each run, s (t_end of Fig. 4; runs that never settle count as t_end).
+    pub t_end_s: f64,
+    /// Tube sizes ε, m.
+    pub eps_m: Vec<f64>,
+}
+
+impl Default for ConvergenceSpec {
+    /// Five postures, ten repetitions (as the paper), 20 s runs, ε = 0.35 … 2 cm.
+    fn default() -> Self {
+        Self { postures: 5, repetitions: 10, t_end_s: 20.0, eps_m: vec![0.0035, 0.005, 0.0075, 0.01, 0.015, 0.02] }
+    }
+}
+
+/// The controllers of Fig. 5, in order: no model (PID alone), linear model, CELM.
+pub const CONTROLLERS: [&str; 3] = ["none", "lm", "celm"];
+
+/// The result of the Fig. 5 protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceResult {
+    /// Tube sizes, m.
+    pub eps_m: Vec<f64>,
+    /// `times_s[c][e][r]`: convergence time of controller `c` (see [`CONTROLLERS`]) into tube
+    /// `e` on run `r` (runs ordered by posture, then repetition), t_end where it never settled.
+    pub times_s: Vec<Vec<Vec<f64>>>,
+    /// `converged[c][e]`: the runs that settled before t_end.
+    pub converged: Vec<Vec<usize>>,
+    /// Per tube: the share of runs in which CELM + PID converged strictly faster than LM + PID, %.
+    pub celm_faster_pct: Vec<f64>,
+    /// The first run of each controller every 0.1 s: time and the largest chamber-length error.
+    pub trace: Trace,
+}
+
+impl ConvergenceResult {
+    /// Mean convergence time of controller `c` into tube `e`, s.
+    pub fn mean_s(&self, c: usize, e: usize) -> f64 {
+        mean_std(&self.times_s[c][e]).0
+    }
+}
+
+/// Fig. 5: each controller drives the arm from its reset posture to random reachable target
+/// lengths (built-in `bha_reach`, with `overrides`); convergence is measured on the true lengths.
+/// `lm` and `celm` are the fitted models. Runs go in parallel; the result does not depend on
+/// the thread count.
+pub fn convergence(
+    spec: &ConvergenceSpec,
+    lm: &Models,
+    celm: &Models,
+    seed: u64,
+    overrides: &[String],
+    progress: Progress,
+) -> Result<ConvergenceResult> {
+    let mut ov = overrides.to_vec();
+    ov.push(format!("task.episode_s = {}", spec.t_end_s));
+    let model = Arc::new(builtin("bha_reach", &ov)?);
+    let n = model.chambers();
+    let dt = model.control_period_s();
+    let steps = (spec.t_end_s / dt).round() as usize;
+    // Postures: the Reach task's draws for seeds seed, seed + 1, …
+    let mut env = Env::new(model.clone(), 0)?;
+    let targets: Vec<Vec<f64>> =
+        (0..spec.postures).map(|p| Ok(env.reset(Some(seed + p as u64))?.1.target_chamber_length_m[..n].to_vec())).collect::<Result<_>>()?;
+    let runs: Vec<(usize, usize, usize)> =
+        (0..3).flat_map(|c| (0..spec.postures).flat_map(move |p| (0..spec.repetitions).map(move |r| (c, p, r)))).collect();
+    let outcomes: Vec<(Vec<f64>, Vec<f64>)> = runs
+        .par_iter()
+        .map(|&(c, p, r)| {
+            let models = match c {
+                0 => Vec::new(),
+                1 => lm.clone(),
+                _ => celm.clone(),
+            };
+            let mut env = Env::new(model.clone(), 0)?;
+            let options = ResetOptions { target_lengths: Some(targets[p].clone()), ..ResetOptions::default() };
+            let mut obs = vec![0.0f32; env.observation_space().len()];
+            let mut info = Info::default();
+            env.reset_with(Some(seed ^ (0x5EED_0000 + 1000 * p as u64 + r as u64)), &options, &mut obs, &mut info)?;
+            let mut ctl = length_controller(models, &model, &targets[p]);
+            let (mut times, mut lengths, mut worst) = (Vec::with_capacity(steps), Vec::with_capacity(steps), Vec::new());
+            let mut sp = vec![0.0; n];
+            let mut meas = vec![0.0; n];
+            for k in 1..=steps {
+                for i in 0..n {
+                    meas[i] = obs[i] as f64;
+                }
+                ctl.act(&meas, dt, &mut sp);
+                env.step_into(&sp, &mut obs, &mut info)?;
+                times.push(info.time_s);
+                let l = info.chamber_length_m[..n].to_vec();
+                if k % 10 == 0 && p == 0 && r == 0 {
+                    worst.push(l.iter().zip(&targets[p]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+                }
+                lengths.push(l);
+                report(k, progress);
+            }
+            progress((steps % REPORT_EVERY) as u64);
+            let t: Vec<f64> =
+                spec.eps_m.iter().map(|&e| convergence_time(&times, &lengths, &targets[p], e).unwrap_or(f64::INFINITY)).collect();
+            Ok((t, worst))
+        })
+        .collect::<Result<_>>()?;
+    let per = spec.postures * spec.repetitions;
+    let mut times_s = vec![vec![Vec::with_capacity(per); spec.eps_m.len()]; 3];
+    let mut converged = vec![vec![0; spec.eps_m.len()]; 3];
+    for (&(c, _, _), (t, _)) in runs.iter().zip(&outcomes) {
+        for (e, &te) in t.iter().enumerate() {
+            converged[c][e] += te.is_finite() as usize;
+            times_s[c][e].push(te.min(spec.t_end_s));
+        }
+    }
+    let celm_faster_pct = (0..spec.eps_m.len())
+        .map(|e| 100.0 * (0..per).filter(|&r| times_s[2][e][r] < times_s[1][e][r]).count() as f64 / per.max(1) as f64)
+        .collect();
+    let mut trace =
+        Trace { columns: vec!["time_s".into(), "error_none_m".into(), "error_lm_m".into(), "error_celm_m".into()], rows: Vec::new() };
+    let firsts: Vec<&Vec<f64>> = (0..3).map(|c| &outcomes[c * per].1).collect();
+    for k in 0..firsts[0].len() {
+        trace.rows.push(vec![(k + 1) as f64 * 10.0 * dt, firsts[0][k], firsts[1][k], firsts[2][k]]);
+    }
+    Ok(ConvergenceResult { eps_m: spec.eps_m.clone(), times_s, converged, celm_faster_pct, trace })
+}
+
+/// Each segment's [`equilibrium_error`] (mbar) from measured lengths (m) and pressures (kPa gauge).
+pub fn segment_errors(models: &Models, lengths_m: &[f64], pressures_kpa: &[f64], out: &mut [f64]) {
+    for (s, m) in models.iter().enumerate() {
+        let l = [lengths_m[3 * s], lengths_m[3 * s + 1], lengths_m[3 * s + 2]];
+        let p = [pressures_kpa[3 * s] * 10.0, pressures_kpa[3 * s + 1] * 10.0, pressures_kpa[3 * s + 2] * 10.0];
+        out[s] = equilibrium_error(m.as_ref(), &l, &p);
+    }
+}
+
+/// §VI-A: resting model errors of random postures and the threshold derived from them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RestingResult {
+    /// Per posture, the largest of its segments' resting errors, mbar (what the compliant
+    /// mode compares with T).
+    pub errors_mbar: Vec<f64>,
+    /// Mean, standard deviation, minimum and maximum of `errors_mbar`.
+    pub stats: [f64; 4],
+    /// T = mean + 2 σ ([`threshold_from_resting_errors`]), mbar.
+    pub threshold_mbar: f64,
+}
+
+/// §VI-A: the controller with `models` holds `postures` random reachable postures (built-in
+/// `bha_reach` draws) for `settle_s`; each posture's error is averaged over the last 2 s.
+pub fn resting_errors(
+    models: &Models,
+    postures: usize,
+    settle_s: f64,
+    seed: u64,
+    overrides: &[String],
+    progress: Progress,
+) -> Result<RestingResult> {
+    let mut ov = overrides.to_vec();
+    ov.push(format!("task.episode_s = {settle_s}"));
+    let model = Arc::new(builtin("bha_reach", &ov)?);
+    let n = model.chambers();
+    let dt = model.control_period_s();
+    let steps = (settle_s / dt).round() as usize;
+    let avg = ((2.0 / dt).round() as usize).clamp(1, steps.max(1));
+    let errors_mbar: Vec<f64> = (0..postures)
+        .into_par_iter()
+        .map(|p| {
+            let mut env = Env::new(model.clone(), 0)?;
+            let mut obs = vec![0.0f32; env.observation_space().len()];
+            let mut info = Info::default();
+            env.reset_with(Some(seed + 7919 * p as u64), &ResetOptions::default(), &mut obs, &mut info)?;
+            let target = info.target_chamber_length_m[..n].to_vec();
+            let mut ctl = length_controller(models.clone(), &model, &target);
+            let (mut sp, mut l, mut pr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut seg = [0.0; MAX_CHAMBERS / 3];
+            let mut acc = vec![0.0; n / 3];
+            for k in 1..=steps {
+                for i in 0..n {
+                    l[i] = obs[i] as f64;
+                    pr[i] = obs[n + i] as f64;
+                }
+                ctl.act(&l, dt, &mut sp);
+                env.step_into(&sp, &mut obs, &mut info)?;
+                if k > steps - avg {
+                    for i in 0..n {
+                        l[i] = obs[i] as f64;
+                        pr[i] = obs[n + i] as f64;
+                    }
+                    segment_errors(models, &l, &pr, &mut seg);
+                    for (a, e) in acc.iter_mut().zip(&seg) {
+                        *a += e / avg as f64;
+                    }
+                }
+                report(k, progress);
+            }
+            progress((steps % REPORT_EVERY) as u64);
+            Ok(acc.iter().cloned().fold(0.0, f64::max))
+        })
+        .collect::<Result<_>>()?;
+    let (mean, sd) = mean_std(&errors_mbar);
+    let min = errors_mbar.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = errors_mbar.iter().cloned().fold(0.0, f64::max);
+    let threshold_mbar = threshold_from_resting_errors(&errors_mbar);
+    Ok(RestingResult { errors_mbar, stats: [mean, sd, min, max], threshold_mbar })
+}
+
+/// What one push did to the tip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushOutcome {
+    /// Push start and end, s.
+    pub t_s: [f64; 2],
+    /// How far the push moved the tip (start → end of the push), cm.
+    pub moved_cm: f64,
+    /// The share of that displacement still there when the next push starts (or the run
+    /// ends), projected on the push's displacement, %: 100 holds the new posture, 0 returns.
+    pub kept_pct: f64,
+    /// How far the tip moved from 3 s after the push to the next push (or the end), mm.
+    pub drift_after_mm: f64,
+}
+
+/// One interaction run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InteractionRun {
+    /// The threshold used, mbar (∞: the plain length controller).
+    pub threshold_mbar: f64,
+    /// One per push, in order.
+    pub pushes: Vec<PushOutcome>,
+    /// Time during which some segment's error exceeded T (the set-point adapted), s.
+    pub adapting_s: f64,
+    /// Every 0.1 s: time, tip position, push force, the largest segment error, the threshold.
+    pub trace: Trace,
+}
+
+/// Fig. 8: the built-in `bha_compliant` scenario (two pushes at the tip) with `overrides`. The
+/// arm first settles for `settle_s` at `hold_fraction` of each chamber's pressure range (0: relaxed,
+/// deflated, as in the paper); then the CELM length
+/// controller takes over holding that posture, in the active compliant mode with threshold
+/// `threshold_mbar` (∞ for the plain controller).
+pub fn interaction(
+    models: &Models,
+    threshold_mbar: f64,
+    settle_s: f64,
+    hold_fraction: f64,
+    seed: u64,
+    overrides: &[String],
+    progress: Progress,
+) -> Result<InteractionRun> {
+    let model = builtin("bha_compliant", overrides)?;
+    let n = model.chambers();
+    let dt = model.control_period_s();
+    let steps = (model.scenario.params.task.episode_s / dt).round() as usize;
+    let hold_steps = (settle_s / dt).round() as usize;
+    if hold_steps >= steps || !(0.0..=1.0).contains(&hold_fraction) {
+        return Err(Error::Inconsistent {
+            file: "<interaction>".into(),
+            fields: vec!["settle_s".into(), "hold_fraction".into(), "task.episode_s".into()],
+            message: format!(
+                "the settling time {settle_s} s must be shorter than the episode and the hold fraction {hold_fraction} within 0..=1"
+            ),
+        });
+    }
+    let mut st = model.reset(seed, 0)?;
+    let mut sp: Vec<f64> = (0..n).map(|i| hold_fraction * model.scenario.params.setpoint_range_of(i).1).collect();
+    let mut out = model.observe(&st);
+    for k in 1..=hold_steps {
+        out = step(&model, &mut st, &Action::Pressure(&sp))?;
+        report(k, progress);
+    }
+    let arm = out.arm.ok_or_else(|| Error::StateMismatch { reason: "interaction needs an arm".into() })?;
+    let mut ctl = Compliant { control: length_controller(models.clone(), &model, &arm.cable_meas_m[..n]), threshold_mbar };
+    let columns = ["time_s", "tip_x_m", "tip_y_m", "tip_z_m", "push_force_n", "model_error_mbar", "threshold_mbar", "adapting"];
+    let mut trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new() };
+    let mut seg = [0.0; MAX_CHAMBERS / 3];
+    let mut adapting = 0usize;
+    let mut samples: Vec<(f64, [f64; 3], f64)> = Vec::with_capacity(steps);
+    for k in hold_steps + 1..=steps {
+        let a = out.arm.expect("arm checked");
+        let adapted = ctl.act(&a.cable_meas_m[..n], &out.pressure_meas_kpa[..n], dt, &mut sp);
+        adapting += adapted as usize;
+        out = step(&model, &mut st, &Action::Pressure(&sp))?;
+        let a = out.arm.expect("arm checked");
+        let f = a.push_force_n;
+        let force = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        samples.push((out.time_s, a.tip_m, force));
+        if k % 10 == 0 {
+            segment_errors(models, &a.cable_meas_m[..n], &out.pressure_meas_kpa[..n], &mut seg);
+            let worst = seg[..n / 3].iter().cloned().fold(0.0, f64::max);
+            trace.rows.push(vec![out.time_s, a.tip_m[0], a.tip_m[1], a.tip_m[2], force, worst, threshold_mbar, adapted as u8 as f64]);
+        }
+        report(k, progress);
+    }
+    progress((steps % REPORT_EVERY) as u64);
+    Ok(InteractionRun { threshold_mbar, pushes: push_outcomes(&samples), adapting_s: adapting as f64 * dt, trace })
+}
+
+/// Finds the pushes (intervals of non-zero push force) in (time, tip, force) samples and
+/// measures what each did.
+fn push_outcomes(samples: &[(f64, [f64; 3], f64)]) -> Vec<PushOutcome> {
+    let on: Vec<bool> = samples.iter().map(|s| s.2 > 1e-9).collect();
+    let mut intervals = vec![];
+    let mut start = None;
+    for (k, &o) in on.iter().enumerate() {
+        match (o, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                intervals.push((s, k));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        intervals.push((s, samples.len() - 1));
+    }
+    let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    intervals
+        .iter()
+        .enumerate()
+        .map(|(j, &(s, e))| {
+            let before = samples[s.saturating_sub(1)].1;
+            let end = samples[e].1;
+            let next = intervals.get(j + 1).map_or(samples.len() - 1, |n| n.0.saturating_sub(1));
+            let later = samples[next].1;
+            let d = [end[0] - before[0], end[1] - before[1], end[2] - before[2]];
+            let d2 = d.iter().map(|x| x * x).sum::<f64>();
+            let kept = (0..3).map(|i| (later[i] - before[i]) * d[i]).sum::<f64>() / d2.max(1e-30);
+            let t_after = samples[e].0 + 3.0;
+            let settled = samples[e..=next.max(e)].iter().find(|x| x.0 >= t_after).map_or(later, |x| x.1);
+            PushOutcome {
+                t_s: [samples[s].0, samples[e].0],
+                moved_cm: d2.sqrt() * 100.0,
+                kept_pct: 100.0 * kept,
+                drift_after_mm: dist(settled, later) * 1e3,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn push_outcomes_measure_kept_displacement() {
+        // A push from 1 s to 2 s moves the tip 10 cm in x; half of it stays.
+        let samples: Vec<(f64, [f64; 3], f64)> = (0..500)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let x = if t < 1.0 {
+                    0.0
+                } else if t < 2.0 {
+                    0.1 * (t - 1.0)
+                } else {
+                    0.05 + 0.05 * (-(t - 2.0) * 10.0).exp()
+                };
+                (t, [x, 0.0, 0.0], if (1.0..2.0).contains(&t) { 1.0 } else { 0.0 })
+            })
+            .collect();
+        let p = push_outcomes(&samples);
+        assert_eq!(p.len(), 1);
+        assert!((p[0].moved_cm - 10.0).abs() < 0.2, "{p:?}");
+        assert!((p[0].kept_pct - 50.0).abs() < 2.0, "{p:?}");
+        assert!(p[0].drift_after_mm < 1.0, "{p:?}");
+    }
+}

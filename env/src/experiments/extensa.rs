@@ -1,0 +1,423 @@
+//! The ExtenSA paper's experiments: open-loop tracking under the model-based feed-forward
+//! controller (§4.1, Fig. 6C), the state-change load estimation on a sinusoid (§4.2, Fig. 7) and
+//! the static loads with the direct, ΔA and ΔE estimators (§4.3, Fig. 8–9).
+
+use super::{builtin, rms, Progress, Trace, REPORT_EVERY};
+use crate::baselines::extensa::{FeedForward, LoadEstimator};
+use crate::error::{Error, Result};
+use crate::sim::{step, Action, StepOutput};
+use std::f64::consts::TAU;
+
+/// Trace rows are recorded every this many control periods (0.1 s at the default 10 ms).
+const RECORD_EVERY: usize = 10;
+
+/// Estimates and their relative errors for one applied payload.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateResult {
+    /// The payload hung, kg.
+    pub mass_kg: f64,
+    /// When the estimate was read (the end of its averaging window), s.
+    pub t_s: f64,
+    /// Eq. 11, kg.
+    pub direct_kg: f64,
+    /// Eq. 16 with ΔA, kg.
+    pub delta_a_kg: f64,
+    /// Eq. 16 with ΔE, kg.
+    pub delta_e_kg: f64,
+    /// Mean measured α in the free state, deg.
+    pub alpha_free_deg: f64,
+    /// Mean measured α when the estimate is read, deg.
+    pub alpha_loaded_deg: f64,
+    /// Mean modelled α (Eq. 5 from measured pressures) in the free state, deg.
+    pub model_free_deg: f64,
+    /// Mean modelled α when the estimate is read, deg.
+    pub model_loaded_deg: f64,
+}
+
+impl EstimateResult {
+    /// |m̂ − m| / m for ΔA.
+    pub fn delta_a_error(&self) -> f64 {
+        (self.delta_a_kg - self.mass_kg).abs() / self.mass_kg
+    }
+    /// |m̂ − m| / m for ΔE.
+    pub fn delta_e_error(&self) -> f64 {
+        (self.delta_e_kg - self.mass_kg).abs() / self.mass_kg
+    }
+    /// |m̂ − m| / m for the direct estimator.
+    pub fn direct_error(&self) -> f64 {
+        (self.direct_kg - self.mass_kg).abs() / self.mass_kg
+    }
+}
+
+/// An estimation run: one result per load (static) or at the end (sinusoid), and the trace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadRun {
+    /// The estimates, in the order they were read.
+    pub results: Vec<EstimateResult>,
+    /// Every 0.1 s: time, payload, measured and modelled α, the window means and the three
+    /// running estimates (NaN before the free state is marked).
+    pub trace: Trace,
+}
+
+/// Feeds one step's readings (IMU α, wire L, measured pressures) to the estimator.
+fn push(est: &mut LoadEstimator, out: &StepOutput, n: usize) -> Result<()> {
+    let a = out.arm.ok_or_else(|| Error::StateMismatch { reason: "the ExtenSA experiments need an arm".into() })?;
+    let mut p = [0.0; crate::pneumatics::MAX_CHAMBERS];
+    for (pi, m) in p.iter_mut().zip(&out.pressure_meas_kpa[..n]) {
+        *pi = m * 1e3;
+    }
+    est.push(a.imu_alpha_rad, a.wire_length_m, &p[..n]);
+    Ok(())
+}
+
+/// The result from the estimator's current window against the free state `free` (α, α_model).
+fn result(mass_kg: f64, t_s: f64, est: &LoadEstimator, free: [f64; 2]) -> EstimateResult {
+    let e = est.estimates().unwrap_or_default();
+    let mean = est.mean();
+    EstimateResult {
+        mass_kg,
+        t_s,
+        direct_kg: e.direct_kg,
+        delta_a_kg: e.delta_a_kg,
+        delta_e_kg: e.delta_e_kg,
+        alpha_free_deg: free[0].to_degrees(),
+        alpha_loaded_deg: mean[0].to_degrees(),
+        model_free_deg: free[1].to_degrees(),
+        model_loaded_deg: mean[1].to_degrees(),
+    }
+}
+
+fn estimation_trace() -> Trace {
+    let columns = [
+        "time_s",
+        "payload_kg",
+        "alpha_cmd_deg",
+        "alpha_meas_deg",
+        "alpha_model_deg",
+        "alpha_meas_mean_deg",
+        "alpha_model_mean_deg",
+        "length_meas_m",
+        "direct_kg",
+        "delta_a_kg",
+        "delta_e_kg",
+    ];
+    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new() }
+}
+
+fn record(
+    trace: &mut Trace,
+    out: &StepOutput,
+    alpha_cmd: f64,
+    est: &LoadEstimator,
+    n: usize,
+    model: &crate::baselines::extensa::PaperModel,
+) {
+    let a = out.arm.expect("checked by push");
+    let mut p = [0.0; crate::pneumatics::MAX_CHAMBERS];
+    for (pi, m) in p.iter_mut().zip(&out.pressure_meas_kpa[..n]) {
+        *pi = m * 1e3;
+    }
+    let (alpha_model, _, _) = model.configuration(&p[..n]);
+    let mean = est.mean();
+    let e = est.estimates();
+    let nan = f64::NAN;
+    trace.rows.push(vec![
+        out.time_s,
+        a.payload_kg,
+        alpha_cmd.to_degrees(),
+        a.imu_alpha_rad.to_degrees(),
+        alpha_model.to_degrees(),
+        mean[0].to_degrees(),
+        mean[1].to_degrees(),
+        a.wire_length_m,
+        e.map_or(nan, |e| e.direct_kg),
+        e.map_or(nan, |e| e.delta_a_kg),
+        e.map_or(nan, |e| e.delta_e_kg),
+    ]);
+}
+
+/// The static-load protocol: hold a configuration under the feed-forward controller, hang
+/// payloads at given times, read the estimates just before the next load and at the end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticLoadSpec {
+    /// (time, total payload from then on): times increasing, masses > 0, kg.
+    pub loads: Vec<(f64, f64)>,
+    /// End of the run, s (after the last load).
+    pub end_s: f64,
+    /// Averaging window before each reading (and before the first load, the free state), s.
+    pub window_s: f64,
+    /// Commanded bending angle, deg.
+    pub alpha_deg: f64,
+    /// Commanded bending direction, deg.
+    pub beta_deg: f64,
+    /// Commanded length, m.
+    pub length_m: f64,
+}
+
+impl StaticLoadSpec {
+    /// §4.3: α = 57°, β = 0, L = 0.35 m; 0.92 kg at 68 s and another 0.92 kg at 103 s; 2 s windows.
+    pub fn paper() -> Self {
+        Self { loads: vec![(68.0, 0.92), (103.0, 1.84)], end_s: 140.0, window_s: 2.0, alpha_deg: 57.0, beta_deg: 0.0, length_m: 0.35 }
+    }
+
+    /// One payload hung after `settle_s`, read `settle_s` later, the paper's configuration.
+    pub fn single(mass_kg: f64, settle_s: f64, window_s: f64) -> Self {
+        Self { loads: vec![(settle_s, mass_kg)], end_s: 2.0 * settle_s, window_s, ..Self::paper() }
+    }
+
+    fn validate(&self, dt: f64) -> Result<()> {
+        let bad =
+            |message: String| Error::Inconsistent { file: "<static load>".into(), fields: vec!["loads".into(), "end_s".into()], message };
+        if self.loads.is_empty() {
+            return Err(bad("at least one load is needed".into()));
+        }
+        let mut last = self.window_s;
+        for &(t, m) in &self.loads {
+            if !(t.is_finite() && m.is_finite() && m > 0.0 && t >= last + dt) {
+                return Err(bad(format!("load ({t} s, {m} kg): times must increase, leave one window before each, and masses be > 0")));
+            }
+            last = t + self.window_s;
+        }
+        if !(self.end_s >= last && self.window_s > 0.0) {
+            return Err(bad(format!("end_s = {} must leave a window of {} s after the last load", self.end_s, self.window_s)));
+        }
+        Ok(())
+    }
+}
+
+/// §4.3: runs `spec` on the built-in `extensa` scenario with `overrides` on the rig (e.g.
+/// `controller.deadzone_kpa=0`); the free state is the window before the first load.
+pub fn static_load(spec: &StaticLoadSpec, seed: u64, overrides: &[String], progress: Progress) -> Result<LoadRun> {
+    let mut ov = overrides.to_vec();
+    let events: Vec<String> = spec.loads.iter().map(|(t, m)| format!("{{t_s = {t}, mass_kg = {m}}}")).collect();
+    ov.push(format!("payload.events = [{}]", events.join(", ")));
+    let m = builtin("extensa", &ov)?;
+    let dt = m.control_period_s();
+    spec.validate(dt)?;
+    let n = m.chambers();
+    let ff = FeedForward::for_scenario(&m.scenario.params);
+    let alpha = spec.alpha_deg.to_radians();
+    let mut sp = [0.0; crate::pneumatics::MAX_CHAMBERS];
+    ff.setpoints(alpha, spec.beta_deg.to_radians(), spec.length_m, &mut sp[..n]);
+    let window = (spec.window_s / dt).round().max(1.0) as usize;
+    let mut est = LoadEstimator::new(ff.model, m.scenario.params.arm.gravity_m_s2, window);
+    let mut st = m.reset(seed, 0)?;
+    let to_step = |t: f64| (t / dt).round() as usize;
+    let steps = to_step(spec.end_s);
+    let free_step = to_step(spec.loads[0].0);
+    let reads: Vec<(usize, f64)> =
+        spec.loads.iter().enumerate().map(|(k, &(_, mass))| (spec.loads.get(k + 1).map_or(steps, |next| to_step(next.0)), mass)).collect();
+    let mut free = [0.0; 2];
+    let mut results = Vec::with_capacity(reads.len());
+    let mut trace = estimation_trace();
+    for k in 1..=steps {
+        let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
+        push(&mut est, &out, n)?;
+        if k == free_step {
+            est.mark_free();
+            let mean = est.mean();
+            free = [mean[0], mean[1]];
+        }
+        if let Some(&(_, mass)) = reads.iter().find(|(at, _)| *at == k) {
+            results.push(result(mass, out.time_s, &est, free));
+        }
+        if k % RECORD_EVERY == 0 {
+            record(&mut trace, &out, alpha, &est, n, &ff.model);
+        }
+        if k % REPORT_EVERY == 0 {
+            progress(REPORT_EVERY as u64);
+        }
+    }
+    progress((steps % REPORT_EVERY) as u64);
+    Ok(LoadRun { results, trace })
+}
+
+/// §4.2: α follows 45° + 15° sin(2πt/T) at β = 0, L = 0.35 m under the feed-forward controller;
+/// the first period is the free state, then `mass_kg` is hung; quantities are moving means over
+/// one period, and the estimate is read after `periods` loaded periods.
+pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, overrides: &[String], progress: Progress) -> Result<LoadRun> {
+    if !(period_s.is_finite() && period_s > 0.0 && periods >= 1 && mass_kg > 0.0) {
+        return Err(Error::Inconsistent {
+            file: "<sinusoid>".into(),
+            fields: vec!["period_s".into(), "periods".into(), "mass_kg".into()],
+            message: format!("need a period > 0 s ({period_s}), ≥ 1 loaded period ({periods}) and a mass > 0 kg ({mass_kg})"),
+        });
+    }
+    let mut ov = overrides.to_vec();
+    ov.push(format!("payload.events = [{{t_s = {period_s}, mass_kg = {mass_kg}}}]"));
+    let m = builtin("extensa", &ov)?;
+    let n = m.chambers();
+    let ff = FeedForward::for_scenario(&m.scenario.params);
+    let dt = m.control_period_s();
+    let window = (period_s / dt).round().max(1.0) as usize;
+    let mut est = LoadEstimator::new(ff.model, m.scenario.params.arm.gravity_m_s2, window);
+    let mut st = m.reset(seed, 0)?;
+    let mut sp = [0.0; crate::pneumatics::MAX_CHAMBERS];
+    let mut free = [0.0; 2];
+    let mut trace = estimation_trace();
+    let steps = window * (periods + 1);
+    let mut last = None;
+    for k in 1..=steps {
+        let t = k as f64 * dt;
+        let alpha = (45.0 + 15.0 * (TAU * t / period_s).sin()).to_radians();
+        ff.setpoints(alpha, 0.0, 0.35, &mut sp[..n]);
+        let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
+        push(&mut est, &out, n)?;
+        if k == window {
+            est.mark_free();
+            let mean = est.mean();
+            free = [mean[0], mean[1]];
+        }
+        if k % RECORD_EVERY == 0 {
+            record(&mut trace, &out, alpha, &est, n, &ff.model);
+        }
+        if k % REPORT_EVERY == 0 {
+            progress(REPORT_EVERY as u64);
+        }
+        last = Some(out.time_s);
+    }
+    progress((steps % REPORT_EVERY) as u64);
+    Ok(LoadRun { results: vec![result(mass_kg, last.unwrap_or(0.0), &est, free)], trace })
+}
+
+/// The Fig. 6 command: keyframes (fraction of the run, α deg, β deg, L m) as a joystick user
+/// would give them — elongate, shorten, bend, rotate the bending direction a full turn, then
+/// bend and stretch together and return — joined by minimum-jerk blends.
+pub const JOYSTICK: [(f64, f64, f64, f64); 11] = [
+    (0.00, 0.0, 0.0, 0.35),
+    (0.06, 0.0, 0.0, 0.35),
+    (0.16, 0.0, 0.0, 0.45),
+    (0.26, 0.0, 0.0, 0.30),
+    (0.34, 0.0, 0.0, 0.38),
+    (0.44, 45.0, 0.0, 0.38),
+    (0.58, 45.0, 180.0, 0.38),
+    (0.72, 45.0, 360.0, 0.38),
+    (0.82, 30.0, 360.0, 0.45),
+    (0.92, 60.0, 360.0, 0.33),
+    (1.00, 0.0, 360.0, 0.35),
+];
+
+/// The command (α rad, β rad, L m) at time `t` of a run of `duration_s` following [`JOYSTICK`].
+pub fn joystick_command(t: f64, duration_s: f64) -> (f64, f64, f64) {
+    let f = (t / duration_s).clamp(0.0, 1.0);
+    let k = JOYSTICK.iter().rposition(|kf| kf.0 <= f).unwrap_or(0).min(JOYSTICK.len() - 2);
+    let (a, b) = (JOYSTICK[k], JOYSTICK[k + 1]);
+    let u = ((f - a.0) / (b.0 - a.0)).clamp(0.0, 1.0);
+    let s = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u); // minimum-jerk blend
+    let lerp = |x: f64, y: f64| x + (y - x) * s;
+    (lerp(a.1, b.1).to_radians(), lerp(a.2, b.2).to_radians(), lerp(a.3, b.3))
+}
+
+/// The result of the open-loop tracking run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingResult {
+    /// RMS of measured (IMU) − commanded α, deg.
+    pub rmse_alpha_deg: f64,
+    /// RMS of measured − commanded β (wrapped), deg, while the commanded α ≥ 15° (β is
+    /// undefined for a straight arm).
+    pub rmse_beta_deg: f64,
+    /// RMS of measured (wire) − commanded L, mm.
+    pub rmse_length_mm: f64,
+    /// Fraction of the run in which Eq. 8 asked for pressures outside the limits.
+    pub saturated_fraction: f64,
+    /// Every 0.1 s: commands, measurements, ground truth and the setpoints of Eq. 8.
+    pub trace: Trace,
+}
+
+/// §4.1, Fig. 6C: the arm follows [`JOYSTICK`] over `duration_s` by Eq. 8 alone (open loop).
+pub fn tracking(duration_s: f64, seed: u64, overrides: &[String], progress: Progress) -> Result<TrackingResult> {
+    let m = builtin("extensa", overrides)?;
+    let n = m.chambers();
+    let ff = FeedForward::for_scenario(&m.scenario.params);
+    let dt = m.control_period_s();
+    let steps = (duration_s / dt).round() as usize;
+    let mut st = m.reset(seed, 0)?;
+    let mut sp = [0.0; crate::pneumatics::MAX_CHAMBERS];
+    let mut columns: Vec<String> = [
+        "time_s",
+        "alpha_cmd_deg",
+        "beta_cmd_deg",
+        "length_cmd_m",
+        "alpha_meas_deg",
+        "beta_meas_deg",
+        "length_meas_m",
+        "alpha_deg",
+        "beta_deg",
+        "length_m",
+    ]
+    .iter()
+    .map(|c| c.to_string())
+    .collect();
+    columns.extend((0..n).map(|i| format!("setpoint_{i}_kpa")));
+    let mut trace = Trace { columns, rows: Vec::with_capacity(steps / RECORD_EVERY + 1) };
+    let (mut ea, mut eb, mut el) = (Vec::with_capacity(steps), Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let mut saturated = 0usize;
+    let wrap = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;
+    for k in 1..=steps {
+        let (ac, bc, lc) = joystick_command(k as f64 * dt, duration_s);
+        saturated += ff.setpoints(ac, bc, lc, &mut sp[..n]) as usize;
+        let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
+        let a = out.arm.ok_or_else(|| Error::StateMismatch { reason: "tracking needs an arm".into() })?;
+        let (am, bm) = (a.imu_alpha_rad.to_degrees(), a.imu_beta_rad.to_degrees());
+        ea.push(am - ac.to_degrees());
+        if ac.to_degrees() >= 15.0 {
+            eb.push(wrap(bm - bc.to_degrees()));
+        }
+        el.push((a.wire_length_m - lc) * 1e3);
+        if k % RECORD_EVERY == 0 {
+            let mut row = vec![
+                out.time_s,
+                ac.to_degrees(),
+                wrap(bc.to_degrees()),
+                lc,
+                am,
+                bm,
+                a.wire_length_m,
+                a.alpha_rad.to_degrees(),
+                a.beta_rad.to_degrees(),
+                a.length_m,
+            ];
+            row.extend_from_slice(&sp[..n]);
+            trace.rows.push(row);
+        }
+        if k % REPORT_EVERY == 0 {
+            progress(REPORT_EVERY as u64);
+        }
+    }
+    progress((steps % REPORT_EVERY) as u64);
+    Ok(TrackingResult {
+        rmse_alpha_deg: rms(ea.into_iter()),
+        rmse_beta_deg: rms(eb.into_iter()),
+        rmse_length_mm: rms(el.into_iter()),
+        saturated_fraction: saturated as f64 / steps.max(1) as f64,
+        trace,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn joystick_command_hits_its_keyframes_and_is_continuous() {
+        for kf in JOYSTICK {
+            let (a, b, l) = joystick_command(kf.0 * 100.0, 100.0);
+            assert!((a.to_degrees() - kf.1).abs() < 1e-9 && (b.to_degrees() - kf.2).abs() < 1e-9 && (l - kf.3).abs() < 1e-12);
+        }
+        let mut last = joystick_command(0.0, 100.0);
+        for k in 1..=10_000 {
+            let c = joystick_command(k as f64 * 0.01, 100.0);
+            assert!((c.0 - last.0).abs() < 0.01 && (c.1 - last.1).abs() < 0.01 && (c.2 - last.2).abs() < 1e-3);
+            last = c;
+        }
+    }
+
+    #[test]
+    fn static_load_spec_is_validated() {
+        let bad = StaticLoadSpec { loads: vec![(10.0, 0.5), (5.0, 1.0)], ..StaticLoadSpec::paper() };
+        let e = static_load(&bad, 0, &[], &super::super::no_progress).unwrap_err();
+        assert!(matches!(e, Error::Inconsistent { .. }), "{e}");
+        assert!(static_load(&StaticLoadSpec::single(-1.0, 10.0, 1.0), 0, &[], &super::super::no_progress).is_err());
+        assert!(sinusoid(0.5, 0.0, 1, 0, &[], &super::super::no_progress).is_err());
+    }
+}

@@ -1,0 +1,56 @@
+//! The papers' experiments as functions, the building blocks of `softpneu reproduce`: each runs
+//! its simulations in the call (on the built-in scenarios, with dotted overrides on the rig) and
+//! returns its headline numbers together with a [`Trace`] for the figures.
+//!
+//! - [`extensa`]: open-loop tracking (Fig. 6C), the sinusoid state-change estimation (Fig. 7)
+//!   and the static loads with the direct, ΔA and ΔE estimators (Fig. 8–9).
+//! - [`bha`]: the data collection, the cross-validation of Table II, the convergence times of
+//!   Fig. 5, the threshold T from resting postures (§VI-A) and the interaction of Fig. 8.
+//!
+//! Every function is deterministic in its seed. Long runs report progress through a
+//! [`Progress`] callback (the number of control periods simulated since the last call), which
+//! may be called from several threads.
+
+pub mod bha;
+pub mod extensa;
+
+use crate::error::Result;
+pub use crate::program::Trace;
+use crate::scenario::{parse_override, Scenario};
+use crate::sim::Model;
+
+/// Progress sink: called with the number of control periods simulated since its last call.
+pub type Progress<'a> = &'a (dyn Fn(u64) + Sync);
+
+/// A progress sink that ignores its reports.
+pub fn no_progress(_: u64) {}
+
+/// How often the experiments report progress and record trace rows, in control periods.
+pub(crate) const REPORT_EVERY: usize = 100;
+
+/// A built-in scenario with `overrides` (`field=value` strings) applied.
+pub(crate) fn builtin(name: &str, overrides: &[String]) -> Result<Model> {
+    let ov = overrides.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
+    Model::new(Scenario::builtin(name, &ov)?)
+}
+
+/// Root mean square of a sequence (NaN for an empty one).
+pub(crate) fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for v in values {
+        s += v * v;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    (mean, (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt())
+}

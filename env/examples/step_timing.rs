@@ -1,0 +1,43 @@
+//! Times the Rust ExtenSA-Hold env step (`Env::step_into`, 10 ms) for benchmarks/peers.py, so
+//! that the Python rows can be set against the Rust step measured in the same run.
+//!
+//! `cargo run --release -p softpneu --example step_timing -- [--seconds S] [--repeats K]`
+//! prints `{"us": best µs per step, "steps": steps timed}` as JSON.
+
+use softpneu::env::{Env, Info};
+use softpneu::{Model, Scenario};
+use std::hint::black_box;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |name: &str, default: f64| {
+        args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(default)
+    };
+    let seconds = arg("--seconds", 2.0);
+    let repeats = arg("--repeats", 3.0) as usize;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa_hold.toml");
+    let model = Arc::new(Model::new(Scenario::from_file(path).expect("scenario")).expect("model"));
+    let mut env = Env::new(model, 0).expect("env");
+    env.reset(Some(0)).expect("reset");
+    // The normalised action of benchmarks/peers.py, [0.4, 0.1, −0.5, −0.9, −0.5, 0.1], in kPa.
+    let action: Vec<f64> = [0.4, 0.1, -0.5, -0.9, -0.5, 0.1].iter().map(|a| -90.0 + (a + 1.0) * 0.5 * 290.0).collect();
+    let mut obs = vec![0.0f32; env.observation_space().len()];
+    let mut info = Info::default();
+    let (mut best, mut total) = (f64::INFINITY, 0u64);
+    for _ in 0..repeats.max(1) {
+        let (t0, mut n) = (Instant::now(), 0u64);
+        while t0.elapsed().as_secs_f64() < seconds {
+            if env.snap.task.steps + 1 >= env.episode_steps() {
+                env.reset(None).expect("reset");
+            }
+            env.step_into(black_box(&action), &mut obs, &mut info).expect("step");
+            n += 1;
+        }
+        best = best.min(t0.elapsed().as_secs_f64() * 1e6 / n as f64);
+        total += n;
+    }
+    println!("{{\"us\": {best:.4}, \"steps\": {total}}}");
+}

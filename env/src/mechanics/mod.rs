@@ -156,12 +156,16 @@ crate::param_table! {
 }
 
 crate::param_table! {
-    /// A half-sine force pulse at the end plate, F(t) = F sin(π (t − t0)/d).
+    /// A force pulse at a section end: a half-sine F(t) = F sin(π (t − t0)/d), or, with a ramp
+    /// time r > 0, a push that is held — raised-cosine ramps of r up and down around a plateau
+    /// at F (as a hand pushes the arm to a posture, holds it there, and lets go).
     pub struct TipPulse {
         /// Start of the pulse.
         t_s: f64 = 0.0, range = [0.0, 1e7], unit = "s";
         /// Duration of the pulse.
         duration_s: f64 = 1.0, range = [1e-3, 1e5], unit = "s";
+        /// Ramp time of a held push (0: a half-sine pulse); at most half the duration.
+        ramp_s: f64 = 0.0, range = [0.0, 5e4], unit = "s";
         /// Peak force in the base frame (x, y lateral; z along the arm's base axis).
         force_n: Vec<f64> = vec![0.0, 0.0, 0.0], range = [-1000.0, 1000.0], unit = "N";
         /// Section whose end is pushed (1 = the first from the base; 0 = the last, the tip).
@@ -233,8 +237,8 @@ pub struct ArmModel {
     pub payload_offset: f64,
     /// Payload changes (t, mass).
     pub payload_events: Vec<(f64, f64)>,
-    /// Force pulses (t0, duration, peak force, section end index).
-    pub pulses: Vec<(f64, f64, V3, usize)>,
+    /// Force pulses (t0, duration, ramp time (0: half-sine), peak force, section end index).
+    pub pulses: Vec<(f64, f64, f64, V3, usize)>,
     /// Largest drift softening.
     pub drift_max: f64,
     /// Drift travel scale, m (per segment, section-scaled).
@@ -418,8 +422,16 @@ impl ArmModel {
                     unit: String::new(),
                 });
             }
+            if 2.0 * p.ramp_s > p.duration_s {
+                let f = format!("tip_force.pulses.{k}.ramp_s");
+                return Err(Error::Inconsistent {
+                    file: file(&f),
+                    fields: vec![f, format!("tip_force.pulses.{k}.duration_s")],
+                    message: format!("the ramps (2 × {} s) must fit in the duration ({} s)", p.ramp_s, p.duration_s),
+                });
+            }
             let end = if p.section == 0 { s - 1 } else { p.section - 1 };
-            pulses.push((p.t_s, p.duration_s, [p.force_n[0], p.force_n[1], p.force_n[2]], end));
+            pulses.push((p.t_s, p.duration_s, p.ramp_s, [p.force_n[0], p.force_n[1], p.force_n[2]], end));
         }
         let mut prev = 0.0;
         for (k, e) in payload.events.iter().enumerate() {
@@ -747,13 +759,24 @@ impl ArmModel {
         v[..self.n_chambers].iter().fold(f64::INFINITY, |a, b| a.min(*b)).max(1e-9)
     }
 
-    /// The external forces at each section end at time t (sums of active half-sine pulses), N.
+    /// The external forces at each section end at time t (sums of the active pulses), N.
     #[inline]
     pub fn end_forces(&self, t: f64) -> [V3; MAX_SECTIONS] {
+        use std::f64::consts::PI;
         let mut f = [[0.0; 3]; MAX_SECTIONS];
-        for &(t0, d, peak, end) in &self.pulses {
+        for &(t0, d, ramp, peak, end) in &self.pulses {
             if t > t0 && t < t0 + d {
-                let w = (std::f64::consts::PI * (t - t0) / d).sin();
+                let w = if ramp > 0.0 {
+                    // Raised-cosine ramps around a plateau.
+                    let edge = (t - t0).min(t0 + d - t);
+                    if edge < ramp {
+                        0.5 * (1.0 - (PI * edge / ramp).cos())
+                    } else {
+                        1.0
+                    }
+                } else {
+                    (PI * (t - t0) / d).sin()
+                };
                 for k in 0..3 {
                     f[end][k] += w * peak[k];
                 }

@@ -157,3 +157,28 @@ fn volumes_follow_bellows_lengths() {
     assert!((dv[0] + m.seg[0][0].area * m.radius[0] * 0.1).abs() < 1e-12, "bending toward θ = 0 shortens bellows 0");
     assert!(dv[3] > 0.0);
 }
+
+/// Force pulses: a half-sine F sin(π τ/d), and a held push whose raised-cosine ramps reach the
+/// plateau after the ramp time; ramps longer than half the duration are refused.
+#[test]
+fn tip_pulses_are_half_sines_or_held_pushes() {
+    let pulse = |ramp_s: f64| TipPulse { t_s: 1.0, duration_s: 4.0, ramp_s, force_n: vec![2.0, 0.0, 0.0], section: 0 };
+    let make = |ramp_s: f64| {
+        ArmModel::new(&ArmParams::default(), &PayloadParams::default(), &TipForceParams { pulses: vec![pulse(ramp_s)] }, 6, 1e-4, &|_| {
+            "<test>".into()
+        })
+    };
+    let sine = make(0.0).unwrap();
+    let last = ArmParams::default().sections - 1;
+    assert_eq!(sine.end_forces(0.5)[last][0], 0.0);
+    assert!((sine.end_forces(3.0)[last][0] - 2.0).abs() < 1e-12, "peak at mid-pulse");
+    assert!((sine.end_forces(2.0)[last][0] - 2.0 * (std::f64::consts::PI / 4.0).sin()).abs() < 1e-12);
+    let held = make(1.0).unwrap();
+    assert!((held.end_forces(1.5)[last][0] - 1.0).abs() < 1e-12, "half-way up the ramp: half the force");
+    for t in [2.0, 2.5, 3.5, 4.0] {
+        assert_eq!(held.end_forces(t)[last][0], 2.0, "plateau at {t} s");
+    }
+    assert!((held.end_forces(4.5)[last][0] - 1.0).abs() < 1e-12 && held.end_forces(5.5)[last][0] == 0.0);
+    let e = make(2.5).unwrap_err();
+    assert!(e.to_string().contains("ramp_s"), "{e}");
+}

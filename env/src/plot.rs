@@ -19,7 +19,7 @@ pub enum Mark {
     Points,
 }
 
-/// One named series of (x, y) points; non-finite points are skipped.
+/// One named series of (x, y) points; a non-finite value leaves a gap in a line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
     /// Legend label.
@@ -143,13 +143,26 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Dr
         .axis_desc_style((FONT, 15))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
+    let px = (y1 - y0) / chart.plotting_area().dim_in_pixel().1.max(1) as f64;
     for (k, s) in panel.series.iter().enumerate() {
         let c = color(k);
-        let pts: Vec<(f64, f64)> = s.x.iter().zip(&s.y).map(|(a, b)| (*a, *b)).filter(|(a, b)| a.is_finite() && b.is_finite()).collect();
+        // A non-finite value breaks a line: each finite run is drawn as its own polyline.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for (a, b) in s.x.iter().zip(&s.y) {
+            if a.is_finite() && b.is_finite() {
+                runs.last_mut().expect("non-empty").push((*a, *b));
+            } else if !runs.last().expect("non-empty").is_empty() {
+                runs.push(Vec::new());
+            }
+        }
+        // plotters rasterises thick steep segments wrongly (they overshoot), so a 2 px line is
+        // drawn as two 1 px lines one pixel apart.
+        let style = c.stroke_width(1);
+        let doubled = runs.iter().flat_map(|r| [r.clone(), r.iter().map(|(a, b)| (*a, b + px)).collect()]);
         let anno = match s.mark {
-            Mark::Line => chart.draw_series(LineSeries::new(pts, c.stroke_width(2))),
-            Mark::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 5, c.stroke_width(2))),
-            Mark::Points => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled()))),
+            Mark::Line => chart.draw_series(doubled.map(|r| PathElement::new(r, style))),
+            Mark::Dashed => chart.draw_series(doubled.flat_map(|r| DashedLineSeries::new(r, 8, 5, style))),
+            Mark::Points => chart.draw_series(runs.into_iter().flatten().map(|p| Circle::new(p, 3, c.filled()))),
         }?;
         anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3)));
     }

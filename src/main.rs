@@ -1,5 +1,7 @@
 //! `softpneu`: run scenarios from the command line.
 
+mod reproduce;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -24,6 +26,32 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Rerun the papers' experiments on the default scenarios: print "paper vs softpneu" tables
+    /// and write figures (PNG), traces (CSV), report.md and summary.json to the output directory.
+    Reproduce {
+        /// Output directory (created if missing).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// A reduced run (shorter experiments, fewer postures and sweep points) for tests.
+        #[arg(long)]
+        quick: bool,
+        /// Base seed; each experiment derives its own from it.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Override a field of every ExtenSA scenario, e.g. controller.deadzone_kpa=1 (repeatable).
+        #[arg(long = "extensa-set", value_name = "FIELD=VALUE")]
+        extensa_set: Vec<String>,
+        /// Override a field of every BHA scenario (repeatable).
+        #[arg(long = "bha-set", value_name = "FIELD=VALUE")]
+        bha_set: Vec<String>,
+        /// Run only these experiments (repeatable): tracking, sinusoid, static-load,
+        /// deadzone-sweep, payload-sweep, bha.
+        #[arg(long)]
+        only: Vec<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Simulate a scenario's program; print a summary and write a CSV trace and a JSON summary.
     Run {
         /// Scenario TOML file.
@@ -87,6 +115,9 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Reproduce { out, quick, seed, extensa_set, bha_set, only, quiet } => {
+            reproduce::run(&reproduce::Options { out, quick, seed, extensa_set, bha_set, only, quiet })
+        }
         Command::Run { scenario, out, seed, overrides, quiet } => run(&scenario, &out, seed, &overrides, quiet),
         Command::Check { scenario, overrides } => check(&scenario, &overrides),
         Command::Params { prefixes } => {
@@ -169,30 +200,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], qui
 fn write_collection(model: &Model, samples: &[program::Sample], out_dir: &Path, name: &str, seed: u64, wall: f64) -> Result<()> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let csv_path = out_dir.join(format!("{name}_data.csv"));
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&csv_path)?);
-    writeln!(f, "trial,order,segment,p1_mbar,p2_mbar,p3_mbar,p1_meas_mbar,p2_meas_mbar,p3_meas_mbar,l1_m,l2_m,l3_m")?;
-    for s in samples {
-        let p = s.pressure_mbar;
-        let m = s.pressure_meas_mbar;
-        let l = s.length_m;
-        writeln!(
-            f,
-            "{},{},{},{:.1},{:.1},{:.1},{:.2},{:.2},{:.2},{:.5},{:.5},{:.5}",
-            s.trial,
-            s.order,
-            s.segment + 1,
-            p[0],
-            p[1],
-            p[2],
-            m[0],
-            m[1],
-            m[2],
-            l[0],
-            l[1],
-            l[2]
-        )?;
-    }
-    drop(f);
+    write_csv(&csv_path, &program::samples_trace(samples))?;
     let col = |g: &dyn Fn(&program::Sample) -> f64| samples.iter().map(g).collect::<Vec<f64>>();
     let trial = col(&|s| s.trial as f64);
     let order = col(&|s| s.order as f64);
@@ -248,12 +256,25 @@ fn write_collection(model: &Model, samples: &[program::Sample], out_dir: &Path, 
     Ok(())
 }
 
-fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
+/// Writes a trace as CSV: a header of column names (with units), integers without decimals,
+/// other values with 6 decimals, `NaN` where a value is undefined.
+pub(crate) fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?);
     writeln!(f, "{}", trace.columns.join(","))?;
+    let mut line = String::new();
     for row in &trace.rows {
-        let line: Vec<String> = row.iter().map(|x| format!("{x:.6}")).collect();
-        writeln!(f, "{}", line.join(","))?;
+        line.clear();
+        for (k, x) in row.iter().enumerate() {
+            if k > 0 {
+                line.push(',');
+            }
+            if x.fract() == 0.0 && x.abs() < 1e15 {
+                let _ = write!(line, "{x:.0}");
+            } else {
+                let _ = write!(line, "{x:.6}");
+            }
+        }
+        writeln!(f, "{line}")?;
     }
     Ok(())
 }

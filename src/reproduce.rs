@@ -1,0 +1,1081 @@
+//! `softpneu reproduce`: reruns the papers' experiments on the default scenarios, prints a
+//! "paper vs softpneu" table per experiment and writes figures, traces and `summary.json`.
+//!
+//! Every number comes from a simulation run in this invocation (`softpneu::experiments`); the
+//! paper's figures are constants here, quoted from the papers for the side-by-side tables.
+
+use crate::write_csv;
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{json, Map, Value};
+use softpneu::experiments::bha::{self as bx, ConvergenceSpec, ModelKind, CONTROLLERS};
+use softpneu::experiments::extensa::{self as ex, LoadRun, StaticLoadSpec};
+use softpneu::experiments::{mean_std, Trace};
+use softpneu::plot::{self, BarGroup, Mark, Panel, Series};
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The experiments, by the names `--only` takes.
+pub const EXPERIMENTS: [&str; 6] = ["tracking", "sinusoid", "static-load", "deadzone-sweep", "payload-sweep", "bha"];
+
+/// Command-line options of `softpneu reproduce`.
+pub struct Options {
+    /// Output directory.
+    pub out: PathBuf,
+    /// The reduced run (for tests and a first look).
+    pub quick: bool,
+    /// Base seed; each experiment derives its own from it.
+    pub seed: u64,
+    /// Overrides on every ExtenSA scenario.
+    pub extensa_set: Vec<String>,
+    /// Overrides on every BHA scenario.
+    pub bha_set: Vec<String>,
+    /// Only these experiments (empty: all).
+    pub only: Vec<String>,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// The sizes of a run: the paper's protocol, or the reduced `--quick` one.
+struct Plan {
+    tracking_s: f64,
+    sinusoid_period_s: f64,
+    static_load: StaticLoadSpec,
+    sweep_load: StaticLoadSpec,
+    sweep_seeds: u64,
+    deadzones_kpa: Vec<f64>,
+    payloads_kg: Vec<f64>,
+    collect: Vec<String>,
+    convergence: ConvergenceSpec,
+    resting_postures: usize,
+    resting_settle_s: f64,
+    interaction_settle_s: f64,
+}
+
+impl Plan {
+    fn new(quick: bool) -> Self {
+        if quick {
+            Self {
+                tracking_s: 30.0,
+                sinusoid_period_s: 20.0,
+                static_load: StaticLoadSpec { loads: vec![(15.0, 0.92), (25.0, 1.84)], end_s: 35.0, ..StaticLoadSpec::paper() },
+                sweep_load: StaticLoadSpec { loads: vec![(15.0, 0.92)], end_s: 25.0, ..StaticLoadSpec::paper() },
+                sweep_seeds: 1,
+                deadzones_kpa: vec![0.0, 2.0, 4.0],
+                payloads_kg: vec![0.2, 1.0, 2.0],
+                collect: vec!["collect.points_per_axis=3".into(), "collect.trials=2".into(), "collect.wait_s=6".into()],
+                convergence: ConvergenceSpec { postures: 2, repetitions: 1, t_end_s: 12.0, eps_m: vec![0.0035, 0.01, 0.02] },
+                resting_postures: 4,
+                resting_settle_s: 15.0,
+                interaction_settle_s: 7.0,
+            }
+        } else {
+            Self {
+                tracking_s: 120.0,
+                sinusoid_period_s: 100.0,
+                static_load: StaticLoadSpec::paper(),
+                // The first load of the paper's protocol: hung at 68 s, read before 103 s.
+                sweep_load: StaticLoadSpec { loads: vec![(68.0, 0.92)], end_s: 103.0, ..StaticLoadSpec::paper() },
+                sweep_seeds: 3,
+                deadzones_kpa: (0..=8).map(|k| 0.5 * k as f64).collect(),
+                payloads_kg: (1..=10).map(|k| 0.2 * k as f64).collect(),
+                collect: Vec::new(),
+                convergence: ConvergenceSpec::default(),
+                resting_postures: 25,
+                resting_settle_s: 30.0,
+                interaction_settle_s: 7.0,
+            }
+        }
+    }
+}
+
+/// One line of a "paper vs softpneu" table and one key of `summary.json`.
+struct Row {
+    key: String,
+    what: String,
+    unit: &'static str,
+    paper: Option<f64>,
+    ours: f64,
+}
+
+fn row(key: &str, what: &str, unit: &'static str, paper: Option<f64>, ours: f64) -> Row {
+    Row { key: key.into(), what: what.into(), unit, paper, ours }
+}
+
+/// One experiment's table: its rows become `summary[robot][experiment][key]`.
+struct Section {
+    robot: &'static str,
+    name: &'static str,
+    title: String,
+    rows: Vec<Row>,
+    /// Array-valued results (sweeps, per-posture values), stored beside the rows.
+    arrays: Vec<(String, Vec<f64>)>,
+    note: String,
+}
+
+impl Section {
+    fn new(robot: &'static str, name: &'static str, title: impl Into<String>) -> Self {
+        Self { robot, name, title: title.into(), rows: Vec::new(), arrays: Vec::new(), note: String::new() }
+    }
+}
+
+fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if a >= 100.0 {
+        format!("{x:.1}")
+    } else if a >= 1.0 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.3}")
+    }
+}
+
+impl Section {
+    /// The table as Markdown (also printed to the terminal).
+    fn markdown(&self) -> String {
+        let mut s = format!("### {}\n\n| quantity | paper | softpneu | unit | key |\n|---|---:|---:|---|---|\n", self.title);
+        for r in &self.rows {
+            let paper = r.paper.map_or("—".to_string(), fmt_num);
+            s += &format!("| {} | {} | {} | {} | `{}.{}.{}` |\n", r.what, paper, fmt_num(r.ours), r.unit, self.robot, self.name, r.key);
+        }
+        if !self.note.is_empty() {
+            s += &format!("\n{}\n", self.note);
+        }
+        s
+    }
+
+    fn print(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
+        writeln!(out, "\n== {} ==", self.title)?;
+        writeln!(out, "{:<52} {:>10} {:>10}  unit", "quantity", "paper", "softpneu")?;
+        for r in &self.rows {
+            writeln!(out, "{:<52} {:>10} {:>10}  {}", r.what, r.paper.map_or("—".to_string(), fmt_num), fmt_num(r.ours), r.unit)?;
+        }
+        if !self.note.is_empty() {
+            writeln!(out, "{}", self.note)?;
+        }
+        Ok(())
+    }
+}
+
+/// A claim of the papers, checked on this run's numbers.
+struct Check {
+    key: &'static str,
+    claim: &'static str,
+    holds: bool,
+}
+
+/// Shared progress: one bar over all simulated control periods.
+struct Bar(ProgressBar);
+
+impl Bar {
+    fn sink(&self) -> impl Fn(u64) + Sync + '_ {
+        move |n| self.0.inc(n)
+    }
+    fn done(&self, what: &str, started: Instant) {
+        self.0.println(format!("  done: {what} ({:.1} s)", started.elapsed().as_secs_f64()));
+    }
+}
+
+fn wanted(opts: &Options, name: &str) -> bool {
+    opts.only.is_empty() || opts.only.iter().any(|o| o == name)
+}
+
+/// Control periods the plan simulates (for the progress bar), at the default 10 ms.
+fn planned_steps(plan: &Plan, opts: &Options) -> u64 {
+    let s = |t: f64| (t / 0.01).round() as u64;
+    let mut total = 0;
+    if wanted(opts, "tracking") {
+        total += s(plan.tracking_s);
+    }
+    if wanted(opts, "sinusoid") {
+        total += 2 * s(2.0 * plan.sinusoid_period_s);
+    }
+    if wanted(opts, "static-load") {
+        total += s(plan.static_load.end_s);
+    }
+    let sweep = s(plan.sweep_load.end_s) * plan.sweep_seeds;
+    if wanted(opts, "deadzone-sweep") {
+        total += sweep * plan.deadzones_kpa.len() as u64;
+    }
+    if wanted(opts, "payload-sweep") {
+        total += sweep * plan.payloads_kg.len() as u64;
+    }
+    if wanted(opts, "bha") {
+        let (points, trials, wait) = if plan.collect.is_empty() { (5u64, 5u64, 20.0) } else { (3, 2, 6.0) };
+        total += trials * points.pow(3) * s(wait);
+        let c = &plan.convergence;
+        total += 3 * (c.postures * c.repetitions) as u64 * s(c.t_end_s);
+        total += plan.resting_postures as u64 * s(plan.resting_settle_s);
+        total += 2 * s(60.0);
+    }
+    total
+}
+
+/// Runs the reproduction.
+pub fn run(opts: &Options) -> Result<()> {
+    for o in &opts.only {
+        if !EXPERIMENTS.contains(&o.as_str()) {
+            bail!("--only {o:?}: unknown experiment; known: {}", EXPERIMENTS.join(", "));
+        }
+    }
+    let plan = Plan::new(opts.quick);
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    let started = Instant::now();
+    let bar = if opts.quiet { ProgressBar::hidden() } else { ProgressBar::new(planned_steps(&plan, opts)) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} reproduce [{bar:40}] {percent:>3}% of simulated time, {elapsed} elapsed, ~{eta} left")
+            .expect("valid template"),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let bar = Bar(bar);
+    let (extensa, bha) = rayon::join(|| extensa_experiments(opts, &plan, &bar), || bha_experiments(opts, &plan, &bar));
+    bar.0.finish_and_clear();
+    let (mut sections, mut checks) = extensa?;
+    let (bs, bc) = bha?;
+    sections.extend(bs);
+    checks.extend(bc);
+    let elapsed = started.elapsed().as_secs_f64();
+
+    let mut out = std::io::stdout().lock();
+    for s in &sections {
+        s.print(&mut out)?;
+    }
+    writeln!(out, "\n== The papers' claims on this run ==")?;
+    for c in &checks {
+        writeln!(out, "  [{}] {}", if c.holds { "ok" } else { "NO" }, c.claim)?;
+    }
+    let summary = summary_json(opts, &sections, &checks, elapsed);
+    let summary_path = opts.out.join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)? + "\n")?;
+    let mut report = format!(
+        "# softpneu reproduce{}\n\nseed {}, {:.0} s wall time. Keys are the paths in `summary.json`.\n\n",
+        if opts.quick { " --quick" } else { "" },
+        opts.seed,
+        elapsed
+    );
+    for s in &sections {
+        report += &s.markdown();
+        report += "\n";
+    }
+    report += "### The papers' claims on this run\n\n";
+    for c in &checks {
+        report += &format!("- [{}] {} (`checks.{}`)\n", if c.holds { "x" } else { " " }, c.claim, c.key);
+    }
+    std::fs::write(opts.out.join("report.md"), report)?;
+    writeln!(out, "\n{:.0} s. Results in {}/ (summary.json, report.md, figures fig_*.png, traces *.csv)", elapsed, opts.out.display())?;
+    Ok(())
+}
+
+fn summary_json(opts: &Options, sections: &[Section], checks: &[Check], elapsed: f64) -> Value {
+    let mut root = Map::new();
+    root.insert("softpneu_version".into(), json!(env!("CARGO_PKG_VERSION")));
+    root.insert("quick".into(), json!(opts.quick));
+    root.insert("seed".into(), json!(opts.seed));
+    root.insert("extensa_overrides".into(), json!(opts.extensa_set));
+    root.insert("bha_overrides".into(), json!(opts.bha_set));
+    root.insert("wall_s".into(), json!(elapsed));
+    let mut paper = Map::new();
+    let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    for s in sections {
+        let mut obj = Map::new();
+        let mut pobj = Map::new();
+        for r in &s.rows {
+            obj.insert(r.key.clone(), num(r.ours));
+            if let Some(p) = r.paper {
+                pobj.insert(r.key.clone(), json!(p));
+            }
+        }
+        for (k, v) in &s.arrays {
+            obj.insert(k.clone(), Value::Array(v.iter().map(|x| num(*x)).collect()));
+        }
+        let robot = root.entry(s.robot).or_insert_with(|| Value::Object(Map::new()));
+        robot.as_object_mut().expect("object").insert(s.name.into(), Value::Object(obj));
+        if !pobj.is_empty() {
+            let pr = paper.entry(s.robot).or_insert_with(|| Value::Object(Map::new()));
+            pr.as_object_mut().expect("object").insert(s.name.into(), Value::Object(pobj));
+        }
+    }
+    root.insert("paper".into(), Value::Object(paper));
+    root.insert("checks".into(), Value::Object(checks.iter().map(|c| (c.key.to_string(), json!(c.holds))).collect()));
+    Value::Object(root)
+}
+
+type Outcome = Result<(Vec<Section>, Vec<Check>)>;
+
+fn col(trace: &Trace, name: &str) -> Vec<f64> {
+    trace.column(name).unwrap_or_default()
+}
+
+fn pct(x: f64) -> f64 {
+    100.0 * x
+}
+
+// ---------------------------------------------------------------- ExtenSA
+
+fn extensa_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
+    let ov = &opts.extensa_set;
+    let seed = opts.seed;
+    let sink = bar.sink();
+    let (mut sections, mut checks) = (Vec::new(), Vec::new());
+    let dir = &opts.out;
+
+    let ((tracking, sinusoids), (static_run, (dz, pl))) = rayon::join(
+        || {
+            rayon::join(
+                || {
+                    wanted(opts, "tracking")
+                        .then(|| {
+                            let t0 = Instant::now();
+                            let r = ex::tracking(plan.tracking_s, seed, ov, &sink);
+                            bar.done("ExtenSA open-loop tracking (Fig. 6C)", t0);
+                            r
+                        })
+                        .transpose()
+                },
+                || {
+                    wanted(opts, "sinusoid")
+                        .then(|| {
+                            let t0 = Instant::now();
+                            let r: Result<Vec<LoadRun>, _> = [0.5, 0.9]
+                                .map(|m| (m, seed + if m < 0.7 { 1 } else { 2 }))
+                                .into_iter()
+                                .map(|(m, s)| ex::sinusoid(m, plan.sinusoid_period_s, 1, s, ov, &sink))
+                                .collect();
+                            bar.done("ExtenSA sinusoid estimation (Fig. 7)", t0);
+                            r
+                        })
+                        .transpose()
+                },
+            )
+        },
+        || {
+            rayon::join(
+                || {
+                    wanted(opts, "static-load")
+                        .then(|| {
+                            let t0 = Instant::now();
+                            let r = ex::static_load(&plan.static_load, seed + 3, ov, &sink);
+                            bar.done("ExtenSA static loads (Fig. 8–9)", t0);
+                            r
+                        })
+                        .transpose()
+                },
+                || {
+                    let sweep = |name: &str,
+                                 values: &[f64],
+                                 point: &(dyn Fn(f64) -> (Vec<String>, f64) + Sync)|
+                     -> Result<Option<Vec<Vec<ex::EstimateResult>>>> {
+                        if !wanted(opts, name) {
+                            return Ok(None);
+                        }
+                        let t0 = Instant::now();
+                        use rayon::prelude::*;
+                        let r = values
+                            .par_iter()
+                            .map(|&v| {
+                                let (extra, mass) = point(v);
+                                let mut o = ov.clone();
+                                o.extend(extra);
+                                let spec = StaticLoadSpec { loads: vec![(plan.sweep_load.loads[0].0, mass)], ..plan.sweep_load.clone() };
+                                (0..plan.sweep_seeds)
+                                    .map(|s| Ok(ex::static_load(&spec, seed + 100 + s, &o, &sink)?.results[0]))
+                                    .collect::<Result<Vec<_>>>()
+                            })
+                            .collect::<Result<Vec<_>>>()?;
+                        bar.done(&format!("ExtenSA {name}"), t0);
+                        Ok(Some(r))
+                    };
+                    rayon::join(
+                        || sweep("deadzone-sweep", &plan.deadzones_kpa, &|d| (vec![format!("controller.deadzone_kpa={d}")], 0.92)),
+                        || sweep("payload-sweep", &plan.payloads_kg, &|m| (vec![], m)),
+                    )
+                },
+            )
+        },
+    );
+
+    if let Some(t) = tracking? {
+        let mut s = Section::new("extensa", "tracking", "ExtenSA: open-loop tracking by Eq. 8 (§4.1, Fig. 6C)");
+        s.rows.push(row("rmse_alpha_deg", "RMS error of α (IMU)", "deg", None, t.rmse_alpha_deg));
+        s.rows.push(row("rmse_beta_deg", "RMS error of β (IMU, while α* ≥ 15°)", "deg", None, t.rmse_beta_deg));
+        s.rows.push(row("rmse_length_mm", "RMS error of L (wire sensor)", "mm", None, t.rmse_length_mm));
+        s.rows.push(row("saturated_pct", "time Eq. 8 needed pressures beyond the limits", "%", None, pct(t.saturated_fraction)));
+        s.note = "The paper reports \"a moderate tracking performance\" without numbers; the command here is a scripted \
+                  joystick-like sequence (softpneu::experiments::extensa::JOYSTICK)."
+            .into();
+        write_csv(&dir.join("extensa_tracking.csv"), &t.trace)?;
+        let time = col(&t.trace, "time_s");
+        let pair = |cmd: &str, meas: &str, label: &str, unit: &str| Panel {
+            title: format!("{label}: command and measurement"),
+            x_label: "time (s)".into(),
+            y_label: format!("{label} ({unit})"),
+            series: vec![
+                Series::new("command", time.clone(), col(&t.trace, cmd), Mark::Dashed),
+                Series::new("measured", time.clone(), col(&t.trace, meas), Mark::Line),
+            ],
+        };
+        plot::lines(
+            &dir.join("fig_extensa_tracking.png"),
+            &[
+                pair("alpha_cmd_deg", "alpha_meas_deg", "α", "deg"),
+                {
+                    let mut p = pair("beta_cmd_deg", "beta_meas_deg", "β", "deg");
+                    // β is undefined for a straight arm: shown (and scored) where α* ≥ 15°.
+                    let a_cmd = col(&t.trace, "alpha_cmd_deg");
+                    p.title = "β: command and measurement (where α* ≥ 15°)".into();
+                    for s in p.series.iter_mut() {
+                        for (y, a) in s.y.iter_mut().zip(&a_cmd) {
+                            if *a < 15.0 {
+                                *y = f64::NAN;
+                            }
+                        }
+                        break_wraps(&mut s.y);
+                    }
+                    p
+                },
+                pair("length_cmd_m", "length_meas_m", "L", "m"),
+            ],
+        )?;
+        sections.push(s);
+    }
+
+    if let Some(runs) = sinusoids? {
+        let mut s = Section::new(
+            "extensa",
+            "sinusoid",
+            format!("ExtenSA: state-change estimation on a sinusoid, period {} s (§4.2, Fig. 7)", plan.sinusoid_period_s),
+        );
+        for (run, (tag, paper)) in runs.iter().zip([("05kg", 8.0), ("09kg", 37.0)]) {
+            let r = run.results[0];
+            let m = r.mass_kg;
+            s.rows.push(row(
+                &format!("delta_a_kg_{tag}"),
+                &format!("ΔA estimate, {m} kg, after one loaded period"),
+                "kg",
+                None,
+                r.delta_a_kg,
+            ));
+            s.rows.push(row(&format!("delta_a_error_pct_{tag}"), &format!("ΔA error, {m} kg"), "%", Some(paper), pct(r.delta_a_error())));
+            s.rows.push(row(&format!("delta_e_error_pct_{tag}"), &format!("ΔE error, {m} kg"), "%", None, pct(r.delta_e_error())));
+            write_csv(&dir.join(format!("extensa_sinusoid_{tag}.csv")), &run.trace)?;
+        }
+        let t0 = col(&runs[0].trace, "time_s");
+        let mut est = vec![];
+        let mut err = vec![];
+        for run in &runs {
+            let t = col(&run.trace, "time_s");
+            let m = run.results[0].mass_kg;
+            let a = col(&run.trace, "delta_a_kg");
+            est.push(Series::new(format!("ΔA estimate, {m} kg hung"), t.clone(), a.clone(), Mark::Line));
+            est.push(Series::new(format!("true {m} kg"), t.clone(), col(&run.trace, "payload_kg"), Mark::Dashed));
+            err.push(Series::new(format!("{m} kg"), t, a.iter().map(|x| 100.0 * (x - m).abs() / m).collect(), Mark::Line));
+        }
+        plot::lines(
+            &dir.join("fig_extensa_sinusoid.png"),
+            &[
+                Panel {
+                    title: "α and its moving mean over one period (0.5 kg run)".into(),
+                    x_label: "time (s)".into(),
+                    y_label: "α (deg)".into(),
+                    series: vec![
+                        Series::new("command", t0.clone(), col(&runs[0].trace, "alpha_cmd_deg"), Mark::Dashed),
+                        Series::new("measured", t0.clone(), col(&runs[0].trace, "alpha_meas_deg"), Mark::Line),
+                        Series::new("moving mean", t0, col(&runs[0].trace, "alpha_meas_mean_deg"), Mark::Line),
+                    ],
+                },
+                Panel { title: "load estimate (ΔA, Eq. 16)".into(), x_label: "time (s)".into(), y_label: "mass (kg)".into(), series: est },
+                Panel { title: "estimation error".into(), x_label: "time (s)".into(), y_label: "error (%)".into(), series: err },
+            ],
+        )?;
+        sections.push(s);
+    }
+
+    if let Some(run) = static_run? {
+        let mut s = Section::new("extensa", "static_load", "ExtenSA: static loads at α = 57°, L = 0.35 m, 2 kPa deadzone (§4.3, Fig. 8–9)");
+        let r0 = run.results[0];
+        s.rows.push(row("alpha_free_deg", "measured α, free", "deg", Some(60.0), r0.alpha_free_deg));
+        s.rows.push(row("model_alpha_free_deg", "modelled α (Eq. 5), free", "deg", Some(52.0), r0.model_free_deg));
+        s.rows.push(row("alpha_loaded_deg", &format!("measured α with {} kg", r0.mass_kg), "deg", Some(56.0), r0.alpha_loaded_deg));
+        s.rows.push(row("model_alpha_loaded_deg", &format!("modelled α with {} kg", r0.mass_kg), "deg", Some(55.0), r0.model_loaded_deg));
+        for (k, r) in run.results.iter().enumerate() {
+            let tag = if k == 0 { String::new() } else { format!("_load{}", k + 1) };
+            let (pa, pe) = if k == 0 { (Some(60.0), Some(20.0)) } else { (None, None) };
+            let m = r.mass_kg;
+            s.rows.push(row(&format!("delta_a_error_pct{tag}"), &format!("ΔA error, {m} kg"), "%", pa, pct(r.delta_a_error())));
+            s.rows.push(row(&format!("delta_e_error_pct{tag}"), &format!("ΔE error, {m} kg"), "%", pe, pct(r.delta_e_error())));
+            s.rows.push(row(
+                &format!("direct_error_pct{tag}"),
+                &format!("direct (Eq. 11) error, {m} kg"),
+                "%",
+                None,
+                pct(r.direct_error()),
+            ));
+            s.rows.push(row(&format!("delta_a_kg{tag}"), &format!("ΔA estimate, {m} kg"), "kg", None, r.delta_a_kg));
+            s.rows.push(row(&format!("delta_e_kg{tag}"), &format!("ΔE estimate, {m} kg"), "kg", None, r.delta_e_kg));
+            s.rows.push(row(&format!("direct_kg{tag}"), &format!("direct estimate, {m} kg"), "kg", None, r.direct_kg));
+        }
+        checks.push(Check {
+            key: "delta_e_beats_delta_a",
+            claim: "ExtenSA: ΔE estimates the load better than ΔA under the 2 kPa deadzone (static loads)",
+            holds: run.results.iter().all(|r| r.delta_e_error() < r.delta_a_error()),
+        });
+        checks.push(Check {
+            key: "estimates_positive_under_load",
+            claim: "ExtenSA: the ΔA and ΔE estimates are never negative under load (static loads)",
+            holds: run.results.iter().all(|r| r.delta_a_kg > 0.0 && r.delta_e_kg > 0.0),
+        });
+        write_csv(&dir.join("extensa_static_load.csv"), &run.trace)?;
+        let tr = &run.trace;
+        let t = col(tr, "time_s");
+        let (am, mm) = (col(tr, "alpha_meas_mean_deg"), col(tr, "alpha_model_mean_deg"));
+        let free_ok: Vec<bool> = col(tr, "delta_a_kg").iter().map(|x| x.is_finite()).collect();
+        let (af, mf) = (r0.alpha_free_deg, r0.model_free_deg);
+        let da: Vec<f64> = am.iter().zip(&free_ok).map(|(a, ok)| if *ok { a - af } else { f64::NAN }).collect();
+        let de: Vec<f64> = am.iter().zip(&mm).zip(&free_ok).map(|((a, m), ok)| if *ok { (a - m) - (af - mf) } else { f64::NAN }).collect();
+        plot::lines(
+            &dir.join("fig_extensa_static_load.png"),
+            &[
+                Panel {
+                    title: "bending angle: command, measured, modelled (Eq. 5) — Fig. 8A".into(),
+                    x_label: "time (s)".into(),
+                    y_label: "α (deg)".into(),
+                    series: vec![
+                        Series::new("command", t.clone(), col(tr, "alpha_cmd_deg"), Mark::Dashed),
+                        Series::new("measured", t.clone(), col(tr, "alpha_meas_deg"), Mark::Line),
+                        Series::new("modelled", t.clone(), col(tr, "alpha_model_deg"), Mark::Line),
+                    ],
+                },
+                Panel {
+                    title: "change of angle ΔA and change of model error ΔE — Fig. 8B".into(),
+                    x_label: "time (s)".into(),
+                    y_label: "Δα (deg)".into(),
+                    series: vec![Series::new("ΔA", t.clone(), da, Mark::Line), Series::new("ΔE", t.clone(), de, Mark::Line)],
+                },
+                Panel {
+                    title: "load estimates — Fig. 9A".into(),
+                    x_label: "time (s)".into(),
+                    y_label: "mass (kg)".into(),
+                    series: vec![
+                        Series::new("true payload", t.clone(), col(tr, "payload_kg"), Mark::Dashed),
+                        Series::new("ΔA", t.clone(), col(tr, "delta_a_kg"), Mark::Line),
+                        Series::new("ΔE", t.clone(), col(tr, "delta_e_kg"), Mark::Line),
+                        Series::new("direct (Eq. 11)", t, col(tr, "direct_kg"), Mark::Line),
+                    ],
+                },
+            ],
+        )?;
+        let cats: Vec<String> = ["ΔA", "ΔE", "direct"].iter().map(|c| c.to_string()).collect();
+        let groups: Vec<BarGroup> = run
+            .results
+            .iter()
+            .map(|r| BarGroup {
+                label: format!("softpneu, {} kg", r.mass_kg),
+                values: vec![pct(r.delta_a_error()), pct(r.delta_e_error()), pct(r.direct_error())],
+            })
+            .collect();
+        plot::bars(
+            &dir.join("fig_extensa_estimator_errors.png"),
+            "load-estimation error by estimator — Fig. 9B",
+            "error (%)",
+            &cats,
+            &groups,
+            Some(("paper, 0.92 kg", &[60.0, 20.0, f64::NAN])),
+        )?;
+        sections.push(s);
+    }
+
+    let sweep_section = |name: &'static str,
+                         title: &str,
+                         xkey: &str,
+                         xunit: &'static str,
+                         xs: &[f64],
+                         res: &[Vec<ex::EstimateResult>],
+                         file: &str|
+     -> Result<Section> {
+        let mut s = Section::new("extensa", name, title);
+        let stat = |f: &dyn Fn(&ex::EstimateResult) -> f64| -> Vec<f64> {
+            res.iter().map(|rs| mean_std(&rs.iter().map(f).collect::<Vec<_>>()).0).collect()
+        };
+        let a = stat(&|r| pct(r.delta_a_error()));
+        let e = stat(&|r| pct(r.delta_e_error()));
+        let akg = stat(&|r| r.delta_a_kg);
+        let ekg = stat(&|r| r.delta_e_kg);
+        for (k, x) in xs.iter().enumerate() {
+            s.rows.push(row(
+                &format!("delta_a_error_pct_at_{}", fmt_key(*x)),
+                &format!("ΔA error at {} {xunit}", short(*x)),
+                "%",
+                None,
+                a[k],
+            ));
+            s.rows.push(row(
+                &format!("delta_e_error_pct_at_{}", fmt_key(*x)),
+                &format!("ΔE error at {} {xunit}", short(*x)),
+                "%",
+                None,
+                e[k],
+            ));
+        }
+        s.arrays = vec![
+            (xkey.to_string(), xs.to_vec()),
+            ("delta_a_error_pct".into(), a.clone()),
+            ("delta_e_error_pct".into(), e.clone()),
+            ("delta_a_kg".into(), akg.clone()),
+            ("delta_e_kg".into(), ekg.clone()),
+        ];
+        s.note = format!("Not in the papers. Mean over {} seed(s) per point.", plan.sweep_seeds);
+        let trace = Trace {
+            columns: vec![xkey.into(), "delta_a_error_pct".into(), "delta_e_error_pct".into(), "delta_a_kg".into(), "delta_e_kg".into()],
+            rows: (0..xs.len()).map(|k| vec![xs[k], a[k], e[k], akg[k], ekg[k]]).collect(),
+        };
+        write_csv(&dir.join(format!("{file}.csv")), &trace)?;
+        plot::lines(
+            &dir.join(format!("fig_{file}.png")),
+            &[Panel {
+                title: title.into(),
+                x_label: format!("{} ({xunit})", xkey.split('_').next().unwrap_or(xkey)),
+                y_label: "estimation error (%)".into(),
+                series: vec![
+                    Series::new("ΔA", xs.to_vec(), a.clone(), Mark::Line),
+                    Series::new("ΔA", xs.to_vec(), a, Mark::Points),
+                    Series::new("ΔE", xs.to_vec(), e.clone(), Mark::Line),
+                    Series::new("ΔE", xs.to_vec(), e, Mark::Points),
+                ],
+            }],
+        )?;
+        Ok(s)
+    };
+    if let Some(res) = dz? {
+        let s = sweep_section(
+            "deadzone_sweep",
+            "ExtenSA: estimation error against the deadzone width (0.92 kg)",
+            "deadzone_kpa",
+            "kPa",
+            &plan.deadzones_kpa,
+            &res,
+            "extensa_deadzone_sweep",
+        )?;
+        let gap = |k: usize| {
+            let (a, e) = (
+                mean_std(&res[k].iter().map(|r| r.delta_a_kg).collect::<Vec<_>>()).0,
+                mean_std(&res[k].iter().map(|r| r.delta_e_kg).collect::<Vec<_>>()).0,
+            );
+            (e - a).abs() / e.abs().max(1e-9)
+        };
+        let at = |v: f64| plan.deadzones_kpa.iter().position(|d| (*d - v).abs() < 1e-9);
+        if let (Some(z), Some(two)) = (at(0.0), at(2.0)) {
+            checks.push(Check {
+                key: "estimators_agree_without_deadzone",
+                claim: "ExtenSA: ΔA and ΔE come together as the deadzone goes to 0 (their gap at 0 kPa is under half that at 2 kPa)",
+                holds: gap(z) < 0.5 * gap(two),
+            });
+        }
+        checks.push(Check {
+            key: "estimates_positive_deadzone_sweep",
+            claim: "ExtenSA: ΔA and ΔE are never negative under load (deadzone sweep)",
+            holds: res.iter().flatten().all(|r| r.delta_a_kg > 0.0 && r.delta_e_kg > 0.0),
+        });
+        sections.push(s);
+    }
+    if let Some(res) = pl? {
+        let s = sweep_section(
+            "payload_sweep",
+            "ExtenSA: estimation error against the payload (2 kPa deadzone)",
+            "payload_kg",
+            "kg",
+            &plan.payloads_kg,
+            &res,
+            "extensa_payload_sweep",
+        )?;
+        checks.push(Check {
+            key: "estimates_positive_payload_sweep",
+            claim: "ExtenSA: ΔA and ΔE are never negative under load (payload sweep)",
+            holds: res.iter().flatten().all(|r| r.delta_a_kg > 0.0 && r.delta_e_kg > 0.0),
+        });
+        sections.push(s);
+    }
+    Ok((sections, checks))
+}
+
+/// Breaks a wrapped angle's line where it jumps by more than 180° (a NaN gap instead of a
+/// vertical stroke across the panel).
+fn break_wraps(y: &mut [f64]) {
+    for k in (1..y.len()).rev() {
+        if (y[k] - y[k - 1]).abs() > 180.0 {
+            y[k] = f64::NAN;
+        }
+    }
+}
+
+/// A number rounded to 3 decimals, without trailing zeros: 0.6000000000000001 → "0.6".
+fn short(x: f64) -> String {
+    format!("{}", (x * 1000.0).round() / 1000.0)
+}
+
+/// A number as a JSON-key fragment: 0.5 → "0_5", 2 → "2".
+fn fmt_key(x: f64) -> String {
+    short(x).replace('.', "_")
+}
+
+// ---------------------------------------------------------------- BHA
+
+fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
+    if !wanted(opts, "bha") {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let ov = &opts.bha_set;
+    let seed = opts.seed;
+    let sink = bar.sink();
+    let dir = &opts.out;
+    let (mut sections, mut checks) = (Vec::new(), Vec::new());
+
+    // Data collection (§V-A).
+    let t0 = Instant::now();
+    let mut cov = ov.clone();
+    cov.extend(plan.collect.iter().cloned());
+    let samples = bx::collection(seed, &cov, &sink)?;
+    bar.done(&format!("BHA data collection ({} samples)", samples.len()), t0);
+    write_csv(&dir.join("bha_collection.csv"), &softpneu::program::samples_trace(&samples))?;
+    let parsed = ov.iter().map(|o| softpneu::scenario::parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
+    let reference = softpneu::Model::new(softpneu::Scenario::builtin("bha", &parsed)?)?;
+    let segments = reference.chambers() / 3;
+    let mut s = Section::new("bha", "collection", "BHA: data collection (§V-A, Table I)");
+    let table1 = [(0.17, 0.32), (0.16, 0.33), (0.16, 0.32)];
+    for seg in 0..segments {
+        let ls: Vec<f64> = samples.iter().filter(|x| x.segment == seg).flat_map(|x| x.length_m).collect();
+        let lo = ls.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = ls.iter().cloned().fold(0.0, f64::max);
+        let p = table1.get(seg).copied();
+        s.rows.push(row(
+            &format!("segment{}_length_min_m", seg + 1),
+            &format!("segment {} shortest chamber length", seg + 1),
+            "m",
+            p.map(|p| p.0),
+            lo,
+        ));
+        s.rows.push(row(
+            &format!("segment{}_length_max_m", seg + 1),
+            &format!("segment {} longest chamber length", seg + 1),
+            "m",
+            p.map(|p| p.1),
+            hi,
+        ));
+    }
+    s.rows.push(row("samples", "equilibrium samples (all segments)", "", Some(1875.0), samples.len() as f64));
+    sections.push(s);
+
+    // Table II.
+    let t0 = Instant::now();
+    let (cv, fitted) = rayon::join(
+        || bx::table2(&samples, &reference),
+        || rayon::join(|| bx::fit(&samples, &reference, ModelKind::Linear), || bx::fit(&samples, &reference, ModelKind::Celm)),
+    );
+    let cv = cv?;
+    let (lm, celm) = (fitted.0?, fitted.1?);
+    bar.done("BHA cross-validation (Table II) and model fits", t0);
+    let paper2 = [
+        [48.9, 0.8, 52.7, 4.8, 27.8, 1.7, 36.5, 7.6],
+        [74.9, 3.1, 83.0, 13.9, 46.0, 2.9, 61.7, 11.0],
+        [74.7, 0.6, 78.4, 5.2, 41.4, 1.6, 54.6, 5.3],
+    ];
+    let mut s = Section::new("bha", "table2", "BHA: 5-fold cross-validated inverse-equilibrium errors, Eq. 6 (Table II)");
+    let mut t2 = Trace {
+        columns: [
+            "segment",
+            "lm_train_mbar",
+            "lm_train_sd_mbar",
+            "lm_test_mbar",
+            "lm_test_sd_mbar",
+            "celm_train_mbar",
+            "celm_train_sd_mbar",
+            "celm_test_mbar",
+            "celm_test_sd_mbar",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    for r in &cv {
+        let p = paper2.get(r.segment - 1);
+        let g = r.segment;
+        let names = [
+            "lm_train_mbar",
+            "lm_train_sd_mbar",
+            "lm_test_mbar",
+            "lm_test_sd_mbar",
+            "celm_train_mbar",
+            "celm_train_sd_mbar",
+            "celm_test_mbar",
+            "celm_test_sd_mbar",
+        ];
+        let vals = [r.lm, r.celm].concat();
+        for (k, name) in names.iter().enumerate() {
+            let what = format!(
+                "segment {g}: {} {} error{}",
+                if k < 4 { "LM" } else { "CELM" },
+                if k % 4 < 2 { "train" } else { "test" },
+                if k % 2 == 1 { " (std over folds)" } else { "" }
+            );
+            s.rows.push(row(&format!("segment{g}_{name}"), &what, "mbar", p.map(|p| p[k]), vals[k]));
+        }
+        let mut line = vec![g as f64];
+        line.extend_from_slice(&vals);
+        t2.rows.push(line);
+    }
+    s.note = format!("Folds: one per collection trial ({}).", samples.iter().map(|s| s.trial).max().map_or(0, |t| t + 1));
+    write_csv(&dir.join("bha_table2.csv"), &t2)?;
+    checks.push(Check {
+        key: "celm_beats_lm_every_segment",
+        claim: "BHA: the constrained ELM has a lower cross-validated test error than the linear model on every segment",
+        holds: cv.iter().all(|r| r.celm[2] < r.lm[2]),
+    });
+    let cats: Vec<String> = cv.iter().map(|r| format!("segment {}", r.segment)).collect();
+    plot::bars(
+        &dir.join("fig_bha_table2.png"),
+        "cross-validated test error (Eq. 6) — Table II",
+        "error (mbar)",
+        &cats,
+        &[
+            BarGroup { label: "LM, softpneu".into(), values: cv.iter().map(|r| r.lm[2]).collect() },
+            BarGroup {
+                label: "LM, paper".into(),
+                values: cv.iter().map(|r| paper2.get(r.segment - 1).map_or(f64::NAN, |p| p[2])).collect(),
+            },
+            BarGroup { label: "CELM, softpneu".into(), values: cv.iter().map(|r| r.celm[2]).collect() },
+            BarGroup {
+                label: "CELM, paper".into(),
+                values: cv.iter().map(|r| paper2.get(r.segment - 1).map_or(f64::NAN, |p| p[6])).collect(),
+            },
+        ],
+        None,
+    )?;
+    sections.push(s);
+
+    // Fig. 5, and the resting errors (threshold T), in parallel.
+    let t0 = Instant::now();
+    let (conv, rest) = rayon::join(
+        || bx::convergence(&plan.convergence, &lm, &celm, seed + 10, ov, &sink),
+        || bx::resting_errors(&celm, plan.resting_postures, plan.resting_settle_s, seed + 20, ov, &sink),
+    );
+    let (conv, rest) = (conv?, rest?);
+    bar.done("BHA convergence (Fig. 5) and resting postures (§VI-A)", t0);
+    let c = &plan.convergence;
+    let mut s = Section::new(
+        "bha",
+        "convergence",
+        format!(
+            "BHA: convergence time of the length controller, {} postures × {} runs, t_end {} s (Fig. 5)",
+            c.postures, c.repetitions, c.t_end_s
+        ),
+    );
+    for (e, eps) in conv.eps_m.iter().enumerate() {
+        let cm = (eps * 1e5).round() / 1e3;
+        for (k, name) in CONTROLLERS.iter().enumerate() {
+            let label = ["PID alone", "LM + PID", "CELM + PID"][k];
+            s.rows.push(row(
+                &format!("{name}_mean_s_at_{}cm", fmt_key(cm)),
+                &format!("{label}, ε = {cm} cm: mean time"),
+                "s",
+                None,
+                conv.mean_s(k, e),
+            ));
+            s.rows.push(row(
+                &format!("{name}_converged_at_{}cm", fmt_key(cm)),
+                &format!("{label}, ε = {cm} cm: runs converged"),
+                "",
+                None,
+                conv.converged[k][e] as f64,
+            ));
+        }
+        let paper = if (cm - 0.35).abs() < 1e-9 { Some(82.22) } else { None };
+        s.rows.push(row(
+            &format!("celm_faster_pct_at_{}cm", fmt_key(cm)),
+            &format!("CELM faster than LM, ε = {cm} cm"),
+            "% of runs",
+            paper,
+            conv.celm_faster_pct[e],
+        ));
+    }
+    let overall = mean_std(&conv.celm_faster_pct).0;
+    s.rows.push(row("celm_faster_pct", "CELM faster than LM, all tube sizes", "% of runs", Some(68.25), overall));
+    s.arrays = vec![("eps_m".into(), conv.eps_m.clone())];
+    for (k, name) in CONTROLLERS.iter().enumerate() {
+        s.arrays.push((format!("{name}_mean_s"), (0..conv.eps_m.len()).map(|e| conv.mean_s(k, e)).collect()));
+    }
+    s.note = "Runs that never settle count as t_end. The paper gives Fig. 5 as a plot; its percentages are quoted.".into();
+    let mut runs = Trace { columns: vec!["controller".into(), "eps_m".into(), "run".into(), "time_s".into()], rows: vec![] };
+    for k in 0..3 {
+        for (e, eps) in conv.eps_m.iter().enumerate() {
+            for (r, t) in conv.times_s[k][e].iter().enumerate() {
+                runs.rows.push(vec![k as f64, *eps, r as f64, *t]);
+            }
+        }
+    }
+    write_csv(&dir.join("bha_convergence_runs.csv"), &runs)?;
+    write_csv(&dir.join("bha_convergence_trace.csv"), &conv.trace)?;
+    let over_tubes = |k: usize| mean_std(&(0..conv.eps_m.len()).map(|e| conv.mean_s(k, e)).collect::<Vec<_>>()).0;
+    let faster = over_tubes(1) < over_tubes(0) && over_tubes(2) < over_tubes(0);
+    checks.push(Check {
+        key: "ff_pid_faster_than_pid",
+        claim: "BHA: feed-forward + PID (LM and CELM) converges faster than the PID alone (mean over the tube sizes)",
+        holds: faster,
+    });
+    let eps_cm: Vec<f64> = conv.eps_m.iter().map(|e| e * 100.0).collect();
+    let ct = &conv.trace;
+    let tt = col(ct, "time_s");
+    plot::lines(
+        &dir.join("fig_bha_convergence.png"),
+        &[
+            Panel {
+                title: "mean convergence time against tube size — Fig. 5".into(),
+                x_label: "tube size ε (cm)".into(),
+                y_label: "time (s)".into(),
+                series: ["PID alone (none)", "LM + PID", "CELM + PID"]
+                    .iter()
+                    .enumerate()
+                    .map(|(k, l)| Series::new(*l, eps_cm.clone(), (0..eps_cm.len()).map(|e| conv.mean_s(k, e)).collect(), Mark::Line))
+                    .collect(),
+            },
+            Panel {
+                title: "largest chamber-length error, first posture".into(),
+                x_label: "time (s)".into(),
+                y_label: "error (m)".into(),
+                series: vec![
+                    Series::new("PID alone", tt.clone(), col(ct, "error_none_m"), Mark::Line),
+                    Series::new("LM + PID", tt.clone(), col(ct, "error_lm_m"), Mark::Line),
+                    Series::new("CELM + PID", tt.clone(), col(ct, "error_celm_m"), Mark::Line),
+                    Series::new(
+                        "ε = 0.35 cm",
+                        vec![tt.first().copied().unwrap_or(0.0), tt.last().copied().unwrap_or(1.0)],
+                        vec![0.0035; 2],
+                        Mark::Dashed,
+                    ),
+                ],
+            },
+        ],
+    )?;
+    sections.push(s);
+
+    let mut s = Section::new(
+        "bha",
+        "threshold",
+        format!("BHA: resting model error of {} postures and the threshold T (§VI-A)", plan.resting_postures),
+    );
+    let [mean, sd, min, max] = rest.stats;
+    s.rows.push(row("resting_error_mean_mbar", "resting error ‖p − p̂(l)‖, mean", "mbar", Some(44.4), mean));
+    s.rows.push(row("resting_error_sd_mbar", "resting error, standard deviation", "mbar", Some(8.9), sd));
+    s.rows.push(row("resting_error_min_mbar", "resting error, minimum", "mbar", Some(29.1), min));
+    s.rows.push(row("resting_error_max_mbar", "resting error, maximum", "mbar", Some(58.7), max));
+    s.rows.push(row("threshold_mbar", "threshold T = mean + 2σ", "mbar", Some(60.0), rest.threshold_mbar));
+    s.arrays = vec![("resting_errors_mbar".into(), rest.errors_mbar.clone())];
+    s.note = "Per posture: the largest segment's error (what the compliant mode compares with T), CELM + PID, \
+              averaged over the last 2 s of the hold."
+        .into();
+    write_csv(
+        &dir.join("bha_resting_errors.csv"),
+        &Trace {
+            columns: vec!["posture".into(), "error_mbar".into()],
+            rows: rest.errors_mbar.iter().enumerate().map(|(k, e)| vec![k as f64, *e]).collect(),
+        },
+    )?;
+    let idx: Vec<f64> = (0..rest.errors_mbar.len()).map(|k| (k + 1) as f64).collect();
+    let ends = vec![1.0, idx.len().max(1) as f64];
+    plot::lines(
+        &dir.join("fig_bha_resting_errors.png"),
+        &[Panel {
+            title: "resting model error per posture and the threshold T".into(),
+            x_label: "posture".into(),
+            y_label: "error (mbar)".into(),
+            series: vec![
+                Series::new("resting error", idx, rest.errors_mbar.clone(), Mark::Points),
+                Series::new(
+                    format!("T = {:.1} mbar (mean + 2σ)", rest.threshold_mbar),
+                    ends.clone(),
+                    vec![rest.threshold_mbar; 2],
+                    Mark::Dashed,
+                ),
+                Series::new("paper's T = 60 mbar", ends, vec![60.0; 2], Mark::Dashed),
+            ],
+        }],
+    )?;
+    sections.push(s);
+
+    // Fig. 8: interaction, compliant (threshold T from the resting errors) and plain.
+    let t0 = Instant::now();
+    let (comp, plain) = rayon::join(
+        || bx::interaction(&celm, rest.threshold_mbar, plan.interaction_settle_s, 0.3, seed + 30, ov, &sink),
+        || bx::interaction(&celm, f64::INFINITY, plan.interaction_settle_s, 0.3, seed + 30, ov, &sink),
+    );
+    let (comp, plain) = (comp?, plain?);
+    bar.done("BHA interaction (Fig. 8)", t0);
+    let mut s = Section::new("bha", "interaction", "BHA: pushes at the tip, active compliant mode vs plain length control (Fig. 8)");
+    for (tag, run) in [("compliant", &comp), ("plain", &plain)] {
+        for (k, p) in run.pushes.iter().enumerate() {
+            let j = k + 1;
+            s.rows.push(row(&format!("{tag}_push{j}_moved_cm"), &format!("{tag}: push {j} moved the tip"), "cm", None, p.moved_cm));
+            s.rows.push(row(
+                &format!("{tag}_push{j}_kept_pct"),
+                &format!("{tag}: displacement kept until the next push/end"),
+                "%",
+                None,
+                p.kept_pct,
+            ));
+            s.rows.push(row(
+                &format!("{tag}_push{j}_drift_after_mm"),
+                &format!("{tag}: drift from 3 s after push {j} on"),
+                "mm",
+                None,
+                p.drift_after_mm,
+            ));
+        }
+        s.rows.push(row(&format!("{tag}_adapting_s"), &format!("{tag}: time with the set-point adapting"), "s", None, run.adapting_s));
+    }
+    s.note = "The paper shows Fig. 8 as a plot: the pushed posture becomes the new equilibrium and is held.".into();
+    write_csv(&dir.join("bha_interaction_compliant.csv"), &comp.trace)?;
+    write_csv(&dir.join("bha_interaction_plain.csv"), &plain.trace)?;
+    // Yields: each push moves the compliant arm at least twice as far as the plain one; holds:
+    // at least 75 % of that displacement is still there at the next push (or the end).
+    let holds = !comp.pushes.is_empty()
+        && comp.pushes.len() == plain.pushes.len()
+        && comp.pushes.iter().zip(&plain.pushes).all(|(c, p)| c.moved_cm > 2.0 * p.moved_cm && c.kept_pct >= 75.0);
+    checks.push(Check {
+        key: "compliant_mode_holds_pushed_posture",
+        claim: "BHA: in the compliant mode a push reconfigures the arm (≥ 2× the plain controller's deflection), which then holds the new posture (≥ 75 % kept)",
+        holds,
+    });
+    let disp = |tr: &Trace| -> Vec<f64> {
+        let (x, y, z) = (col(tr, "tip_x_m"), col(tr, "tip_y_m"), col(tr, "tip_z_m"));
+        (0..x.len()).map(|k| 100.0 * ((x[k] - x[0]).powi(2) + (y[k] - y[0]).powi(2) + (z[k] - z[0]).powi(2)).sqrt()).collect()
+    };
+    let ti = col(&comp.trace, "time_s");
+    plot::lines(
+        &dir.join("fig_bha_interaction.png"),
+        &[
+            Panel {
+                title: "tip displacement from the held posture under two pushes — Fig. 8".into(),
+                x_label: "time (s)".into(),
+                y_label: "displacement (cm)".into(),
+                series: vec![
+                    Series::new("compliant mode", ti.clone(), disp(&comp.trace), Mark::Line),
+                    Series::new("plain length control", col(&plain.trace, "time_s"), disp(&plain.trace), Mark::Line),
+                    Series::new("push force (N)", ti.clone(), col(&comp.trace, "push_force_n"), Mark::Dashed),
+                ],
+            },
+            Panel {
+                title: "model error ‖p − p̂(l)‖ of the compliant run and the threshold T".into(),
+                x_label: "time (s)".into(),
+                y_label: "error (mbar)".into(),
+                series: vec![
+                    Series::new("largest segment error", ti.clone(), col(&comp.trace, "model_error_mbar"), Mark::Line),
+                    Series::new("T", ti, col(&comp.trace, "threshold_mbar"), Mark::Dashed),
+                ],
+            },
+        ],
+    )?;
+    sections.push(s);
+    Ok((sections, checks))
+}

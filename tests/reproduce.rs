@@ -1,0 +1,171 @@
+//! `softpneu reproduce`: the reduced run writes every figure, trace and summary key, the papers'
+//! claims hold on it, it is deterministic, and its numbers come from the simulation (a changed
+//! scenario parameter moves them).
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+fn reproduce(out: &Path, extra: &[&str]) -> Value {
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["reproduce", "--quick", "--quiet", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn num(v: &Value, path: &str) -> f64 {
+    let mut cur = v;
+    for k in path.split('.') {
+        cur = cur.get(k).unwrap_or_else(|| panic!("summary.json has no `{path}` (missing `{k}`)"));
+    }
+    cur.as_f64().unwrap_or_else(|| panic!("`{path}` = {cur} is not a number"))
+}
+
+/// The keys docs/reproduction.md documents, each a finite number in the quick run.
+const KEYS: [&str; 22] = [
+    "extensa.tracking.rmse_alpha_deg",
+    "extensa.tracking.rmse_beta_deg",
+    "extensa.tracking.rmse_length_mm",
+    "extensa.sinusoid.delta_a_error_pct_05kg",
+    "extensa.sinusoid.delta_a_error_pct_09kg",
+    "extensa.static_load.alpha_free_deg",
+    "extensa.static_load.model_alpha_free_deg",
+    "extensa.static_load.alpha_loaded_deg",
+    "extensa.static_load.delta_a_error_pct",
+    "extensa.static_load.delta_e_error_pct",
+    "extensa.static_load.direct_error_pct",
+    "extensa.deadzone_sweep.delta_a_error_pct_at_2",
+    "extensa.payload_sweep.delta_e_error_pct_at_1",
+    "bha.collection.segment1_length_min_m",
+    "bha.table2.segment1_lm_test_mbar",
+    "bha.table2.segment3_celm_test_mbar",
+    "bha.convergence.celm_mean_s_at_1cm",
+    "bha.convergence.celm_faster_pct",
+    "bha.threshold.resting_error_mean_mbar",
+    "bha.threshold.threshold_mbar",
+    "bha.interaction.compliant_push1_moved_cm",
+    "bha.interaction.plain_push1_kept_pct",
+];
+
+#[test]
+fn quick_run_writes_everything_and_the_papers_claims_hold() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = reproduce(dir.path(), &[]);
+    for k in KEYS {
+        assert!(num(&s, k).is_finite(), "{k}");
+    }
+    assert_eq!(num(&s, "paper.extensa.static_load.delta_a_error_pct"), 60.0);
+    assert_eq!(num(&s, "paper.bha.threshold.threshold_mbar"), 60.0);
+    let checks = s["checks"].as_object().unwrap();
+    assert!(checks.len() >= 8);
+    for (k, v) in checks {
+        assert_eq!(v, &Value::Bool(true), "the papers' claim `{k}` fails on the quick run");
+    }
+    let sweep = s["extensa"]["deadzone_sweep"]["deadzone_kpa"].as_array().unwrap();
+    assert_eq!(sweep.len(), s["extensa"]["deadzone_sweep"]["delta_e_error_pct"].as_array().unwrap().len());
+    for f in [
+        "fig_extensa_tracking.png",
+        "fig_extensa_sinusoid.png",
+        "fig_extensa_static_load.png",
+        "fig_extensa_estimator_errors.png",
+        "fig_extensa_deadzone_sweep.png",
+        "fig_extensa_payload_sweep.png",
+        "fig_bha_table2.png",
+        "fig_bha_convergence.png",
+        "fig_bha_resting_errors.png",
+        "fig_bha_interaction.png",
+    ] {
+        let bytes = std::fs::read(dir.path().join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(&bytes[..4], b"\x89PNG", "{f}");
+    }
+    for f in [
+        "extensa_tracking.csv",
+        "extensa_sinusoid_05kg.csv",
+        "extensa_sinusoid_09kg.csv",
+        "extensa_static_load.csv",
+        "extensa_deadzone_sweep.csv",
+        "extensa_payload_sweep.csv",
+        "bha_collection.csv",
+        "bha_table2.csv",
+        "bha_convergence_runs.csv",
+        "bha_convergence_trace.csv",
+        "bha_resting_errors.csv",
+        "bha_interaction_compliant.csv",
+        "bha_interaction_plain.csv",
+    ] {
+        let text = std::fs::read_to_string(dir.path().join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let mut lines = text.lines();
+        let width = lines.next().unwrap().split(',').count();
+        let rows: Vec<&str> = lines.collect();
+        assert!(!rows.is_empty(), "{f} has rows");
+        assert!(rows.iter().all(|r| r.split(',').count() == width), "{f}: ragged rows");
+    }
+    let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(report.contains("| quantity | paper | softpneu |") && report.contains("`extensa.static_load.delta_e_error_pct`"));
+
+    // Deterministic: the same invocation gives the same numbers.
+    let dir2 = tempfile::tempdir().unwrap();
+    let mut again = reproduce(dir2.path(), &[]);
+    let mut first = s.clone();
+    first.as_object_mut().unwrap().remove("wall_s");
+    again.as_object_mut().unwrap().remove("wall_s");
+    assert_eq!(first, again, "two runs differ");
+}
+
+/// Every number comes from a simulation run in the invocation: changing a scenario parameter
+/// of either robot moves the numbers of that robot's experiments.
+#[test]
+fn a_changed_scenario_parameter_moves_the_numbers() {
+    let base_dir = tempfile::tempdir().unwrap();
+    let base = reproduce(base_dir.path(), &["--only", "static-load", "--only", "bha"]);
+    let dir = tempfile::tempdir().unwrap();
+    let changed = reproduce(
+        dir.path(),
+        &[
+            "--only",
+            "static-load",
+            "--only",
+            "bha",
+            "--extensa-set",
+            "arm.stiffness_compression_n_m=700",
+            "--bha-set",
+            "cable_sensor.noise_std_mm=3",
+        ],
+    );
+    for k in [
+        "extensa.static_load.alpha_free_deg",
+        "extensa.static_load.delta_a_kg",
+        "bha.table2.segment1_celm_test_mbar",
+        "bha.threshold.threshold_mbar",
+    ] {
+        let (a, b) = (num(&base, k), num(&changed, k));
+        println!("{k}: {a} → {b}");
+        assert!((a - b).abs() > 1e-6 * a.abs().max(1.0), "{k} did not move ({a} → {b})");
+    }
+    assert_eq!(changed["extensa_overrides"][0], "arm.stiffness_compression_n_m=700");
+    assert!(changed.get("extensa").unwrap().get("tracking").is_none(), "--only skips the other experiments");
+}
+
+#[test]
+fn unknown_experiment_and_bad_override_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["reproduce", "--quick", "--quiet", "--only", "fig99", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("fig99") && err.contains("static-load"), "{err}");
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["reproduce", "--quick", "--quiet", "--only", "static-load", "--extensa-set", "controller.deadzone_kpa=-3", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("controller.deadzone_kpa") && err.contains("-3"), "{err}");
+}

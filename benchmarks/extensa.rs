@@ -1,9 +1,12 @@
-//! Criterion benches of the arm twins: one ExtenSA env step (10 ms control period, 20 substeps
-//! of 0.5 ms: pneumatics, mechanics and sensors coupled), reset, batched steps, and one BHA step.
+//! Criterion benches of the arm twins: one physics substep (0.5 ms: pneumatics, mechanics and
+//! sensors coupled), one ExtenSA env step (10 ms control period, 20 substeps), scenario load,
+//! reset, batched steps for N = 1 … 4096 on 1 and 2 threads, and one BHA env step.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use softpneu::env::{BatchEnv, Env, Info};
-use softpneu::{Model, Scenario};
+use softpneu::scenario::parse_override;
+use softpneu::sim::advance;
+use softpneu::{Action, Model, Scenario};
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::Arc;
@@ -33,6 +36,24 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("reset", |b| b.iter(|| env.reset(black_box(Some(3))).unwrap()));
+    g.bench_function("model_reset", |b| b.iter(|| m.reset(black_box(3), 0).unwrap()));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa_hold.toml");
+    g.bench_function("scenario_load_and_model_build", |b| b.iter(|| Model::new(Scenario::from_file(black_box(&path)).unwrap()).unwrap()));
+    // One physics substep: the rig with a control period of one 0.5 ms substep, advanced
+    // without building the observation (action applied, one Heun substep of gas and arm, sensors).
+    let sub = Model::new(
+        Scenario::load(
+            Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa.toml")),
+            &[parse_override("sim.control_period_s=0.0005").unwrap()],
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let mut st = sub.reset(0, 0).unwrap();
+    for _ in 0..6000 {
+        advance(&sub, &mut st, &Action::Pressure(&action)).unwrap();
+    }
+    g.bench_function("substep_0_5ms", |b| b.iter(|| advance(&sub, black_box(&mut st), &Action::Pressure(black_box(&action))).unwrap()));
     g.finish();
 
     // The BHA on the same machinery: 9 proportional valves, 3 segments × 3 chambers, 1 ms substep.
@@ -51,7 +72,7 @@ fn bench(c: &mut Criterion) {
     });
 
     let mut g = c.benchmark_group("extensa_batch");
-    for &n in &[1usize, 64, 1024] {
+    for &n in &[1usize, 16, 256, 1024, 4096] {
         for &threads in &[1usize, 2] {
             let mut batch = BatchEnv::new(m.clone(), n, Some(threads)).unwrap();
             let mut obs = vec![0.0f32; n * batch.obs_len()];

@@ -60,6 +60,9 @@ fn ideal_regulation_agrees_with_eq5() {
         "tube.length_m=0",
         "pressure_sensor.noise_std_kpa=0",
         "pressure_sensor.quantum_kpa=0",
+        // Eq. 5 is elastic: the hysteresis band (tested on its own below) is switched off here.
+        "arm.slip_force_small_n=0",
+        "arm.slip_force_large_n=0",
     ];
     let m = extensa(&[&ideal[..], &NO_SPREAD[..]].concat());
     let truth = PaperModel::new(&PaperModelParams { stiffness_n_m: 540.0, ..PaperModelParams::default() }, 6);
@@ -84,7 +87,7 @@ fn ideal_regulation_agrees_with_eq5() {
         assert!(db.abs() < 0.5, "β differs by {db:.2}°");
         worst = worst.max(da.abs());
     }
-    assert!(worst < 3.0, "α differs from Eq. 5 by up to {worst:.2}° (band: hysteresis ±≈1°, gravity sag ≈ 1–2°)");
+    assert!(worst < 3.0, "α differs from Eq. 5 by up to {worst:.2}° (gravity sag ≈ 1–2°, creep)");
 }
 
 struct StaticLoad {

@@ -103,9 +103,9 @@ crate::param_table! {
         /// Hysteresis: stiffness of each of the two Maxwell-slip elements (whole bellows).
         slip_stiffness_n_m: f64 = 250.0, range = [0.0, 1e6], unit = "N/m";
         /// Hysteresis: slip force of the first element.
-        slip_force_small_n: f64 = 0.2, range = [0.0, 1e4], unit = "N";
+        slip_force_small_n: f64 = 0.7, range = [0.0, 1e4], unit = "N";
         /// Hysteresis: slip force of the second element.
-        slip_force_large_n: f64 = 0.6, range = [0.0, 1e4], unit = "N";
+        slip_force_large_n: f64 = 2.0, range = [0.0, 1e4], unit = "N";
         /// Material drift: largest relative softening that use accumulates (0 disables drift).
         drift_softening: f64 = 0.0, range = [0.0, 0.5];
         /// Material drift: segment travel (Σ|dλ|) over which the softening approaches its maximum.

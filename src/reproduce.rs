@@ -966,7 +966,7 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
         format!("BHA: resting model error of {} postures and the threshold T (§VI-A)", plan.resting_postures),
     );
     let [mean, sd, min, max] = rest.stats;
-    s.rows.push(row("resting_error_mean_mbar", "resting error ‖p − p̂(l)‖, mean", "mbar", Some(44.4), mean));
+    s.rows.push(row("resting_error_mean_mbar", "resting error |p − p̂(l)| (Eq. 6 term), mean", "mbar", Some(44.4), mean));
     s.rows.push(row("resting_error_sd_mbar", "resting error, standard deviation", "mbar", Some(8.9), sd));
     s.rows.push(row("resting_error_min_mbar", "resting error, minimum", "mbar", Some(29.1), min));
     s.rows.push(row("resting_error_max_mbar", "resting error, maximum", "mbar", Some(58.7), max));
@@ -1019,7 +1019,7 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
             s.rows.push(row(&format!("{tag}_push{j}_moved_cm"), &format!("{tag}: push {j} moved the tip"), "cm", None, p.moved_cm));
             s.rows.push(row(
                 &format!("{tag}_push{j}_kept_pct"),
-                &format!("{tag}: displacement kept until the next push/end"),
+                &format!("{tag}: push {j} displacement kept until the next push/end"),
                 "%",
                 None,
                 p.kept_pct,

@@ -169,3 +169,49 @@ fn unknown_experiment_and_bad_override_are_clear_errors() {
     let err = String::from_utf8_lossy(&res.stderr);
     assert!(!res.status.success() && err.contains("controller.deadzone_kpa") && err.contains("-3"), "{err}");
 }
+
+/// Matches a key against a documented pattern: `{a,b,}` alternatives, `<k>` digits, `<x>`
+/// digits and underscores.
+fn matches(pattern: &str, key: &str) -> bool {
+    if let Some(rest) = pattern.strip_prefix('{') {
+        let close = rest.find('}').expect("closed alternative");
+        return rest[..close].split(',').any(|alt| matches(&format!("{alt}{}", &rest[close + 1..]), key));
+    }
+    for (token, allowed) in [("<k>", "0123456789"), ("<x>", "0123456789_")] {
+        if let Some(rest) = pattern.strip_prefix(token) {
+            let run = key.chars().take_while(|c| allowed.contains(*c)).count();
+            return (1..=run).any(|n| matches(rest, &key[n..]));
+        }
+    }
+    match (pattern.chars().next(), key.chars().next()) {
+        (None, None) => true,
+        (Some(p), Some(k)) if p == k => matches(&pattern[p.len_utf8()..], &key[k.len_utf8()..]),
+        _ => false,
+    }
+}
+
+/// docs/reproduction.md documents every key of `summary.json` under `extensa` and `bha`, and
+/// every documented pattern is used.
+#[test]
+fn docs_document_every_summary_key() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/reproduction.md")).unwrap();
+    let block = doc.split("```text\n").find(|b| b.starts_with("extensa.tracking")).expect("the key block").split("```").next().unwrap();
+    let patterns: Vec<&str> = block.lines().filter(|l| !l.is_empty()).collect();
+    assert!(matches("a{b,}<k>_{x,y}<x>cm", "a3_y0_35cm") && matches("a{b,}", "a") && !matches("a<k>", "a"));
+    let dir = tempfile::tempdir().unwrap();
+    let s = reproduce(dir.path(), &[]);
+    let mut used = vec![false; patterns.len()];
+    for robot in ["extensa", "bha"] {
+        for (exp, obj) in s[robot].as_object().unwrap() {
+            for key in obj.as_object().unwrap().keys() {
+                let full = format!("{robot}.{exp}.{key}");
+                let hit = patterns.iter().position(|p| matches(p, &full));
+                assert!(hit.is_some(), "summary key `{full}` is not documented in docs/reproduction.md");
+                used[hit.unwrap()] = true;
+            }
+        }
+    }
+    for (p, u) in patterns.iter().zip(used) {
+        assert!(u, "documented pattern `{p}` matches no key of the run");
+    }
+}

@@ -50,3 +50,59 @@ def test_bha_models_and_metrics():
     assert baselines.threshold_from_resting_errors([40.0, 50.0]) == pytest.approx(55.0)
     with pytest.raises(Exception, match="kind"):
         baselines.InverseEquilibriumModel.fit("spline", lengths, pressures)
+
+
+def _collect(env, levels=3, hold_steps=600, trials=2):
+    """A small version of the paper's protocol: every segment through a grid of pressures at once."""
+    space = env.unwrapped.physical_action_space
+    grid = [(a, b, c) for a in range(levels) for b in range(levels) for c in range(levels)]
+    data = {s: ([], [], []) for s in range(3)}
+    env.reset(seed=0)
+    for trial in range(trials):
+        for a, b, c in grid if trial % 2 == 0 else grid[::-1]:
+            frac = np.tile(np.array([a, b, c]) / (levels - 1), 3)
+            sp = space.low + frac * (space.high - space.low)
+            for _ in range(hold_steps):
+                obs, *_ = env.step(sp)
+            for s in range(3):
+                data[s][0].append(obs[3 * s : 3 * s + 3])
+                data[s][1].append(sp[3 * s : 3 * s + 3] * 10.0)
+                data[s][2].append(trial)
+    return data, space
+
+
+def test_bha_length_and_compliant_controllers():
+    env = gym.make("softpneu/BHA-Reach-v0", normalize_actions=False, scenario={"task.episode_s": 1000.0})
+    data, space = _collect(env)
+    models = [
+        baselines.InverseEquilibriumModel.fit(
+            "celm", np.array(data[s][0], dtype=float), np.array(data[s][1]), p_max_mbar=float(space.high[3 * s]) * 10
+        )
+        for s in range(3)
+    ]
+
+    def final_error(ctl_models):
+        obs, info = env.reset(seed=5)
+        target = info["target_chamber_length_m"].reshape(-1)
+        ctl = baselines.length_controller(env, ctl_models, target)
+        for _ in range(800):
+            obs, *_, info = env.step(ctl.act(obs[:9].astype(float).tolist(), 0.01))
+        return np.abs(info["chamber_length_m"].reshape(-1) - target).max()
+
+    with_ff, pid_only = final_error(models), final_error(None)
+    assert with_ff < pid_only, (with_ff, pid_only)
+    assert with_ff < 0.01
+
+    # The compliant mode: pressures far from the model's equilibrium move the target to the
+    # measured lengths; near it nothing changes.
+    lengths = [0.25] * 9
+    p_hat = np.concatenate([m.predict(np.array([lengths[:3]]))[0] for m in models]) / 10.0
+    comp = baselines.compliant_controller(env, models, 60.0, [0.22] * 9)
+    _, adapted = comp.act(lengths, p_hat.tolist(), 0.01)
+    assert not adapted and comp.target_m == [0.22] * 9
+    sp, adapted = comp.act(lengths, (p_hat + 30.0).tolist(), 0.01)
+    assert adapted and comp.target_m == lengths and sp.shape == (9,)
+    with pytest.raises(Exception, match="lengths_m"):
+        comp.act([0.25] * 8, p_hat.tolist(), 0.01)
+    with pytest.raises(Exception, match="threshold_mbar"):
+        baselines.compliant_controller(env, models, float("nan"), [0.22] * 9)

@@ -515,6 +515,8 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<baselines_py::PaperModel>()?;
     m.add_class::<baselines_py::LoadEstimator>()?;
     m.add_class::<baselines_py::InverseEquilibriumModel>()?;
+    m.add_class::<baselines_py::LengthController>()?;
+    m.add_class::<baselines_py::CompliantController>()?;
     m.add_function(wrap_pyfunction!(baselines_py::cross_validate, m)?)?;
     m.add_function(wrap_pyfunction!(baselines_py::convergence_time, m)?)?;
     m.add_function(wrap_pyfunction!(baselines_py::threshold_from_resting_errors, m)?)?;
@@ -873,6 +875,184 @@ mod baselines_py {
     enum Fitted {
         Linear(bha::LinearModel),
         Celm(bha::Celm),
+    }
+
+    impl Fitted {
+        fn shared(&self) -> std::sync::Arc<dyn InverseModel + Send + Sync> {
+            match self {
+                Fitted::Linear(m) => std::sync::Arc::new(m.clone()),
+                Fitted::Celm(m) => std::sync::Arc::new(m.clone()),
+            }
+        }
+    }
+
+    /// Checks a per-chamber vector's length and finiteness.
+    fn chambers(name: &str, v: &[f64], n: usize) -> softpneu::Result<()> {
+        if v.len() != n {
+            return Err(Error::ActionShape { expected: n, got: v.len(), layout: format!("{name}: one value per chamber") });
+        }
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::ActionNotFinite { index: k, name: name.into(), value: v[k] });
+        }
+        Ok(())
+    }
+
+    /// The BHA length controller of Fig. 2: feed-forward from one inverse equilibrium model per
+    /// segment (none: the PID alone) plus a low-gain PID on the chamber lengths; setpoints are
+    /// clipped to each chamber's range (kPa gauge).
+    #[pyclass(module = "softpneu._softpneu")]
+    pub struct LengthController {
+        inner: bha::FeedForwardPid,
+    }
+
+    fn length_controller(
+        models: Option<Vec<PyRef<'_, InverseEquilibriumModel>>>,
+        target_m: &[f64],
+        low_kpa: &[f64],
+        high_kpa: &[f64],
+        gains: [f64; 3],
+    ) -> softpneu::Result<bha::FeedForwardPid> {
+        let n = target_m.len();
+        chambers("target_m", target_m, n)?;
+        chambers("low_kpa", low_kpa, n)?;
+        chambers("high_kpa", high_kpa, n)?;
+        let models: Vec<_> = models.unwrap_or_default().iter().map(|m| m.inner.shared()).collect();
+        if !models.is_empty() && 3 * models.len() != n {
+            return Err(Error::ActionShape {
+                expected: n / 3,
+                got: models.len(),
+                layout: "models: one per segment of three chambers".into(),
+            });
+        }
+        Ok(bha::FeedForwardPid {
+            models,
+            pid: bha::Pid::new(n, gains[0], gains[1], gains[2]),
+            range_kpa: low_kpa.iter().zip(high_kpa).map(|(a, b)| (*a, *b)).collect(),
+            target_m: target_m.to_vec(),
+        })
+    }
+
+    #[pymethods]
+    impl LengthController {
+        /// `models`: one fitted model per segment, or None for the PID alone; `target_m`, `low_kpa`,
+        /// `high_kpa`: one value per chamber; gains in mbar per m (kp), per m·s (ki), m/s (kd).
+        #[new]
+        #[pyo3(signature = (models, target_m, low_kpa, high_kpa, kp = softpneu::experiments::bha::PID_KP, ki = softpneu::experiments::bha::PID_KI, kd = 0.0))]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            py: Python<'_>,
+            models: Option<Vec<PyRef<'_, InverseEquilibriumModel>>>,
+            target_m: Vec<f64>,
+            low_kpa: Vec<f64>,
+            high_kpa: Vec<f64>,
+            kp: f64,
+            ki: f64,
+            kd: f64,
+        ) -> PyResult<Self> {
+            let inner = guarded(py, || length_controller(models, &target_m, &low_kpa, &high_kpa, [kp, ki, kd]))?;
+            Ok(Self { inner })
+        }
+
+        /// Setpoints (kPa gauge, one per chamber) for measured lengths (m) over a step of `dt` s.
+        fn act<'py>(&mut self, py: Python<'py>, lengths_m: Vec<f64>, dt: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+            let n = self.inner.target_m.len();
+            guarded(py, || chambers("lengths_m", &lengths_m, n))?;
+            let mut out = vec![0.0; n];
+            self.inner.act(&lengths_m, dt, &mut out);
+            Ok(out.into_pyarray(py))
+        }
+
+        /// The desired chamber lengths, m.
+        #[getter]
+        fn target_m(&self) -> Vec<f64> {
+            self.inner.target_m.clone()
+        }
+
+        #[setter]
+        fn set_target_m(&mut self, py: Python<'_>, target: Vec<f64>) -> PyResult<()> {
+            guarded(py, || chambers("target_m", &target, self.inner.target_m.len()))?;
+            self.inner.target_m = target;
+            Ok(())
+        }
+
+        /// Clears the PID's integral and derivative memory.
+        fn reset(&mut self) {
+            self.inner.pid.reset();
+        }
+    }
+
+    /// The active compliant mode of Fig. 6 around a [`LengthController`]: where a segment's
+    /// measured pressures depart from its model's equilibrium pressures for the measured lengths
+    /// by more than `threshold_mbar` (the mean absolute deviation, Eq. 6's per-sample term), the
+    /// desired lengths become the measured ones.
+    #[pyclass(module = "softpneu._softpneu")]
+    pub struct CompliantController {
+        inner: bha::Compliant,
+    }
+
+    #[pymethods]
+    impl CompliantController {
+        /// As [`LengthController`], with one model per segment (required) and the threshold T, mbar.
+        #[new]
+        #[pyo3(signature = (models, target_m, low_kpa, high_kpa, threshold_mbar, kp = softpneu::experiments::bha::PID_KP, ki = softpneu::experiments::bha::PID_KI, kd = 0.0))]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            py: Python<'_>,
+            models: Vec<PyRef<'_, InverseEquilibriumModel>>,
+            target_m: Vec<f64>,
+            low_kpa: Vec<f64>,
+            high_kpa: Vec<f64>,
+            threshold_mbar: f64,
+            kp: f64,
+            ki: f64,
+            kd: f64,
+        ) -> PyResult<Self> {
+            let control = guarded(py, || {
+                if models.is_empty() {
+                    return Err(Error::ActionShape { expected: target_m.len() / 3, got: 0, layout: "models: one per segment".into() });
+                }
+                if threshold_mbar.is_nan() || threshold_mbar <= 0.0 {
+                    return Err(Error::OutOfRange {
+                        file: "<CompliantController>".into(),
+                        path: "threshold_mbar".into(),
+                        value: threshold_mbar,
+                        min: f64::MIN_POSITIVE,
+                        max: f64::INFINITY,
+                        unit: "mbar".into(),
+                    });
+                }
+                length_controller(Some(models), &target_m, &low_kpa, &high_kpa, [kp, ki, kd])
+            })?;
+            Ok(Self { inner: bha::Compliant { control, threshold_mbar } })
+        }
+
+        /// (setpoints kPa, adapted) for measured lengths (m) and pressures (kPa gauge) over `dt` s;
+        /// `adapted` says whether a segment took its measured lengths as the new target.
+        fn act<'py>(
+            &mut self,
+            py: Python<'py>,
+            lengths_m: Vec<f64>,
+            pressures_kpa: Vec<f64>,
+            dt: f64,
+        ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool)> {
+            let n = self.inner.control.target_m.len();
+            guarded(py, || chambers("lengths_m", &lengths_m, n).and(chambers("pressures_kpa", &pressures_kpa, n)))?;
+            let mut out = vec![0.0; n];
+            let adapted = self.inner.act(&lengths_m, &pressures_kpa, dt, &mut out);
+            Ok((out.into_pyarray(py), adapted))
+        }
+
+        /// The desired chamber lengths, m (moved by the compliant mode).
+        #[getter]
+        fn target_m(&self) -> Vec<f64> {
+            self.inner.control.target_m.clone()
+        }
+
+        /// The threshold T, mbar.
+        #[getter]
+        fn threshold_mbar(&self) -> f64 {
+            self.inner.threshold_mbar
+        }
     }
 
     /// A fitted inverse equilibrium model of one BHA segment (lengths m → pressures mbar).

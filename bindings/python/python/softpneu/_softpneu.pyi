@@ -84,6 +84,44 @@ class InverseEquilibriumModel:
     ) -> InverseEquilibriumModel: ...
     def predict(self, lengths_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 
+class LengthController:
+    def __init__(
+        self,
+        models: list[InverseEquilibriumModel] | None,
+        target_m: list[float],
+        low_kpa: list[float],
+        high_kpa: list[float],
+        kp: float = 3000.0,
+        ki: float = 1500.0,
+        kd: float = 0.0,
+    ) -> None: ...
+    def act(self, lengths_m: list[float], dt: float) -> npt.NDArray[np.float64]: ...
+    @property
+    def target_m(self) -> list[float]: ...
+    @target_m.setter
+    def target_m(self, target: list[float]) -> None: ...
+    def reset(self) -> None: ...
+
+class CompliantController:
+    def __init__(
+        self,
+        models: list[InverseEquilibriumModel],
+        target_m: list[float],
+        low_kpa: list[float],
+        high_kpa: list[float],
+        threshold_mbar: float,
+        kp: float = 3000.0,
+        ki: float = 1500.0,
+        kd: float = 0.0,
+    ) -> None: ...
+    def act(
+        self, lengths_m: list[float], pressures_kpa: list[float], dt: float
+    ) -> tuple[npt.NDArray[np.float64], bool]: ...
+    @property
+    def target_m(self) -> list[float]: ...
+    @property
+    def threshold_mbar(self) -> float: ...
+
 def cross_validate(
     kind: str,
     lengths_m: npt.NDArray[np.float64],

@@ -14,6 +14,10 @@ BHA (Queißer et al.):
   constrained ELM of Eq. 3–4 (a Clarabel QP with monotonicity and pressure bounds).
 - ``cross_validate``: Eq. 6 with one fold per trial; ``convergence_time``: Fig. 4's tube metric;
   ``threshold_from_resting_errors``: the compliance threshold T = mean + 2σ.
+- ``LengthController`` (Fig. 2): the models' feed-forward plus the low-gain PID on the chamber
+  lengths; ``CompliantController`` (Fig. 6): the active compliant mode around it.
+  ``length_controller(env, models, target_m)`` and ``compliant_controller(env, models,
+  threshold_mbar)`` build them with an env's physical setpoint ranges.
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from typing import Any
 import numpy as np
 
 from ._softpneu import (
+    CompliantController,
     InverseEquilibriumModel,
+    LengthController,
     LoadEstimator,
     PaperModel,
     convergence_time,
@@ -41,12 +47,42 @@ def feed_forward(alpha: float, beta: float, length: float, env: Any, model: Pape
     return np.clip(p, space.low[: p.size], space.high[: p.size])
 
 
+def _ranges(env: Any) -> tuple[list[float], list[float]]:
+    space = getattr(env.unwrapped, "physical_action_space", env.unwrapped.action_space)
+    return [float(x) for x in space.low], [float(x) for x in space.high]
+
+
+def length_controller(
+    env: Any, models: list[InverseEquilibriumModel] | None, target_m: Any, **gains: float
+) -> LengthController:
+    """The BHA length controller (Fig. 2) for ``env``: feed-forward from ``models`` (one per
+    segment; None for the PID alone) plus the low-gain PID, holding ``target_m`` (one length per
+    chamber, m), its setpoints (kPa) clipped to the env's physical action range. ``gains``:
+    ``kp``, ``ki``, ``kd`` in mbar per m, per m·s and per m/s."""
+    low, high = _ranges(env)
+    return LengthController(models, [float(x) for x in target_m], low, high, **gains)
+
+
+def compliant_controller(
+    env: Any, models: list[InverseEquilibriumModel], threshold_mbar: float, target_m: Any, **gains: float
+) -> CompliantController:
+    """The active compliant mode (Fig. 6) around :func:`length_controller`: a segment whose
+    measured pressures depart from its model's equilibrium by more than ``threshold_mbar`` takes
+    its measured lengths as the new target."""
+    low, high = _ranges(env)
+    return CompliantController(models, [float(x) for x in target_m], low, high, threshold_mbar, **gains)
+
+
 __all__ = [
+    "CompliantController",
     "InverseEquilibriumModel",
+    "LengthController",
     "LoadEstimator",
     "PaperModel",
+    "compliant_controller",
     "convergence_time",
     "cross_validate",
     "feed_forward",
+    "length_controller",
     "threshold_from_resting_errors",
 ]

@@ -49,8 +49,9 @@ impl SectionKin {
     /// A placeholder (straight, zero length) for initialising arrays.
     pub const ZERO: SectionKin = SectionKin { r: I3, p: [0.0; 3], dp: [[0.0; 3]; 3], dr: [[[0.0; 3]; 3]; 2] };
 
-    /// Kinematics of a section (l, u, v).
-    #[inline]
+    /// Kinematics of a section (l, u, v). Always inlined, so that the 312-byte result is built
+    /// in its array slot rather than copied there (a copy was 6 % of the ExtenSA step).
+    #[inline(always)]
     pub fn new(l: f64, u: f64, v: f64) -> Self {
         let s = u * u + v * v;
         let (f1, f2, d1, d2) = cc_funcs(s);

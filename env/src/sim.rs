@@ -623,15 +623,22 @@ fn step_arm(plant: &Plant, ap: &ArmPlant, state: &mut State, sums: &mut (Chamber
                 ap.cable.update(&mut s[6 + i], t1, lengths[i], &mut state.rng);
             }
         }
-        let due = ap.imu.due(&s[0], t1) || ap.wire.due(&s[2], t1) || ap.force.due(&s[3], t1);
-        if due {
-            let pose = arm.pose(ast);
-            let rng = &mut state.rng;
-            ap.imu.update(&mut s[0], t1, pose.alpha * pose.beta.cos(), rng);
-            ap.imu.update(&mut s[1], t1, pose.alpha * pose.beta.sin(), rng);
-            ap.wire.update(&mut s[2], t1, pose.length, rng);
+        // Each sensor's truth is computed only when that sensor samples (the 1 kHz force sensor
+        // needs only q̈; the IMU needs the chain's rotations). A sampler that is not due draws
+        // no noise, so skipping it leaves the random stream as it was.
+        let rng = &mut state.rng;
+        if ap.imu.due(&s[0], t1) || ap.imu.due(&s[1], t1) {
+            let (alpha, beta) = arm.tip_angles(&ast.q);
+            ap.imu.update(&mut s[0], t1, alpha * beta.cos(), rng);
+            ap.imu.update(&mut s[1], t1, alpha * beta.sin(), rng);
+        }
+        if ap.wire.due(&s[2], t1) {
+            ap.wire.update(&mut s[2], t1, arm.length(&ast.q), rng);
+        }
+        if ap.force.due(&s[3], t1) {
+            let f = arm.mount_force(ast);
             for d in 0..3 {
-                ap.force.update(&mut s[3 + d], t1, pose.mount_force[d], rng);
+                ap.force.update(&mut s[3 + d], t1, f[d], rng);
             }
         }
     }

@@ -953,9 +953,25 @@ impl ArmModel {
         let tip = x[self.s - 1];
         let payload = self.payload_point(&x, &c);
         let (alpha, beta) = tip_angles(&c[self.s - 1]);
-        let length = (0..self.s).map(|si| st.q[3 * si]).sum();
-        // Mount force: the payload's weight minus its inertial force, m_p (g e_z − a_p), with
-        // a_p = J_p q̈ (the same rest-pose Jacobian as the mass matrix).
+        ArmPose { alpha, beta, length: self.length(&st.q), tip, payload, mount_force: self.mount_force(st) }
+    }
+
+    /// The tip's bending angle and direction (α, β), rad (what the IMU measures).
+    pub fn tip_angles(&self, q: &[f64; MAX_Q]) -> (f64, f64) {
+        let (_, c) = self.frames(q);
+        tip_angles(&c[self.s - 1])
+    }
+
+    /// The centreline length, the sum of the sections' lengths, m (what the wire sensor measures).
+    #[inline]
+    pub fn length(&self, q: &[f64; MAX_Q]) -> f64 {
+        (0..self.s).map(|si| q[3 * si]).sum()
+    }
+
+    /// The payload's force on its mount: its weight minus its inertial force, m_p (g e_z − a_p),
+    /// with a_p = J_p q̈ (the same rest-pose Jacobian as the mass matrix), N.
+    #[inline]
+    pub fn mount_force(&self, st: &ArmState) -> V3 {
         let mut a_tip = [0.0; 3];
         for d in 0..3 {
             for k in 0..self.nq {
@@ -963,8 +979,7 @@ impl ArmModel {
             }
         }
         let m = st.payload_kg;
-        let mount_force = [-m * a_tip[0], -m * a_tip[1], m * (self.g - a_tip[2])];
-        ArmPose { alpha, beta, length, tip, payload, mount_force }
+        [-m * a_tip[0], -m * a_tip[1], m * (self.g - a_tip[2])]
     }
 
     /// Static equilibrium near `guess` under held gauge pressures, a payload and a tip force,

@@ -4,51 +4,78 @@
 use anyhow::{bail, Result};
 use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated};
 use softpneu::scenario::parse_override;
-use softpneu::{Model, Scenario};
-use std::path::{Path, PathBuf};
+use softpneu::Model;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
 /// What `softpneu compare` was asked.
+#[derive(clap::Args)]
 pub struct Args {
-    /// Env ids (`ExtenSA-Reach-v0`), built-in scenario names (`bha_reach`) or TOML files.
+    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
+    #[arg(required = true)]
     pub scenarios: Vec<String>,
-    /// Baseline names.
+    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
+    #[arg(long = "policy", value_name = "NAME", required = true)]
     pub policies: Vec<String>,
-    /// Episodes per (policy, env).
+    /// Episodes per policy and env (1 to 1000000).
+    #[arg(long, default_value_t = 10)]
     pub episodes: usize,
-    /// Episode k is reset with seed + k.
+    /// Episode k is reset with seed + k, for every policy.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Envs stepped together.
+    /// Envs stepped together, 1 to 4096 (changes no number).
+    #[arg(long, default_value_t = 8)]
     pub num_envs: usize,
-    /// Field overrides applied to every scenario.
+    /// Override a field of every scenario (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
-    /// Output directory.
+    /// ExtenSA convergence tube on the tip direction, deg.
+    #[arg(long, default_value_t = EvalParams::default().tube_angle_deg)]
+    pub tube_angle_deg: f64,
+    /// ExtenSA convergence tube on the length, mm.
+    #[arg(long, default_value_t = EvalParams::default().tube_length_mm)]
+    pub tube_length_mm: f64,
+    /// Final fraction of each episode over which the steady-state errors are averaged.
+    #[arg(long, default_value_t = EvalParams::default().steady_fraction)]
+    pub steady_fraction: f64,
+    /// Estimate tasks: the load error counts from this long after each payload change, s.
+    #[arg(long, default_value_t = EvalParams::default().estimate_settle_s)]
+    pub estimate_settle_s: f64,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "results/compare")]
     pub out: PathBuf,
-    /// No figures.
+    /// Skip the figures.
+    #[arg(long)]
     pub no_figures: bool,
 }
 
 /// Loads an env by id, built-in name or path.
 fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
     let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
-    let path = Path::new(label);
-    let scenario = if let Some(name) = evaluate::scenario_of_id(label) {
-        Scenario::builtin(name, &ov)?
-    } else if path.is_file() {
-        Scenario::load(Some(path), &ov)?
-    } else if softpneu::scenario::builtin(label).is_some() {
-        Scenario::builtin(label, &ov)?
-    } else {
-        let ids: Vec<&str> = evaluate::ENV_IDS.iter().map(|(i, _)| *i).collect();
-        bail!("{label}: neither an env id ({}), a built-in scenario nor a file", ids.join(", "));
-    };
-    Ok(Arc::new(Model::new(scenario)?))
+    let source = evaluate::env_source(label)?;
+    Ok(Arc::new(Model::new(evaluate::load_scenario(&source, &ov)?)?))
 }
 
 /// Runs the comparison, prints the Markdown table and writes the files.
 pub fn run(args: &Args) -> Result<()> {
-    let spec = EvalSpec { episodes: args.episodes, seed: args.seed, num_envs: args.num_envs, params: EvalParams::default() };
+    let params = EvalParams {
+        tube_angle_deg: args.tube_angle_deg,
+        tube_length_mm: args.tube_length_mm,
+        steady_fraction: args.steady_fraction,
+        estimate_settle_s: args.estimate_settle_s,
+    };
+    let spec = EvalSpec { episodes: args.episodes, seed: args.seed, num_envs: args.num_envs, params };
+    // Checked before any episode runs (a huge --episodes used to abort preallocating).
+    spec.validate()?;
+    let mut seen: Vec<&str> = Vec::new();
+    for label in &args.scenarios {
+        let id = label.strip_prefix("softpneu/").unwrap_or(label);
+        if seen.contains(&id) {
+            bail!("{label} is given twice: each env once");
+        }
+        seen.push(id);
+    }
     let started = Instant::now();
     let mut results: Vec<Evaluated> = Vec::new();
     let mut used = vec![false; args.policies.len()];

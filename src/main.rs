@@ -84,32 +84,7 @@ enum Command {
     },
     /// Run built-in baselines on the same episodes of one or more tasks; write a Markdown and a
     /// CSV table, every episode's record and PNG figures of the metric distributions.
-    Compare {
-        /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
-        #[arg(required = true)]
-        scenarios: Vec<String>,
-        /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
-        #[arg(long = "policy", value_name = "NAME", required = true)]
-        policies: Vec<String>,
-        /// Episodes per policy and env.
-        #[arg(long, default_value_t = 10)]
-        episodes: usize,
-        /// Episode k is reset with seed + k, for every policy.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Envs stepped together (changes no number).
-        #[arg(long, default_value_t = 8)]
-        num_envs: usize,
-        /// Override a field of every scenario (repeatable).
-        #[arg(long = "set", value_name = "FIELD=VALUE")]
-        overrides: Vec<String>,
-        /// Output directory (created if missing).
-        #[arg(long, default_value = "results/compare")]
-        out: PathBuf,
-        /// Skip the figures.
-        #[arg(long)]
-        no_figures: bool,
-    },
+    Compare(compare::Args),
 }
 
 fn main() {
@@ -124,9 +99,7 @@ fn main() {
             print!("{}", params_markdown(&prefixes));
             Ok(())
         }
-        Command::Compare { scenarios, policies, episodes, seed, num_envs, overrides, out, no_figures } => {
-            compare::run(&compare::Args { scenarios, policies, episodes, seed, num_envs, overrides, out, no_figures })
-        }
+        Command::Compare(args) => compare::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -117,6 +117,37 @@ fn baselines_on_the_wrong_env_and_unknown_names_are_errors() {
     assert!(e.contains("episodes"), "{e}");
 }
 
+/// `interaction_work_j` was the interaction reward divided by its weight, NaN at weight 0 (an
+/// allowed value); it now integrates the ground-truth push power, whatever the weight.
+#[test]
+fn interaction_work_does_not_depend_on_the_reward_weight() {
+    let work = |w: &str| {
+        let m = model("BHA-Compliant-v0", &["task.episode_s=20.0", &format!("task.interaction_weight_per_w={w}")]);
+        let r = evaluate::evaluate_baseline(&m, "compliant-celm", &spec(1, 1)).unwrap();
+        (metric(&m, &r, "interaction_work_j")[0], metric(&m, &r, "return")[0])
+    };
+    let ((w1, r1), (w0, r0)) = (work("1.0"), work("0.0"));
+    assert!(w1.is_finite() && w1 > 0.0, "{w1}");
+    assert_eq!(w0.to_bits(), w1.to_bits(), "work at weight 0 {w0} vs 1 {w1}");
+    assert_ne!(r0, r1, "the weight does change the reward");
+}
+
+/// A scenario of another robot or task under an env's label is an error, not a mislabelled row.
+#[test]
+fn a_scenario_file_of_another_task_is_rejected_for_an_env_id() {
+    let bha = evaluate::load_scenario(evaluate::scenario_of_id("BHA-Reach-v0").unwrap(), &[]).unwrap();
+    let file = format!("{}/../scenarios/extensa_reach.toml", env!("CARGO_MANIFEST_DIR"));
+    let file = if std::path::Path::new(&file).is_file() { file } else { "scenarios/extensa_reach.toml".into() };
+    let extensa = evaluate::load_scenario(&file, &[]).unwrap();
+    let e = evaluate::check_same_task("BHA-Reach-v0", &bha, &extensa, &file).unwrap_err().to_string();
+    assert!(e.contains("BHA-Reach-v0 is robot bha, task reach") && e.contains("robot extensa"), "{e}");
+    assert!(evaluate::check_same_task("BHA-Reach-v0", &bha, &bha, "x").is_ok());
+    let e = evaluate::env_source("ExtenSA-Foo-v0").unwrap_err().to_string();
+    assert!(e.contains("env_id") && e.contains("ExtenSA-Reach-v0") && e.contains("BHA-Compliant-v0"), "{e}");
+    assert_eq!(evaluate::env_source("softpneu/BHA-Reach-v0").unwrap(), "bha_reach");
+    assert_eq!(evaluate::env_source("bha_reach").unwrap(), "bha_reach");
+}
+
 fn compare(out: &std::path::Path, num_envs: &str, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_softpneu"))
         .args(["compare", "ExtenSA-Reach-v0", "BHA-Reach-v0", "--policy", "model-ff", "--policy", "pid", "--episodes", "3"])
@@ -167,4 +198,55 @@ fn compare_cli_rejects_unknown_and_inapplicable_policies() {
         .unwrap();
     assert_eq!(res.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&res.stderr).contains("\"pid\" runs on BHA"));
+}
+
+fn cli(args: &[&str]) -> (Option<i32>, String, String) {
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu")).arg("compare").args(args).output().unwrap();
+    (res.status.code(), String::from_utf8_lossy(&res.stdout).into(), String::from_utf8_lossy(&res.stderr).into())
+}
+
+/// `--episodes 1000000000000` aborted the process (a preallocation); counts and metric settings
+/// outside their ranges, and an env given twice, are errors naming the field before anything runs.
+#[test]
+fn compare_cli_rejects_out_of_range_counts_and_settings_and_repeated_envs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    for (flag, value, needle) in [
+        ("--episodes", "1000000000000", "field `episodes` = 1000000000000 outside 1..=1000000"),
+        ("--num-envs", "100000", "field `num_envs` = 100000 outside 1..=4096"),
+        ("--tube-angle-deg", "-1", "field `tube_angle_deg` = -1"),
+        ("--tube-length-mm", "NaN", "field `tube_length_mm` = NaN"),
+        ("--steady-fraction", "0", "field `steady_fraction` = 0"),
+        ("--estimate-settle-s", "-5", "field `estimate_settle_s` = -5"),
+    ] {
+        let arg = format!("{flag}={value}");
+        let (code, _, err) = cli(&["ExtenSA-Reach-v0", "--policy", "model-ff", "--no-figures", "--out", out, &arg]);
+        assert_eq!(code, Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(needle), "{flag} {value}: {err}");
+    }
+    let (code, _, err) = cli(&["ExtenSA-Reach-v0", "softpneu/ExtenSA-Reach-v0", "--policy", "model-ff", "--out", out]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("given twice"), "{err}");
+    let (code, _, err) = cli(&["ExtenSA-Foo-v0", "--policy", "model-ff", "--out", out]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("`env_id` = \"ExtenSA-Foo-v0\"") && err.contains("BHA-Reach-v0"), "{err}");
+}
+
+/// The metric options reach the metrics: a tube wide enough holds every episode from the start.
+#[test]
+fn compare_cli_metric_options_change_the_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["ExtenSA-Reach-v0", "--policy", "model-ff", "--episodes", "2", "--set", "task.episode_s=1.0"];
+        args.extend(["--no-figures", "--out", dir.path().to_str().unwrap()]);
+        args.extend(extra);
+        let (code, _, err) = cli(&args);
+        assert_eq!(code, Some(0), "{err}");
+        let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
+        let (head, row) = csv.split_once('\n').unwrap();
+        let col = head.split(',').position(|c| c == "converged_mean").unwrap();
+        row.trim_end().split(',').nth(col).unwrap().parse::<f64>().unwrap()
+    };
+    assert_eq!(run(&[]), 0.0, "1 s is too short to converge into the default 2°/5 mm tube");
+    assert_eq!(run(&["--tube-angle-deg", "180", "--tube-length-mm", "1000"]), 1.0);
 }

@@ -165,6 +165,10 @@ pub struct Info {
     pub reward_time: f64,
     /// Reward term: +w · power of the push into the arm (BHA Compliant).
     pub reward_interaction: f64,
+    /// Power the external push delivers into the arm, W: Σ F · ẋ over the pushed section ends,
+    /// ẋ by finite difference over the control period (BHA Compliant; 0 elsewhere and between
+    /// pushes). The ground truth behind `reward_interaction`, whatever its weight.
+    pub push_power_w: f64,
     /// Reward term: −w · mean drift from the held posture (BHA Compliant).
     pub reward_hold: f64,
 }
@@ -562,6 +566,7 @@ impl Env {
                         }
                     }
                     if info.push_force_n > 0.0 {
+                        info.push_power_w = power;
                         info.reward_interaction = t.interaction_weight_per_w * power;
                     } else {
                         info.reward_hold = -t.hold_weight_per_m * mean;

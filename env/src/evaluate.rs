@@ -14,7 +14,7 @@
 
 use crate::baselines::bha::{Celm, CelmParams, Compliant, FeedForwardPid, InverseModel, LinearModel, Pid, Sample as EqSample};
 use crate::baselines::extensa::{FeedForward, LoadEstimator, PaperModel};
-use crate::env::{BatchEnv, Info, TaskKind, TaskParams};
+use crate::env::{BatchEnv, Info, TaskKind};
 use crate::error::{Error, Result};
 use crate::scenario::{parse_override, Robot};
 use crate::sim::Model;
@@ -40,6 +40,55 @@ pub fn scenario_of_id(id: &str) -> Option<&'static str> {
     ENV_IDS.iter().find(|(i, _)| *i == id).map(|(_, s)| *s)
 }
 
+/// The scenario source of an env label: the built-in scenario of a registered id, else the
+/// label itself if it names a built-in scenario or an existing TOML file; otherwise an
+/// [`Error::UnknownVariant`] on `env_id` listing the registered ids.
+pub fn env_source(label: &str) -> Result<String> {
+    if let Some(name) = scenario_of_id(label) {
+        return Ok(name.to_string());
+    }
+    if crate::scenario::builtin(label).is_some() || Path::new(label).is_file() {
+        return Ok(label.to_string());
+    }
+    Err(Error::UnknownVariant {
+        file: "<evaluate>".into(),
+        path: "env_id".into(),
+        value: label.into(),
+        allowed: format!("{:?} (or a built-in scenario name, or a TOML file)", ENV_IDS.iter().map(|(i, _)| *i).collect::<Vec<_>>()),
+    })
+}
+
+/// Loads a scenario source: a TOML file if one exists at that path, else a built-in name.
+pub fn load_scenario(source: &str, overrides: &[(String, toml::Value)]) -> Result<Scenario> {
+    let path = Path::new(source);
+    if path.is_file() {
+        Scenario::load(Some(path), overrides)
+    } else {
+        Scenario::builtin(source, overrides)
+    }
+}
+
+/// Checks that `scenario` (loaded from `file`, given as the scenario of env `label`) is the
+/// same robot and task as the env's own scenario `expected`: a scenario file for another robot
+/// or task under an env's label would put that env's name on another task's numbers.
+pub fn check_same_task(label: &str, expected: &Scenario, scenario: &Scenario, file: &str) -> Result<()> {
+    let (e, g) = (&expected.params, &scenario.params);
+    if (e.scenario.robot, e.task.kind) == (g.scenario.robot, g.task.kind) {
+        return Ok(());
+    }
+    Err(Error::Inconsistent {
+        file: file.into(),
+        fields: vec!["scenario.robot".into(), "task.kind".into()],
+        message: format!(
+            "{label} is robot {}, task {}, but the scenario is robot {}, task {}; give a scenario file of the same robot and task",
+            e.scenario.robot.as_str(),
+            e.task.kind.as_str(),
+            g.scenario.robot.as_str(),
+            g.task.kind.as_str()
+        ),
+    })
+}
+
 /// Whether smaller or larger values of a metric are better (for reading tables; not used in sums).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Better {
@@ -47,6 +96,19 @@ pub enum Better {
     Lower,
     /// Larger is better (return, the fraction converged, yielding).
     Higher,
+}
+
+/// How a metric is summarised over the episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stat {
+    /// The mean, with a Student-t 95 % interval.
+    Mean,
+    /// A 0/1 outcome: the mean is a proportion, with a Wilson score 95 % interval (a t interval
+    /// would give "0 ± 0" for 0 of 8).
+    Proportion,
+    /// A time counted at the episode length (right-censored) in the episodes where the named
+    /// proportion metric is 0: the mean with a t interval, plus how many values are censored.
+    CensoredUnless(&'static str),
 }
 
 /// A metric: name, unit and definition.
@@ -60,10 +122,16 @@ pub struct MetricDef {
     pub better: Better,
     /// Definition, from the ground truth in `Info`.
     pub doc: &'static str,
+    /// How it is summarised.
+    pub stat: Stat,
 }
 
 const fn m(name: &'static str, unit: &'static str, better: Better, doc: &'static str) -> MetricDef {
-    MetricDef { name, unit, better, doc }
+    MetricDef { name, unit, better, doc, stat: Stat::Mean }
+}
+
+const fn with_stat(d: MetricDef, stat: Stat) -> MetricDef {
+    MetricDef { stat, ..d }
 }
 
 use Better::{Higher, Lower};
@@ -71,8 +139,10 @@ use Better::{Higher, Lower};
 const RETURN: MetricDef = m("return", "", Higher, "sum of the rewards over the episode (the task's reward, every term in info)");
 const VALVES: MetricDef = m("valve_switches", "", Lower, "valve openings over the episode, all valves (a wear and noise cost)");
 const AIR: MetricDef = m("air_kg", "kg", Lower, "air drawn from the supply over the episode (the energy cost of a pneumatic rig)");
-const CONVERGED: MetricDef =
-    m("converged", "", Higher, "1 if the episode ends inside the tube, else 0 (its mean is the fraction converged)");
+const CONVERGED: MetricDef = with_stat(
+    m("converged", "", Higher, "1 if the episode ends inside the tube, else 0 (its mean is the fraction converged, Wilson interval)"),
+    Stat::Proportion,
+);
 
 const EXTENSA: &[MetricDef] = &[
     RETURN,
@@ -80,12 +150,15 @@ const EXTENSA: &[MetricDef] = &[
     m("rmse_beta_deg", "deg", Lower, "RMS of β − β* wrapped to ±180° (ill-defined where α is near 0; see rmse_direction_deg)"),
     m("rmse_length_mm", "mm", Lower, "RMS of L − L* (true centreline length against the reference)"),
     m("rmse_direction_deg", "deg", Lower, "RMS of |(u, v) − (u*, v*)| with u = α cos β, v = α sin β: the tip-direction error"),
-    m(
-        "convergence_time_s",
-        "s",
-        Lower,
-        "time after which the direction error stays below tube_angle_deg and |L − L*| below tube_length_mm to the end \
-         (the BHA paper's Fig. 4 metric); the episode length if it ends outside",
+    with_stat(
+        m(
+            "convergence_time_s",
+            "s",
+            Lower,
+            "time after which the direction error stays below tube_angle_deg and |L − L*| below tube_length_mm to the end \
+             (the BHA paper's Fig. 4 metric); the episode length if it ends outside (censored, counted in the tables)",
+        ),
+        Stat::CensoredUnless("converged"),
     ),
     CONVERGED,
     m("ss_error_direction_deg", "deg", Lower, "mean direction error over the last steady_fraction of the episode"),
@@ -104,16 +177,18 @@ const LOAD_ERROR: MetricDef = m(
 const BHA_REACH: &[MetricDef] = &[
     RETURN,
     m("rmse_chamber_length_mm", "mm", Lower, "RMS over the episode and the nine chambers of l_i − l_i* (true chamber lengths)"),
-    m(
-        "convergence_time_s",
-        "s",
-        Lower,
-        "time after which every chamber stays within the task's tube ε (task.tube_m) of its target to the end \
-         (the paper's Fig. 4); the episode length if it ends outside",
+    with_stat(
+        m(
+            "convergence_time_s",
+            "s",
+            Lower,
+            "time after which every chamber stays within the task's tube ε (task.tube_m) of its target to the end \
+             (the paper's Fig. 4); the episode length if it ends outside (censored, counted in the tables)",
+        ),
+        Stat::CensoredUnless("converged"),
     ),
     CONVERGED,
     m("ss_error_chamber_mm", "mm", Lower, "mean over the chambers of |l_i − l_i*| over the last steady_fraction of the episode"),
-    VALVES,
     AIR,
 ];
 
@@ -123,7 +198,8 @@ const BHA_COMPLIANT: &[MetricDef] = &[
         "interaction_work_j",
         "J",
         Higher,
-        "work the pushes deliver into the arm, ∫ F · ẋ dt over the pushes (a compliant arm yields and takes more)",
+        "work the pushes deliver into the arm, ∫ F · ẋ dt over the pushes, from info.push_power_w (a compliant arm \
+         yields and takes more)",
     ),
     m(
         "push_deflection_mm",
@@ -138,13 +214,13 @@ const BHA_COMPLIANT: &[MetricDef] = &[
         "mean over the steps after the first release and outside pushes of |l_i − l_i,held|, the posture the \
          release left (Fig. 8's hold)",
     ),
-    VALVES,
     AIR,
 ];
 
 const BENCH: &[MetricDef] = &[RETURN, VALVES, AIR];
 
-/// The metrics of an env, in table order.
+/// The metrics of an env, in table order. The BHA has no `valve_switches`: its proportional
+/// valves do not switch, so the count would always be 0.
 pub fn metrics_for(model: &Model) -> Vec<MetricDef> {
     let p = &model.scenario.params;
     match (p.scenario.robot, p.task.kind) {
@@ -160,18 +236,52 @@ pub fn metrics_for(model: &Model) -> Vec<MetricDef> {
     }
 }
 
-/// Settings of the metrics that the tasks do not define.
+/// Settings of the metrics that the tasks do not define; [`EvalParams::RANGES`] gives each
+/// one's allowed range.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalParams {
-    /// ExtenSA convergence tube on the tip direction, deg.
+    /// ExtenSA convergence tube on the tip direction, deg (default 2).
     pub tube_angle_deg: f64,
-    /// ExtenSA convergence tube on the length, mm.
+    /// ExtenSA convergence tube on the length, mm (default 5).
     pub tube_length_mm: f64,
-    /// Fraction of the episode at its end over which the steady-state errors are averaged.
+    /// Fraction of the episode at its end over which the steady-state errors are averaged
+    /// (default 0.2).
     pub steady_fraction: f64,
-    /// Estimate: the load error counts from this long after each payload change, s.
+    /// Estimate: the load error counts from this long after each payload change, s (default 5).
     pub estimate_settle_s: f64,
 }
+
+impl EvalParams {
+    /// (name, min, max, unit) of each setting, both ends included: the tubes and the fraction
+    /// must be positive (a zero tube never converges, a zero fraction averages nothing), the
+    /// settle time non-negative, all finite.
+    pub const RANGES: [(&'static str, f64, f64, &'static str); 4] = [
+        ("tube_angle_deg", 1e-3, 180.0, "deg"),
+        ("tube_length_mm", 1e-3, 1e3, "mm"),
+        ("steady_fraction", 1e-3, 1.0, ""),
+        ("estimate_settle_s", 0.0, 1e6, "s"),
+    ];
+
+    /// An [`Error::OutOfRange`] naming the first setting outside its range (NaN included).
+    pub fn validate(&self) -> Result<()> {
+        let values = [self.tube_angle_deg, self.tube_length_mm, self.steady_fraction, self.estimate_settle_s];
+        for ((name, min, max, unit), value) in Self::RANGES.iter().zip(values) {
+            if !(*min..=*max).contains(&value) {
+                return Err(out_of_range(name, value, *min, *max, unit));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn out_of_range(path: &str, value: f64, min: f64, max: f64, unit: &str) -> Error {
+    Error::OutOfRange { file: "<evaluate>".into(), path: path.into(), value, min, max, unit: unit.into() }
+}
+
+/// The most episodes one evaluation runs (records are kept in memory, a few hundred bytes each).
+pub const MAX_EPISODES: usize = 1_000_000;
+/// The most envs stepped together (each holds a full simulator state).
+pub const MAX_NUM_ENVS: usize = 4096;
 
 impl Default for EvalParams {
     fn default() -> Self {
@@ -210,7 +320,6 @@ pub struct EpisodeRecord {
 #[derive(Debug, Clone)]
 pub struct Accumulator {
     robot: Robot,
-    task: TaskParams,
     params: EvalParams,
     n: usize,
     dt: f64,
@@ -248,7 +357,6 @@ impl Accumulator {
         let steady = ((episode_steps as f64) * params.steady_fraction.clamp(0.0, 1.0)).ceil().max(1.0) as u64;
         Self {
             robot: p.scenario.robot,
-            task: p.task.clone(),
             params,
             n: model.chambers(),
             dt: model.control_period_s(),
@@ -297,7 +405,6 @@ impl Accumulator {
     fn blank(&self) -> Self {
         Self {
             robot: self.robot,
-            task: self.task.clone(),
             params: self.params,
             n: self.n,
             dt: self.dt,
@@ -394,8 +501,7 @@ impl Accumulator {
                     self.ss_steps += 1;
                 }
                 if pushing {
-                    let w = self.task.interaction_weight_per_w;
-                    self.work_j += if w > 0.0 { info.reward_interaction / w * self.dt } else { f64::NAN };
+                    self.work_j += info.push_power_w * self.dt;
                     self.deflection.0 += mean_abs_mm;
                     self.deflection.1 += 1;
                 } else if self.released {
@@ -461,8 +567,14 @@ pub struct Summary {
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for n < 2.
     pub std: f64,
-    /// Half-width of the 95 % confidence interval of the mean, t_{0.975, n−1} · std / √n.
-    pub ci95: f64,
+    /// Lower end of the 95 % confidence interval: of the mean, mean − t_{0.975, n−1} · std / √n
+    /// (NaN for n < 2), or of a [`Stat::Proportion`], the Wilson score interval's.
+    pub ci95_low: f64,
+    /// Upper end of the 95 % confidence interval.
+    pub ci95_high: f64,
+    /// [`Stat::CensoredUnless`] metrics: how many of the n values are censored (counted at the
+    /// episode length); None for other metrics.
+    pub censored: Option<usize>,
 }
 
 /// Two-sided 95 % quantiles t_{0.975, ν} of Student's t for ν = 1…30, from the standard table
@@ -489,14 +601,35 @@ pub fn t975(dof: usize) -> f64 {
     z + g1 / n + g2 / (n * n) + g3 / (n * n * n)
 }
 
-/// The summary of a metric's values (non-finite values are left out and not counted).
+/// The Wilson score 95 % interval of a proportion `p` observed over `n` trials (Wilson 1927;
+/// Agresti & Coull 1998 recommend it over the normal interval for small n and p near 0 or 1).
+pub fn wilson95(p: f64, n: usize) -> (f64, f64) {
+    if n == 0 || !p.is_finite() {
+        return (f64::NAN, f64::NAN);
+    }
+    let z: f64 = 1.959_963_984_540_054;
+    let (n, z2) = (n as f64, z * z);
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// The summary of a metric's values (non-finite values are left out and not counted);
+/// `censored` is left None (see [`Evaluated::summary`]).
 pub fn summarise(def: MetricDef, values: &[f64]) -> Summary {
     let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     let n = v.len();
     let mean = if n > 0 { v.iter().sum::<f64>() / n as f64 } else { f64::NAN };
     let std = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { f64::NAN };
-    let ci95 = if n > 1 { t975(n - 1) * std / (n as f64).sqrt() } else { f64::NAN };
-    Summary { def, n, mean, std, ci95 }
+    let (ci95_low, ci95_high) = match def.stat {
+        Stat::Proportion => wilson95(mean, n),
+        _ if n > 1 => {
+            let half = t975(n - 1) * std / (n as f64).sqrt();
+            (mean - half, mean + half)
+        }
+        _ => (f64::NAN, f64::NAN),
+    };
+    Summary { def, n, mean, std, ci95_low, ci95_high, censored: None }
 }
 
 /// A policy acting on observations only (never on the ground truth): the built-in baselines.
@@ -752,6 +885,25 @@ impl Default for EvalSpec {
     }
 }
 
+impl EvalSpec {
+    /// An [`Error::OutOfRange`] naming the field unless `episodes` is in 1..=[`MAX_EPISODES`],
+    /// `num_envs` in 1..=[`MAX_NUM_ENVS`], the last episode's seed `seed + episodes − 1` fits in
+    /// a u64 (seeds never wrap), and the metric settings are in [`EvalParams::RANGES`].
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=MAX_EPISODES).contains(&self.episodes) {
+            return Err(out_of_range("episodes", self.episodes as f64, 1.0, MAX_EPISODES as f64, ""));
+        }
+        if !(1..=MAX_NUM_ENVS).contains(&self.num_envs) {
+            return Err(out_of_range("num_envs", self.num_envs as f64, 1.0, MAX_NUM_ENVS as f64, ""));
+        }
+        let max_seed = u64::MAX - (self.episodes as u64 - 1);
+        if self.seed > max_seed {
+            return Err(out_of_range("seed", self.seed as f64, 0.0, max_seed as f64, ""));
+        }
+        self.params.validate()
+    }
+}
+
 /// An evaluation in progress: waves of episodes on the batched env, stepped by the caller (the
 /// Python harness calls the policy between steps) or by [`Evaluation::run`].
 pub struct Evaluation {
@@ -773,15 +925,10 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// An evaluation of `spec.episodes` episodes of `model`'s task.
+    /// An evaluation of `spec.episodes` episodes of `model`'s task; the spec is checked first
+    /// ([`EvalSpec::validate`]).
     pub fn new(model: Arc<Model>, spec: EvalSpec) -> Result<Self> {
-        if spec.episodes == 0 || spec.num_envs == 0 {
-            return Err(Error::Inconsistent {
-                file: "<evaluate>".into(),
-                fields: vec!["episodes".into(), "num_envs".into()],
-                message: format!("episodes ({}) and num_envs ({}) must be at least 1", spec.episodes, spec.num_envs),
-            });
-        }
+        spec.validate()?;
         let probe = crate::env::Env::new(model.clone(), 0)?;
         let episode_steps = probe.episode_steps();
         let defs = metrics_for(&model);
@@ -800,7 +947,7 @@ impl Evaluation {
             terminated: vec![],
             truncated: vec![],
             accs: vec![],
-            records: Vec::with_capacity(spec.episodes),
+            records: Vec::new(),
         })
     }
 
@@ -966,9 +1113,22 @@ impl Evaluated {
     pub fn values(&self, k: usize) -> Vec<f64> {
         self.records.iter().map(|r| r.metrics[k]).collect()
     }
-    /// One summary per metric.
+    /// One summary per metric; a [`Stat::CensoredUnless`] metric counts its censored values
+    /// (those of the episodes whose named proportion metric is 0).
     pub fn summary(&self) -> Vec<Summary> {
-        self.metrics.iter().enumerate().map(|(k, d)| summarise(*d, &self.values(k))).collect()
+        self.metrics
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let values = self.values(k);
+                let mut s = summarise(*d, &values);
+                if let Stat::CensoredUnless(by) = d.stat {
+                    let flag = self.metrics.iter().position(|x| x.name == by).map(|j| self.values(j));
+                    s.censored = flag.map(|f| values.iter().zip(&f).filter(|(v, f)| v.is_finite() && **f == 0.0).count());
+                }
+                s
+            })
+            .collect()
     }
 }
 
@@ -1006,27 +1166,48 @@ fn header(d: &MetricDef) -> String {
     }
 }
 
+/// A name as Markdown table text: `|` escaped, line breaks as spaces.
+fn md_text(s: &str) -> String {
+    s.replace('|', "\\|").replace(['\r', '\n'], " ")
+}
+
+/// A table cell: mean ± the t half-width, a proportion with its Wilson interval in brackets, and
+/// the censored count where there is one.
+fn md_cell(x: &Summary) -> String {
+    let mut c = match x.def.stat {
+        Stat::Proportion if x.ci95_low.is_finite() => {
+            format!("{} [{}, {}]", fmt_sig(x.mean), fmt_sig(x.ci95_low), fmt_sig(x.ci95_high))
+        }
+        _ if x.ci95_low.is_finite() => format!("{} ± {}", fmt_sig(x.mean), fmt_sig((x.ci95_high - x.ci95_low) / 2.0)),
+        _ => fmt_sig(x.mean),
+    };
+    if let Some(k) = x.censored.filter(|k| *k > 0) {
+        let _ = write!(c, " ({k} cens.)");
+    }
+    c
+}
+
 /// The comparison as Markdown: one table per env, one row per policy, each cell the mean ± the
-/// 95 % CI half-width over the episodes.
+/// 95 % CI half-width over the episodes (proportions: the Wilson interval; censored counts noted).
 pub fn markdown(results: &[Evaluated]) -> String {
     let mut s = String::new();
     for env in envs_in_order(results) {
         let rows: Vec<&Evaluated> = results.iter().filter(|r| r.env == env).collect();
         let defs = &rows[0].metrics;
-        let _ = writeln!(s, "### {env}\n");
+        let _ = writeln!(s, "### {}\n", md_text(env));
         let _ = writeln!(s, "| policy | episodes | {} |", defs.iter().map(header).collect::<Vec<_>>().join(" | "));
         let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(defs.len()));
         for r in rows {
-            let cells: Vec<String> = r
-                .summary()
-                .iter()
-                .map(|x| if x.ci95.is_finite() { format!("{} ± {}", fmt_sig(x.mean), fmt_sig(x.ci95)) } else { fmt_sig(x.mean) })
-                .collect();
-            let _ = writeln!(s, "| {} | {} | {} |", r.policy, r.records.len(), cells.join(" | "));
+            let cells: Vec<String> = r.summary().iter().map(md_cell).collect();
+            let _ = writeln!(s, "| {} | {} | {} |", md_text(&r.policy), r.records.len(), cells.join(" | "));
         }
         s.push('\n');
     }
-    s.push_str("Cells: mean ± half-width of the 95 % confidence interval of the mean (Student t), over the episodes.\n");
+    s.push_str(
+        "Cells: mean ± half-width of the 95 % confidence interval of the mean (Student t), over the episodes; \
+         `converged`: the fraction converged [its 95 % Wilson score interval]; `convergence_time_s`: \
+         \"(k cens.)\" counts the episodes that ended outside the tube, counted at the episode length.\n",
+    );
     s
 }
 
@@ -1038,27 +1219,43 @@ fn csv_field(x: f64) -> String {
     }
 }
 
+/// A text field quoted as RFC 4180 asks: in double quotes, inner quotes doubled, where it holds
+/// a comma, a quote or a line break.
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\r', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
 /// The comparison as CSV, one row per (env, policy) and for every metric its mean, std, n and
-/// the 95 % CI bounds (full precision: a CSV compares bit for bit).
+/// the 95 % CI bounds (full precision: a CSV compares bit for bit), and for censored metrics
+/// (`convergence_time_s`) a `_censored` count. Text fields are quoted per RFC 4180.
 pub fn csv(results: &[Evaluated]) -> String {
-    let mut names: Vec<&'static str> = Vec::new();
+    let mut defs: Vec<MetricDef> = Vec::new();
     for r in results {
         for d in &r.metrics {
-            if !names.contains(&d.name) {
-                names.push(d.name);
+            if !defs.iter().any(|x| x.name == d.name) {
+                defs.push(*d);
             }
         }
     }
+    let censored = |d: &MetricDef| matches!(d.stat, Stat::CensoredUnless(_));
     let mut s = String::from("env,policy,episodes");
-    for n in &names {
+    for d in &defs {
+        let n = d.name;
         let _ = write!(s, ",{n}_mean,{n}_std,{n}_n,{n}_ci95_low,{n}_ci95_high");
+        if censored(d) {
+            let _ = write!(s, ",{n}_censored");
+        }
     }
     s.push('\n');
     for r in results {
         let sum = r.summary();
-        let _ = write!(s, "{},{},{}", r.env, r.policy, r.records.len());
-        for n in &names {
-            match sum.iter().find(|x| x.def.name == *n) {
+        let _ = write!(s, "{},{},{}", csv_text(&r.env), csv_text(&r.policy), r.records.len());
+        for d in &defs {
+            match sum.iter().find(|x| x.def.name == d.name) {
                 Some(x) => {
                     let _ = write!(
                         s,
@@ -1066,11 +1263,14 @@ pub fn csv(results: &[Evaluated]) -> String {
                         csv_field(x.mean),
                         csv_field(x.std),
                         x.n,
-                        csv_field(x.mean - x.ci95),
-                        csv_field(x.mean + x.ci95)
+                        csv_field(x.ci95_low),
+                        csv_field(x.ci95_high)
                     );
+                    if censored(d) {
+                        let _ = write!(s, ",{}", x.censored.map_or(String::new(), |k| k.to_string()));
+                    }
                 }
-                None => s.push_str(",,,,,"),
+                None => s.push_str(if censored(d) { ",,,,,," } else { ",,,,," }),
             }
         }
         s.push('\n');
@@ -1091,8 +1291,8 @@ pub fn episodes_csv(results: &[Evaluated]) -> String {
                 let _ = writeln!(
                     s,
                     "{},{},{},{},{target},{},{pe},{pu},{},{}",
-                    r.env,
-                    r.policy,
+                    csv_text(&r.env),
+                    csv_text(&r.policy),
                     rec.episode,
                     rec.seed,
                     c.payload_kg,
@@ -1161,10 +1361,112 @@ mod tests {
         assert_eq!(s.n, 3);
         assert_eq!(s.mean, 2.0);
         assert_eq!(s.std, 1.0);
-        assert!((s.ci95 - 4.303 / 3f64.sqrt()).abs() < 1e-12);
+        assert!((s.ci95_high - 2.0 - 4.303 / 3f64.sqrt()).abs() < 1e-12);
+        assert!((2.0 - s.ci95_low - 4.303 / 3f64.sqrt()).abs() < 1e-12);
         let one = summarise(RETURN, &[5.0]);
         assert_eq!((one.n, one.mean), (1, 5.0));
-        assert!(one.std.is_nan() && one.ci95.is_nan());
+        assert!(one.std.is_nan() && one.ci95_low.is_nan());
+    }
+
+    /// A t interval on 0/1 outcomes gave "0 ± 0" for 0 of 8 converged; the Wilson interval keeps
+    /// its width (upper end z²/(n + z²) for 0 of n).
+    #[test]
+    fn the_fraction_converged_has_a_wilson_interval_not_zero_width() {
+        let none = summarise(CONVERGED, &[0.0; 8]);
+        assert_eq!((none.mean, none.ci95_low), (0.0, 0.0));
+        let z2 = 1.959_963_984_540_054f64.powi(2);
+        assert!((none.ci95_high - z2 / (8.0 + z2)).abs() < 1e-12, "{}", none.ci95_high);
+        let all = summarise(CONVERGED, &[1.0; 8]);
+        assert!((all.ci95_low - 8.0 / (8.0 + z2)).abs() < 1e-12 && all.ci95_high == 1.0);
+        // 6 of 8: Wilson (0.4093, 0.9285), asymmetric about 0.75.
+        let some = summarise(CONVERGED, &[1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0]);
+        assert!((some.ci95_low - 0.4093).abs() < 1e-4 && (some.ci95_high - 0.9285).abs() < 1e-4, "{some:?}");
+    }
+
+    fn evaluated(env: &str, policy: &str, converged: &[f64]) -> Evaluated {
+        let model = Model::new(Scenario::builtin("extensa_reach", &[]).unwrap()).unwrap();
+        let metrics = metrics_for(&model);
+        let k = metrics.iter().position(|d| d.name == "converged").unwrap();
+        let t = metrics.iter().position(|d| d.name == "convergence_time_s").unwrap();
+        let records = converged
+            .iter()
+            .enumerate()
+            .map(|(e, c)| {
+                let mut v = vec![1.0; metrics.len()];
+                v[k] = *c;
+                v[t] = if *c == 1.0 { 2.0 } else { 8.0 };
+                EpisodeRecord { episode: e, seed: e as u64, conditions: Conditions::default(), metrics: v }
+            })
+            .collect();
+        Evaluated { env: env.into(), policy: policy.into(), metrics, records }
+    }
+
+    /// Episodes that end outside the tube are counted at the episode length: the summary, the
+    /// Markdown cell and a CSV column say how many.
+    #[test]
+    fn censored_convergence_times_are_counted_in_summaries_and_tables() {
+        let r = evaluated("ExtenSA-Reach-v0", "p", &[1.0, 0.0, 0.0, 1.0]);
+        let s = r.summary();
+        let t = s.iter().find(|x| x.def.name == "convergence_time_s").unwrap();
+        assert_eq!((t.censored, t.mean), (Some(2), 5.0));
+        assert_eq!(s.iter().find(|x| x.def.name == "rmse_alpha_deg").unwrap().censored, None);
+        let md = markdown(std::slice::from_ref(&r));
+        assert!(md.contains(" (2 cens.) |") && md.contains("0.5000 ["), "{md}");
+        let csv = csv(&[r]);
+        let (head, row) = csv.split_once('\n').unwrap();
+        let col = head.split(',').position(|c| c == "convergence_time_s_censored").unwrap();
+        assert_eq!(row.trim_end().split(',').nth(col), Some("2"));
+    }
+
+    /// A policy named "pid, tuned" added a CSV column and "a|b" a Markdown one.
+    #[test]
+    fn names_with_commas_quotes_and_pipes_keep_the_table_columns() {
+        let rs = vec![evaluated("ExtenSA-Reach-v0", "pid, tuned", &[1.0]), evaluated("ExtenSA-Reach-v0", "a|b \"x\"", &[1.0])];
+        let csv = csv(&rs);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert!(lines[1].starts_with("ExtenSA-Reach-v0,\"pid, tuned\",1,"), "{}", lines[1]);
+        assert!(lines[2].starts_with("ExtenSA-Reach-v0,a|b \"\"x\"\",1,") || lines[2].starts_with("ExtenSA-Reach-v0,\"a|b \"\"x\"\"\",1,"));
+        // Unquoted commas: the header's count plus the one inside the quoted name.
+        let commas = |l: &str| l.matches(',').count();
+        assert_eq!(commas(lines[1]), commas(lines[0]) + 1);
+        assert_eq!(commas(lines[2]), commas(lines[0]));
+        let eps = episodes_csv(&rs);
+        assert!(eps.lines().nth(1).unwrap().starts_with("ExtenSA-Reach-v0,\"pid, tuned\",0,0,"));
+        let md = markdown(&rs);
+        let header = md.lines().find(|l| l.starts_with("| policy")).unwrap();
+        let row = md.lines().find(|l| l.starts_with("| a")).unwrap();
+        let pipes = |l: &str| l.matches('|').count() - l.matches("\\|").count();
+        assert_eq!(pipes(row), pipes(header), "{row}");
+        assert!(row.starts_with("| a\\|b \"x\" | 1 |"), "{row}");
+    }
+
+    /// `episodes = 10¹²` aborted the process preallocating the records; the counts, the seed
+    /// range and the metric settings are checked with typed errors naming the field.
+    #[test]
+    fn out_of_range_episodes_num_envs_seeds_and_metric_settings_are_typed_errors() {
+        let model = Arc::new(Model::new(Scenario::builtin("extensa_reach", &[]).unwrap()).unwrap());
+        let field = |spec: EvalSpec| match Evaluation::new(model.clone(), spec).err() {
+            Some(Error::OutOfRange { path, value, min, max, .. }) => (path, value, min, max),
+            other => panic!("{other:?}"),
+        };
+        let d = EvalSpec::default();
+        assert_eq!(field(EvalSpec { episodes: 1_000_000_000_000, ..d }), ("episodes".into(), 1e12, 1.0, MAX_EPISODES as f64));
+        assert_eq!(field(EvalSpec { episodes: 0, ..d }).0, "episodes");
+        assert_eq!(field(EvalSpec { num_envs: 1 << 40, ..d }).0, "num_envs");
+        assert_eq!(field(EvalSpec { seed: u64::MAX - 3, ..d }).0, "seed", "the 10 seeds would wrap");
+        assert!(EvalSpec { seed: u64::MAX - 9, ..d }.validate().is_ok());
+        for (name, bad) in [
+            ("tube_angle_deg", EvalParams { tube_angle_deg: -1.0, ..EvalParams::default() }),
+            ("tube_angle_deg", EvalParams { tube_angle_deg: 0.0, ..EvalParams::default() }),
+            ("tube_length_mm", EvalParams { tube_length_mm: f64::NAN, ..EvalParams::default() }),
+            ("tube_length_mm", EvalParams { tube_length_mm: f64::INFINITY, ..EvalParams::default() }),
+            ("steady_fraction", EvalParams { steady_fraction: 0.0, ..EvalParams::default() }),
+            ("steady_fraction", EvalParams { steady_fraction: 5.0, ..EvalParams::default() }),
+            ("estimate_settle_s", EvalParams { estimate_settle_s: -5.0, ..EvalParams::default() }),
+        ] {
+            assert_eq!(field(EvalSpec { params: bad, ..d }).0, name);
+        }
+        assert!(EvalParams { steady_fraction: 1.0, estimate_settle_s: 0.0, ..EvalParams::default() }.validate().is_ok());
     }
 
     #[test]

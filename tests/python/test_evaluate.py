@@ -3,7 +3,9 @@ agree, clear errors from bad policies, and the comparison tables, figures and ex
 
 from __future__ import annotations
 
+import csv
 import importlib.util
+import io
 import pathlib
 import re
 import subprocess
@@ -13,7 +15,14 @@ import numpy as np
 import pytest
 import softpneu
 from softpneu.baselines import PaperModel
-from softpneu.exceptions import InconsistentError, PolicyError, UnknownChoiceError
+from softpneu.exceptions import (
+    InconsistentError,
+    OutOfRangeError,
+    OutputError,
+    PolicyError,
+    UnknownChoiceError,
+    WrongTypeError,
+)
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SHORT = {"task.episode_s": 1.0}
@@ -103,7 +112,8 @@ def test_an_agent_with_predict_is_called_batched():
         (lambda: lambda obs: np.zeros(5), "shape (5,), expected (6,)"),
         (lambda: lambda obs: np.full(6, np.nan), "is not finite"),
         (lambda: lambda obs: np.full(6, 2.0), "outside -1.0..=1.0"),
-        (lambda: lambda obs: "up", "not an array of numbers"),
+        (lambda: lambda obs: "up", "not an array of real numbers"),
+        (lambda: lambda obs: np.zeros(6, complex), "complex dtype complex128"),
         (lambda: lambda obs: 1 / 0, "raised ZeroDivisionError"),
         (lambda: softpneu.batched(lambda obs: np.zeros((1, 6))), "expected (2, 6)"),
     ],
@@ -181,7 +191,7 @@ def test_the_example_comparison_runs_and_the_docs_show_it(tmp_path):
     spec = importlib.util.spec_from_file_location("compare_pid", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    c = module.main(episodes=4, out=str(tmp_path))
+    c = module.main(out=str(tmp_path))  # the defaults, as the docs ran it
     assert {r.policy for r in c.results} == {"my-pid", "model-ff", "pid", "ff+pid-lm", "ff+pid-celm"}
     mine, ff = c.result("my-pid", "ExtenSA-Reach-v0"), c.result("model-ff", "ExtenSA-Reach-v0")
     assert mine.summary["ss_error_length_mm"]["mean"] < ff.summary["ss_error_length_mm"]["mean"]
@@ -189,6 +199,13 @@ def test_the_example_comparison_runs_and_the_docs_show_it(tmp_path):
     docs = (ROOT / "docs" / "compare.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", docs, flags=re.S)
     assert path.read_text() in blocks, "docs/compare.md shows examples/compare_pid.py as it is"
+    # The table in the docs is what the example prints (it went stale after a calibration).
+    shown = re.search(r"<!-- compare_pid output -->\n(.*?)<!-- end compare_pid output -->", docs, flags=re.S)
+    assert shown, "docs/compare.md marks the example's output"
+    assert shown.group(1).strip() == c.markdown.strip(), (
+        "docs/compare.md's example table is stale: paste the output of `python examples/compare_pid.py` "
+        "between its markers (and check the prose after it)"
+    )
 
 
 def test_the_sb3_example_runs_where_sb3_is_installed(tmp_path):
@@ -208,3 +225,188 @@ def test_docs_define_every_metric_and_baseline():
             assert f"`{name}`" in docs, f"{env_id}: metric {name} is not documented"
     for name in softpneu.evaluation.BASELINES:
         assert f"| `{name}` |" in docs, f"baseline {name} is not documented"
+
+
+class StatefulPI:
+    """A per-env PI that keeps its integral in an attribute: what a user writes first."""
+
+    normalize_actions = False
+
+    def __init__(self):
+        self.integral = np.zeros(9)
+        self.resets = 0
+
+    def reset(self, obs):
+        assert obs.shape == (27,)
+        self.integral = np.zeros(9)
+        self.resets += 1
+
+    def __call__(self, obs):
+        e = obs[18:27] - obs[0:9]
+        self.integral = np.clip(self.integral + e * 0.01, -0.3, 0.3)
+        return np.clip((8000 * e + 4000 * self.integral) / 10, 0, np.repeat([80.0, 100.0, 120.0], 3))
+
+
+def test_a_stateful_per_env_policy_gives_the_same_numbers_at_any_num_envs():
+    """One object used to serve every env of a wave (and be reset n times in a row), so its
+    integral mixed the envs and the numbers changed with num_envs; each episode now gets its own copy."""
+    policy = StatefulPI()
+    runs = [
+        softpneu.evaluate(policy, "BHA-Reach-v0", episodes=4, seed=0, num_envs=n, scenario=SHORT) for n in (1, 4, 3)
+    ]
+    assert records_bits(runs[0]) == records_bits(runs[1]) == records_bits(runs[2])
+    assert policy.resets == 0 and not policy.integral.any(), "the object passed in is copied, never called"
+
+
+def test_a_scenario_file_of_another_robot_under_an_env_id_is_an_error():
+    toml = str(ROOT / "scenarios" / "extensa_reach.toml")
+    with pytest.raises(InconsistentError, match="BHA-Reach-v0 is robot bha, task reach") as info:
+        softpneu.compare(["model-ff"], ["ExtenSA-Reach-v0", "BHA-Reach-v0"], episodes=1, scenario=toml)
+    assert info.value.fields == ["scenario.robot", "task.kind"]
+    with pytest.raises(InconsistentError):
+        softpneu.evaluate("pid", "BHA-Reach-v0", episodes=1, scenario=toml)
+    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=toml)
+    assert len(r.records[0]["target"]) == 3
+
+
+def test_push_power_is_in_the_info_of_both_envs_and_the_work_ignores_the_reward_weight():
+    import gymnasium as gym
+
+    env = gym.make("softpneu/BHA-Compliant-v0")
+    env.reset(seed=0)
+    assert env.step(np.zeros(9))[4]["push_power_w"] == 0.0
+    envs = gym.make_vec("softpneu/BHA-Compliant-v0", num_envs=2)
+    envs.reset(seed=0)
+    assert envs.step(np.zeros((2, 9)))[4]["push_power_w"].shape == (2,)
+    work = [
+        softpneu.evaluate(
+            "compliant-celm",
+            "BHA-Compliant-v0",
+            episodes=1,
+            scenario={"task.episode_s": 20.0, "task.interaction_weight_per_w": w},
+        ).records[0]["interaction_work_j"]
+        for w in (1.0, 0.0)
+    ]
+    assert np.isfinite(work[0]) and work[0] > 0 and work[1] == work[0], work
+
+
+@pytest.mark.parametrize(
+    "kwargs, cls, needle",
+    [
+        ({"episodes": 10**12}, OutOfRangeError, "`episodes` = 1000000000000 outside 1..=1000000"),
+        ({"episodes": 2.9}, WrongTypeError, "`episodes` is float 2.9"),
+        ({"episodes": -1}, OutOfRangeError, "`episodes` = -1"),
+        ({"episodes": True}, WrongTypeError, "`episodes` is bool"),
+        ({"num_envs": 10**12}, OutOfRangeError, "`num_envs`"),
+        ({"seed": -1}, OutOfRangeError, "`seed` = -1"),
+        ({"seed": 1.7}, WrongTypeError, "`seed` is float"),
+        ({"seed": 2**64 - 1}, OutOfRangeError, "`seed`"),  # seed + 1, the second episode, would wrap
+        ({"tube_angle_deg": -1.0}, OutOfRangeError, "`tube_angle_deg` = -1"),
+        ({"tube_length_mm": float("inf")}, OutOfRangeError, "`tube_length_mm` = inf"),
+        ({"steady_fraction": 0.0}, OutOfRangeError, "`steady_fraction` = 0"),
+        ({"steady_fraction": float("nan")}, OutOfRangeError, "`steady_fraction` = NaN"),
+        ({"estimate_settle_s": -5.0}, OutOfRangeError, "`estimate_settle_s` = -5"),
+        ({"tube_angle_deg": "2"}, WrongTypeError, "`tube_angle_deg` is str"),
+    ],
+)
+def test_out_of_range_and_mistyped_arguments_are_typed_errors_naming_the_field(kwargs, cls, needle):
+    args = {"episodes": 2, **kwargs}
+    with pytest.raises(cls) as info:
+        softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", scenario=SHORT, **args)
+    assert needle in str(info.value), str(info.value)
+    assert info.value.path == next(iter(kwargs))
+
+
+def test_names_with_commas_and_pipes_keep_the_table_columns():
+    c = softpneu.compare({"pid, tuned": "model-ff", "a|b": "model-ff"}, "ExtenSA-Reach-v0", episodes=1, scenario=SHORT)
+    rows = list(csv.reader(io.StringIO(c.csv)))
+    assert [r[1] for r in rows[1:]] == ["pid, tuned", "a|b"]
+    assert all(len(r) == len(rows[0]) for r in rows)
+    assert [r[1] for r in csv.reader(io.StringIO(c.episodes_csv))][1] == "pid, tuned"
+    lines = c.markdown.splitlines()
+    header = next(x for x in lines if x.startswith("| policy"))
+    row = next(x for x in lines if x.startswith("| a"))
+    assert len(re.split(r"(?<!\\)\|", row)) == len(re.split(r"(?<!\\)\|", header)), row
+
+
+def test_env_ids_and_per_env_keys_are_checked():
+    for scenario in (None, SHORT):
+        with pytest.raises(UnknownChoiceError, match="ExtenSA-Reach-v0") as info:
+            softpneu.evaluate("model-ff", "ExtenSA-Foo-v0", episodes=1, scenario=scenario)
+        assert info.value.path == "env_id"
+    # A built-in scenario name is an env too, with overrides (as the docs and the CLI say).
+    assert softpneu.evaluate("model-ff", "extensa_reach", episodes=1, scenario=SHORT).records[0]["seed"] == 0
+    zeros = lambda obs: np.zeros(6)  # noqa: E731
+    with pytest.raises(UnknownChoiceError, match="BHA-Rech-v0"):
+        softpneu.compare(
+            {"mine": {"ExtenSA-Reach-v0": zeros, "BHA-Rech-v0": zeros}},
+            ["ExtenSA-Reach-v0", "BHA-Reach-v0"],
+            episodes=1,
+            scenario=SHORT,
+        )
+    with pytest.raises(InconsistentError, match="more than once"):
+        softpneu.compare(["model-ff"], ["ExtenSA-Reach-v0", "softpneu/ExtenSA-Reach-v0"], episodes=1, scenario=SHORT)
+    with pytest.raises(InconsistentError, match="no policies"):
+        softpneu.compare({}, ["ExtenSA-Reach-v0"], episodes=1, scenario=SHORT)
+    with pytest.raises(InconsistentError, match="no env ids"):
+        softpneu.compare(["model-ff"], [], episodes=1, scenario=SHORT)
+    with pytest.raises(TypeError):
+        softpneu.compare(["model-ff"], "ExtenSA-Reach-v0", episodes=1, scenario=SHORT, tube_angel_deg=3.0)
+
+
+class RecurrentAgent:
+    """SB3's recurrent predict(obs, state, episode_start, deterministic) -> (action, state)."""
+
+    def __init__(self):
+        self.seen = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        assert deterministic
+        self.seen.append((state, episode_start.copy()))
+        return np.zeros((obs.shape[0], 6)), (0 if state is None else state + 1)
+
+
+def test_a_recurrent_agent_gets_its_state_and_episode_starts_back():
+    agent = RecurrentAgent()
+    softpneu.evaluate(agent, "ExtenSA-Reach-v0", episodes=3, num_envs=2, scenario=SHORT)
+    steps = 100
+    assert len(agent.seen) == 2 * steps
+    first, second = agent.seen[0], agent.seen[1]
+    assert first[0] is None and first[1].tolist() == [True, True]
+    assert second[0] == 0 and second[1].tolist() == [False, False]
+    assert agent.seen[steps][0] is None and agent.seen[steps][1].tolist() == [True], "a new wave starts afresh"
+
+
+def test_a_predict_that_raises_type_error_is_called_once():
+    class Broken:
+        calls = 0
+
+        def predict(self, obs, deterministic=False):
+            Broken.calls += 1
+            raise TypeError("inside the agent")
+
+    with pytest.raises(PolicyError, match="inside the agent"):
+        softpneu.evaluate(Broken(), "ExtenSA-Reach-v0", episodes=1, scenario=SHORT)
+    assert Broken.calls == 1
+
+
+def test_summaries_give_a_wilson_interval_and_the_censored_count():
+    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=3, scenario=SHORT)
+    conv, time = r.summary["converged"], r.summary["convergence_time_s"]
+    assert conv["mean"] == 0.0 and conv["ci95_low"] == 0.0 and 0.5 < conv["ci95_high"] < 0.6, conv
+    assert time["censored"] == 3 and "censored" not in r.summary["rmse_alpha_deg"]
+    bha = softpneu.evaluate("pid", "BHA-Reach-v0", episodes=1, scenario=SHORT)
+    assert "valve_switches" not in bha.summary, "the BHA's proportional valves do not switch"
+
+
+def test_outputs_that_cannot_be_written_raise_output_error(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    c = softpneu.compare(["model-ff"], "ExtenSA-Reach-v0", episodes=1, scenario=SHORT)
+    with pytest.raises(OutputError) as info:
+        c.write(blocker)
+    assert str(blocker) in str(info.value)
+    from softpneu._softpneu import comparison_figures
+
+    with pytest.raises(OutputError):
+        comparison_figures([r.native for r in c.results], str(blocker / "sub"))

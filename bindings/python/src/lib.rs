@@ -144,6 +144,7 @@ fn scalar_fields(robot: Robot) -> Vec<Field> {
             ("reward_length", |i| i.reward_length),
             ("reward_time", |i| i.reward_time),
             ("reward_interaction", |i| i.reward_interaction),
+            ("push_power_w", |i| i.push_power_w),
             ("reward_hold", |i| i.reward_hold),
         ]),
         Robot::Extensa => f.extend([
@@ -524,6 +525,8 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<evaluate_py::NativeResult>()?;
     m.add_function(wrap_pyfunction!(evaluate_py::baseline_names, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_py::env_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::env_source, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_py::evaluation_limits, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_py::comparison_markdown, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_py::comparison_csv, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_py::comparison_episodes_csv, m)?)?;
@@ -546,8 +549,10 @@ mod evaluate_py {
 
     #[pymethods]
     impl NativeEvaluation {
+        /// `env`: (label, the env's own scenario source); where `source` differs (a scenario
+        /// file given for the env), it must be the same robot and task.
         #[new]
-        #[pyo3(signature = (source, overrides, episodes, seed, num_envs, tube_angle_deg = 2.0, tube_length_mm = 5.0, steady_fraction = 0.2, estimate_settle_s = 5.0))]
+        #[pyo3(signature = (source, overrides, episodes, seed, num_envs, tube_angle_deg = 2.0, tube_length_mm = 5.0, steady_fraction = 0.2, estimate_settle_s = 5.0, env = None))]
         #[allow(clippy::too_many_arguments)]
         fn new(
             py: Python<'_>,
@@ -560,10 +565,15 @@ mod evaluate_py {
             tube_length_mm: f64,
             steady_fraction: f64,
             estimate_settle_s: f64,
+            env: Option<(String, String)>,
         ) -> PyResult<Self> {
-            let model = guarded(py, || load_model(source, &overrides))?;
             let params = EvalParams { tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s };
             let spec = EvalSpec { episodes, seed, num_envs, params };
+            guarded(py, || spec.validate())?;
+            let model = guarded(py, || load_model(source, &overrides))?;
+            if let Some((label, own)) = env.filter(|(_, own)| own != source) {
+                guarded(py, || evaluate::check_same_task(&label, &evaluate::load_scenario(&own, &[])?, &model.scenario, source))?;
+            }
             let act_len = guarded(py, || Ok(Env::new(model.clone(), 0)?.action_space().len()))?;
             let ev = guarded(py, || Evaluation::new(model, spec))?;
             Ok(Self { ev, act_len })
@@ -713,9 +723,12 @@ mod evaluate_py {
                 d.set_item("mean", s.mean)?;
                 d.set_item("std", s.std)?;
                 d.set_item("n", s.n)?;
-                d.set_item("ci95_low", s.mean - s.ci95)?;
-                d.set_item("ci95_high", s.mean + s.ci95)?;
+                d.set_item("ci95_low", s.ci95_low)?;
+                d.set_item("ci95_high", s.ci95_high)?;
                 d.set_item("unit", s.def.unit)?;
+                if let Some(k) = s.censored {
+                    d.set_item("censored", k)?;
+                }
                 out.set_item(s.def.name, d)?;
             }
             Ok(out)
@@ -736,6 +749,19 @@ mod evaluate_py {
     #[pyfunction]
     pub fn env_scenario(id: &str) -> Option<&'static str> {
         evaluate::scenario_of_id(id)
+    }
+
+    /// The scenario source of an env label (a registered id, a built-in scenario name or a
+    /// TOML file); UnknownChoiceError listing the ids otherwise.
+    #[pyfunction]
+    pub fn env_source(py: Python<'_>, label: &str) -> PyResult<String> {
+        guarded(py, || evaluate::env_source(label))
+    }
+
+    /// (the most episodes, the most num_envs) of one evaluation.
+    #[pyfunction]
+    pub fn evaluation_limits() -> (usize, usize) {
+        (evaluate::MAX_EPISODES, evaluate::MAX_NUM_ENVS)
     }
 
     /// The comparison as Markdown (one table per env, one row per policy).
@@ -760,7 +786,17 @@ mod evaluate_py {
     #[pyfunction]
     pub fn comparison_figures(py: Python<'_>, results: Vec<PyRef<'_, NativeResult>>, directory: &str) -> PyResult<Vec<String>> {
         let r = collect(&results);
-        let paths = guarded(py, || evaluate::figures(&r, Path::new(directory)))?;
+        // A figure that cannot be written is an output error (OutputError), not a scenario file's.
+        let written = guarded(py, || match evaluate::figures(&r, Path::new(directory)) {
+            Ok(p) => Ok(Ok(p)),
+            Err(Error::Io { file, reason }) => Ok(Err((file, reason))),
+            Err(e) => Err(e),
+        })?;
+        let paths = written.map_err(|(file, reason)| {
+            let fields = PyDict::new(py);
+            let _ = fields.set_item("file", &file);
+            raise(py, "OutputError", &format!("{file}: {reason}"), Some(&fields))
+        })?;
         Ok(paths.iter().map(|p| p.display().to_string()).collect())
     }
 }

@@ -17,19 +17,27 @@ The policy protocol
 -------------------
 A policy is any of:
 
-- a callable ``obs -> action`` for one env (``obs`` of shape ``(obs_dim,)``, float32); it is
-  called once per env and step, so it must not keep per-episode state across envs;
+- a callable ``obs -> action`` for one env (``obs`` of shape ``(obs_dim,)``, float32), called
+  once per env and step. Every episode gets its own ``copy.deepcopy`` of it, so a policy that
+  keeps state in its attributes (a PID's integral) serves one episode at a time and the numbers
+  do not depend on ``num_envs``; the object passed in is never called (state kept in a closure's
+  shared variables or a global is not copied, and is then shared);
 - a batched callable (``batched = True`` as an attribute, or decorated with
-  :func:`batched`) taking ``(n, obs_dim)`` and returning ``(n, act_dim)``;
-- an object with ``predict(obs)`` (Stable-Baselines3 agents): batched, called as
-  ``predict(obs, deterministic=True)``, the first element of a returned tuple is the action;
+  :func:`batched`) taking ``(n, obs_dim)`` and returning ``(n, act_dim)``; it is not copied;
+- an object with ``predict`` (Stable-Baselines3 agents): batched, called once per step as
+  ``predict(obs, state=state, episode_start=episode_start, deterministic=True)`` with the
+  arguments its signature takes; the first element of a returned tuple is the action, the
+  second the recurrent state passed back at the next step (``None`` and ``episode_start`` all
+  true at each wave's first step);
 - the name of a built-in baseline (``"model-ff"``, ``"pid"``, ``"ff+pid-lm"``, …; see
   :data:`BASELINES`), run entirely in Rust.
 
-Optional: a ``reset(obs)`` method, called at the start of every episode wave with the first
-observations (the batch for batched policies, one env's observation otherwise); a
-``normalize_actions`` attribute overriding the call's ``normalize_actions`` (``True``: actions in
-[−1, 1] as the gymnasium envs take them; ``False``: physical units, kPa setpoints and kg).
+Optional: a ``reset(obs)`` method, called at the start of every episode with its first
+observation (a per-env policy's copy, with ``(obs_dim,)``) or of every wave with the first
+observations (a batched callable, with ``(n, obs_dim)``); it is not called on objects with
+``predict``, whose episode starts are ``episode_start``. A ``normalize_actions`` attribute
+overrides the call's ``normalize_actions`` (``True``: actions in [−1, 1] as the gymnasium envs
+take them; ``False``: physical units, kPa setpoints and kg).
 
 A policy that raises, returns NaN/inf, a value outside the action space or a wrongly shaped action
 stops the evaluation with a :class:`~softpneu.exceptions.PolicyError` naming the policy, the env,
@@ -38,6 +46,9 @@ the episode (with its seed) and the step.
 
 from __future__ import annotations
 
+import copy
+import inspect
+import numbers
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -55,14 +66,57 @@ from ._softpneu import (
     comparison_episodes_csv,
     comparison_figures,
     comparison_markdown,
-    env_scenario,
+    env_source,
+    evaluation_limits,
 )
-from .exceptions import InconsistentError, PolicyError, UnknownChoiceError
+from .exceptions import (
+    InconsistentError,
+    OutOfRangeError,
+    OutputError,
+    PolicyError,
+    UnknownChoiceError,
+    WrongTypeError,
+)
 
 Policy = Union[str, Callable[[Any], Any], Any]
 
 #: The built-in baselines: name → (the envs it runs on, what it is).
 BASELINES: dict[str, tuple[str, str]] = {name: (runs_on, doc) for name, runs_on, doc in baseline_names()}
+
+#: The most episodes and the most ``num_envs`` of one evaluation.
+MAX_EPISODES, MAX_NUM_ENVS = evaluation_limits()
+_MAX_SEED = 2**64 - 1
+
+
+def _error(cls: type, message: str, **fields: Any) -> Exception:
+    err = cls(f"<evaluate>: {message}")
+    err.file = "<evaluate>"
+    for k, v in fields.items():
+        setattr(err, k, v)
+    return err
+
+
+def _integer(name: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an int in low..=high; floats (2.9), bools and other types are rejected."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise _error(
+            WrongTypeError, f"field `{name}` is {type(value).__name__} {value!r}, expected an integer", path=name
+        )
+    v = int(value)
+    if not low <= v <= high:
+        raise _error(
+            OutOfRangeError, f"field `{name}` = {v} outside {low}..={high}", path=name, value=v, min=low, max=high
+        )
+    return v
+
+
+def _real(name: str, value: Any) -> float:
+    """``value`` as a float (its range is checked in Rust, ``EvalParams::RANGES``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _error(
+            WrongTypeError, f"field `{name}` is {type(value).__name__} {value!r}, expected a number", path=name
+        )
+    return float(value)
 
 
 def batched(policy: Any) -> Any:
@@ -152,37 +206,41 @@ class Comparison:
         """Writes ``compare.md``, ``compare.csv``, ``episodes.csv`` and (with ``figures``) the
         PNGs into ``out``; returns the paths by kind."""
         out = os.fspath(out)
-        os.makedirs(out, exist_ok=True)
         paths = {}
-        for key, name, text in (
-            ("markdown", "compare.md", self.markdown),
-            ("csv", "compare.csv", self.csv),
-            ("episodes", "episodes.csv", self.episodes_csv),
-        ):
-            paths[key] = os.path.join(out, name)
-            with open(paths[key], "w", encoding="utf-8") as f:
-                f.write(text)
+        try:
+            os.makedirs(out, exist_ok=True)
+            for key, name, text in (
+                ("markdown", "compare.md", self.markdown),
+                ("csv", "compare.csv", self.csv),
+                ("episodes", "episodes.csv", self.episodes_csv),
+            ):
+                paths[key] = os.path.join(out, name)
+                with open(paths[key], "w", encoding="utf-8") as f:
+                    f.write(text)
+        except OSError as e:
+            err = OutputError(f"{e.filename or out}: cannot write the comparison: {e.strerror or e}")
+            err.file = os.fspath(e.filename or out)
+            raise err from e
         if figures:
             self.figures = comparison_figures([r.native for r in self.results], out)
         return paths
 
 
-def _source(env_id: str, scenario: _config.ScenarioArg) -> tuple[str, list[str]]:
-    default = env_scenario(env_id)
-    if default is None:
-        if scenario is None and isinstance(env_id, str):
-            # A built-in scenario name or a TOML path as the env.
-            return env_id, []
-        err = UnknownChoiceError(f"unknown env id {env_id!r}; known: {sorted(i for i in _env_ids())}")
-        err.path, err.file = "env_id", "<evaluate>"
-        raise err
-    return _config.resolve(default, scenario, None)
+def _label(env_id: Any) -> str:
+    if not isinstance(env_id, (str, os.PathLike)):
+        raise _error(
+            WrongTypeError, f"field `env_id` is {type(env_id).__name__} {env_id!r}, expected a str", path="env_id"
+        )
+    env_id = os.fspath(env_id)
+    return env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
 
 
-def _env_ids() -> list[str]:
-    from . import ENVS
-
-    return [i.split("/", 1)[1] for i in ENVS]
+def _source(label: str, scenario: _config.ScenarioArg) -> tuple[str, list[str], str]:
+    """(source, overrides, the env's own source): a registered id, a built-in scenario name or a
+    TOML file as the env (else UnknownChoiceError listing the ids), with ``scenario=`` applied."""
+    own = env_source(label)
+    source, overrides = _config.resolve(own, scenario, None)
+    return source, overrides, own
 
 
 def _name_of(policy: Any) -> str:
@@ -203,6 +261,21 @@ class _Runner:
                 f"policy {name!r}: not a callable, an object with predict(obs), nor a baseline name "
                 f"(got {type(policy).__name__})"
             )
+        # predict's keywords, from its signature once (calling it twice on a TypeError would
+        # step a stateful agent twice).
+        self.predict_kw: set[str] = set()
+        if self.predict is not None:
+            try:
+                params = inspect.signature(self.predict).parameters.values()
+                if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+                    self.predict_kw = {"state", "episode_start", "deterministic"}
+                else:
+                    self.predict_kw = {p.name for p in params} & {"state", "episode_start", "deterministic"}
+            except (TypeError, ValueError):  # no signature (a builtin): SB3's convention
+                self.predict_kw = {"deterministic"}
+        self.state: Any = None
+        self.episode_start: np.ndarray | None = None
+        self.slots: list[Any] = []
         low, high, names, _ = env.action_space()
         self.act_dim = len(low)
         normalize = bool(getattr(policy, "normalize_actions", normalize))
@@ -225,25 +298,53 @@ class _Runner:
         return err
 
     def reset(self, obs: np.ndarray) -> None:
-        reset = getattr(self.policy, "reset", None)
-        if not callable(reset) or self.predict is not None:
+        """Starts a wave: a fresh copy of a per-env policy for each of its episodes, reset."""
+        if self.predict is not None:
+            self.state, self.episode_start = None, np.ones(obs.shape[0], dtype=bool)
             return
-        try:
-            if self.batched:
-                reset(obs)
-            else:
-                for row in obs:
+        if self.batched:
+            reset = getattr(self.policy, "reset", None)
+            if callable(reset):
+                try:
+                    reset(obs)
+                except Exception as e:
+                    raise self.fail(0, None, f"reset raised {type(e).__name__}: {e}") from e
+            return
+        self.slots = []
+        for i, row in enumerate(obs):
+            try:
+                slot = copy.deepcopy(self.policy)
+            except Exception as e:
+                raise self.fail(
+                    0,
+                    [i],
+                    f"a per-env policy is copied (copy.deepcopy) for every episode so that envs do not share "
+                    f"its state, and copying raised {type(e).__name__}: {e}; make it copyable, or batched",
+                ) from e
+            reset = getattr(slot, "reset", None)
+            if callable(reset):
+                try:
                     reset(row)
-        except Exception as e:
-            raise self.fail(0, None, f"reset raised {type(e).__name__}: {e}") from e
+                except Exception as e:
+                    raise self.fail(0, [i], f"reset raised {type(e).__name__}: {e}") from e
+            self.slots.append(slot)
 
     def _call(self, obs: np.ndarray) -> Any:
         if self.predict is not None:
-            try:
-                out = self.predict(obs, deterministic=True)
-            except TypeError:
-                out = self.predict(obs)
-            return out[0] if isinstance(out, tuple) else out
+            kw: dict[str, Any] = {}
+            if "state" in self.predict_kw:
+                kw["state"] = self.state
+            if "episode_start" in self.predict_kw:
+                kw["episode_start"] = self.episode_start
+            if "deterministic" in self.predict_kw:
+                kw["deterministic"] = True
+            out = self.predict(obs, **kw)
+            self.episode_start = np.zeros(obs.shape[0], dtype=bool)
+            if isinstance(out, tuple):
+                if len(out) > 1:
+                    self.state = out[1]
+                return out[0]
+            return out
         return self.policy(obs)
 
     def act(self, obs: np.ndarray, step: int) -> np.ndarray:
@@ -261,7 +362,7 @@ class _Runner:
             a = np.empty(shape, dtype=np.float64)
             for i in range(n):
                 try:
-                    raw = self.policy(obs[i])
+                    raw = self.slots[i](obs[i])
                 except Exception as e:
                     raise self.fail(step, [i], f"raised {type(e).__name__}: {e}") from e
                 row = self._array(raw, step, [i])
@@ -282,10 +383,12 @@ class _Runner:
 
     def _array(self, raw: Any, step: int, rows: Sequence[int] | None) -> np.ndarray:
         try:
-            a = np.asarray(raw, dtype=np.float64)
+            a = np.asarray(raw)
+            if a.dtype.kind == "c":
+                raise TypeError(f"complex dtype {a.dtype} (the imaginary part would be dropped)")
+            return a.astype(np.float64)
         except (TypeError, ValueError) as e:
-            raise self.fail(step, rows, f"returned {type(raw).__name__}, not an array of numbers ({e})") from e
-        return a
+            raise self.fail(step, rows, f"returned {type(raw).__name__}, not an array of real numbers ({e})") from e
 
 
 def evaluate(
@@ -311,26 +414,31 @@ def evaluate(
         See the module's policy protocol; a string names a built-in baseline (:data:`BASELINES`).
     env_id : str
         A registered id (``"ExtenSA-Reach-v0"``, with or without ``softpneu/``), or a built-in
-        scenario name or TOML path.
+        scenario name or TOML path; anything else raises UnknownChoiceError listing the ids.
     episodes : int
-        Number of episodes.
+        Number of episodes, 1 to :data:`MAX_EPISODES` (an int: 2.9 is a WrongTypeError).
     seed : int
-        Episode k is reset with seed ``seed + k``, for every policy and whatever ``num_envs``.
+        Episode k is reset with seed ``seed + k``, for every policy and whatever ``num_envs``;
+        a non-negative int, with ``seed + episodes − 1`` below 2⁶⁴ (seeds never wrap).
     num_envs : int
-        Envs stepped together (in Rust, in parallel); changes no number.
+        Envs stepped together (in Rust, in parallel), 1 to :data:`MAX_NUM_ENVS`; changes no number.
     scenario : str, dict or None
-        As for the envs: a TOML file, or a dict of overrides of the env's built-in scenario.
+        As for the envs: a TOML file, or a dict of overrides of the env's scenario. A file must be
+        of the env's robot and task (InconsistentError otherwise).
     name : str, optional
         The policy's name in the results (default: the baseline name, ``__name__`` or the class name).
     normalize_actions : bool
         Whether the policy's actions are in [−1, 1] (as the gymnasium envs take them, the default)
         or physical units; a policy's own ``normalize_actions`` attribute takes precedence.
     tube_angle_deg, tube_length_mm : float
-        ExtenSA convergence tube on the tip direction and the length (the BHA's is ``task.tube_m``).
+        ExtenSA convergence tube on the tip direction (0.001–180 deg) and the length
+        (0.001–1000 mm); the BHA's is ``task.tube_m``.
     steady_fraction : float
-        The final fraction of each episode over which the steady-state errors are averaged.
+        The final fraction of each episode over which the steady-state errors are averaged
+        (0.001–1).
     estimate_settle_s : float
-        Estimate tasks: the load error counts from this long after each payload change.
+        Estimate tasks: the load error counts from this long after each payload change (0–10⁶ s).
+        Outside these ranges (NaN included): OutOfRangeError naming the option.
 
     Returns
     -------
@@ -340,28 +448,31 @@ def evaluate(
     Raises
     ------
     PolicyError
-        The policy raised, or returned NaN/inf, an out-of-range or wrongly shaped action.
+        The policy raised, or returned NaN/inf, a complex, out-of-range or wrongly shaped action.
     softpneu.exceptions.SoftpneuError
-        A bad env id, scenario, or a baseline that does not run on this env.
+        A bad env id, scenario or argument (WrongTypeError, OutOfRangeError naming it), or a
+        baseline that does not run on this env.
 
     Examples
     --------
     >>> r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=4, seed=0)
     >>> r.summary["rmse_alpha_deg"]["mean"]  # doctest: +SKIP
     """
-    label = env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
-    source, overrides = _source(label, scenario)
-    native = NativeEvaluation(
-        source,
-        overrides,
-        int(episodes),
-        int(seed) % 2**64,
-        int(num_envs),
-        tube_angle_deg,
-        tube_length_mm,
-        steady_fraction,
-        estimate_settle_s,
-    )
+    label = _label(env_id)
+    episodes = _integer("episodes", episodes, 1, MAX_EPISODES)
+    seed = _integer("seed", seed, 0, _MAX_SEED)
+    num_envs = _integer("num_envs", num_envs, 1, MAX_NUM_ENVS)
+    options = [
+        _real(k, v)
+        for k, v in (
+            ("tube_angle_deg", tube_angle_deg),
+            ("tube_length_mm", tube_length_mm),
+            ("steady_fraction", steady_fraction),
+            ("estimate_settle_s", estimate_settle_s),
+        )
+    ]
+    source, overrides, own = _source(label, scenario)
+    native = NativeEvaluation(source, overrides, episodes, seed, num_envs, *options, env=(label, own))
     pname = name or _name_of(policy)
     if isinstance(policy, str):
         native.run_baseline(policy)
@@ -395,7 +506,10 @@ def compare(
     out: str | os.PathLike[str] | None = None,
     figures: bool = True,
     normalize_actions: bool = True,
-    **metric_options: float,
+    tube_angle_deg: float = 2.0,
+    tube_length_mm: float = 5.0,
+    steady_fraction: float = 0.2,
+    estimate_settle_s: float = 5.0,
 ) -> Comparison:
     """Runs every policy on every env over the same episodes and tabulates the results.
 
@@ -403,65 +517,85 @@ def compare(
     ----------
     policies : dict or list of str
         ``{name: policy}``; a policy may be a baseline name (``{"ff": "model-ff"}``), any policy of
-        the protocol, or a dict ``{env_id: policy}`` for policies that only run on some envs. A
-        list of names runs those baselines. A baseline is left out of envs it does not run on
-        (``"model-ff"`` on the BHA, ``"pid"`` on the ExtenSA).
+        the protocol, or a dict ``{env_id: policy}`` for policies that only run on some envs (its
+        keys must be among ``env_ids``). A list of names runs those baselines. A baseline is left
+        out of envs it does not run on (``"model-ff"`` on the BHA, ``"pid"`` on the ExtenSA).
     env_ids : str or list of str
-        Registered ids (``"ExtenSA-Reach-v0"``, ``"BHA-Reach-v0"``, …).
+        Registered ids (``"ExtenSA-Reach-v0"``, ``"BHA-Reach-v0"``, …), built-in scenario names or
+        TOML files, each once.
     episodes, seed, num_envs, scenario, normalize_actions
         As for :func:`evaluate`; the same for every policy.
     out : path, optional
         If given, ``compare.md``, ``compare.csv``, ``episodes.csv`` and (with ``figures``) one PNG
-        per env and metric are written there.
+        per env and metric are written there (OutputError if they cannot be).
     figures : bool
         Whether to draw the figures when ``out`` is given.
-    **metric_options
-        ``tube_angle_deg``, ``tube_length_mm``, ``steady_fraction``, ``estimate_settle_s``.
+    tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s : float
+        As for :func:`evaluate`.
 
     Returns
     -------
     Comparison
         The results, the Markdown and CSV tables and the figure paths.
     """
-    if isinstance(env_ids, str):
+    if isinstance(env_ids, (str, os.PathLike)):
         env_ids = [env_ids]
+    labels = [_label(e) for e in env_ids]
+    if not labels:
+        raise _error(InconsistentError, "no env ids given: compare needs at least one", fields=["env_ids"])
+    twice = sorted({x for x in labels if labels.count(x) > 1})
+    if twice:
+        raise _error(InconsistentError, f"env ids given more than once: {twice}; give each once", fields=["env_ids"])
     if isinstance(policies, Mapping):
         named = dict(policies)
     else:
+        policies = [policies] if isinstance(policies, str) else list(policies)
+        twice = sorted({x for x in policies if policies.count(x) > 1})
+        if twice:
+            raise _error(InconsistentError, f"policies given more than once: {twice}", fields=["policies"])
         named = {p: p for p in policies}
+    if not named:
+        raise _error(InconsistentError, "no policies given: compare needs at least one", fields=["policies"])
+    for pname, p in named.items():
+        if isinstance(p, Mapping):
+            stray = [k for k in p if not isinstance(k, str) or _label(k) not in labels]
+            if stray:
+                raise _error(
+                    UnknownChoiceError,
+                    f"policy {pname!r}: per-env keys {stray} are not among the env ids {labels}",
+                    path=f"policies[{pname!r}]",
+                    value=stray,
+                )
+    options = dict(
+        episodes=episodes,
+        seed=seed,
+        num_envs=num_envs,
+        scenario=scenario,
+        normalize_actions=normalize_actions,
+        tube_angle_deg=tube_angle_deg,
+        tube_length_mm=tube_length_mm,
+        steady_fraction=steady_fraction,
+        estimate_settle_s=estimate_settle_s,
+    )
     results: list[EvaluationResult] = []
     ran = dict.fromkeys(named, False)
-    for env_id in env_ids:
-        label = env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
+    for label in labels:
         for pname, p in named.items():
             if isinstance(p, Mapping):
-                p = p.get(label, p.get(f"softpneu/{label}"))
-                if p is None:
+                per_env = {_label(k): v for k, v in p.items()}
+                if label not in per_env:
                     continue
+                p = per_env[label]
             if isinstance(p, str):
-                source, overrides = _source(label, scenario)
-                probe = NativeEvaluation(source, overrides, 1, 0, 1)
+                source, overrides, own = _source(label, scenario)
+                probe = NativeEvaluation(source, overrides, 1, 0, 1, env=(label, own))
                 if not probe.baseline_applies(p):
                     continue
-            results.append(
-                evaluate(
-                    p,
-                    label,
-                    episodes=episodes,
-                    seed=seed,
-                    num_envs=num_envs,
-                    scenario=scenario,
-                    name=pname,
-                    normalize_actions=normalize_actions,
-                    **metric_options,
-                )
-            )
+            results.append(evaluate(p, label, name=pname, **options))
             ran[pname] = True
     unused = [n for n, r in ran.items() if not r]
     if unused:
-        err = InconsistentError(f"policies {unused} run on none of {list(env_ids)}")
-        err.fields = unused
-        raise err
+        raise _error(InconsistentError, f"policies {unused} run on none of {labels}", fields=unused)
     natives = [r.native for r in results]
     comparison = Comparison(
         results, comparison_markdown(natives), comparison_csv(natives), comparison_episodes_csv(natives)
@@ -471,4 +605,13 @@ def compare(
     return comparison
 
 
-__all__ = ["BASELINES", "Comparison", "EvaluationResult", "batched", "compare", "evaluate"]
+__all__ = [
+    "BASELINES",
+    "MAX_EPISODES",
+    "MAX_NUM_ENVS",
+    "Comparison",
+    "EvaluationResult",
+    "batched",
+    "compare",
+    "evaluate",
+]

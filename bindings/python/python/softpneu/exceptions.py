@@ -20,6 +20,10 @@ class ScenarioFileError(ScenarioError, OSError):
     """A scenario file that cannot be read, or an unknown built-in name."""
 
 
+class OutputError(SoftpneuError, OSError):
+    """An output (a table, a figure) that cannot be written (``file``)."""
+
+
 class ScenarioSyntaxError(ScenarioError):
     """A scenario that is not valid TOML."""
 
@@ -88,6 +92,7 @@ __all__ = [
     "SoftpneuError",
     "ScenarioError",
     "ScenarioFileError",
+    "OutputError",
     "ScenarioSyntaxError",
     "UnknownFieldError",
     "WrongTypeError",

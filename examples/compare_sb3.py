@@ -18,7 +18,8 @@ def main(steps=200_000, episodes=8, out="results/compare_sb3", quick=False):
     env_id = "softpneu/ExtenSA-Reach-v0"
     if quick:
         steps, episodes = 2_048, 2
-    # The native vector env steps every env in Rust; SB3 sees a gymnasium env per worker.
+    # SB3 trains on one gymnasium env; softpneu.compare then calls the agent's predict batched,
+    # one call per step for all envs of a wave, on the native vector env (stepped in Rust).
     train = gym.make(env_id)
     agent = PPO("MlpPolicy", train, seed=0, verbose=0).learn(total_timesteps=steps)
     comparison = softpneu.compare(

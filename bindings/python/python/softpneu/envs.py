@@ -361,8 +361,8 @@ class BHACompliant(SoftpneuEnv):
     As ``BHAReach``; indices 18–26 hold the posture to keep (the lengths at the last release).
 
     ## Rewards
-    While pushed, ``reward_interaction = +1/W · F · ẋ`` (the power the push delivers: yielding);
-    otherwise ``reward_hold = −10/m · mean |l − l_release|``; plus ``reward_air``.
+    While pushed, ``reward_interaction = +1/W · F · ẋ`` (the power the push delivers: yielding;
+    ``info["push_power_w"]`` holds the power itself, W, whatever the weight); otherwise ``reward_hold = −10/m · mean |l − l_release|``; plus ``reward_air``.
 
     ## Starting State
     As ``BHAReach``; the posture to hold starts as the rest pose.

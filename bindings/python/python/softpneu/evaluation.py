@@ -146,7 +146,9 @@ class EvaluationResult:
         ``payload_events`` as (time s, kg); ``push_events`` as (onset s, peak N)) and every metric.
     summary : dict
         Per metric: ``mean``, ``std`` (n − 1), ``n`` (episodes with a finite value),
-        ``ci95_low``, ``ci95_high`` (Student t) and ``unit``.
+        ``ci95_low``, ``ci95_high`` (Student t; ``converged``: the Wilson score interval of the
+        fraction) and ``unit``; ``convergence_time_s`` also ``censored``, the number of episodes
+        that ended outside the tube and count at the episode length.
     metrics : list of tuple
         (name, unit, "lower"/"higher" is better, definition), in table order.
     """

@@ -76,6 +76,11 @@ pub fn run(args: &Args) -> Result<()> {
         }
         seen.push(id);
     }
+    for (k, name) in args.policies.iter().enumerate() {
+        if args.policies[..k].contains(name) {
+            bail!("--policy {name} is given twice: each policy once");
+        }
+    }
     let started = Instant::now();
     let mut results: Vec<Evaluated> = Vec::new();
     let mut used = vec![false; args.policies.len()];

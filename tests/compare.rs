@@ -227,6 +227,9 @@ fn compare_cli_rejects_out_of_range_counts_and_settings_and_repeated_envs() {
     let (code, _, err) = cli(&["ExtenSA-Reach-v0", "softpneu/ExtenSA-Reach-v0", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
     assert!(err.contains("given twice"), "{err}");
+    let (code, _, err) = cli(&["ExtenSA-Reach-v0", "--policy", "model-ff", "--policy", "model-ff", "--out", out]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--policy model-ff is given twice"), "{err}");
     let (code, _, err) = cli(&["ExtenSA-Foo-v0", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
     assert!(err.contains("`env_id` = \"ExtenSA-Foo-v0\"") && err.contains("BHA-Reach-v0"), "{err}");

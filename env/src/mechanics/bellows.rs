@@ -114,7 +114,12 @@ pub fn slip_force(k: f64, f: f64, lambda: f64, z: f64) -> f64 {
 /// The anchor after the element has followed λ: projected so that |k (λ − z)| ≤ f.
 #[inline]
 pub fn slip_update(k: f64, f: f64, lambda: f64, z: f64) -> f64 {
-    let d = f / k;
+    slip_project(f / k, lambda, z)
+}
+
+/// [`slip_update`] with the half-width d = f/k given: z projected into [λ − d, λ + d].
+#[inline]
+pub fn slip_project(d: f64, lambda: f64, z: f64) -> f64 {
     z.clamp(lambda - d, lambda + d)
 }
 

@@ -17,7 +17,7 @@ pub mod bellows;
 pub mod kinematics;
 
 use crate::error::{Error, Result};
-use bellows::{creep_update, slip_force, slip_update, SpringLaw};
+use bellows::{creep_update, slip_force, slip_project, SpringLaw};
 use kinematics::{dot, mul, mv, tip_angles, vm, SectionKin, I3, M3, V3};
 use nalgebra::SMatrix;
 use rand::SeedableRng;
@@ -198,6 +198,8 @@ pub struct Segment {
     pub slip_k: f64,
     /// Slip forces, N.
     pub slip_f: [f64; 2],
+    /// Slip half-widths f/k of the two elements (precomputed for the per-substep update), m.
+    pub slip_d: [f64; 2],
     /// Chamber that pressurises this segment.
     pub chamber: usize,
 }
@@ -331,6 +333,7 @@ impl ArmModel {
             creep_k: [0.0; 2],
             slip_k: 0.0,
             slip_f: [0.0; 2],
+            slip_d: [0.0; 2],
             chamber: 0,
         };
         for (field, list) in
@@ -385,6 +388,14 @@ impl ArmModel {
                     creep_k: [scale * fk * a.creep_fast_stiffness_n_m, scale * fk * a.creep_slow_stiffness_n_m],
                     slip_k: scale * a.slip_stiffness_n_m,
                     slip_f: [a.slip_force_small_n, a.slip_force_large_n],
+                    slip_d: [a.slip_force_small_n, a.slip_force_large_n].map(|f| {
+                        let k = scale * a.slip_stiffness_n_m;
+                        if k > 0.0 {
+                            f / k
+                        } else {
+                            0.0
+                        }
+                    }),
                     chamber: if a.chamber_span == ChamberSpan::AllSections { i } else { si * nb + i },
                 };
             }
@@ -910,8 +921,8 @@ impl ArmModel {
                 st.creep[k] = creep_update(st.creep[k], l0, l1, decay[0], self.creep_tau[0], h);
                 st.creep[k + 1] = creep_update(st.creep[k + 1], l0, l1, decay[1], self.creep_tau[1], h);
                 if sg.slip_k > 0.0 {
-                    st.slip[k] = slip_update(sg.slip_k, sg.slip_f[0], l1, st.slip[k]);
-                    st.slip[k + 1] = slip_update(sg.slip_k, sg.slip_f[1], l1, st.slip[k + 1]);
+                    st.slip[k] = slip_project(sg.slip_d[0], l1, st.slip[k]);
+                    st.slip[k + 1] = slip_project(sg.slip_d[1], l1, st.slip[k + 1]);
                 }
                 if self.drift_max > 0.0 {
                     // Use softens the material (Mullins-like) toward drift_max with the travel

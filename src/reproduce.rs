@@ -723,6 +723,18 @@ fn fmt_key(x: f64) -> String {
 
 // ---------------------------------------------------------------- BHA
 
+/// Table II's columns per segment (LM, then CELM), in the order of `CvRow::{lm, celm}`.
+const TABLE2_COLUMNS: [&str; 8] = [
+    "lm_train_mbar",
+    "lm_train_sd_mbar",
+    "lm_test_mbar",
+    "lm_test_sd_mbar",
+    "celm_train_mbar",
+    "celm_train_sd_mbar",
+    "celm_test_mbar",
+    "celm_test_sd_mbar",
+];
+
 fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
     if !wanted(opts, "bha") {
         return Ok((Vec::new(), Vec::new()));
@@ -783,37 +795,12 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
         [74.7, 0.6, 78.4, 5.2, 41.4, 1.6, 54.6, 5.3],
     ];
     let mut s = Section::new("bha", "table2", "BHA: 5-fold cross-validated inverse-equilibrium errors, Eq. 6 (Table II)");
-    let mut t2 = Trace {
-        columns: [
-            "segment",
-            "lm_train_mbar",
-            "lm_train_sd_mbar",
-            "lm_test_mbar",
-            "lm_test_sd_mbar",
-            "celm_train_mbar",
-            "celm_train_sd_mbar",
-            "celm_test_mbar",
-            "celm_test_sd_mbar",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows: vec![],
-    };
+    let mut t2 = Trace { columns: std::iter::once("segment").chain(TABLE2_COLUMNS).map(String::from).collect(), rows: vec![] };
     for r in &cv {
         let p = paper2.get(r.segment - 1);
         let g = r.segment;
-        let names = [
-            "lm_train_mbar",
-            "lm_train_sd_mbar",
-            "lm_test_mbar",
-            "lm_test_sd_mbar",
-            "celm_train_mbar",
-            "celm_train_sd_mbar",
-            "celm_test_mbar",
-            "celm_test_sd_mbar",
-        ];
         let vals = [r.lm, r.celm].concat();
-        for (k, name) in names.iter().enumerate() {
+        for (k, name) in TABLE2_COLUMNS.iter().enumerate() {
             let what = format!(
                 "segment {g}: {} {} error{}",
                 if k < 4 { "LM" } else { "CELM" },

@@ -178,6 +178,46 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Dr
     Ok(())
 }
 
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// A chart with one slot per category along x (labelled with its name) and the y range `y`,
+/// its mesh drawn: the axes of [`bars`] and [`distributions`].
+fn categorical_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    y_label: &str,
+    names: &[String],
+    y: (f64, f64),
+) -> DrawResult<Chart<'a, 'b>> {
+    let n = names.len().max(1);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, y.0..y.1)?;
+    let names = names.to_vec();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n + 1)
+        .x_label_formatter(&move |x: &f64| {
+            let k = x.round();
+            if (x - k).abs() < 1e-6 && k >= 0.0 {
+                names.get(k as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    Ok(chart)
+}
+
 /// Writes a grouped bar chart: one cluster per category, one bar per group; `reference` (one
 /// value per category, NaN for none) is drawn as a black tick across each cluster, e.g. the
 /// true value or the paper's figure.
@@ -199,32 +239,8 @@ pub fn bars(
     }
     all.push(0.0);
     let (y0, y1) = padded_range(all.into_iter());
-    let n = categories.len().max(1);
     let draw = || -> DrawResult<()> {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FONT, 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(70)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, y0..y1)?;
-        let names = categories.to_vec();
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n + 1)
-            .x_label_formatter(&move |x: &f64| {
-                let k = x.round();
-                if (x - k).abs() < 1e-6 && k >= 0.0 {
-                    names.get(k as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc(y_label)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
+        let mut chart = categorical_chart(&root, title, y_label, categories, (y0, y1))?;
         let width = 0.8 / groups.len().max(1) as f64;
         for (g, group) in groups.iter().enumerate() {
             let c = color(g);
@@ -282,32 +298,9 @@ pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String,
     let root = BitMapBackend::new(path, (WIDTH, PANEL_HEIGHT + 80)).into_drawing_area();
     root.fill(&WHITE).map_err(&err)?;
     let (y0, y1) = padded_range(groups.iter().flat_map(|(_, v)| v.iter().copied()));
-    let n = groups.len().max(1);
     let draw = || -> DrawResult<()> {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FONT, 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(70)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, y0..y1)?;
         let names: Vec<String> = groups.iter().map(|(g, _)| g.clone()).collect();
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n + 1)
-            .x_label_formatter(&move |x: &f64| {
-                let k = x.round();
-                if (x - k).abs() < 1e-6 && k >= 0.0 {
-                    names.get(k as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc(y_label)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
+        let mut chart = categorical_chart(&root, title, y_label, &names, (y0, y1))?;
         for (k, (_, values)) in groups.iter().enumerate() {
             let c = color(k);
             let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();

@@ -355,13 +355,25 @@ impl Accumulator {
     pub fn new(model: &Model, params: EvalParams, episode_steps: u64) -> Self {
         let p = &model.scenario.params;
         let steady = ((episode_steps as f64) * params.steady_fraction.clamp(0.0, 1.0)).ceil().max(1.0) as u64;
-        Self {
-            robot: p.scenario.robot,
+        Self::fresh(
+            p.scenario.robot,
             params,
-            n: model.chambers(),
-            dt: model.control_period_s(),
-            steps_total: episode_steps,
-            steady_from: episode_steps.saturating_sub(steady),
+            model.chambers(),
+            model.control_period_s(),
+            episode_steps,
+            episode_steps.saturating_sub(steady),
+        )
+    }
+
+    /// An accumulator with its configuration and every running sum at zero.
+    fn fresh(robot: Robot, params: EvalParams, n: usize, dt: f64, steps_total: u64, steady_from: u64) -> Self {
+        Self {
+            robot,
+            params,
+            n,
+            dt,
+            steps_total,
+            steady_from,
             steps: 0,
             t0: 0.0,
             cond: Conditions::default(),
@@ -403,36 +415,7 @@ impl Accumulator {
     }
 
     fn blank(&self) -> Self {
-        Self {
-            robot: self.robot,
-            params: self.params,
-            n: self.n,
-            dt: self.dt,
-            steps_total: self.steps_total,
-            steady_from: self.steady_from,
-            steps: 0,
-            t0: 0.0,
-            cond: Conditions::default(),
-            last_payload: 0.0,
-            last_payload_change_s: 0.0,
-            pushing: false,
-            released: false,
-            ret: 0.0,
-            sq_alpha: 0.0,
-            sq_beta: 0.0,
-            sq_length: 0.0,
-            sq_dir: 0.0,
-            sq_chamber: 0.0,
-            last_out: None,
-            ss_a: 0.0,
-            ss_b: 0.0,
-            ss_steps: 0,
-            load: (0.0, 0),
-            work_j: 0.0,
-            deflection: (0.0, 0),
-            drift: (0.0, 0),
-            final_info: Info::default(),
-        }
+        Self::fresh(self.robot, self.params, self.n, self.dt, self.steps_total, self.steady_from)
     }
 
     /// Adds one step's `Info` and reward.

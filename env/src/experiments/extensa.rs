@@ -59,13 +59,19 @@ pub struct LoadRun {
     pub trace: Trace,
 }
 
-/// Feeds one step's readings (IMU α, wire L, measured pressures) to the estimator.
-fn push(est: &mut LoadEstimator, out: &StepOutput, n: usize) -> Result<()> {
-    let a = out.arm.ok_or_else(|| Error::StateMismatch { reason: "the ExtenSA experiments need an arm".into() })?;
+/// The measured gauge pressures of the first `n` chambers, Pa (the paper model's unit).
+fn measured_pa(out: &StepOutput, n: usize) -> [f64; crate::pneumatics::MAX_CHAMBERS] {
     let mut p = [0.0; crate::pneumatics::MAX_CHAMBERS];
     for (pi, m) in p.iter_mut().zip(&out.pressure_meas_kpa[..n]) {
         *pi = m * 1e3;
     }
+    p
+}
+
+/// Feeds one step's readings (IMU α, wire L, measured pressures) to the estimator.
+fn push(est: &mut LoadEstimator, out: &StepOutput, n: usize) -> Result<()> {
+    let a = out.arm.ok_or_else(|| Error::StateMismatch { reason: "the ExtenSA experiments need an arm".into() })?;
+    let p = measured_pa(out, n);
     est.push(a.imu_alpha_rad, a.wire_length_m, &p[..n]);
     Ok(())
 }
@@ -113,10 +119,7 @@ fn record(
     model: &crate::baselines::extensa::PaperModel,
 ) {
     let a = out.arm.expect("checked by push");
-    let mut p = [0.0; crate::pneumatics::MAX_CHAMBERS];
-    for (pi, m) in p.iter_mut().zip(&out.pressure_meas_kpa[..n]) {
-        *pi = m * 1e3;
-    }
+    let p = measured_pa(out, n);
     let (alpha_model, _, _) = model.configuration(&p[..n]);
     let mean = est.mean();
     let e = est.estimates();

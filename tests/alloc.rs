@@ -12,11 +12,15 @@ use std::sync::Arc;
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// Bytes live on the watched thread's heap (allocations less deallocations, wrapping).
+static LIVE: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     // Only the stepping thread's allocations count: libtest's main thread allocates now and
     // then while a test runs (seen as 4 stray allocations in 1 run out of 3).
     static WATCHED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    // The memory-estimate test's thread: its bytes are counted, not its allocations.
+    static WEIGHED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 fn count() {
@@ -25,16 +29,29 @@ fn count() {
     }
 }
 
+fn live(delta: isize) {
+    if WEIGHED.with(|w| w.get()) {
+        if delta >= 0 {
+            LIVE.fetch_add(delta as usize, Ordering::SeqCst);
+        } else {
+            LIVE.fetch_sub((-delta) as usize, Ordering::SeqCst);
+        }
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         count();
+        live(l.size() as isize);
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        live(-(l.size() as isize));
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         count();
+        live(n as isize - l.size() as isize);
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -106,5 +123,28 @@ fn batch_step_allocates_nothing() {
         assert!(!trunc.iter().any(|&t| t), "{file}: stayed inside the episode");
         let allowed = if threads == Some(1) { 0 } else { 100 / 63 + 1 };
         assert!(allocs <= allowed, "{file}, threads {threads:?}: BatchEnv::step allocated {allocs}× in 100 steps");
+    }
+}
+
+/// The up-front memory estimate of a batch (`Env::footprint_bytes`, used to refuse a
+/// `num_envs` that would not fit) against the heap a batch really takes: never below it, and
+/// not more than 5 % above (it is exact today: 4 148 B on the bench, 6 116 B on ExtenSA-Reach,
+/// 6 950 B on BHA-Reach).
+#[test]
+fn the_batch_memory_estimate_matches_what_a_batch_allocates() {
+    for file in ["pneumatic_demo.toml", "extensa_reach.toml", "extensa_hold.toml", "bha_reach.toml", "bha_compliant.toml"] {
+        let m = Arc::new(Model::new(Scenario::from_file(common::scenarios_dir().join(file)).unwrap()).unwrap());
+        let mut one = Env::new(m.clone(), 0).unwrap();
+        one.reset(Some(1)).unwrap();
+        let estimate = one.footprint_bytes();
+        let n = 256;
+        WEIGHED.with(|w| w.set(true));
+        let before = LIVE.load(Ordering::SeqCst);
+        let copies: Vec<Env> = vec![one.clone(); n];
+        let measured = (LIVE.load(Ordering::SeqCst).wrapping_sub(before)) as f64 / n as f64;
+        WEIGHED.with(|w| w.set(false));
+        drop(copies);
+        let ratio = estimate as f64 / measured;
+        assert!((1.0..=1.05).contains(&ratio), "{file}: estimate {estimate} B per env, measured {measured:.0} B");
     }
 }

@@ -1,6 +1,8 @@
 //! A proptest-based fuzzer of the scenario parser and model builder: random text, mutated
 //! shipped scenarios and random overrides must give either a model or a typed error, never a
 //! panic, and a model that builds must reset and step without panicking or producing NaN.
+//! A fourth target writes random include graphs to disk (chains, diamonds, cycles, missing
+//! targets, devices, directories) and requires the outcome the include rules predict.
 //! Cases default to a CI-sized run; `SOFTPNEU_FUZZ_CASES=200000 cargo test --release --test
 //! fuzz_scenarios` runs it for longer (figures in docs/reliability.md).
 
@@ -100,5 +102,127 @@ proptest! {
         }));
         prop_assert!(result.is_ok(), "panic with {}={} on {}", path, EXTREMES[extreme], base);
         let _ = Path::new(".");
+    }
+}
+
+/// What the loader must make of a random include graph, from the rules alone
+/// (docs/reliability.md, "Hostile scenario files"): depth-first in list order; a file read
+/// counts against [`MAX_INCLUDED_FILES`] each time; a file on the current chain is circular; a
+/// file with includes at depth [`MAX_INCLUDE_DEPTH`] is too deep; a missing target, a device
+/// or a directory is refused; otherwise `sim.seed` is the file's own, or the last include's.
+#[derive(Debug, Clone, PartialEq)]
+enum Expect {
+    Seed(Option<i64>),
+    TooLarge,
+    Circular,
+    TooDeep,
+    Missing,
+    NotRegular,
+}
+
+/// Targets that are not files of the graph.
+const SPECIAL: [&str; 3] = ["missing.toml", "/dev/zero", "sub"];
+
+fn predict(graph: &[(Vec<usize>, Option<i64>)], node: usize, stack: &mut Vec<usize>, reads: &mut u64) -> Result<Option<i64>, Expect> {
+    use softpneu::scenario::{MAX_INCLUDED_FILES, MAX_INCLUDE_DEPTH};
+    *reads += 1;
+    if *reads > MAX_INCLUDED_FILES {
+        return Err(Expect::TooLarge);
+    }
+    stack.push(node);
+    let (incs, own) = &graph[node];
+    let out = (|| {
+        if !incs.is_empty() && stack.len() >= MAX_INCLUDE_DEPTH {
+            return Err(Expect::TooDeep);
+        }
+        let mut seed = None;
+        for &t in incs {
+            if t >= graph.len() {
+                return Err(match SPECIAL[t - graph.len()] {
+                    "missing.toml" => Expect::Missing,
+                    _ => Expect::NotRegular,
+                });
+            }
+            if stack.contains(&t) {
+                return Err(Expect::Circular);
+            }
+            if let Some(s) = predict(graph, t, stack, reads)? {
+                seed = Some(s);
+            }
+        }
+        Ok(own.or(seed))
+    })();
+    stack.pop();
+    out
+}
+
+fn include_graph() -> impl Strategy<Value = Vec<(Vec<usize>, Option<i64>)>> {
+    (1usize..32, any::<bool>()).prop_flat_map(|(n, dag)| {
+        let edge = 0..n + SPECIAL.len();
+        let node = (prop::collection::vec(edge, if dag { 1..3 } else { 0..4 }), prop::option::of(0i64..1000));
+        prop::collection::vec(node, n).prop_map(move |mut g| {
+            for (i, (incs, _)) in g.iter_mut().enumerate() {
+                if dag {
+                    // Forward edges only: deep chains and diamonds (the depth and read limits);
+                    // the last file includes nothing.
+                    for t in incs.iter_mut() {
+                        *t = i + 1 + *t % 3;
+                    }
+                    incs.retain(|&t| t < n);
+                } else {
+                    // Mixed: three in four edges forward, the rest backward (cycles, self-includes),
+                    // and the special targets.
+                    for t in incs.iter_mut() {
+                        if *t < n && *t <= i && (*t + i) % 4 != 0 {
+                            *t = (i + 1 + *t % (n - i).max(1)).min(n - 1);
+                        }
+                    }
+                }
+            }
+            g
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases() / 4, ..ProptestConfig::default() })]
+
+    /// A random include graph on disk (chains, diamonds, cycles, self-includes, missing targets,
+    /// devices, directories) gives exactly the outcome the rules predict, and quickly.
+    #[test]
+    fn random_include_graphs_follow_the_limits(graph in include_graph()) {
+        use softpneu::error::ScenarioError;
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("sub")).unwrap();
+        let n = graph.len();
+        for (i, (incs, seed)) in graph.iter().enumerate() {
+            let names: Vec<String> = incs.iter().map(|&t| if t < n { format!("\"f{t}.toml\"") } else { format!("\"{}\"", SPECIAL[t - n]) }).collect();
+            let mut text = format!("include = [{}]\n", names.join(", "));
+            if let Some(s) = seed {
+                text += &format!("[sim]\nseed = {s}\n");
+            }
+            std::fs::write(dir.path().join(format!("f{i}.toml")), text).unwrap();
+        }
+        let expect = match predict(&graph, 0, &mut Vec::new(), &mut 0) {
+            Ok(s) => Expect::Seed(s),
+            Err(e) => e,
+        };
+        let t = std::time::Instant::now();
+        let got = match Scenario::load(Some(&dir.path().join("f0.toml")), &[]) {
+            Ok(s) => Expect::Seed(Some(s.params.sim.seed as i64)),
+            Err(softpneu::Error::Scenario(e)) => match e {
+                ScenarioError::TooLarge { .. } => Expect::TooLarge,
+                ScenarioError::Include { reason, .. } if reason == "circular include" => Expect::Circular,
+                ScenarioError::Include { reason, .. } if reason.contains("nested deeper") => Expect::TooDeep,
+                ScenarioError::Include { .. } => Expect::Missing,
+                ScenarioError::File { reason, .. } if reason.contains("not a regular file") => Expect::NotRegular,
+                other => panic!("unexpected error: {other}"),
+            },
+            Err(other) => panic!("not a scenario error: {other}"),
+        };
+        prop_assert!(t.elapsed().as_secs_f64() < 2.0, "took {:?}", t.elapsed());
+        // A graph that sets no seed anywhere gives the default seed.
+        let expect = if expect == Expect::Seed(None) { Expect::Seed(Some(softpneu::scenario::ScenarioParams::default().sim.seed as i64)) } else { expect };
+        prop_assert_eq!(got, expect, "graph {:?}", graph);
     }
 }

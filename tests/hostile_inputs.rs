@@ -170,3 +170,67 @@ fn a_chamber_maximum_above_the_supply_is_refused_not_capped() {
         other => panic!("{other}"),
     }
 }
+
+/// A consistency check of the plant (a mode too stiff for the substep, an undamped mode, a
+/// chamber that relaxes too fast) names the field that was changed first, whichever it is,
+/// not `sim.substep_s` whenever the substep appears in the check.
+#[test]
+fn a_plant_check_names_the_field_that_was_changed_first() {
+    for (base, set) in [
+        ("extensa_reach", "arm.limit_stiffness_n_m=1e7"),
+        ("extensa_reach", "arm.constraint_plate_mass_kg=0.001"),
+        ("extensa_reach", "sim.substep_s=0.002"),
+        ("extensa_reach", "arm.damping_n_s_m=0"),
+        ("bha_reach", "arm.limit_stiffness_n_m=1e7"),
+        ("pneumatic_bench", "bench.volume_ml=0.01"),
+    ] {
+        let o = softpneu::scenario::parse_override(set).unwrap();
+        let field = set.split('=').next().unwrap();
+        let s = Scenario::builtin(base, &[o]).unwrap_or_else(|e| panic!("{base} {set}: the scenario itself is refused: {e}"));
+        match softpneu::Model::new(s) {
+            Err(Error::Scenario(ScenarioError::Inconsistent { fields, message, file })) => {
+                assert_eq!(fields[0], field, "{base} {set}: {fields:?} {message}");
+                assert_eq!(file, OVERRIDES, "{base} {set}: the override set it");
+                assert!(message.contains(set.split('=').next().unwrap()), "{message}");
+            }
+            Err(other) => panic!("{base} {set}: {other}"),
+            Ok(_) => panic!("{base} {set}: accepted"),
+        }
+    }
+}
+
+/// A run whose trace would not fit in memory is refused before it starts, naming the field
+/// and the memory it needs (it was an abort on a failed allocation).
+#[test]
+fn a_run_too_long_for_memory_is_refused_up_front() {
+    let o = softpneu::scenario::parse_override("program.duration_s=1e7").unwrap();
+    let p = softpneu::scenario::parse_override("sim.control_period_s=0.001").unwrap();
+    let q = softpneu::scenario::parse_override("sim.substep_s=0.0005").unwrap();
+    let m = std::sync::Arc::new(softpneu::Model::new(Scenario::builtin("pneumatic_demo", &[o, p, q]).unwrap()).unwrap());
+    let t = std::time::Instant::now();
+    match softpneu::protocol::run(m, 0, &softpneu::error::no_progress) {
+        Err(Error::Resource { resource, reason }) => {
+            assert_eq!(resource, "memory");
+            assert!(reason.contains("`program.duration_s` = 10000000"), "{reason}");
+            assert!(reason.contains("10000000000 trace rows"), "{reason}");
+            assert!(reason.contains("is available"), "{reason}");
+        }
+        Err(other) => panic!("{other}"),
+        Ok(_) => panic!("a run of 1e10 rows was accepted"),
+    }
+    assert!(t.elapsed().as_secs_f64() < 5.0, "refused before running");
+}
+
+/// A batch whose envs would not fit is refused before any is copied, naming `num_envs`.
+#[test]
+fn a_batch_too_large_for_memory_is_refused_up_front() {
+    let m = std::sync::Arc::new(softpneu::Model::new(Scenario::builtin("extensa_reach", &[]).unwrap()).unwrap());
+    match softpneu::envs::BatchEnv::new(m, 1 << 40, Some(1)) {
+        Err(Error::Resource { resource, reason }) => {
+            assert_eq!(resource, "memory");
+            assert!(reason.contains("`num_envs` = 1099511627776"), "{reason}");
+        }
+        Err(other) => panic!("{other}"),
+        Ok(_) => panic!("2^40 envs accepted"),
+    }
+}

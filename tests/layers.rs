@@ -11,6 +11,7 @@ const LAYERS: &[(&str, usize)] = &[
     ("error", 0),
     ("consts", 0),
     ("params", 0),
+    ("resources", 0),
     ("physics", 1),
     ("paper_models", 2),
     ("scenario", 3),

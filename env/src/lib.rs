@@ -33,6 +33,7 @@ pub mod params;
 pub mod physics;
 pub mod policy;
 pub mod protocol;
+pub mod resources;
 pub mod scenario;
 pub mod sim;
 pub mod task;

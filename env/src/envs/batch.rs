@@ -24,7 +24,16 @@ impl BatchEnv {
     pub fn new(model: Arc<Model>, n: usize, threads: Option<usize>) -> Result<Self> {
         // One env built (and its task checked) once; the others are its copies, which equal
         // fresh ones (a new env's state is a deterministic reset) and cost no second check.
-        let envs = if n == 0 { Vec::new() } else { vec![Env::new(model.clone(), 0)?; n] };
+        let envs = if n == 0 {
+            Vec::new()
+        } else {
+            let first = Env::new(model.clone(), 0)?;
+            // The envs, their reset flags and the caller's observation buffer (f32), refused up
+            // front when they would not fit rather than aborting on a failed allocation.
+            let per_env = first.footprint_bytes() + 1 + 4 * first.observation_space().len();
+            crate::resources::check_fits("num_envs", n as f64, "envs", n as u64, per_env as u64)?;
+            vec![first; n]
+        };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
         let pool = match threads {

@@ -48,6 +48,17 @@ impl Env {
         Ok(Self { model, task, action_space, obs_len, episode_steps, snap, stream })
     }
 
+    /// Bytes one more copy of this env takes (inline and on the heap; the model is shared), for
+    /// up-front memory estimates of batches. `tests/alloc.rs` checks it against a counting
+    /// allocator.
+    pub fn footprint_bytes(&self) -> usize {
+        let space = &self.action_space;
+        std::mem::size_of::<Self>()
+            + self.snap.sim.heap_bytes()
+            + 8 * (space.low.len() + space.high.len())
+            + space.names.iter().chain(&space.units).map(|n| std::mem::size_of::<String>() + n.len()).sum::<usize>()
+    }
+
     /// The model.
     pub fn model(&self) -> &Arc<Model> {
         &self.model

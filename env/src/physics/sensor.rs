@@ -59,6 +59,13 @@ pub struct SamplerState {
     pub next_sample: u64,
 }
 
+impl SamplerState {
+    /// Bytes this state owns on the heap (for up-front memory estimates).
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.ring)
+    }
+}
+
 impl Sampler {
     /// A sampler; `scale` converts the parameter unit to the measured quantity's unit.
     pub fn new(rate_hz: f64, delay_s: f64, noise_std: f64, bias: f64, quantum: f64) -> Self {

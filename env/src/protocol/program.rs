@@ -122,6 +122,16 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
         }
     }
     columns.extend(["valve_switches", "supplied_g", "exhausted_g"].map(String::from));
+    // The trace is held in memory (it is written, summarised and plotted whole): a duration
+    // whose rows would not fit is refused before the run, naming the field that set it.
+    let per_row = std::mem::size_of::<Vec<f64>>() + 8 * columns.len();
+    let p = &model.scenario.params;
+    let (field, value) = match driver_for(&model) {
+        Driver::Program => ("program.duration_s", p.program.duration_s),
+        Driver::FeedForward => ("task.episode_s", p.task.episode_s),
+        Driver::Collect => ("collect.trials", p.collect.trials as f64),
+    };
+    crate::resources::check_fits(field, value, "trace rows", steps as u64, per_row as u64)?;
     let mut trace = Trace { columns, rows: Vec::with_capacity(steps) };
     let paper = PaperModel::new(&model.scenario.params.paper_model, n);
     let mut buf = Vec::new();

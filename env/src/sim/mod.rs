@@ -27,6 +27,74 @@ pub fn env_rng(seed: u64, env_index: u64) -> ChaCha8Rng {
     rng
 }
 
+/// Names the field a user changed when a consistency check of the plant fails.
+///
+/// The checks (a stiff or undamped mode for the substep, a chamber that relaxes too fast, an arm
+/// too heavy for its bellows) know which *kinds* of field they depend on, not which one the user
+/// moved: a check that lists `sim.substep_s` first is wrong when the substep is the robot's own
+/// and a plate mass was divided by 100. So each numeric field that differs from the robot's
+/// shipped base scenario (`extensa.toml`, `bha.toml`; the defaults for the bench) is put back to
+/// the base value alone, and the plant rebuilt: the fields whose restoration alone removes the
+/// failure are named first, with their values, and the error's file is theirs. Runs only on the
+/// failure path (one plant build per changed field).
+fn blame(e: Error, scenario: &Scenario) -> Error {
+    use crate::error::ScenarioError;
+    use crate::params::TomlField;
+    let Error::Scenario(ScenarioError::Inconsistent { file, fields, message }) = e else { return e };
+    let base = match scenario.params.scenario.robot {
+        crate::scenario::Robot::Extensa => Scenario::builtin("extensa", &[]).map(|s| s.params).ok(),
+        crate::scenario::Robot::Bha => Scenario::builtin("bha", &[]).map(|s| s.params).ok(),
+        crate::scenario::Robot::Bench => Some(crate::scenario::ScenarioParams::default()),
+    };
+    let Some(base) = base else { return Error::Scenario(ScenarioError::Inconsistent { file, fields, message }) };
+    let mut changed = Vec::new();
+    numeric_differences(&scenario.params.write(), &base.write(), "", &mut changed);
+    let mut culprits = Vec::new();
+    for (path, value, was) in changed {
+        let mut trial = scenario.params.clone();
+        let segs: Vec<&str> = path.split('.').collect();
+        let Some(slot) = trial.f64_at(&segs) else { continue };
+        *slot = was;
+        if Plant::new(&trial, &|p: &str| scenario.file_of(p)).is_ok() {
+            culprits.push((path, value, was));
+        }
+    }
+    if culprits.is_empty() {
+        return Error::Scenario(ScenarioError::Inconsistent { file, fields, message });
+    }
+    let named = culprits.iter().map(|(p, v, w)| format!("{p} = {v} (the robot's value: {w})")).collect::<Vec<_>>().join(", ");
+    let mut order: Vec<String> = culprits.iter().map(|(p, ..)| p.clone()).collect();
+    order.extend(fields.into_iter().filter(|f| !culprits.iter().any(|(p, ..)| p == f)));
+    Error::Scenario(ScenarioError::Inconsistent {
+        file: scenario.file_of(&order[0]),
+        fields: order,
+        message: format!("{message}; changed from the robot's base scenario, and alone enough to cause it: {named}"),
+    })
+}
+
+/// The floating-point leaves (and float array entries) of `a` that differ from `b`:
+/// (dotted path, value in `a`, value in `b`).
+fn numeric_differences(a: &toml::Value, b: &toml::Value, path: &str, out: &mut Vec<(String, f64, f64)>) {
+    use toml::Value;
+    let join = |k: &str| if path.is_empty() { k.to_string() } else { format!("{path}.{k}") };
+    match (a, b) {
+        (Value::Table(ta), Value::Table(tb)) => {
+            for (k, va) in ta {
+                if let Some(vb) = tb.get(k) {
+                    numeric_differences(va, vb, &join(k), out);
+                }
+            }
+        }
+        (Value::Array(xa), Value::Array(xb)) if xa.len() == xb.len() => {
+            for (i, (va, vb)) in xa.iter().zip(xb).enumerate() {
+                numeric_differences(va, vb, &join(&i.to_string()), out);
+            }
+        }
+        (Value::Float(x), Value::Float(y)) if x != y => out.push((path.to_string(), *x, *y)),
+        _ => {}
+    }
+}
+
 /// Immutable model: the validated scenario and the plant derived from its nominal values.
 /// Shared (`Arc`) by any number of [`State`]s.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,10 +216,24 @@ pub struct StepOutput {
     pub arm: Option<ArmOutput>,
 }
 
+impl State {
+    /// Bytes this state owns on the heap, its derived cache included (the episode plant of a
+    /// randomised scenario is shared with nothing else and counted by the caller that made it).
+    /// For up-front memory estimates; `tests/alloc.rs` checks it against a counting allocator.
+    pub fn heap_bytes(&self) -> usize {
+        self.pneu.heap_bytes()
+            + self.arm.as_ref().map_or(0, ArmState::heap_bytes)
+            + std::mem::size_of_val(&*self.arm_sensors)
+            + self.arm_sensors.iter().map(SamplerState::heap_bytes).sum::<usize>()
+            + std::mem::size_of_val(&*self.sampled)
+            + std::mem::size_of_val(&*self.derived.minv)
+    }
+}
+
 impl Model {
     /// Builds and validates a model.
     pub fn new(scenario: Scenario) -> Result<Self> {
-        let plant = Plant::new(&scenario.params, &|p: &str| scenario.file_of(p))?;
+        let plant = Plant::new(&scenario.params, &|p: &str| scenario.file_of(p)).map_err(|e| blame(e, &scenario))?;
         Ok(Self { scenario, plant })
     }
 

@@ -272,6 +272,13 @@ pub struct ArmState {
 }
 
 impl ArmState {
+    /// Bytes this state owns on the heap (for up-front memory estimates).
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.creep) + std::mem::size_of_val(&*self.slip) + std::mem::size_of_val(&*self.drift)
+    }
+}
+
+impl ArmState {
     /// Whether this state has the shape of `arm`'s (internal-variable counts).
     pub fn fits(&self, arm: &ArmModel) -> bool {
         let n_int = arm.s * arm.nb * 2;

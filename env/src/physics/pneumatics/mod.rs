@@ -270,6 +270,17 @@ pub struct PneumaticState {
     pub periods: i64,
 }
 
+impl PneumaticState {
+    /// Bytes this state owns on the heap (for up-front memory estimates).
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.valves)
+            + self.valves.iter().map(ValveHistory::heap_bytes).sum::<usize>()
+            + std::mem::size_of_val(&*self.sensors)
+            + self.sensors.iter().map(SamplerState::heap_bytes).sum::<usize>()
+            + std::mem::size_of_val(&*self.lines)
+    }
+}
+
 impl PneumaticModel {
     /// Derives the model from scenario parameters. `v_min_m3` is the smallest variable volume a
     /// chamber can take (for the substep stability check).

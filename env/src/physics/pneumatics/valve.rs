@@ -161,6 +161,13 @@ pub struct ValveHistory {
 }
 
 impl ValveHistory {
+    /// Bytes this history owns on the heap (for up-front memory estimates).
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.on_times)
+    }
+}
+
+impl ValveHistory {
     /// A closed valve with room for `timing.history_len` periods.
     pub fn new(timing: &PwmTiming) -> Self {
         Self { duty_register: 0.0, last_period: -1, on_times: vec![0.0; timing.history_len].into_boxed_slice(), switches: 0, last_open: -1 }

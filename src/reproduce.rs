@@ -1196,24 +1196,25 @@ fn interaction_section(comp: &bx::InteractionRun, plain: &bx::InteractionRun, di
         }
         s.rows.push(row(&format!("{tag}_adapting_s"), &format!("{tag}: time with the set-point adapting"), "s", None, run.adapting_s));
     }
-    s.note = "The paper shows Fig. 8 as a plot: the pushed posture becomes the new equilibrium and is held.".into();
+    s.note = "The paper shows Fig. 8 as a plot: the posture the tutor's hand left becomes the new equilibrium and is held.".into();
     write_csv(&dir.join("bha_interaction_compliant.csv"), &comp.trace)?;
     write_csv(&dir.join("bha_interaction_plain.csv"), &plain.trace)?;
-    // Yields: each push moves the compliant arm at least twice as far as the plain one; holds:
-    // at least 75 % of that displacement is still there at the next push (or the end).
+    // The hand carries the tip under both controllers (the BHA is soft; the hand follows its
+    // path). Holds: in the compliant mode at least 75 % of the displacement is still there at
+    // the next move (or the end); the plain controller pulls the arm back (under 50 % kept).
     let holds = !comp.pushes.is_empty()
         && comp.pushes.len() == plain.pushes.len()
-        && comp.pushes.iter().zip(&plain.pushes).all(|(c, p)| c.moved_cm > 2.0 * p.moved_cm && c.kept_pct >= 75.0);
+        && comp.pushes.iter().zip(&plain.pushes).all(|(c, p)| c.kept_pct >= 75.0 && p.kept_pct < 50.0);
     checks.push(Check {
         key: "compliant_mode_holds_pushed_posture",
-        claim: "BHA: in the compliant mode a push reconfigures the arm (≥ 2× the plain controller's deflection), which then holds the new posture (≥ 75 % kept)",
+        claim: "BHA: after a hand moves the tip, the compliant mode holds the posture it left (≥ 75 % of the displacement kept) while the plain controller pulls the arm back (< 50 % kept)",
         holds,
     });
     interaction_figure(comp, plain, dir)?;
     Ok(s)
 }
 
-/// Fig. 8: the tip's displacement under the pushes (the push force on its own axis), and the
+/// Fig. 8: the tip's displacement as the hand moves it (the hand's force on its own axis), and the
 /// model error at every control period against T; the periods in which the compliant mode
 /// moved its set-point are marked in both panels.
 fn interaction_figure(comp: &bx::InteractionRun, plain: &bx::InteractionRun, dir: &Path) -> Result<()> {
@@ -1229,15 +1230,15 @@ fn interaction_figure(comp: &bx::InteractionRun, plain: &bx::InteractionRun, dir
         &dir.join("fig_bha_interaction.png"),
         &[
             Panel {
-                title: "tip displacement from the held posture under two pushes — Fig. 8".into(),
+                title: "tip displacement from the held posture: a hand moves the tip twice — Fig. 8".into(),
                 x_label: "time (s)".into(),
                 y_label: "displacement (cm)".into(),
-                y2_label: "push force (N)".into(),
+                y2_label: "hand force (N)".into(),
                 series: vec![
                     adapt(),
                     Series::new("compliant mode", ti.clone(), disp(&comp.trace), Mark::Line),
                     Series::new("plain length control", col(&plain.trace, "time_s"), disp(&plain.trace), Mark::Line),
-                    Series::new("push force (right axis)", ti.clone(), col(&comp.trace, "push_force_n"), Mark::Dashed).on_right(),
+                    Series::new("hand force (right axis)", ti.clone(), col(&comp.trace, "push_force_n"), Mark::Dashed).on_right(),
                 ],
             },
             Panel {

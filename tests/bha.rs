@@ -266,10 +266,11 @@ fn feed_forward_plus_pid_converges_faster_than_pid_alone() {
     assert_eq!(r.times_s[0][0].len(), 4);
 }
 
-/// Fig. 8: in the compliant mode a push reconfigures the arm, which then holds the new posture;
-/// the plain controller resists it.
+/// Fig. 8: a hand moves the tip (both controllers are carried along: the BHA is soft and the
+/// hand follows its path); in the compliant mode the arm then holds the posture the hand left,
+/// while the plain controller pulls it back.
 #[test]
-fn compliant_mode_lets_a_push_reconfigure_the_arm() {
+fn compliant_mode_keeps_the_posture_a_hand_leaves() {
     let celm = fitted_models(ModelKind::Celm);
     let rest = resting_errors(&celm, 4, 20.0, 3, &[], &no_progress).unwrap();
     println!("resting errors {:?} → T = {:.1} mbar", rest.errors_mbar, rest.threshold_mbar);
@@ -281,8 +282,9 @@ fn compliant_mode_lets_a_push_reconfigure_the_arm() {
             "push at {:.1} s: compliant moved {:.1} cm, kept {:.0} %; plain moved {:.1} cm, kept {:.0} %",
             c.t_s[0], c.moved_cm, c.kept_pct, p.moved_cm, p.kept_pct
         );
-        assert!(c.moved_cm > 2.0 * p.moved_cm, "the compliant mode yields");
-        assert!(c.kept_pct > 75.0, "and holds the new posture");
+        assert!(c.moved_cm > 3.0 && p.moved_cm > 3.0, "the hand moves the tip");
+        assert!(c.kept_pct > 75.0, "the compliant mode holds the new posture");
+        assert!(p.kept_pct < 50.0, "the plain controller pulls the arm back");
     }
     assert!(compliant.adapting_s > 0.0 && plain.adapting_s == 0.0);
 }
@@ -300,4 +302,54 @@ fn an_err_from_progress_stops_the_parallel_resting_runs() {
     assert!(matches!(e, softpneu::Error::Interrupted { .. }), "{e}");
     // Each of the 4 runs stops at its first report: at most one call per run.
     assert!(calls.load(std::sync::atomic::Ordering::Relaxed) <= 4);
+}
+
+/// The hand is a spring about its path: holding the tip 5 cm from where it gripped it, at rest,
+/// its force is k (x* − x), and the arm's static equilibrium under that force at the chambers'
+/// pressures is where the arm is (creep and hysteresis off, so that the equilibrium is elastic).
+/// The grip engages without a jump, and the force never passes the hand's limit.
+#[test]
+fn a_hand_holding_the_tip_is_a_spring_in_static_equilibrium_with_the_arm() {
+    let m = bha(
+        "bha.toml",
+        &[
+            "arm.creep_fast_stiffness_n_m=0",
+            "arm.creep_slow_stiffness_n_m=0",
+            "arm.slip_stiffness_n_m=0",
+            "hand.moves = [{ t_s = 1.0, displacement_m = [0.05, 0.0, 0.0], grip_s = 0.3, move_s = 1.0, hold_s = 30.0, release_s = 1.0 }]",
+        ],
+    );
+    let ap = m.plant.arm().unwrap();
+    let (k, f_max) = (ap.arm.hand.k, ap.arm.hand.f_max);
+    let mut st = m.reset(0, 0).unwrap();
+    let sp: Vec<f64> = (0..m.chambers()).map(|i| 0.3 * m.scenario.params.setpoint_range_of(i).1).collect();
+    let mut first = None;
+    let mut out = m.observe(&st);
+    while out.time_s < 28.0 {
+        out = step(&m, &mut st, &Action::Pressure(&sp)).unwrap();
+        let a = out.arm.unwrap();
+        let f = a.hand_force_n;
+        let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        assert!(norm <= f_max * (1.0 + 1e-12), "{norm} N over the {f_max} N limit");
+        if first.is_none() && norm > 0.0 {
+            first = Some(norm);
+        }
+    }
+    assert!(first.unwrap() < 0.05, "the grip engages without a jump: {} N at the first period", first.unwrap());
+    let ast = st.arm.as_ref().unwrap();
+    let end = ap.arm.s - 1;
+    let x = ap.arm.section_ends(&ast.q)[end];
+    let target = [ast.hand.anchor[0] + 0.05, ast.hand.anchor[1], ast.hand.anchor[2]];
+    let f = out.arm.unwrap().hand_force_n;
+    for d in 0..3 {
+        assert!((f[d] - k * (target[d] - x[d])).abs() < 0.02, "at rest the hand is a spring: {f:?} vs k·(x* − x)");
+    }
+    assert!(f[0] > 0.1, "the arm resists being moved: {f:?}");
+    let mut f_ends = [[0.0; 3]; softpneu::physics::mechanics::MAX_SECTIONS];
+    f_ends[end] = f;
+    let gauge: Vec<f64> = (0..m.chambers()).map(|i| st.pneu.gas.p[i] - m.plant.pneu.p_atm).collect();
+    let q_eq = ap.arm.equilibrium(&ast.q, &gauge, ast.payload_kg, &f_ends);
+    let x_eq = ap.arm.section_ends(&q_eq)[end];
+    let gap = ((x_eq[0] - x[0]).powi(2) + (x_eq[1] - x[1]).powi(2) + (x_eq[2] - x[2]).powi(2)).sqrt();
+    assert!(gap < 1e-3, "the static equilibrium under the hand's force is {gap} m from the arm");
 }

@@ -97,17 +97,34 @@ fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
     println!("BHA Reach: PID {tp:.1} s / {ep:.1} mm RMSE, CELM+PID {tc:.1} s / {ec:.1} mm");
     assert!(tc < tp && ec < ep, "feed-forward helps");
 
+    // The compliant mode with a threshold below the errors the hand causes (the paper's own
+    // 60 mbar) against the plain controller, on the same episodes: one hand move before 20 s.
     let comp = model("BHA-Compliant-v0", &["task.episode_s=20.0"]);
     let plain = evaluate::evaluate_baseline(&comp, "ff+pid-celm", &spec(2, 2), &no_progress).unwrap();
-    let yielding = evaluate::evaluate_baseline(&comp, "compliant-celm", &spec(2, 2), &no_progress).unwrap();
+    let mut ev = evaluate::Evaluation::new(comp.clone(), spec(2, 2)).unwrap();
+    let t_paper = softpneu::policy::bha::PAPER_THRESHOLD_MBAR;
+    ev.run(
+        &mut || {
+            let celm = softpneu::policy::bha::bha_models(softpneu::policy::bha::ModelKind::Celm)?;
+            Ok(Box::new(softpneu::policy::bha::BhaPolicy::compliant(celm, &comp, t_paper)?) as Box<dyn softpneu::policy::Policy>)
+        },
+        &no_progress,
+    )
+    .unwrap();
+    let yielding = ev.into_records();
     for (a, b) in plain.iter().zip(&yielding) {
         assert_eq!(a.conditions.push_events, b.conditions.push_events);
-        assert_eq!(a.conditions.push_events.len(), 1, "one push before 20 s");
+        assert_eq!(a.conditions.push_events.len(), 1, "one hand move before 20 s");
     }
-    let (dp, dc) = (mean(&metric(&comp, &plain, "push_deflection_mm")), mean(&metric(&comp, &yielding, "push_deflection_mm")));
+    let (rp, rc) = (mean(&metric(&comp, &plain, "return")), mean(&metric(&comp, &yielding, "return")));
+    let (sp, sc) = (mean(&metric(&comp, &plain, "posture_drift_mm")), mean(&metric(&comp, &yielding, "posture_drift_mm")));
     let (wp, wc) = (mean(&metric(&comp, &plain, "interaction_work_j")), mean(&metric(&comp, &yielding, "interaction_work_j")));
-    println!("BHA Compliant: deflection {dp:.2} → {dc:.2} mm, work {wp:.3} → {wc:.3} J (plain → compliant)");
-    assert!(dc > dp && wc > 2.0 * wp, "the compliant mode gives way");
+    println!("BHA Compliant: return {rp:.1} → {rc:.1}, drift after release {sp:.2} → {sc:.2} mm, hand's work {wp:.3} → {wc:.3} J (plain → compliant, T = {t_paper} mbar)");
+    assert!(rc > rp && sc < sp && wc > wp, "the compliant mode gives way to the hand and keeps the posture it left");
+
+    // The named baseline identifies T on the twin by the paper's procedure, as `reproduce` does.
+    let t_twin = softpneu::policy::bha::twin_threshold_mbar().unwrap();
+    assert!(t_twin.is_finite() && t_twin > 0.0 && t_twin != t_paper, "{t_twin}");
 }
 
 #[test]

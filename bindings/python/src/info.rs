@@ -25,6 +25,8 @@ fn scalar_fields(robot: Robot) -> Vec<Field> {
     match robot {
         Robot::Bha => f.extend([
             ("push_force_n", (|i: &Info| i.push_force_n) as fn(&Info) -> f64),
+            ("hand_force_n", |i| i.hand_force_n),
+            ("hand_work_j", |i| i.hand_work_j),
             ("reward_length", |i| i.reward_length),
             ("reward_time", |i| i.reward_time),
             ("reward_interaction", |i| i.reward_interaction),
@@ -38,6 +40,8 @@ fn scalar_fields(robot: Robot) -> Vec<Field> {
             ("payload_kg", |i| i.payload_kg),
             ("tip_force_n", |i| i.tip_force_n),
             ("push_force_n", |i| i.push_force_n),
+            ("hand_force_n", |i| i.hand_force_n),
+            ("hand_work_j", |i| i.hand_work_j),
             ("target_alpha_deg", |i| i.target_alpha_deg),
             ("target_beta_deg", |i| i.target_beta_deg),
             ("target_length_m", |i| i.target_length_m),

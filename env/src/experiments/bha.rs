@@ -7,9 +7,7 @@ use super::{builtin, mean_std, report, report_rest, Trace};
 use crate::envs::Env;
 use crate::error::ArgumentError;
 use crate::error::{Error, Progress, Result};
-use crate::paper_models::bha::{
-    convergence_time, cross_validate, equilibrium_error, threshold_from_resting_errors, Celm, Compliant, LinearModel,
-};
+use crate::paper_models::bha::{convergence_time, cross_validate, Celm, Compliant, LinearModel};
 use crate::physics::pneumatics::MAX_CHAMBERS;
 use crate::protocol::{collect, Sample};
 use crate::sim::{step, Action, Model};
@@ -20,7 +18,10 @@ use std::sync::Arc;
 // The controller, its gains and the model fits are the policy layer's, shared with the
 // evaluation baselines; re-exported here where the experiments' callers know them.
 pub use crate::paper_models::bha::{PID_KI, PID_KP};
-pub use crate::policy::bha::{celm_params, fit, length_controller, segment_data, ModelKind, Models};
+pub use crate::policy::bha::{
+    celm_params, fit, length_controller, resting_errors, segment_data, segment_errors, ModelKind, Models, RestingResult,
+};
+use crate::policy::bha::{copy_f64, lengths_of};
 
 /// Runs the collection protocol of the built-in `bha_collect` scenario (with `overrides`, e.g.
 /// `collect.trials=2`) from a reset with `seed`; an `Err` from `progress` stops it.
@@ -182,95 +183,6 @@ pub fn convergence(
     Ok(ConvergenceResult { eps_m: spec.eps_m.clone(), times_s, converged, celm_faster_pct, trace })
 }
 
-fn copy_f64(out: &mut [f64], obs: &[f32]) {
-    for (o, x) in out.iter_mut().zip(obs) {
-        *o = *x as f64;
-    }
-}
-
-/// The measured chamber lengths of a BHA observation (an error for another robot's).
-fn lengths_of<'a>(layout: &crate::task::ObsLayout, obs: &'a [f32]) -> Result<&'a [f32]> {
-    layout
-        .lengths_of(obs)
-        .ok_or_else(|| Error::Argument(ArgumentError::invalid("experiments::bha", "scenario", "needs the BHA observations")))
-}
-
-/// Each segment's [`equilibrium_error`] (mbar) from measured lengths (m) and pressures (kPa gauge).
-pub fn segment_errors(models: &Models, lengths_m: &[f64], pressures_kpa: &[f64], out: &mut [f64]) {
-    for (s, m) in models.iter().enumerate() {
-        let l = [lengths_m[3 * s], lengths_m[3 * s + 1], lengths_m[3 * s + 2]];
-        let p = [pressures_kpa[3 * s] * 10.0, pressures_kpa[3 * s + 1] * 10.0, pressures_kpa[3 * s + 2] * 10.0];
-        out[s] = equilibrium_error(m.as_ref(), &l, &p);
-    }
-}
-
-/// §VI-A: resting model errors of random postures and the threshold derived from them.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RestingResult {
-    /// Per posture, the largest of its segments' resting errors, mbar (what the compliant
-    /// mode compares with T).
-    pub errors_mbar: Vec<f64>,
-    /// Mean, standard deviation, minimum and maximum of `errors_mbar`.
-    pub stats: [f64; 4],
-    /// T = mean + 2 σ ([`threshold_from_resting_errors`]), mbar.
-    pub threshold_mbar: f64,
-}
-
-/// §VI-A: the controller with `models` holds `postures` random reachable postures (built-in
-/// `bha_reach` draws) for `settle_s`; each posture's error is averaged over the last 2 s.
-pub fn resting_errors(
-    models: &Models,
-    postures: usize,
-    settle_s: f64,
-    seed: u64,
-    overrides: &[String],
-    progress: Progress,
-) -> Result<RestingResult> {
-    let mut ov = overrides.to_vec();
-    ov.push(format!("task.episode_s = {settle_s}"));
-    let model = Arc::new(builtin("bha_reach", &ov)?);
-    let n = model.chambers();
-    let dt = model.control_period_s();
-    let steps = (settle_s / dt).round() as usize;
-    let avg = ((2.0 / dt).round() as usize).clamp(1, steps.max(1));
-    let errors_mbar: Vec<f64> = (0..postures)
-        .into_par_iter()
-        .map(|p| {
-            let mut env = Env::new(model.clone(), 0)?;
-            let mut obs = vec![0.0f32; env.observation_space().len()];
-            let mut info = Info::default();
-            env.reset_with(Some(seed + 7919 * p as u64), &ResetOptions::default(), &mut obs, &mut info)?;
-            let target = info.target_chamber_length_m[..n].to_vec();
-            let mut ctl = length_controller(models.clone(), &model, &target);
-            let layout = env.layout();
-            let (mut sp, mut l, mut pr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-            let mut seg = [0.0; MAX_CHAMBERS / 3];
-            let mut acc = vec![0.0; n / 3];
-            for k in 1..=steps {
-                copy_f64(&mut l, lengths_of(&layout, &obs)?);
-                ctl.act(&l, dt, &mut sp);
-                env.step_into(&sp, &mut obs, &mut info)?;
-                if k > steps - avg {
-                    copy_f64(&mut l, lengths_of(&layout, &obs)?);
-                    copy_f64(&mut pr, layout.pressures_of(&obs));
-                    segment_errors(models, &l, &pr, &mut seg);
-                    for (a, e) in acc.iter_mut().zip(&seg) {
-                        *a += e / avg as f64;
-                    }
-                }
-                report(k, progress)?;
-            }
-            report_rest(steps, progress)?;
-            Ok(acc.iter().cloned().fold(0.0, f64::max))
-        })
-        .collect::<Result<_>>()?;
-    let (mean, sd) = mean_std(&errors_mbar);
-    let min = errors_mbar.iter().cloned().fold(f64::INFINITY, f64::min);
-    let max = errors_mbar.iter().cloned().fold(0.0, f64::max);
-    let threshold_mbar = threshold_from_resting_errors(&errors_mbar);
-    Ok(RestingResult { errors_mbar, stats: [mean, sd, min, max], threshold_mbar })
-}
-
 /// What one push did to the tip.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushOutcome {
@@ -338,6 +250,8 @@ pub fn interaction(
     let arm =
         out.arm.ok_or_else(|| Error::Argument(ArgumentError::invalid("experiments::bha::interaction", "scenario", "needs an arm")))?;
     let mut ctl = Compliant { control: length_controller(models.clone(), &model, &arm.cable_meas_m[..n]), threshold_mbar };
+    // Bumpless: the controller takes over the open-loop setpoints rather than jumping to its own.
+    ctl.control.take_over(&sp);
     let columns = ["time_s", "tip_x_m", "tip_y_m", "tip_z_m", "push_force_n", "model_error_mbar", "threshold_mbar", "adapting"];
     let mut trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new() };
     let mut seg = [0.0; MAX_CHAMBERS / 3];

@@ -44,9 +44,4 @@ pub(crate) fn rms(values: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-/// Mean and (population) standard deviation.
-pub fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len().max(1) as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    (mean, (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt())
-}
+pub use crate::paper_models::mean_std;

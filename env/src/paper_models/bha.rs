@@ -311,9 +311,7 @@ pub fn convergence_time(times: &[f64], lengths: &[Vec<f64>], target: &[f64], eps
 /// §VI-A: the compliance threshold from the resting model errors of several postures,
 /// T = mean + 2 σ (the paper: 44.4 ± 8.9 mbar → T = 60 mbar).
 pub fn threshold_from_resting_errors(errors: &[f64]) -> f64 {
-    let n = errors.len().max(1) as f64;
-    let mean = errors.iter().sum::<f64>() / n;
-    let std = (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let (mean, std) = super::mean_std(errors);
     mean + 2.0 * std
 }
 
@@ -358,6 +356,19 @@ impl Pid {
         self.primed = true;
     }
 
+    /// Sets the integral so that zero error gives the correction `out` (mbar) per chamber: a
+    /// bumpless transfer (Åström & Hägglund, Advanced PID Control, 2006, §3.5): a controller
+    /// taking over from another holds the actuators where they were instead of jumping.
+    /// Without integral action (`ki` = 0) there is nothing to preset.
+    pub fn preset(&mut self, out: &[f64]) {
+        if self.ki != 0.0 {
+            for (i, o) in self.integral.iter_mut().zip(out) {
+                *i = o / self.ki;
+            }
+        }
+        self.primed = false;
+    }
+
     /// Clears the integral and derivative memory.
     pub fn reset(&mut self) {
         self.integral.iter_mut().for_each(|x| *x = 0.0);
@@ -396,6 +407,24 @@ impl FeedForwardPid {
     ) -> Self {
         let pid = Pid::new(target_m.len(), kp, ki, kd);
         Self { models, pid, range_kpa, target_m }
+    }
+
+    /// Bumpless take-over from setpoints `current_kpa` (kPa gauge) held by another controller
+    /// (open loop, say): the PID's integral is preset so that, at the lengths it is asked to
+    /// hold, its first setpoints are `current_kpa` (feed-forward plus integral), not a jump.
+    pub fn take_over(&mut self, current_kpa: &[f64]) {
+        let n = self.target_m.len();
+        let mut out = vec![0.0; n];
+        for s in 0..n / 3 {
+            let ff = match self.models.get(s) {
+                Some(m) => m.predict(&[self.target_m[3 * s], self.target_m[3 * s + 1], self.target_m[3 * s + 2]]),
+                None => [0.0; 3],
+            };
+            for k in 0..3 {
+                out[3 * s + k] = 10.0 * current_kpa[3 * s + k] - ff[k];
+            }
+        }
+        self.pid.preset(&out);
     }
 
     /// Setpoints (kPa gauge) for measured lengths over a control step `dt`.

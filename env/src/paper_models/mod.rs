@@ -6,3 +6,10 @@
 
 pub mod bha;
 pub mod extensa;
+
+/// Mean and (population) standard deviation, as the papers report their spreads.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    (mean, (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt())
+}

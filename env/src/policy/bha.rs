@@ -3,11 +3,18 @@
 //! the evaluation and the experiments, and the inverse equilibrium models they use.
 
 use super::Policy;
-use crate::error::{ArgumentError, Error, Result};
-use crate::paper_models::bha::{Celm, CelmParams, Compliant, FeedForwardPid, InverseModel, LinearModel, Sample as Equilibrium};
-use crate::protocol::Sample;
+use crate::envs::Env;
+use crate::error::{ArgumentError, Error, Progress, Result};
+use crate::paper_models::bha::{
+    equilibrium_error, threshold_from_resting_errors, Celm, CelmParams, Compliant, FeedForwardPid, InverseModel, LinearModel,
+    Sample as Equilibrium,
+};
+use crate::paper_models::mean_std;
+use crate::physics::pneumatics::MAX_CHAMBERS;
+use crate::protocol::{report, report_rest, Sample};
 use crate::scenario::{parse_override, Scenario};
 use crate::sim::Model;
+use crate::task::{Info, ResetOptions};
 use crate::task::{ObsFamily, ObsLayout};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -25,8 +32,9 @@ pub enum ModelKind {
     Celm,
 }
 
-/// The paper's compliance threshold T (§VI-A: mean + 2σ of its 25 resting errors), mbar: the
-/// `compliant-celm` baseline's (the experiments derive their own T from resting postures).
+/// The paper's compliance threshold T (§VI-A: mean + 2σ of its 25 resting errors), mbar: its
+/// rig's. The `compliant-celm` baseline identifies its own on the twin by the same procedure
+/// ([`twin_threshold_mbar`]), as do the experiments.
 pub const PAPER_THRESHOLD_MBAR: f64 = 60.0;
 
 /// The samples of segment `seg` as the models take them (measured lengths, commanded pressures).
@@ -145,12 +153,6 @@ impl BhaPolicy {
     }
 }
 
-fn copy_f64(out: &mut [f64], obs: &[f32]) {
-    for (o, x) in out.iter_mut().zip(obs) {
-        *o = *x as f64;
-    }
-}
-
 impl Policy for BhaPolicy {
     fn reset(&mut self, obs: &[f32]) {
         // The set-point is the episode's target as observed at reset; the compliant mode then
@@ -174,4 +176,114 @@ impl Policy for BhaPolicy {
             }
         }
     }
+}
+
+/// Observation entries (float32) into f64.
+pub(crate) fn copy_f64(out: &mut [f64], obs: &[f32]) {
+    for (o, x) in out.iter_mut().zip(obs) {
+        *o = *x as f64;
+    }
+}
+
+/// The measured chamber lengths of a BHA observation (an error for another robot's).
+pub(crate) fn lengths_of<'a>(layout: &crate::task::ObsLayout, obs: &'a [f32]) -> Result<&'a [f32]> {
+    layout.lengths_of(obs).ok_or_else(|| Error::Argument(ArgumentError::invalid("policy::bha", "scenario", "needs the BHA observations")))
+}
+
+/// Each segment's [`equilibrium_error`] (mbar) from measured lengths (m) and pressures (kPa gauge).
+pub fn segment_errors(models: &Models, lengths_m: &[f64], pressures_kpa: &[f64], out: &mut [f64]) {
+    for (s, m) in models.iter().enumerate() {
+        let l = [lengths_m[3 * s], lengths_m[3 * s + 1], lengths_m[3 * s + 2]];
+        let p = [pressures_kpa[3 * s] * 10.0, pressures_kpa[3 * s + 1] * 10.0, pressures_kpa[3 * s + 2] * 10.0];
+        out[s] = equilibrium_error(m.as_ref(), &l, &p);
+    }
+}
+
+/// §VI-A: resting model errors of random postures and the threshold derived from them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RestingResult {
+    /// Per posture, the largest of its segments' resting errors, mbar (what the compliant
+    /// mode compares with T).
+    pub errors_mbar: Vec<f64>,
+    /// Mean, standard deviation, minimum and maximum of `errors_mbar`.
+    pub stats: [f64; 4],
+    /// T = mean + 2 σ ([`threshold_from_resting_errors`]), mbar.
+    pub threshold_mbar: f64,
+}
+
+/// §VI-A: the controller with `models` holds `postures` random reachable postures (built-in
+/// `bha_reach` draws) for `settle_s`; each posture's error is averaged over the last 2 s.
+pub fn resting_errors(
+    models: &Models,
+    postures: usize,
+    settle_s: f64,
+    seed: u64,
+    overrides: &[String],
+    progress: Progress,
+) -> Result<RestingResult> {
+    let mut ov = overrides.to_vec();
+    ov.push(format!("task.episode_s = {settle_s}"));
+    let ov = ov.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
+    let model = Arc::new(Model::new(Scenario::builtin("bha_reach", &ov)?)?);
+    let n = model.chambers();
+    let dt = model.control_period_s();
+    let steps = (settle_s / dt).round() as usize;
+    let avg = ((2.0 / dt).round() as usize).clamp(1, steps.max(1));
+    let errors_mbar: Vec<f64> = (0..postures)
+        .into_par_iter()
+        .map(|p| {
+            let mut env = Env::new(model.clone(), 0)?;
+            let mut obs = vec![0.0f32; env.observation_space().len()];
+            let mut info = Info::default();
+            env.reset_with(Some(seed + 7919 * p as u64), &ResetOptions::default(), &mut obs, &mut info)?;
+            let target = info.target_chamber_length_m[..n].to_vec();
+            let mut ctl = length_controller(models.clone(), &model, &target);
+            let layout = env.layout();
+            let (mut sp, mut l, mut pr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut seg = [0.0; MAX_CHAMBERS / 3];
+            let mut acc = vec![0.0; n / 3];
+            for k in 1..=steps {
+                copy_f64(&mut l, lengths_of(&layout, &obs)?);
+                ctl.act(&l, dt, &mut sp);
+                env.step_into(&sp, &mut obs, &mut info)?;
+                if k > steps - avg {
+                    copy_f64(&mut l, lengths_of(&layout, &obs)?);
+                    copy_f64(&mut pr, layout.pressures_of(&obs));
+                    segment_errors(models, &l, &pr, &mut seg);
+                    for (a, e) in acc.iter_mut().zip(&seg) {
+                        *a += e / avg as f64;
+                    }
+                }
+                report(k, progress)?;
+            }
+            report_rest(steps, progress)?;
+            Ok(acc.iter().cloned().fold(0.0, f64::max))
+        })
+        .collect::<Result<_>>()?;
+    let (mean, sd) = mean_std(&errors_mbar);
+    let min = errors_mbar.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = errors_mbar.iter().cloned().fold(0.0, f64::max);
+    let threshold_mbar = threshold_from_resting_errors(&errors_mbar);
+    Ok(RestingResult { errors_mbar, stats: [mean, sd, min, max], threshold_mbar })
+}
+
+/// The paper's resting-error protocol (§VI-A) as the compliant baseline runs it: 25 random
+/// reachable postures, each held 30 s, on the built-in twin, seed 0.
+pub const BHA_RESTING: (usize, f64) = (25, 30.0);
+
+/// The `compliant-celm` baseline's threshold T, mbar: identified on the twin by the paper's
+/// procedure ([`resting_errors`] with [`BHA_RESTING`] and the baseline's own CELM models,
+/// [`bha_models`]), as an experimenter would on the rig, rather than the paper's 60 mbar
+/// ([`PAPER_THRESHOLD_MBAR`], which is its rig's). Run once per process and cached.
+pub fn twin_threshold_mbar() -> Result<f64> {
+    static CACHE: Mutex<Option<f64>> = Mutex::new(None);
+    let mut slot = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(t) = *slot {
+        return Ok(t);
+    }
+    let models = bha_models(ModelKind::Celm)?;
+    let (postures, settle_s) = BHA_RESTING;
+    let t = resting_errors(&models, postures, settle_s, 0, &[], &crate::error::no_progress)?.threshold_mbar;
+    *slot = Some(t);
+    Ok(t)
 }

@@ -85,6 +85,6 @@ pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
         "pid" => Ok(Box::new(bha::BhaPolicy::plain(Vec::new(), model)?)),
         "ff+pid-lm" => Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Linear)?, model)?)),
         "ff+pid-celm" => Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Celm)?, model)?)),
-        _ => Ok(Box::new(bha::BhaPolicy::compliant(bha::bha_models(bha::ModelKind::Celm)?, model, bha::PAPER_THRESHOLD_MBAR)?)),
+        _ => Ok(Box::new(bha::BhaPolicy::compliant(bha::bha_models(bha::ModelKind::Celm)?, model, bha::twin_threshold_mbar()?)?)),
     }
 }

@@ -6,6 +6,7 @@
 use crate::error::ScenarioError;
 use crate::error::{Error, Result};
 use crate::paper_models::extensa::PaperModelParams;
+use crate::physics::mechanics::hand::HandParams;
 use crate::physics::mechanics::{ArmParams, PayloadParams, TipForceParams};
 use crate::physics::pneumatics::chamber::ChamberParams;
 use crate::physics::pneumatics::controller::{ActionMode, ControllerParams, Exhaust};
@@ -122,6 +123,8 @@ crate::param_table! {
         payload: PayloadParams = PayloadParams::default();
         /// External force pulses at the end plate.
         tip_force: TipForceParams = TipForceParams::default();
+        /// A hand that grips a section end and moves it (an impedance with a force limit).
+        hand: HandParams = HandParams::default();
         /// End-plate IMU (α, β).
         imu: ImuParams = ImuParams::default();
         /// Central wire sensor (L).

@@ -149,7 +149,7 @@ fn arm_stage(
         pg[i] = y.p[i] - pm.p_atm;
     }
     let mut qf = [0.0; MAX_Q];
-    arm.forces(q, qd, &pg[..pm.n], ast, &arm.end_forces(t), &mut qf);
+    arm.forces(q, qd, &pg[..pm.n], ast, &arm.external_forces(t, q, qd, &ast.hand), &mut qf);
     arm.accel(minv, &qf, a);
 }
 
@@ -181,6 +181,10 @@ fn step_arm(plant: &Plant, ap: &ArmPlant, state: &mut State, minv: &mut [f64]) -
         }
         if changed {
             arm.mass_inverse(ast.payload_kg, minv);
+        }
+        if !arm.hand.is_empty() {
+            let q = ast.q;
+            arm.hand.advance(t0, || arm.section_ends(&q), &mut ast.hand);
         }
         pm.events(&mut state.pneu, t0, t1);
         let drive = pm.drive(&mut state.pneu, t0, t1);

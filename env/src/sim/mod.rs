@@ -179,8 +179,10 @@ pub struct ArmOutput {
     pub payload_kg: f64,
     /// True force of the payload on its mount (base frame), N.
     pub mount_force_n: V3,
-    /// External force applied at the tip (base frame), N.
+    /// The external forces on the arm summed over the section ends (pulses and the hand), base frame, N.
     pub push_force_n: V3,
+    /// The hand's force on the arm (zero when no move acts), base frame, N.
+    pub hand_force_n: V3,
     /// IMU bending angle, rad.
     pub imu_alpha_rad: f64,
     /// IMU bending direction, rad.
@@ -415,7 +417,8 @@ impl Model {
             for i in 0..pm.n {
                 cable_meas_m[i] = ap.cable.read(&s[6 + i], t);
             }
-            let ends = ap.arm.end_forces(t);
+            let ends = ap.arm.external_forces(t, &st.q, &st.qd, &st.hand);
+            let hand_force_n = ap.arm.hand_force_at(t, &st.q, &st.qd, &st.hand);
             let mut push = [0.0; 3];
             for f in &ends {
                 for k in 0..3 {
@@ -430,6 +433,7 @@ impl Model {
                 payload_kg: st.payload_kg,
                 mount_force_n: pose.mount_force,
                 push_force_n: push,
+                hand_force_n,
                 imu_alpha_rad: (u * u + v * v).sqrt(),
                 imu_beta_rad: v.atan2(u),
                 wire_length_m: ap.wire.read(&s[2], t),

@@ -95,7 +95,7 @@ impl Plant {
                 (Body::Bench(b), b.v0_m3 * (1.0 - 2.0 * b.amplitude).max(0.0))
             }
             Robot::Extensa | Robot::Bha => {
-                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, p.chamber.count, p.sim.substep_s, file)?;
+                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, p.sim.substep_s, file)?;
                 let v_min = arm.min_chamber_volume();
                 let h = p.sim.substep_s;
                 let creep_decay = [(-h / arm.creep_tau[0]).exp(), (-h / arm.creep_tau[1]).exp()];

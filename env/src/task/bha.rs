@@ -46,7 +46,7 @@ pub fn rewards(t: &TaskParams, model: &Model, sim: &State, task: &TaskState, out
             let plant = model.plant_of(sim);
             let (Some(ap), Some(ast)) = (plant.arm(), sim.arm.as_ref()) else { return };
             let ends = ap.arm.section_ends(&ast.q);
-            let forces = ap.arm.end_forces(out.time_s);
+            let forces = ap.arm.external_forces(out.time_s, &ast.q, &ast.qd, &ast.hand);
             let dt = model.control_period_s();
             let mut power = 0.0;
             for e in 0..ap.arm.s {

@@ -68,8 +68,14 @@ pub struct Info {
     pub payload_kg: f64,
     /// Magnitude of the payload's force on its mount, N.
     pub tip_force_n: f64,
-    /// Magnitude of the external push at the tip, N.
+    /// Magnitude of the external forces on the arm (force pulses and the hand), N.
     pub push_force_n: f64,
+    /// Magnitude of the hand's force on the arm (zero when no hand move acts), N.
+    pub hand_force_n: f64,
+    /// Work the hand has done on the arm since reset, J: Σ F · Δx over the control periods
+    /// (the hand's force at the period's end, the gripped point's displacement over it);
+    /// positive when the arm gives way to the hand, negative when it pushes the hand back.
+    pub hand_work_j: f64,
     /// Reference bending angle, deg.
     pub target_alpha_deg: f64,
     /// Reference direction, deg.
@@ -125,6 +131,8 @@ pub struct TaskState {
     pub last_ends: [[f64; 3]; MAX_SECTIONS],
     /// Whether a push was active at the previous step.
     pub pushing: bool,
+    /// Work the hand has done on the arm since reset, J.
+    pub hand_work_j: f64,
 }
 
 impl TaskState {
@@ -138,6 +146,7 @@ impl TaskState {
             target_lengths: [0.0; MAX_CHAMBERS],
             last_ends: [[0.0; 3]; MAX_SECTIONS],
             pushing: false,
+            hand_work_j: 0.0,
         }
     }
 }
@@ -328,6 +337,19 @@ impl Task {
         info.payload_kg = a.payload_kg;
         info.tip_force_n = norm(a.mount_force_n);
         info.push_force_n = norm(a.push_force_n);
+        info.hand_force_n = norm(a.hand_force_n);
+        info.hand_work_j = task.hand_work_j;
+        if info.hand_force_n > 0.0 {
+            let plant = model.plant_of(sim);
+            if let (Some(ap), Some(ast)) = (plant.arm(), sim.arm.as_ref()) {
+                // The gripped point is the active move's section end.
+                if let Some(m) = ap.arm.hand.active(out.time_s, &ast.hand) {
+                    let x = ap.arm.section_ends(&ast.q)[m.end];
+                    let last = task.last_ends[m.end];
+                    info.hand_work_j += (0..3).map(|k| a.hand_force_n[k] * (x[k] - last[k])).sum::<f64>();
+                }
+            }
+        }
         info.chamber_length_m = a.chamber_length_m;
         let t = &self.params;
         if t.kind == TaskKind::None {
@@ -345,6 +367,7 @@ impl Task {
     /// Compliant task, the posture a released push left becomes the one to hold.
     pub fn after_step(&self, model: &Model, sim: &State, task: &mut TaskState, info: &Info) {
         task.last_supplied_kg = sim.pneu.gas.supplied_kg;
+        task.hand_work_j = info.hand_work_j;
         let plant = model.plant_of(sim);
         if let (Some(ap), Some(ast)) = (plant.arm(), sim.arm.as_ref()) {
             task.last_ends = ap.arm.section_ends(&ast.q);

@@ -14,6 +14,7 @@
 //! terms), a documented approximation that keeps the system Lagrangian with constant M.
 
 pub mod bellows;
+pub mod hand;
 pub mod kinematics;
 
 use crate::error::ScenarioError;
@@ -242,6 +243,8 @@ pub struct ArmModel {
     pub payload_events: Vec<(f64, f64)>,
     /// Force pulses (t0, duration, ramp time (0: half-sine), peak force, section end index).
     pub pulses: Vec<(f64, f64, f64, V3, usize)>,
+    /// The hand that moves the arm (no moves: none).
+    pub hand: hand::Hand,
     /// Largest drift softening.
     pub drift_max: f64,
     /// Drift travel scale, m (per segment, section-scaled).
@@ -267,6 +270,8 @@ pub struct ArmState {
     pub payload_kg: f64,
     /// Payload events applied so far.
     pub events_done: usize,
+    /// The hand's grip (where it took hold, how many moves have begun).
+    pub hand: hand::HandState,
     /// Last generalised acceleration (for the force sensor's dynamic term).
     pub qdd: [f64; MAX_Q],
 }
@@ -331,6 +336,7 @@ impl ArmModel {
         a: &ArmParams,
         payload: &PayloadParams,
         tip: &TipForceParams,
+        hand: &hand::HandParams,
         n_chambers: usize,
         substep_s: f64,
         file: &dyn Fn(&str) -> String,
@@ -513,6 +519,7 @@ impl ArmModel {
             payload_offset: payload.offset_m,
             payload_events: payload.events.iter().map(|e| (e.t_s, e.mass_kg)).collect(),
             pulses,
+            hand: hand::Hand::new(hand, s, substep_s, &m_end, file)?,
             drift_max: a.drift_softening,
             drift_travel: a.drift_travel_m / scale,
             drift_recovery: a.drift_recovery_s,
@@ -801,6 +808,7 @@ impl ArmModel {
             drift: vec![0.0; self.s * self.nb].into_boxed_slice(),
             payload_kg: payload_kg.unwrap_or(self.payload0),
             events_done: 0,
+            hand: hand::HandState::default(),
             qdd: [0.0; MAX_Q],
         };
         st.q = self.equilibrium(&st.q, gauge_pa, st.payload_kg, &[[0.0; 3]; MAX_SECTIONS]);
@@ -897,6 +905,50 @@ impl ArmModel {
             }
         }
         f
+    }
+
+    /// The external forces at each section end at (t, q, q̇) with the hand in `hand_st`: the
+    /// pulses ([`ArmModel::end_forces`]) plus the hand's grip ([`hand::Hand::force`]), N. The
+    /// gripped point's velocity is J(q) q̇, taken as the central difference of its position
+    /// along q̇ (second-order accurate; two extra kinematics evaluations while the hand acts).
+    #[inline]
+    pub fn external_forces(&self, t: f64, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], hand_st: &hand::HandState) -> [V3; MAX_SECTIONS] {
+        let mut f = if self.pulses.is_empty() { [[0.0; 3]; MAX_SECTIONS] } else { self.end_forces(t) };
+        if let Some(m) = self.hand.active(t, hand_st) {
+            let fh = self.hand_force(m, t, q, qd, hand_st);
+            for k in 0..3 {
+                f[m.end][k] += fh[k];
+            }
+        }
+        f
+    }
+
+    /// The hand's force on its gripped point at (t, q, q̇) (zero when no move acts), N.
+    #[inline]
+    pub fn hand_force_at(&self, t: f64, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], hand_st: &hand::HandState) -> V3 {
+        match self.hand.active(t, hand_st) {
+            Some(m) => self.hand_force(m, t, q, qd, hand_st),
+            None => [0.0; 3],
+        }
+    }
+
+    fn hand_force(&self, m: &hand::Move, t: f64, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], hand_st: &hand::HandState) -> V3 {
+        let x = self.section_ends(q)[m.end];
+        // d/ds x(q + s q̇) at s = 0 by a central difference; s scaled so that s|q̇| ≈ 1e-6.
+        let scale = qd[..self.nq].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let v = if scale == 0.0 {
+            [0.0; 3]
+        } else {
+            let s = 1e-6 / scale;
+            let (mut qp, mut qm) = (*q, *q);
+            for k in 0..self.nq {
+                qp[k] += s * qd[k];
+                qm[k] -= s * qd[k];
+            }
+            let (xp, xm) = (self.section_ends(&qp)[m.end], self.section_ends(&qm)[m.end]);
+            [(xp[0] - xm[0]) / (2.0 * s), (xp[1] - xm[1]) / (2.0 * s), (xp[2] - xm[2]) / (2.0 * s)]
+        };
+        self.hand.force(m, hand_st, t, &x, &v)
     }
 
     /// The tip force: external forces applied at the last section's end only.
@@ -1112,6 +1164,7 @@ impl ArmModel {
                 drift: vec![0.0; self.s * self.nb].into_boxed_slice(),
                 payload_kg: m_p,
                 events_done: 0,
+                hand: hand::HandState::default(),
                 qdd: zero,
             };
             self.relax_internal(&mut relaxed);

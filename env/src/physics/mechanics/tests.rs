@@ -8,7 +8,8 @@ fn arm(p: ArmParams) -> ArmModel {
         ChamberSpan::AllSections => p.bellows_per_section,
         ChamberSpan::OwnSection => p.bellows_per_section * p.sections,
     };
-    ArmModel::new(&p, &PayloadParams::default(), &TipForceParams::default(), n, 1e-4, &|_| "<test>".into()).unwrap()
+    ArmModel::new(&p, &PayloadParams::default(), &TipForceParams::default(), &hand::HandParams::default(), n, 1e-4, &|_| "<test>".into())
+        .unwrap()
 }
 
 /// The paper's idealisation: linear springs, no limits, no gravity, no spread, no hysteresis.
@@ -164,9 +165,15 @@ fn volumes_follow_bellows_lengths() {
 fn tip_pulses_are_half_sines_or_held_pushes() {
     let pulse = |ramp_s: f64| TipPulse { t_s: 1.0, duration_s: 4.0, ramp_s, force_n: vec![2.0, 0.0, 0.0], section: 0 };
     let make = |ramp_s: f64| {
-        ArmModel::new(&ArmParams::default(), &PayloadParams::default(), &TipForceParams { pulses: vec![pulse(ramp_s)] }, 6, 1e-4, &|_| {
-            "<test>".into()
-        })
+        ArmModel::new(
+            &ArmParams::default(),
+            &PayloadParams::default(),
+            &TipForceParams { pulses: vec![pulse(ramp_s)] },
+            &hand::HandParams::default(),
+            6,
+            1e-4,
+            &|_| "<test>".into(),
+        )
     };
     let sine = make(0.0).unwrap();
     let last = ArmParams::default().sections - 1;

@@ -29,6 +29,9 @@ pub struct Args {
     /// Envs stepped together, 1 to 4096 (changes no number).
     #[arg(long, default_value_t = 8)]
     pub num_envs: usize,
+    /// Threads stepping the envs, 1 to 1024 (default: all cores; changes no number).
+    #[arg(long)]
+    pub num_threads: Option<usize>,
     /// Override a field of every scenario (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
@@ -67,7 +70,14 @@ pub fn run(args: &Args) -> Result<()> {
         steady_fraction: args.steady_fraction,
         estimate_settle_s: args.estimate_settle_s,
     };
-    let spec = EvalSpec { episodes: args.episodes, seed: args.seed, num_envs: args.num_envs, params };
+    let spec = EvalSpec {
+        episodes: args.episodes,
+        seed: args.seed,
+        num_envs: args.num_envs,
+        params,
+        num_threads: args.num_threads,
+        first_episode: 0,
+    };
     // Checked before any episode runs (a huge --episodes used to abort preallocating).
     spec.validate()?;
     let mut seen: Vec<&str> = Vec::new();

@@ -2,11 +2,13 @@
 //! estimators. Omitted arguments take the Rust defaults (`PaperModelParams`, `CelmParams`,
 //! the BHA PID gains, standard gravity), never a copy of them.
 
+use crate::pickle::{from_state, py_state_of, reduce};
 use crate::{errors, guard};
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use serde::{Deserialize, Serialize};
 use softpneu::consts::G;
 use softpneu::error::ArgumentError;
 use softpneu::paper_models::bha::{self, InverseModel};
@@ -85,6 +87,20 @@ impl PaperModel {
     fn state_change_mass(&self, alpha0: f64, alpha_loaded: f64, length0: f64, g: Option<f64>) -> f64 {
         self.inner.state_change_mass(alpha0, alpha_loaded, length0, g.unwrap_or(G))
     }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = py_state_of(slf.py(), "PaperModel", &slf.borrow().inner)?;
+        reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        Ok(Self { inner: guard::run(py, "unpickle PaperModel", |_| from_state("PaperModel", state))? })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| o.borrow().inner == self.inner)
+    }
 }
 
 /// The paper's load estimators on a stream of measurements (moving window; free state marked).
@@ -120,6 +136,20 @@ impl LoadEstimator {
         d.set_item("delta_a_kg", e.delta_a_kg)?;
         d.set_item("delta_e_kg", e.delta_e_kg)?;
         Ok(Some(d))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = py_state_of(slf.py(), "LoadEstimator", &slf.borrow().inner)?;
+        reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        Ok(Self { inner: guard::run(py, "unpickle LoadEstimator", |_| from_state("LoadEstimator", state))? })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| o.borrow().inner == self.inner)
     }
 }
 
@@ -180,6 +210,7 @@ fn celm_params(p_max_mbar: Option<f64>, hidden: Option<usize>, ridge: Option<f64
     }
 }
 
+#[derive(Clone, PartialEq, Serialize, Deserialize)]
 enum Fitted {
     Linear(bha::LinearModel),
     Celm(bha::Celm),
@@ -211,6 +242,38 @@ fn chambers(function: &str, name: &str, v: &[f64], n: usize) -> softpneu::Result
 #[pyclass(module = "softpneu._softpneu")]
 pub struct LengthController {
     inner: bha::FeedForwardPid,
+    /// The models `inner` shares, kept for pickling (the controller holds them as trait objects).
+    models: Vec<Fitted>,
+}
+
+/// A controller's complete state (pickling): its models, PID (gains and memory), ranges and
+/// target, and the compliant mode's threshold.
+#[derive(PartialEq, Serialize, Deserialize)]
+struct ControllerState {
+    models: Vec<Fitted>,
+    pid: bha::Pid,
+    range_kpa: Vec<(f64, f64)>,
+    target_m: Vec<f64>,
+    threshold_mbar: Option<f64>,
+}
+
+impl ControllerState {
+    fn of(c: &bha::FeedForwardPid, models: &[Fitted], threshold_mbar: Option<f64>) -> Self {
+        Self { models: models.to_vec(), pid: c.pid.clone(), range_kpa: c.range_kpa.clone(), target_m: c.target_m.clone(), threshold_mbar }
+    }
+
+    /// The controller again; a state whose sizes do not fit together is a `StateError`.
+    fn controller(self, what: &str) -> softpneu::Result<(bha::FeedForwardPid, Vec<Fitted>, Option<f64>)> {
+        let n = self.target_m.len();
+        if self.range_kpa.len() != n || n % 3 != 0 || !(self.models.is_empty() || 3 * self.models.len() == n) {
+            return Err(Error::State(softpneu::error::StateError::Corrupt {
+                reason: format!("a pickled {what}: {} chambers, {} ranges, {} models", n, self.range_kpa.len(), self.models.len()),
+            }));
+        }
+        let shared = self.models.iter().map(Fitted::shared).collect();
+        let c = bha::FeedForwardPid { models: shared, pid: self.pid, range_kpa: self.range_kpa, target_m: self.target_m };
+        Ok((c, self.models, self.threshold_mbar))
+    }
 }
 
 /// The controller of `function` (checked): gains default to the paper's PID (`PID_KP`,
@@ -267,11 +330,12 @@ impl LengthController {
         ki: Option<f64>,
         kd: f64,
     ) -> PyResult<Self> {
-        let models: Vec<_> = models.unwrap_or_default().iter().map(|m| m.inner.shared()).collect();
+        let fitted: Vec<Fitted> = models.unwrap_or_default().iter().map(|m| m.inner.clone()).collect();
+        let models: Vec<_> = fitted.iter().map(Fitted::shared).collect();
         let inner = guard::run(py, "LengthController", |_| {
             length_controller("LengthController", models, &target_m, &low_kpa, &high_kpa, (kp, ki, kd))
         })?;
-        Ok(Self { inner })
+        Ok(Self { inner, models: fitted })
     }
 
     /// Setpoints (kPa gauge, one per chamber) for measured lengths (m) over a step of `dt` s.
@@ -305,6 +369,27 @@ impl LengthController {
     fn reset(&mut self) {
         self.inner.pid.reset();
     }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let me = slf.borrow();
+        let state = py_state_of(slf.py(), "LengthController", &ControllerState::of(&me.inner, &me.models, None))?;
+        reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        let (inner, models, _) = guard::run(py, "unpickle LengthController", |_| {
+            from_state::<ControllerState>("LengthController", state)?.controller("LengthController")
+        })?;
+        Ok(Self { inner, models })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| {
+            let o = o.borrow();
+            ControllerState::of(&o.inner, &o.models, None) == ControllerState::of(&self.inner, &self.models, None)
+        })
+    }
 }
 
 /// The active compliant mode of Fig. 6 around a [`LengthController`]: where a segment's
@@ -314,6 +399,8 @@ impl LengthController {
 #[pyclass(module = "softpneu._softpneu")]
 pub struct CompliantController {
     inner: bha::Compliant,
+    /// The models `inner` shares, kept for pickling.
+    models: Vec<Fitted>,
 }
 
 #[pymethods]
@@ -334,7 +421,8 @@ impl CompliantController {
         kd: f64,
     ) -> PyResult<Self> {
         const F: &str = "CompliantController";
-        let models: Vec<_> = models.iter().map(|m| m.inner.shared()).collect();
+        let fitted: Vec<Fitted> = models.iter().map(|m| m.inner.clone()).collect();
+        let models: Vec<_> = fitted.iter().map(Fitted::shared).collect();
         let control = guard::run(py, F, |_| {
             if models.is_empty() {
                 return Err(Error::Argument(ArgumentError::invalid(F, "models", "no models: the compliant mode needs one per segment")));
@@ -351,7 +439,7 @@ impl CompliantController {
             }
             length_controller(F, models, &target_m, &low_kpa, &high_kpa, (kp, ki, kd))
         })?;
-        Ok(Self { inner: bha::Compliant { control, threshold_mbar } })
+        Ok(Self { inner: bha::Compliant { control, threshold_mbar }, models: fitted })
     }
 
     /// (setpoints kPa, adapted) for measured lengths (m) and pressures (kPa gauge) over `dt` s;
@@ -386,6 +474,38 @@ impl CompliantController {
     #[getter]
     fn threshold_mbar(&self) -> f64 {
         self.inner.threshold_mbar
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let me = slf.borrow();
+        let state = ControllerState::of(&me.inner.control, &me.models, Some(me.inner.threshold_mbar));
+        let state = py_state_of(slf.py(), "CompliantController", &state)?;
+        reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        const F: &str = "CompliantController";
+        let (control, models, threshold) =
+            guard::run(py, "unpickle CompliantController", |_| from_state::<ControllerState>(F, state)?.controller(F))?;
+        let threshold_mbar = threshold.unwrap_or(f64::NAN);
+        if models.is_empty() || !(threshold_mbar > 0.0) {
+            return Err(errors::to_py(
+                py,
+                Error::State(softpneu::error::StateError::Corrupt {
+                    reason: format!("a pickled {F}: {} models, threshold {threshold_mbar} mbar", models.len()),
+                }),
+            ));
+        }
+        Ok(Self { inner: bha::Compliant { control, threshold_mbar }, models })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| {
+            let o = o.borrow();
+            let state = |c: &Self| ControllerState::of(&c.inner.control, &c.models, Some(c.inner.threshold_mbar));
+            state(&o) == state(self)
+        })
     }
 }
 
@@ -448,6 +568,20 @@ impl InverseEquilibriumModel {
             }
         })
         .into_pyarray(py))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = py_state_of(slf.py(), "InverseEquilibriumModel", &slf.borrow().inner)?;
+        reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        Ok(Self { inner: guard::run(py, "unpickle InverseEquilibriumModel", |_| from_state("InverseEquilibriumModel", state))? })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| o.borrow().inner == self.inner)
     }
 }
 

@@ -9,6 +9,13 @@ use softpneu::envs::Env;
 use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation};
 use std::path::Path;
 
+/// A metric as Python sees it: (name, unit, "lower"/"higher", definition).
+type MetricRow = (&'static str, &'static str, &'static str, &'static str);
+
+fn metric_rows(defs: &[evaluate::MetricDef]) -> Vec<MetricRow> {
+    defs.iter().map(|d| (d.name, d.unit, if d.better == evaluate::Better::Lower { "lower" } else { "higher" }, d.doc)).collect()
+}
+
 /// An evaluation in progress (waves of episodes on the batched env).
 #[pyclass(module = "softpneu._softpneu")]
 pub struct NativeEvaluation {
@@ -37,11 +44,14 @@ impl NativeEvaluation {
     /// `source`, `overrides`: the scenario; the metric settings default to Rust's
     /// `EvalParams::default()`. `env`: (label, the env's own scenario source); where `source`
     /// differs (a scenario file given for the env), it must be the same robot and task.
+    /// `resolved`: the scenario as resolved TOML text instead (a worker process: no file is
+    /// read; `source` and `overrides` are then unused). `num_threads`: None rayon's global
+    /// pool, else a pool of that many threads; `first_episode`: the chunk starts there.
     #[new]
     #[pyo3(signature = (
         source, overrides, episodes, seed, num_envs,
         tube_angle_deg = None, tube_length_mm = None, steady_fraction = None, estimate_settle_s = None,
-        env = None,
+        env = None, num_threads = None, first_episode = 0, resolved = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -56,6 +66,9 @@ impl NativeEvaluation {
         steady_fraction: Option<f64>,
         estimate_settle_s: Option<f64>,
         env: Option<(String, String)>,
+        num_threads: Option<usize>,
+        first_episode: usize,
+        resolved: Option<String>,
     ) -> PyResult<Self> {
         let d = EvalParams::default();
         let params = EvalParams {
@@ -64,11 +77,14 @@ impl NativeEvaluation {
             steady_fraction: steady_fraction.unwrap_or(d.steady_fraction),
             estimate_settle_s: estimate_settle_s.unwrap_or(d.estimate_settle_s),
         };
-        let spec = EvalSpec { episodes, seed, num_envs, params };
+        let spec = EvalSpec { episodes, seed, num_envs, params, num_threads, first_episode };
         let (ev, act_len) = guard::run(py, "NativeEvaluation", |_| {
             spec.validate()?;
-            let model = registry::load_model(source, &overrides)?;
-            if let Some((label, own)) = env.filter(|(_, own)| own != source) {
+            let model = match &resolved {
+                Some(text) => registry::load_resolved(text)?,
+                None => registry::load_model(source, &overrides)?,
+            };
+            if let Some((label, own)) = env.filter(|(_, own)| own != source && resolved.is_none()) {
                 evaluate::check_same_task(&label, &evaluate::load_scenario(&own, &[])?, &model.scenario, source)?;
             }
             let act_len = Env::new(model.clone(), 0)?.action_space().len();
@@ -78,18 +94,25 @@ impl NativeEvaluation {
     }
 
     /// The metrics: (name, unit, "lower"/"higher", definition).
-    fn metrics(&self) -> Vec<(&'static str, &'static str, &'static str, &'static str)> {
-        self.ev
-            .metrics()
-            .iter()
-            .map(|d| (d.name, d.unit, if d.better == evaluate::Better::Lower { "lower" } else { "higher" }, d.doc))
-            .collect()
+    fn metrics(&self) -> Vec<MetricRow> {
+        metric_rows(self.ev.metrics())
+    }
+
+    /// The scenario fully resolved as TOML (what a worker builds the same evaluation from).
+    fn resolved_scenario(&self) -> String {
+        self.ev.model().scenario.to_resolved_toml()
     }
 
     /// Steps per episode.
     #[getter]
     fn episode_steps(&self) -> u64 {
         self.ev.episode_steps()
+    }
+
+    /// The threads stepping the envs (all cores for rayon's global pool).
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.ev.threads().count()
     }
 
     /// The first episode of the current wave.
@@ -174,6 +197,29 @@ pub struct NativeResult {
 
 #[pymethods]
 impl NativeResult {
+    /// The chunks of one evaluation (consecutive `first_episode`s) as the one result; an
+    /// `InvalidArgumentError` on `parts` where they do not fit together.
+    #[staticmethod]
+    fn concat(py: Python<'_>, parts: Vec<PyRef<'_, NativeResult>>) -> PyResult<Self> {
+        let parts = collect(&parts);
+        Ok(Self { inner: guard::run(py, "NativeResult.concat", |_| Evaluated::concat(parts))? })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = slf.borrow().inner.to_json();
+        crate::pickle::reduce(slf, state)
+    }
+
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
+        Ok(Self { inner: guard::run(py, "unpickle NativeResult", |_| Evaluated::from_json(state))? })
+    }
+
+    /// Equal: the same env, policy, metrics and records, bit for bit (NaN equal to NaN).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| o.borrow().inner.same_bits(&self.inner))
+    }
+
     /// The env's label.
     #[getter]
     fn env(&self) -> &str {
@@ -184,6 +230,11 @@ impl NativeResult {
     #[getter]
     fn policy(&self) -> &str {
         &self.inner.policy
+    }
+
+    /// The metrics: (name, unit, "lower"/"higher", definition).
+    fn metrics(&self) -> Vec<MetricRow> {
+        metric_rows(&self.inner.metrics)
     }
 
     /// One dict per episode: episode, seed, target, payload_kg, payload_events,
@@ -243,6 +294,12 @@ pub fn evaluation_settings() -> Vec<(&'static str, f64, f64, f64, &'static str)>
     let d = EvalParams::default();
     let defaults = [d.tube_angle_deg, d.tube_length_mm, d.steady_fraction, d.estimate_settle_s];
     EvalParams::RANGES.iter().zip(defaults).map(|((name, min, max, unit), v)| (*name, v, *min, *max, *unit)).collect()
+}
+
+/// The most threads of one vector env or evaluation (`num_threads`).
+#[pyfunction]
+pub fn max_threads() -> usize {
+    softpneu::envs::MAX_THREADS
 }
 
 /// (the most episodes, the most num_envs) of one evaluation.

@@ -9,6 +9,7 @@ mod errors;
 mod evaluate;
 mod guard;
 mod info;
+mod pickle;
 mod registry;
 mod vector;
 
@@ -29,6 +30,7 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<evaluate::NativeResult>()?;
     m.add_function(wrap_pyfunction!(evaluate::baseline_names, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluation_limits, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::max_threads, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluation_settings, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::comparison_markdown, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::comparison_csv, m)?)?;

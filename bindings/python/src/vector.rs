@@ -6,7 +6,7 @@ use crate::{errors, guard, registry};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use softpneu::envs::{BatchEnv, Env};
+use softpneu::envs::{BatchEnv, BatchSnapshot, Env};
 use softpneu::error::ActionError;
 use softpneu::scenario::Robot;
 use softpneu::task::Info;
@@ -26,20 +26,10 @@ pub struct NativeBatch {
     single: Env,
 }
 
-/// The batch's observations, rewards and flags as arrays and its infos as a dict of arrays.
-type StepArrays<'py> =
-    (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
-
-#[pymethods]
 impl NativeBatch {
-    /// `num_envs` envs of `source` with `overrides`; `num_threads` None: rayon's global pool.
-    #[new]
-    #[pyo3(signature = (source, num_envs, overrides = Vec::new(), num_threads = None))]
-    fn new(py: Python<'_>, source: &str, num_envs: usize, overrides: Vec<String>, num_threads: Option<usize>) -> PyResult<Self> {
-        let (batch, single) = guard::run(py, "NativeBatch", |_| {
-            let model = registry::load_model(source, &overrides)?;
-            Ok((BatchEnv::new(model.clone(), num_envs, num_threads)?, Env::new(model, 0)?))
-        })?;
+    fn of(py: Python<'_>, model: std::sync::Arc<softpneu::Model>, num_envs: usize, num_threads: Option<usize>) -> PyResult<Self> {
+        let (batch, single) =
+            guard::run(py, "NativeBatch", |_| Ok((BatchEnv::new(model.clone(), num_envs, num_threads)?, Env::new(model, 0)?)))?;
         let ol = batch.obs_len();
         Ok(Self {
             robot: single.model().scenario.params.scenario.robot,
@@ -52,6 +42,63 @@ impl NativeBatch {
             single,
         })
     }
+}
+
+/// The batch's observations, rewards and flags as arrays and its infos as a dict of arrays.
+type StepArrays<'py> =
+    (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
+
+#[pymethods]
+impl NativeBatch {
+    /// `num_envs` envs of `source` with `overrides`; `num_threads` None: rayon's global pool,
+    /// 1: the caller's thread, k: a pool of k threads of its own.
+    #[new]
+    #[pyo3(signature = (source, num_envs, overrides = Vec::new(), num_threads = None))]
+    fn new(py: Python<'_>, source: &str, num_envs: usize, overrides: Vec<String>, num_threads: Option<usize>) -> PyResult<Self> {
+        let model = guard::run(py, "NativeBatch", |_| registry::load_model(source, &overrides))?;
+        Self::of(py, model, num_envs, num_threads)
+    }
+
+    /// A batch over a scenario given as [`NativeBatch::resolved_scenario`] text (unpickling: no
+    /// file is read).
+    #[staticmethod]
+    #[pyo3(signature = (text, num_envs, num_threads = None))]
+    fn from_resolved(py: Python<'_>, text: &str, num_envs: usize, num_threads: Option<usize>) -> PyResult<Self> {
+        let model = guard::run(py, "NativeBatch.from_resolved", |_| registry::load_resolved(text))?;
+        Self::of(py, model, num_envs, num_threads)
+    }
+
+    /// The scenario fully resolved (includes, overrides, defaults) as TOML, for pickling.
+    fn resolved_scenario(&self) -> String {
+        self.single.model().scenario.to_resolved_toml()
+    }
+
+    /// Every env's complete state and the pending autoresets as JSON, for pickling.
+    fn get_state(&self, py: Python<'_>) -> PyResult<String> {
+        let batch = &self.batch;
+        guard::run(py, "NativeBatch.get_state", |_| crate::pickle::state_of("vector env", &batch.snapshot()))
+    }
+
+    /// Restores a state from [`NativeBatch::get_state`] (of as many envs).
+    fn set_state(&mut self, py: Python<'_>, state: &str) -> PyResult<()> {
+        let batch = &mut self.batch;
+        guard::run(py, "NativeBatch.set_state", |_| {
+            let snap: BatchSnapshot = crate::pickle::from_state("vector env", state)?;
+            batch.restore(snap)
+        })
+    }
+
+    /// The threads it steps on (all cores for rayon's global pool).
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.batch.threads().count()
+    }
+
+    /// Number of envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.batch.len()
+    }
 
     /// (low, high, names, units) of one env's action space.
     fn action_space(&self) -> Bounds {
@@ -61,12 +108,6 @@ impl NativeBatch {
     /// (low, high, names, units) of one env's observation space.
     fn observation_space(&self) -> Bounds {
         info::bounds(self.single.observation_space())
-    }
-
-    /// Number of envs.
-    #[getter]
-    fn num_envs(&self) -> usize {
-        self.batch.len()
     }
 
     /// Control period, s.

@@ -2,12 +2,80 @@
 //! buffers, with gymnasium's NEXT_STEP autoreset. Results never depend on the thread count or
 //! on how envs are batched: every env owns its random streams and is stepped independently.
 
-use super::single::Env;
-use crate::error::{ActionError, Error, Result};
+use super::single::{Env, EnvSnapshot};
+use crate::error::{ActionError, ArgumentError, Error, Result, StateError};
 use crate::sim::Model;
 use crate::task::Info;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
+
+/// The most threads one batch (or evaluation) steps its envs on.
+pub const MAX_THREADS: usize = 1024;
+
+/// Which threads step a batch: rayon's global pool (all cores), the caller's thread alone, or
+/// a pool of its own (shared by `Arc` between the batches of one evaluation). Results never
+/// depend on it.
+#[derive(Clone, Default)]
+pub enum Threads {
+    /// rayon's global pool (as many threads as cores, started on first use).
+    #[default]
+    Global,
+    /// The caller's thread; no pool is started.
+    One,
+    /// A pool of its own.
+    Pool(Arc<rayon::ThreadPool>),
+}
+
+impl Threads {
+    /// `None`: the global pool; `Some(1)`: the caller's thread; `Some(k)`: a new pool of k
+    /// threads. `k` outside 1..=[`MAX_THREADS`] is an [`ArgumentError::OutOfRange`] on
+    /// `num_threads` of `function`.
+    pub fn new(function: &str, threads: Option<usize>) -> Result<Self> {
+        match threads {
+            None => Ok(Threads::Global),
+            Some(k) if !(1..=MAX_THREADS).contains(&k) => {
+                Err(Error::Argument(ArgumentError::out_of_range(function, "num_threads", k as f64, 1.0, MAX_THREADS as f64, "")))
+            }
+            Some(1) => Ok(Threads::One),
+            Some(k) => rayon::ThreadPoolBuilder::new()
+                .num_threads(k)
+                .thread_name(|i| format!("softpneu-{i}"))
+                .build()
+                .map(|p| Threads::Pool(Arc::new(p)))
+                .map_err(|e| Error::Resource { resource: format!("thread pool of {k} threads"), reason: e.to_string() }),
+        }
+    }
+
+    /// The number of threads it steps on (the global pool's current size for [`Threads::Global`]).
+    pub fn count(&self) -> usize {
+        match self {
+            Threads::Global => rayon::current_num_threads(),
+            Threads::One => 1,
+            Threads::Pool(p) => p.current_num_threads(),
+        }
+    }
+}
+
+impl std::fmt::Debug for Threads {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Threads::Global => write!(f, "Threads::Global"),
+            Threads::One => write!(f, "Threads::One"),
+            Threads::Pool(p) => write!(f, "Threads::Pool({})", p.current_num_threads()),
+        }
+    }
+}
+
+/// A batch's complete state: every env's snapshot and which of them reset at their next step
+/// (for pickling; restored with [`BatchEnv::restore`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BatchSnapshot {
+    /// One per env.
+    pub envs: Vec<EnvSnapshot>,
+    /// Envs whose previous step ended their episode (NEXT_STEP autoreset pending).
+    pub needs_reset: Vec<bool>,
+}
 
 /// N envs over one model, stepped in parallel into caller-owned buffers.
 pub struct BatchEnv {
@@ -15,29 +83,54 @@ pub struct BatchEnv {
     needs_reset: Vec<bool>,
     obs_len: usize,
     act_len: usize,
-    threads: Option<usize>,
-    pool: Option<rayon::ThreadPool>,
+    threads: Threads,
 }
 
 impl BatchEnv {
-    /// `n` envs; `threads` = None uses rayon's global pool, Some(k) a pool of k threads.
+    /// `n` envs; `threads` = None uses rayon's global pool, Some(1) the caller's thread, Some(k)
+    /// a pool of k threads ([`Threads::new`]; outside 1..=[`MAX_THREADS`] an error naming
+    /// `num_threads`).
     pub fn new(model: Arc<Model>, n: usize, threads: Option<usize>) -> Result<Self> {
+        Self::with_threads(model, n, Threads::new("BatchEnv", threads)?)
+    }
+
+    /// `n` envs stepped on `threads` (a pool can be shared between batches).
+    pub fn with_threads(model: Arc<Model>, n: usize, threads: Threads) -> Result<Self> {
         // One env built (and its task checked) once; the others are its copies, which equal
         // fresh ones (a new env's state is a deterministic reset) and cost no second check.
         let envs = if n == 0 { Vec::new() } else { vec![Env::new(model.clone(), 0)?; n] };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
-        let pool = match threads {
-            Some(1) => None,
-            Some(k) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(k)
-                    .build()
-                    .map_err(|e| Error::Resource { resource: "thread pool".into(), reason: e.to_string() })?,
-            ),
-            None => None,
-        };
-        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads, pool })
+        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads })
+    }
+
+    /// The threads it steps on.
+    pub fn threads(&self) -> &Threads {
+        &self.threads
+    }
+
+    /// The complete state of every env, for [`BatchEnv::restore`].
+    pub fn snapshot(&self) -> BatchSnapshot {
+        BatchSnapshot { envs: self.envs.iter().map(|e| e.snap.clone()).collect(), needs_reset: self.needs_reset.clone() }
+    }
+
+    /// Restores a [`BatchEnv::snapshot`] of a batch of as many envs over the same scenario; a
+    /// snapshot of another size is a [`StateError::Corrupt`] and changes nothing.
+    pub fn restore(&mut self, snap: BatchSnapshot) -> Result<()> {
+        let n = self.envs.len();
+        if snap.envs.len() != n || snap.needs_reset.len() != n {
+            return Err(Error::State(StateError::Corrupt {
+                reason: format!("a snapshot of {} envs ({} reset flags) for a batch of {n}", snap.envs.len(), snap.needs_reset.len()),
+            }));
+        }
+        // Restored into copies first, so that a failing env leaves the batch as it was.
+        let mut envs = self.envs.clone();
+        for (env, s) in envs.iter_mut().zip(snap.envs) {
+            env.restore(s)?;
+        }
+        self.envs = envs;
+        self.needs_reset = snap.needs_reset;
+        Ok(())
     }
 
     /// Number of envs.
@@ -76,7 +169,7 @@ impl BatchEnv {
         }
         let ol = self.obs_len;
         let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
-        if self.threads == Some(1) {
+        if matches!(self.threads, Threads::One) {
             // One thread: in the caller's thread, as `step` does (no pool is started at all).
             let mut result = Ok(());
             let it = envs.iter_mut().zip(flags.iter_mut()).zip(obs.chunks_mut(ol.max(1))).zip(infos.iter_mut());
@@ -108,9 +201,9 @@ impl BatchEnv {
                     })
                     .reduce(|| Ok(()), first_error)
             };
-            match &self.pool {
-                Some(p) => p.install(work),
-                None => work(),
+            match &self.threads {
+                Threads::Pool(p) => p.install(work),
+                _ => work(),
             }
         };
         result.map_err(|(_, e)| e)
@@ -180,7 +273,7 @@ impl BatchEnv {
             Ok(())
         };
         let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
-        if self.threads == Some(1) {
+        if matches!(self.threads, Threads::One) {
             // One thread: step in the caller's thread (no hand-off to a pool).
             let it = envs.iter_mut().zip(flags.iter_mut()).zip(actions.chunks(al.max(1))).zip(obs.chunks_mut(ol.max(1)));
             let it = it.zip(rewards.iter_mut().zip(terminated.iter_mut()).zip(truncated.iter_mut())).zip(infos.iter_mut());
@@ -200,9 +293,9 @@ impl BatchEnv {
                 .map(|(i, (((((env, flag), a), o), ((r, te), tr)), info))| one(i, env, flag, a, o, r, te, tr, info).map_err(|e| (i, e)))
                 .reduce(|| Ok(()), first_error)
         };
-        let result = match &self.pool {
-            Some(p) => p.install(work),
-            None => work(),
+        let result = match &self.threads {
+            Threads::Pool(p) => p.install(work),
+            _ => work(),
         };
         result.map_err(|(_, e)| e)
     }

@@ -5,6 +5,6 @@ mod batch;
 pub mod registry;
 mod single;
 
-pub use batch::BatchEnv;
+pub use batch::{BatchEnv, BatchSnapshot, Threads, MAX_THREADS};
 pub use registry::{EnvSpec, ENVS};
 pub use single::{Env, EnvSnapshot};

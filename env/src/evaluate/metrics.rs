@@ -138,6 +138,13 @@ const BHA_COMPLIANT: &[MetricDef] = &[
 
 const BENCH: &[MetricDef] = &[RETURN, VALVES, AIR];
 
+/// The metric of every env whose name and definition are `name` and `doc` (how a serialised
+/// result finds its metrics again: a name alone is not enough, `convergence_time_s` is defined
+/// per robot).
+pub fn metric_named(name: &str, doc: &str) -> Option<MetricDef> {
+    [EXTENSA, &[LOAD_ERROR], BHA_REACH, BHA_COMPLIANT, BENCH].into_iter().flatten().find(|d| d.name == name && d.doc == doc).copied()
+}
+
 /// The metrics of an env, in table order. The BHA has no `valve_switches`: its proportional
 /// valves do not switch, so the count would always be 0.
 pub fn metrics_for(model: &Model) -> Vec<MetricDef> {

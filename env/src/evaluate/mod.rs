@@ -16,6 +16,7 @@
 //! - [`metrics`]: the metric definitions and the per-episode accumulator;
 //! - [`stats`]: t intervals and Wilson intervals;
 //! - [`runner`]: the spec, the waves of episodes, the baselines by name;
+//! - [`sweep`]: grids of scenario overrides and a sweep's rows;
 //! - [`report`]: Markdown, CSV and figures.
 
 pub mod metrics;
@@ -23,8 +24,9 @@ pub mod results;
 pub mod runner;
 pub mod source;
 pub mod stats;
+pub mod sweep;
 
-pub use metrics::{metrics_for, Accumulator, Better, Conditions, EpisodeRecord, EvalParams, MetricDef, Stat};
+pub use metrics::{metric_named, metrics_for, Accumulator, Better, Conditions, EpisodeRecord, EvalParams, MetricDef, Stat};
 pub use results::Evaluated;
 pub use runner::{evaluate_baseline, EvalSpec, Evaluation, MAX_EPISODES, MAX_NUM_ENVS};
 pub use source::{check_same_task, env_source, load_scenario};

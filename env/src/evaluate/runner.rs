@@ -3,7 +3,7 @@
 
 use super::metrics::{metrics_for, Accumulator, EpisodeRecord, EvalParams, MetricDef};
 use super::out_of_range;
-use crate::envs::BatchEnv;
+use crate::envs::{BatchEnv, Threads, MAX_THREADS};
 use crate::error::{ArgumentError, Error, Progress, Result};
 use crate::policy::{baseline, Policy};
 use crate::sim::Model;
@@ -18,7 +18,7 @@ pub const MAX_NUM_ENVS: usize = 4096;
 /// a few milliseconds of simulation, so Ctrl-C answers promptly.
 pub const REPORT_EVERY_ENV_STEPS: u64 = 256;
 
-/// What to run: how many episodes, from which seed, how many at a time.
+/// What to run: how many episodes, from which seed, how many at a time, on how many threads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalSpec {
     /// Episodes.
@@ -29,11 +29,18 @@ pub struct EvalSpec {
     pub num_envs: usize,
     /// Metric settings.
     pub params: EvalParams,
+    /// Threads stepping the envs: None rayon's global pool (all cores), Some(1) the caller's
+    /// thread, Some(k) a pool of k threads of this evaluation's own (does not change any number).
+    pub num_threads: Option<usize>,
+    /// The index of the first episode run: the evaluation runs episodes `first_episode ..
+    /// first_episode + episodes` (0 for a whole evaluation; a chunk of one spread over
+    /// workers starts elsewhere, and the chunks' records put together are the whole's).
+    pub first_episode: usize,
 }
 
 impl Default for EvalSpec {
     fn default() -> Self {
-        Self { episodes: 10, seed: 0, num_envs: 8, params: EvalParams::default() }
+        Self { episodes: 10, seed: 0, num_envs: 8, params: EvalParams::default(), num_threads: None, first_episode: 0 }
     }
 }
 
@@ -48,7 +55,13 @@ impl EvalSpec {
         if !(1..=MAX_NUM_ENVS).contains(&self.num_envs) {
             return Err(out_of_range("num_envs", self.num_envs as f64, 1.0, MAX_NUM_ENVS as f64, ""));
         }
-        let max_seed = u64::MAX - (self.episodes as u64 - 1);
+        if let Some(k) = self.num_threads.filter(|k| !(1..=MAX_THREADS).contains(k)) {
+            return Err(out_of_range("num_threads", k as f64, 1.0, MAX_THREADS as f64, ""));
+        }
+        if self.first_episode > MAX_EPISODES - self.episodes {
+            return Err(out_of_range("first_episode", self.first_episode as f64, 0.0, (MAX_EPISODES - self.episodes) as f64, ""));
+        }
+        let max_seed = u64::MAX - (self.first_episode as u64 + self.episodes as u64 - 1);
         if self.seed > max_seed {
             return Err(out_of_range("seed", self.seed as f64, 0.0, max_seed as f64, ""));
         }
@@ -63,6 +76,7 @@ pub struct Evaluation {
     spec: EvalSpec,
     defs: Vec<MetricDef>,
     episode_steps: u64,
+    threads: Threads,
     batch: Option<BatchEnv>,
     first: usize,
     wave: usize,
@@ -84,13 +98,16 @@ impl Evaluation {
         let probe = crate::envs::Env::new(model.clone(), 0)?;
         let episode_steps = probe.episode_steps();
         let defs = metrics_for(&model);
+        // One pool for the whole evaluation (its waves' batches share it).
+        let threads = Threads::new("evaluate", spec.num_threads)?;
         Ok(Self {
             model,
             spec,
             defs,
             episode_steps,
+            threads,
             batch: None,
-            first: 0,
+            first: spec.first_episode,
             wave: 0,
             step: 0,
             obs: vec![],
@@ -144,22 +161,28 @@ impl Evaluation {
         self.spec.seed.wrapping_add(k as u64)
     }
 
+    /// The threads stepping the envs.
+    pub fn threads(&self) -> &Threads {
+        &self.threads
+    }
+
     /// Resets the envs for the next wave of episodes; false when every episode has run. A wave
     /// left unfinished (an interrupted [`Evaluation::run`]) is reset and run again: episodes
     /// are fixed by their index, so it gives the records it would have given.
     pub fn next_wave(&mut self) -> Result<bool> {
         let next = match self.wave {
-            0 => 0,
+            0 => self.spec.first_episode,
             _ if self.step < self.episode_steps => self.first,
             n => self.first + n,
         };
-        if next >= self.spec.episodes {
+        let end = self.spec.first_episode + self.spec.episodes;
+        if next >= end {
             self.wave = 0;
             return Ok(false);
         }
-        let n = self.spec.num_envs.min(self.spec.episodes - next);
+        let n = self.spec.num_envs.min(end - next);
         if self.batch.as_ref().is_none_or(|b| b.len() != n) {
-            self.batch = Some(BatchEnv::new(self.model.clone(), n, None)?);
+            self.batch = Some(BatchEnv::with_threads(self.model.clone(), n, self.threads.clone())?);
         }
         let batch = self.batch.as_mut().expect("batch built above");
         self.obs = vec![0.0; n * batch.obs_len()];

@@ -1,8 +1,10 @@
 //! Layer 11, the outputs: figures ([`plot`], PNG through plotters), NumPy archives ([`npz`]) and
-//! the evaluation tables ([`tables`]: Markdown, CSV, box-and-strip figures). They render what
+//! the evaluation tables ([`tables`]: Markdown, CSV, box-and-strip figures) and a sweep's
+//! ([`sweep`]: tables and a figure per metric against each swept field). They render what
 //! the layers below computed and compute nothing of their own.
 
 pub mod files;
 pub mod npz;
 pub mod plot;
+pub mod sweep;
 pub mod tables;

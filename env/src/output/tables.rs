@@ -22,7 +22,7 @@ pub fn fmt_sig(x: f64) -> String {
     }
 }
 
-fn envs_in_order(results: &[Evaluated]) -> Vec<&str> {
+pub(crate) fn envs_in_order(results: &[Evaluated]) -> Vec<&str> {
     let mut envs: Vec<&str> = Vec::new();
     for r in results {
         if !envs.contains(&r.env.as_str()) {
@@ -32,7 +32,7 @@ fn envs_in_order(results: &[Evaluated]) -> Vec<&str> {
     envs
 }
 
-fn header(d: &MetricDef) -> String {
+pub(crate) fn header(d: &MetricDef) -> String {
     if d.unit.is_empty() {
         d.name.to_string()
     } else {
@@ -42,7 +42,7 @@ fn header(d: &MetricDef) -> String {
 
 /// A figure's axis label: the metric's name in words and its unit once
 /// (`rmse_chamber_length_mm` → `rmse chamber length (mm)`, not `rmse_chamber_length_mm (mm)`).
-fn axis_label(d: &MetricDef) -> String {
+pub(crate) fn axis_label(d: &MetricDef) -> String {
     let suffix = format!("_{}", if d.unit == "%" { "pct" } else { d.unit });
     let name = d.name.strip_suffix(suffix.as_str()).filter(|_| !d.unit.is_empty()).unwrap_or(d.name).replace('_', " ");
     if d.unit.is_empty() {
@@ -53,13 +53,13 @@ fn axis_label(d: &MetricDef) -> String {
 }
 
 /// A name as Markdown table text: `|` escaped, line breaks as spaces.
-fn md_text(s: &str) -> String {
+pub(crate) fn md_text(s: &str) -> String {
     s.replace('|', "\\|").replace(['\r', '\n'], " ")
 }
 
 /// A table cell: mean ± the t half-width, a proportion with its Wilson interval in brackets, and
 /// the censored count where there is one.
-fn md_cell(x: &Summary) -> String {
+pub(crate) fn md_cell(x: &Summary) -> String {
     let mut c = match x.def.stat {
         Stat::Proportion if x.ci95_low.is_finite() => {
             format!("{} [{}, {}]", fmt_sig(x.mean), fmt_sig(x.ci95_low), fmt_sig(x.ci95_high))
@@ -97,7 +97,7 @@ pub fn markdown(results: &[Evaluated]) -> String {
     s
 }
 
-fn csv_field(x: f64) -> String {
+pub(crate) fn csv_field(x: f64) -> String {
     if x.is_finite() {
         format!("{x}")
     } else {
@@ -107,7 +107,7 @@ fn csv_field(x: f64) -> String {
 
 /// A text field quoted as RFC 4180 asks: in double quotes, inner quotes doubled, where it holds
 /// a comma, a quote or a line break.
-fn csv_text(s: &str) -> String {
+pub(crate) fn csv_text(s: &str) -> String {
     if s.contains([',', '"', '\r', '\n']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
@@ -191,7 +191,7 @@ pub fn episodes_csv(results: &[Evaluated]) -> String {
     s
 }
 
-fn file_safe(s: &str) -> String {
+pub(crate) fn file_safe(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
 }
 

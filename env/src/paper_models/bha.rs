@@ -13,6 +13,7 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, Nonnegat
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// One equilibrium sample of a segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,7 +33,7 @@ pub trait InverseModel {
 }
 
 /// Eq. 5: p̂(l) = Wᵀ l + b, fitted by least squares.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinearModel {
     /// Rows: per output, [w1, w2, w3, b].
     pub coef: [[f64; 4]; 3],
@@ -110,7 +111,7 @@ impl Default for CelmParams {
 }
 
 /// The constrained extreme learning machine of Eq. 3–4.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Celm {
     w_inp: Vec<[f64; 3]>,
     bias: Vec<f64>,
@@ -328,7 +329,7 @@ pub const PID_KI: f64 = 1500.0;
 pub const PID_KD: f64 = 0.0;
 
 /// A low-gain PID on chamber lengths: Δp (mbar) from the length error (m).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pid {
     /// Proportional gain, mbar/m.
     pub kp: f64,

@@ -155,7 +155,7 @@ pub struct LoadEstimates {
 /// moving window (one motion period for cyclic motion, §3.2; a single sample for a static
 /// posture); the free-state reference is the window mean at the moment [`LoadEstimator::mark_free`]
 /// is called (the paper: the first period).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoadEstimator {
     model: PaperModel,
     g: f64,

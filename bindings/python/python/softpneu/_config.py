@@ -6,10 +6,11 @@ import json
 import math
 import numbers
 import os
+import sys
 from collections.abc import Mapping
 from typing import Any, Union
 
-from ._softpneu import action_modes
+from ._softpneu import action_modes, max_threads
 from .exceptions import (
     ActionShapeError,
     ArgumentOutOfRangeError,
@@ -87,6 +88,32 @@ MAX_SEED = 2**64 - 1
 def seed(function: str, value: Any) -> int:
     """A seed in 0..=2**64 - 1 (see :data:`MAX_SEED`)."""
     return integer(function, "seed", value, 0, MAX_SEED)
+
+
+#: The most threads of one vector env, evaluation or sweep (``num_threads``).
+MAX_THREADS = max_threads()
+
+
+def ray_worker_cpus() -> int | None:
+    """Inside a Ray worker (a task or an actor), the CPUs Ray assigned to it (at least 1, as a
+    whole number: 0.5 CPU is one thread); None in any other process (Ray not imported, not
+    initialised, or this is the driver)."""
+    ray = sys.modules.get("ray")
+    if ray is None or not getattr(ray, "is_initialized", lambda: False)():
+        return None
+    context = ray.get_runtime_context()
+    if getattr(context.worker, "mode", None) != getattr(ray, "WORKER_MODE", object()):
+        return None
+    return max(1, int(context.get_assigned_resources().get("CPU", 0)))
+
+
+def threads(function: str, value: Any) -> int | None:
+    """``num_threads``: an int in 1..=:data:`MAX_THREADS` (a typed error otherwise), or None for
+    the default: inside a Ray worker the CPUs Ray assigned to it, elsewhere None (rayon's global
+    pool, one thread per core). One thread steps in the caller's thread and starts no pool."""
+    if value is None:
+        return ray_worker_cpus()
+    return integer(function, "num_threads", value, 1, MAX_THREADS)
 
 
 def resolve(

@@ -128,7 +128,7 @@ def batched(policy: Any) -> Any:
     return policy
 
 
-@dataclass
+@dataclass(eq=False)
 class EvaluationResult:
     """One policy's episodes on one env.
 
@@ -156,6 +156,19 @@ class EvaluationResult:
     metrics: list[tuple[str, str, str, str]]
     native: NativeResult = field(repr=False)
 
+    def __eq__(self, other: object) -> bool:
+        """The same policy on the same env with the same records, bit for bit (an undefined
+        metric, NaN, equals NaN: a result equals its pickled copy)."""
+        if not isinstance(other, EvaluationResult):
+            return NotImplemented
+        return (self.policy, self.env_id) == (other.policy, other.env_id) and self.native == other.native
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @classmethod
+    def _of(cls, native: NativeResult) -> EvaluationResult:
+        return cls(native.policy, native.env, native.records(), native.summary(), native.metrics(), native)
+
     def values(self, metric: str) -> np.ndarray:
         """The per-episode values of ``metric`` (NaN where undefined)."""
         return np.array([r[metric] for r in self.records], dtype=np.float64)
@@ -169,6 +182,9 @@ class EvaluationResult:
 @dataclass
 class Comparison:
     """Several policies on several envs, over the same episodes.
+
+    It pickles and compares equal to its copy (``==``: the same results bit for bit, the same
+    tables and figure paths).
 
     Attributes
     ----------
@@ -401,6 +417,10 @@ def evaluate(
     tube_length_mm: float | None = None,
     steady_fraction: float | None = None,
     estimate_settle_s: float | None = None,
+    num_threads: int | None = None,
+    backend: str = "local",
+    chunk_episodes: int | None = None,
+    ray_options: Mapping[str, Any] | None = None,
 ) -> EvaluationResult:
     """Runs ``policy`` for ``episodes`` episodes of ``env_id`` on the native vector env.
 
@@ -436,6 +456,21 @@ def evaluate(
         Estimate tasks: the load error counts from this long after each payload change
         ({estimate_settle_s}). Omitted (None): the default; outside these ranges (NaN
         included): ArgumentOutOfRangeError naming the option. (:data:`SETTINGS` has them all.)
+    num_threads : int, optional
+        Threads stepping the envs, 1 to ``MAX_THREADS`` (1: the calling thread, no pool); changes
+        no number. None: inside a Ray worker the CPUs Ray assigned to it, else one per core.
+    backend : {"local", "ray"}
+        ``"ray"`` spreads the episodes over Ray tasks, ``chunk_episodes`` each, on the cluster
+        ``ray.init`` connected to (a local one is started if none is); the result is the local
+        one bit for bit. Each task builds the env from the resolved scenario (no file is read
+        on the workers); a baseline travels by name, any other policy by pickle (cloudpickle).
+        Without Ray installed: ResourceError.
+    chunk_episodes : int, optional
+        ``backend="ray"``: episodes per task (default: the episodes spread evenly over the
+        cluster's CPUs).
+    ray_options : dict, optional
+        ``backend="ray"``: options of each task (``.options(**ray_options)``; default
+        ``{"num_cpus": 1}``); a task's default ``num_threads`` is its ``num_cpus``.
 
     Returns
     -------
@@ -469,13 +504,76 @@ def evaluate(
             ("estimate_settle_s", estimate_settle_s),
         )
     ]
+    threads = _threads_arg("evaluate", num_threads)
+    backend = _backend("evaluate", backend)
     source, overrides, own = _source(label, scenario)
-    native = NativeEvaluation(source, overrides, episodes, seed, num_envs, *options, env=(label, own))
     pname = name or _name_of(policy)
+    if backend == "ray":
+        from . import cluster
+
+        job = _Job(label, pname, policy, source, overrides, own)
+        settings = _Settings(episodes, seed, num_envs, tuple(options), threads, normalize_actions)
+        return cluster.run_jobs("evaluate", [job], settings, chunk_episodes, ray_options)[0]
+    native = NativeEvaluation(
+        source,
+        overrides,
+        episodes,
+        seed,
+        num_envs,
+        *options,
+        env=(label, own),
+        num_threads=_config.threads("evaluate", threads),
+    )
+    return EvaluationResult._of(_drive(native, policy, pname, label, normalize_actions))
+
+
+def _threads_arg(function: str, num_threads: Any) -> int | None:
+    """``num_threads`` checked (a typed error naming it), None kept as None: the default is
+    resolved where the envs run (a Ray worker's CPUs there)."""
+    return None if num_threads is None else _config.threads(function, num_threads)
+
+
+BACKENDS = ("local", "ray")
+
+
+def _backend(function: str, backend: Any) -> str:
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise unknown_argument_choice(function, "backend", backend, list(BACKENDS))
+    return backend
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """What every (policy, env) evaluation of a call shares."""
+
+    episodes: int
+    seed: int
+    num_envs: int
+    options: tuple[float | None, ...]
+    num_threads: int | None
+    normalize_actions: bool
+
+
+@dataclass
+class _Job:
+    """One policy on one env (source and overrides as resolved for it)."""
+
+    label: str
+    name: str
+    policy: Policy
+    source: str
+    overrides: list[str]
+    own: str
+
+
+def _drive(native: NativeEvaluation, policy: Policy, pname: str, label: str, normalize: bool) -> NativeResult:
+    """Runs every episode of ``native`` with ``policy`` (a baseline by name in Rust, anything
+    else through :class:`_Runner`) and returns the result; the one loop of the local and the
+    Ray backends."""
     if isinstance(policy, str):
         native.run_baseline(policy)
     else:
-        runner = _Runner(policy, pname, label, native, NativeEnv(source, overrides), normalize_actions)
+        runner = _Runner(policy, pname, label, native, NativeEnv.from_resolved(native.resolved_scenario()), normalize)
         while native.next_wave():
             obs = native.obs()
             runner.reset(obs)
@@ -489,8 +587,7 @@ def evaluate(
                 step += 1
                 if done:
                     break
-    res = native.result(label, pname)
-    return EvaluationResult(pname, label, res.records(), res.summary(), native.metrics(), res)
+    return native.result(label, pname)
 
 
 def compare(
@@ -508,6 +605,10 @@ def compare(
     tube_length_mm: float | None = None,
     steady_fraction: float | None = None,
     estimate_settle_s: float | None = None,
+    num_threads: int | None = None,
+    backend: str = "local",
+    chunk_episodes: int | None = None,
+    ray_options: Mapping[str, Any] | None = None,
 ) -> Comparison:
     """Runs every policy on every env over the same episodes and tabulates the results.
 
@@ -530,72 +631,140 @@ def compare(
         Whether to draw the figures when ``out`` is given.
     tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s : float
         As for :func:`evaluate`.
+    num_threads, backend, chunk_episodes, ray_options
+        As for :func:`evaluate`; with ``backend="ray"`` every (policy, env) pair's chunks are
+        submitted at once, and the comparison is the local one bit for bit.
 
     Returns
     -------
     Comparison
         The results, the Markdown and CSV tables and the figure paths.
     """
+    backend = _backend("compare", backend)
+    jobs, settings = _plan(
+        "compare",
+        policies,
+        env_ids,
+        scenario,
+        episodes,
+        seed,
+        num_envs,
+        normalize_actions,
+        (tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s),
+        num_threads,
+    )
+    results = _run_jobs("compare", jobs, settings, backend, chunk_episodes, ray_options)
+    comparison = _comparison(results)
+    if out is not None:
+        comparison.write(out, figures=figures)
+    return comparison
+
+
+def _comparison(results: list[EvaluationResult]) -> Comparison:
+    natives = [r.native for r in results]
+    return Comparison(results, comparison_markdown(natives), comparison_csv(natives), comparison_episodes_csv(natives))
+
+
+def _run_jobs(
+    function: str,
+    jobs: list[_Job],
+    settings: _Settings,
+    backend: str,
+    chunk_episodes: int | None,
+    ray_options: Mapping[str, Any] | None,
+) -> list[EvaluationResult]:
+    """Every job's result, in order: one after the other here, or all at once on Ray."""
+    if backend == "ray":
+        from . import cluster
+
+        return cluster.run_jobs(function, jobs, settings, chunk_episodes, ray_options)
+    out = []
+    for job in jobs:
+        native = NativeEvaluation(
+            job.source,
+            job.overrides,
+            settings.episodes,
+            settings.seed,
+            settings.num_envs,
+            *settings.options,
+            env=(job.label, job.own),
+            num_threads=_config.threads(function, settings.num_threads),
+        )
+        out.append(EvaluationResult._of(_drive(native, job.policy, job.name, job.label, settings.normalize_actions)))
+    return out
+
+
+def _plan(
+    function: str,
+    policies: Any,
+    env_ids: Any,
+    scenario: _config.ScenarioArg,
+    episodes: Any,
+    seed: Any,
+    num_envs: Any,
+    normalize_actions: bool,
+    settings: tuple[Any, Any, Any, Any],
+    num_threads: Any,
+    extra_overrides: Sequence[str] = (),
+) -> tuple[list[_Job], _Settings]:
+    """The (policy, env) pairs of a comparison, checked, in table order (env by env, then the
+    policies as given; a baseline left out where it does not run), and what they share."""
+    episodes = _integer(function, "episodes", episodes, 1, MAX_EPISODES)
+    seed = _integer(function, "seed", seed, 0, _MAX_SEED)
+    num_envs = _integer(function, "num_envs", num_envs, 1, MAX_NUM_ENVS)
+    names = ("tube_angle_deg", "tube_length_mm", "steady_fraction", "estimate_settle_s")
+    options = tuple(_real(function, k, v) for k, v in zip(names, settings))
+    threads = _threads_arg(function, num_threads)
     if isinstance(env_ids, (str, os.PathLike)):
         env_ids = [env_ids]
-    labels = [_label("compare", e) for e in env_ids]
+    labels = [_label(function, e) for e in env_ids]
     if not labels:
-        raise invalid_argument("compare", "env_ids", "no env ids given: compare needs at least one")
+        raise invalid_argument(function, "env_ids", "no env ids given: compare needs at least one")
     twice = sorted({x for x in labels if labels.count(x) > 1})
     if twice:
-        raise invalid_argument("compare", "env_ids", f"env ids given more than once: {twice}; give each once")
+        raise invalid_argument(function, "env_ids", f"env ids given more than once: {twice}; give each once")
     if isinstance(policies, Mapping):
         named = dict(policies)
     else:
         policies = [policies] if isinstance(policies, str) else list(policies)
         twice = sorted({x for x in policies if policies.count(x) > 1})
         if twice:
-            raise invalid_argument("compare", "policies", f"policies given more than once: {twice}")
+            raise invalid_argument(function, "policies", f"policies given more than once: {twice}")
         named = {p: p for p in policies}
     if not named:
-        raise invalid_argument("compare", "policies", "no policies given: compare needs at least one")
+        raise invalid_argument(function, "policies", "no policies given: compare needs at least one")
     for pname, p in named.items():
         if isinstance(p, Mapping):
-            stray = [k for k in p if not isinstance(k, str) or _label("compare", k) not in labels]
+            stray = [k for k in p if not isinstance(k, str) or _label(function, k) not in labels]
             if stray:
-                raise unknown_argument_choice("compare", f"policies[{pname!r}]", stray, labels)
-    options = dict(
-        episodes=episodes,
-        seed=seed,
-        num_envs=num_envs,
-        scenario=scenario,
-        normalize_actions=normalize_actions,
-        tube_angle_deg=tube_angle_deg,
-        tube_length_mm=tube_length_mm,
-        steady_fraction=steady_fraction,
-        estimate_settle_s=estimate_settle_s,
-    )
-    results: list[EvaluationResult] = []
+                raise unknown_argument_choice(function, f"policies[{pname!r}]", stray, labels)
+    jobs: list[_Job] = []
     ran = dict.fromkeys(named, False)
     for label in labels:
+        source, overrides, own = _source(label, scenario)
+        overrides = overrides + list(extra_overrides)
+        # Checks the scenario, the seeds and the settings once per env before anything runs.
+        probe = NativeEvaluation(source, overrides, episodes, seed, num_envs, *options, env=(label, own))
         for pname, p in named.items():
             if isinstance(p, Mapping):
-                per_env = {_label("compare", k): v for k, v in p.items()}
+                per_env = {_label(function, k): v for k, v in p.items()}
                 if label not in per_env:
                     continue
                 p = per_env[label]
             if isinstance(p, str):
-                source, overrides, own = _source(label, scenario)
-                probe = NativeEvaluation(source, overrides, 1, 0, 1, env=(label, own))
                 if not probe.baseline_applies(p):
                     continue
-            results.append(evaluate(p, label, name=pname, **options))
+            elif not callable(p) and getattr(p, "predict", None) is None:
+                raise PolicyError(
+                    f"policy {pname!r}: not a callable, an object with predict(obs), nor a baseline name "
+                    f"(got {type(p).__name__})"
+                )
+            jobs.append(_Job(label, pname, p, source, overrides, own))
             ran[pname] = True
     unused = [n for n, r in ran.items() if not r]
     if unused:
-        raise invalid_argument("compare", "policies", f"policies {unused} run on none of {labels}")
-    natives = [r.native for r in results]
-    comparison = Comparison(
-        results, comparison_markdown(natives), comparison_csv(natives), comparison_episodes_csv(natives)
-    )
-    if out is not None:
-        comparison.write(out, figures=figures)
-    return comparison
+        raise invalid_argument(function, "policies", f"policies {unused} run on none of {labels}")
+    return jobs, _Settings(episodes, seed, num_envs, options, threads, normalize_actions)
 
 
 for _f in (evaluate, compare):

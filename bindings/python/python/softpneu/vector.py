@@ -26,6 +26,15 @@ class SoftpneuVectorEnv(VectorEnv):
     with s + i, or pass a list of seeds; ``options={"reset_mask": mask}`` resets only some envs.
     ``infos`` are dicts of arrays with ``_key`` masks. Results equal ``num_envs`` single envs
     seeded the same way, bit for bit, whatever ``num_threads``.
+
+    ``num_threads``: the threads stepping the envs, 1 to ``softpneu.MAX_THREADS`` (1 steps in
+    the caller's thread and starts no pool; k > 1 a pool of this env's own). None (the default):
+    inside a Ray worker the CPUs Ray assigned to that task or actor, elsewhere one thread per
+    core (rayon's global pool). ``vec.num_threads`` says how many it uses.
+
+    It pickles (and ``copy.deepcopy``s): the copy carries the resolved scenario (no file is read
+    again) and every env's complete state, and continues bit for bit; a default ``num_threads``
+    is resolved again where it is unpickled (a Ray worker's CPUs).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -45,6 +54,8 @@ class SoftpneuVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError("the native vector env does not render; use single envs for pictures")
         num_envs = _config.integer("make_vec", "num_envs", num_envs, 1, MAX_NUM_ENVS)
+        self._num_threads_arg = None if num_threads is None else _config.threads("make_vec", num_threads)
+        num_threads = _config.threads("make_vec", num_threads)
         source, overrides = _config.resolve(type(self).__name__, self._SCENARIO, scenario, action_mode)
         self._native = NativeBatch(source, num_envs, overrides, num_threads)
         if max_episode_steps is not None:
@@ -57,6 +68,14 @@ class SoftpneuVectorEnv(VectorEnv):
                 overrides = overrides + [f"task.episode_s={steps * dt!r}"]
                 self._native = NativeBatch(source, num_envs, overrides, num_threads)
         self.num_envs = num_envs
+        self._normalize_actions = normalize_actions
+        self._setup()
+        self._closed = False
+        self._seeded = False
+
+    def _setup(self) -> None:
+        """Spaces and names from the native batch (after construction and unpickling)."""
+        normalize_actions = self._normalize_actions
         low, high, names, _ = self._native.action_space()
         self._actions = _config.ActionMap(low, high, names, normalize_actions)
         self.single_action_space = self._actions.space()
@@ -68,8 +87,6 @@ class SoftpneuVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_names, self.observation_names = names, onames
         self.render_mode = None
-        self._closed = False
-        self._seeded = False
         # Stepping from several threads at once is serialised (the native batch releases the
         # GIL while it steps; a second caller waits instead of failing with "Already borrowed").
         self._lock = threading.Lock()
@@ -110,6 +127,32 @@ class SoftpneuVectorEnv(VectorEnv):
 
         env = NativeEnv(source, overrides)
         return env.episode_steps * env.control_period_s
+
+    @property
+    def num_threads(self) -> int:
+        """The threads stepping the envs (one per core for rayon's global pool)."""
+        return self._native.num_threads
+
+    # Pickling and deepcopy: the resolved scenario (a copy never re-reads a file that may have
+    # changed or gone, and a Ray worker needs none), every env's complete state, and the rest of
+    # the Python attributes (spaces, seeding, spec) as they are.
+    def __getstate__(self) -> dict[str, Any]:
+        d = {k: v for k, v in self.__dict__.items() if k not in ("_native", "_lock")}
+        d["_native_state"] = (
+            self._native.resolved_scenario(),
+            self._native.num_envs,
+            self._native.get_state(),
+        )
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        d = dict(d)
+        scenario, num_envs, state = d.pop("_native_state")
+        self.__dict__.update(d)
+        threads = _config.threads("make_vec", self._num_threads_arg)
+        self._native = NativeBatch.from_resolved(scenario, num_envs, threads)
+        self._native.set_state(state)
+        self._lock = threading.Lock()
 
     def close_extras(self, **kwargs: Any) -> None:
         self._closed = True

@@ -56,7 +56,7 @@ pub struct Args {
 }
 
 /// Loads an env by id, built-in name or path.
-fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
+pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
     let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
     let source = evaluate::env_source(label)?;
     Ok(Arc::new(Model::new(evaluate::load_scenario(&source, &ov)?)?))
@@ -146,7 +146,12 @@ pub fn run(args: &Args) -> Result<()> {
 
 /// Runs `f` with a progress bar over the env steps of `spec`'s episodes (hidden when stderr is
 /// not a terminal); the bar's callback never stops the run.
-fn with_bar<T>(what: &str, model: &Arc<Model>, spec: &EvalSpec, f: impl FnOnce(softpneu::error::Progress) -> Result<T>) -> Result<T> {
+pub(crate) fn with_bar<T>(
+    what: &str,
+    model: &Arc<Model>,
+    spec: &EvalSpec,
+    f: impl FnOnce(softpneu::error::Progress) -> Result<T>,
+) -> Result<T> {
     let steps = Evaluation::new(model.clone(), *spec)?.episode_steps();
     let bar = ProgressBar::new(steps * spec.episodes as u64);
     bar.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% ({eta} left)").expect("valid template"));

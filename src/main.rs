@@ -19,6 +19,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 mod compare;
+mod sweep;
 
 #[derive(Parser)]
 #[command(name = "softpneu", version, about = "Pneumatic soft robot arm simulator")]
@@ -99,6 +100,10 @@ enum Command {
     /// Run built-in baselines on the same episodes of one or more tasks; write a Markdown and a
     /// CSV table, every episode's record and PNG figures of the metric distributions.
     Compare(compare::Args),
+    /// Run built-in baselines over a grid of scenario overrides (--grid field=v1,v2,...) on the
+    /// same episodes; write a Markdown and a CSV table (a row per grid point, policy and env) and
+    /// a PNG per metric against each swept field.
+    Sweep(sweep::Args),
 }
 
 fn main() {
@@ -114,6 +119,7 @@ fn main() {
             Ok(())
         }
         Command::Compare(args) => compare::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -54,6 +54,40 @@ fn bad_scenario_exits_nonzero_naming_the_field() {
     assert!(String::from_utf8_lossy(&res.stderr).contains("valve.critical_ratio"));
 }
 
+/// `softpneu sweep`: a row per grid point, policy and env, a figure per metric and swept field,
+/// and a swept field the scenario does not have named in the error, before anything runs.
+#[test]
+fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
+    let out = tempfile::tempdir().unwrap();
+    let args = ["sweep", "ExtenSA-Reach-v0", "BHA-Reach-v0", "--policy", "model-ff", "--policy", "pid", "--episodes", "2"];
+    let res = softpneu()
+        .args(args)
+        .args(["--grid", "controller.deadzone_kpa=1,4", "--grid", "controller.rate_hz=100,200,300", "--num-threads", "2"])
+        .args(["--set", "task.episode_s=0.5", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let csv = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows[0].starts_with("env,controller.deadzone_kpa,controller.rate_hz,policy,episodes,return_mean"), "{}", rows[0]);
+    assert_eq!(rows.len(), 1 + 2 * 3 * 2, "6 points × (model-ff on the ExtenSA, pid on the BHA)");
+    assert!(rows[1].starts_with("ExtenSA-Reach-v0,1,100,model-ff,2,") && rows[2].starts_with("BHA-Reach-v0,1,100,pid,2,"));
+    assert!(rows[12].starts_with("BHA-Reach-v0,4,300,pid,2,"));
+    let md = std::fs::read_to_string(out.path().join("sweep.md")).unwrap();
+    assert!(md.contains("### BHA-Reach-v0") && md.contains("| `controller.deadzone_kpa` | `controller.rate_hz` | policy |"));
+    let pngs =
+        std::fs::read_dir(out.path()).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "png")).count();
+    assert_eq!(pngs, (11 + 6) * 2, "ExtenSA's 11 and the BHA's 6 metrics, against each of 2 fields");
+    assert!(out.path().join("sweep_ExtenSA-Reach-v0_valve_switches_vs_controller_rate_hz.png").exists());
+    let res = softpneu().args(args).args(["--grid", "controller.nope=1,2", "--out"]).arg(out.path()).output().unwrap();
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("controller.nope"));
+    let res = softpneu().args(args).args(["--grid", "controller.deadzone_kpa=1,-3", "--out"]).arg(out.path()).output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("controller.deadzone_kpa") && err.contains("-3"), "{err}");
+}
+
 #[test]
 fn check_and_params_print() {
     let res = softpneu().arg("check").arg(common::scenarios_dir().join("pneumatic_demo.toml")).output().unwrap();
@@ -194,7 +228,7 @@ fn readme_installs_the_command_and_spells_it_one_way() {
     assert_eq!(lines.first().map(String::as_str), Some("cargo install --locked --path . && softpneu reproduce"), "{lines:?}");
     assert_eq!(lines.get(1).map(String::as_str), Some("bash tests/run_all.sh"), "{lines:?}");
     let mut subcommands = std::collections::BTreeSet::new();
-    for doc in ["README.md", "docs/reproduction.md", "docs/bha.md", "docs/compare.md"] {
+    for doc in ["README.md", "docs/reproduction.md", "docs/bha.md", "docs/compare.md", "docs/cluster.md"] {
         for line in shell_lines(&std::fs::read_to_string(repo().join(doc)).unwrap()) {
             assert!(!line.starts_with("cargo run"), "{doc}: spelled `softpneu …` everywhere, not `{line}`");
             if let Some(rest) = line.strip_prefix("softpneu ") {

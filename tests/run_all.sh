@@ -2,7 +2,8 @@
 # Every test softpneu has: Rust formatting, lints, unit/integration/property/doc tests; then the
 # Python package built from source into a fresh virtual environment (.venv) and its test suite
 # (the .pyi stub against the compiled module, gymnasium's check_env on every id, determinism,
-# vector env, pickling, errors, Ctrl-C, rendering, the README quick start). Needs the Rust
+# vector env, pickling, errors, Ctrl-C, rendering, the README quick start, sweeps, and the Ray
+# backend on a local cluster of 2 CPUs). Needs the Rust
 # toolchain and Python ≥ 3.9 with venv; everything else comes from crates.io and PyPI.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,7 +28,8 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet "maturin>=1.5,<2" "numpy>=1.23" "gymnasium>=1.0" "pytest>=7" "pillow>=9" "ruff>=0.5" "hypothesis>=6"
+# Ray: the backend="ray" of evaluate/compare/sweep, tested on a local 2-CPU cluster (test_ray.py).
+.venv/bin/python -m pip install --quiet "maturin>=1.5,<2" "numpy>=1.23" "gymnasium>=1.0" "pytest>=7" "pillow>=9" "ruff>=0.5" "hypothesis>=6" "ray>=2.40,<3"
 .venv/bin/python -m pip install --quiet ./bindings/python
 .venv/bin/ruff check bindings/python tests/python
 .venv/bin/ruff format --check bindings/python tests/python

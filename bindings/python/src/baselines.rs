@@ -489,7 +489,7 @@ impl CompliantController {
         let (control, models, threshold) =
             guard::run(py, "unpickle CompliantController", |_| from_state::<ControllerState>(F, state)?.controller(F))?;
         let threshold_mbar = threshold.unwrap_or(f64::NAN);
-        if models.is_empty() || !(threshold_mbar > 0.0) {
+        if models.is_empty() || threshold_mbar.is_nan() || threshold_mbar <= 0.0 {
             return Err(errors::to_py(
                 py,
                 Error::State(softpneu::error::StateError::Corrupt {

@@ -334,3 +334,45 @@ pub fn comparison_figures(py: Python<'_>, results: Vec<PyRef<'_, NativeResult>>,
     let paths = guard::run(py, "comparison_figures", |_| softpneu::output::tables::figures(&r, Path::new(directory)))?;
     Ok(paths.iter().map(|p| p.display().to_string()).collect())
 }
+
+/// A sweep's axes as Python gives them: (field, values as TOML literals) per swept field.
+type Axes = Vec<(String, Vec<String>)>;
+/// A grid point: (field, value) per axis.
+type PyPoint = Vec<(String, String)>;
+
+fn grid(axes: Axes) -> softpneu::Result<evaluate::sweep::Grid> {
+    evaluate::sweep::Grid::new("sweep", axes.into_iter().map(|(field, values)| evaluate::sweep::Axis { field, values }).collect())
+}
+
+fn sweep_rows(rows: &[(PyPoint, PyRef<'_, NativeResult>)]) -> Vec<evaluate::sweep::SweepRow> {
+    rows.iter().map(|(point, r)| evaluate::sweep::SweepRow { point: point.clone(), result: r.inner.clone() }).collect()
+}
+
+/// The grid's points, the first axis varying slowest (an `ArgumentError` on `grid` for an
+/// empty grid, a field given twice, an empty value list, too many points).
+#[pyfunction]
+pub fn sweep_points(py: Python<'_>, axes: Axes) -> PyResult<Vec<PyPoint>> {
+    guard::run(py, "sweep", |_| Ok(grid(axes)?.points()))
+}
+
+/// The sweep as Markdown (one table per env, a row per grid point and policy).
+#[pyfunction]
+pub fn sweep_markdown(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>) -> PyResult<String> {
+    let g = guard::run(py, "sweep", |_| grid(axes))?;
+    Ok(softpneu::output::sweep::markdown(&g.axes, &sweep_rows(&rows)))
+}
+
+/// The sweep as CSV (a row per grid point, policy and env).
+#[pyfunction]
+pub fn sweep_csv(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>) -> PyResult<String> {
+    let g = guard::run(py, "sweep", |_| grid(axes))?;
+    Ok(softpneu::output::sweep::csv(&g.axes, &sweep_rows(&rows)))
+}
+
+/// A PNG per env, metric and swept field into `directory`; their paths.
+#[pyfunction]
+pub fn sweep_figures(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>, directory: &str) -> PyResult<Vec<String>> {
+    let r = sweep_rows(&rows);
+    let paths = guard::run(py, "sweep_figures", |_| softpneu::output::sweep::figures(&grid(axes)?.axes, &r, Path::new(directory)))?;
+    Ok(paths.iter().map(|p| p.display().to_string()).collect())
+}

@@ -36,6 +36,10 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate::comparison_csv, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::comparison_episodes_csv, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::comparison_figures, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::sweep_points, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::sweep_markdown, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::sweep_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::sweep_figures, m)?)?;
     m.add_class::<baselines::PaperModel>()?;
     m.add_class::<baselines::LoadEstimator>()?;
     m.add_class::<baselines::InverseEquilibriumModel>()?;

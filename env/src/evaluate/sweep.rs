@@ -79,6 +79,9 @@ impl Grid {
             if a.values.is_empty() || a.values.iter().any(|v| v.trim().is_empty()) {
                 return Err(invalid(function, format!("field `{}` has an empty value list or an empty value", a.field)));
             }
+            if let Some(v) = a.values.iter().enumerate().find(|(j, v)| a.values[..*j].contains(v)).map(|(_, v)| v) {
+                return Err(invalid(function, format!("field `{}` has the value {v} twice: give each value once", a.field)));
+            }
             points = points.saturating_mul(a.values.len());
         }
         if points > MAX_POINTS {
@@ -174,6 +177,7 @@ mod tests {
         assert!(reason(Grid::new("sweep", vec![])).contains("no swept fields"));
         assert!(reason(Grid::new("sweep", vec![axis("a.x", &["1"]), axis("a.x", &["2"])])).contains("twice"));
         assert!(reason(Grid::new("sweep", vec![axis("a.x", &[])])).contains("empty"));
+        assert!(reason(Grid::new("sweep", vec![axis("a.x", &["1", "2", "1"])])).contains("twice"));
         assert!(reason(Grid::new("sweep", vec![axis("a..x", &["1"])])).contains("not a field path"));
         assert!(reason(Grid::parse("sweep", &["novalue".into()])).contains("not of the form"));
         let many: Vec<String> = (0..101).map(|k| k.to_string()).collect();

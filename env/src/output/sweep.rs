@@ -104,6 +104,15 @@ pub fn csv(axes: &[Axis], rows: &[SweepRow]) -> String {
     s
 }
 
+/// One line of a sweep figure: a label and, per value of the swept field, the metric's mean
+/// and interval (NaN where no row has that value).
+struct Line {
+    label: String,
+    mean: Vec<f64>,
+    low: Vec<f64>,
+    high: Vec<f64>,
+}
+
 /// The positions of an axis's values on a figure's x axis: the numbers themselves where every
 /// value is one, else 0, 1, 2, … (and the values listed in the axis label).
 fn positions(axis: &Axis) -> (Vec<f64>, String) {
@@ -132,7 +141,7 @@ pub fn figures(axes: &[Axis], rows: &[SweepRow], dir: &Path) -> Result<Vec<PathB
             for (ai, axis) in axes.iter().enumerate() {
                 let (xs, x_label) = positions(axis);
                 // A line per policy and values of the other fields, in first-seen order.
-                let mut lines: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+                let mut lines: Vec<Line> = Vec::new();
                 for (r, sum) in here.iter().zip(&summaries) {
                     let others: Vec<String> =
                         r.point.iter().enumerate().filter(|(j, _)| *j != ai).map(|(_, (f, v))| format!("{f}={v}")).collect();
@@ -140,24 +149,31 @@ pub fn figures(axes: &[Axis], rows: &[SweepRow], dir: &Path) -> Result<Vec<PathB
                         if others.is_empty() { r.result.policy.clone() } else { format!("{}, {}", r.result.policy, others.join(", ")) };
                     let at = axis.values.iter().position(|v| *v == r.point[ai].1).expect("a point's value is on its axis");
                     let n = axis.values.len();
-                    let line = match lines.iter().position(|l| l.0 == label) {
+                    let line = match lines.iter().position(|l| l.label == label) {
                         Some(i) => &mut lines[i],
                         None => {
-                            lines.push((label, vec![f64::NAN; n], vec![f64::NAN; n], vec![f64::NAN; n]));
+                            lines.push(Line { label, mean: vec![f64::NAN; n], low: vec![f64::NAN; n], high: vec![f64::NAN; n] });
                             lines.last_mut().expect("just pushed")
                         }
                     };
                     let s = &sum[k];
-                    line.1[at] = s.mean;
-                    line.2[at] = s.ci95_low;
-                    line.3[at] = s.ci95_high;
+                    line.mean[at] = s.mean;
+                    line.low[at] = s.ci95_low;
+                    line.high[at] = s.ci95_high;
                 }
-                let mark = if xs.windows(2).all(|w| w[0] < w[1]) { Mark::Line } else { Mark::Points };
+                // Lines through the values in increasing order; dots where two values fall on one x
+                // (`1` and `1.0`).
+                let mut increasing = xs.clone();
+                increasing.sort_by(f64::total_cmp);
+                let mark = if increasing.windows(2).all(|w| w[0] < w[1]) { Mark::Line } else { Mark::Points };
                 let series = lines
                     .into_iter()
-                    .map(|(label, y, lo, hi)| {
-                        let (x, y, lo, hi) = sorted(&xs, y, lo, hi);
-                        Series::new(label, x, y, mark).with_band(lo, hi)
+                    .map(|l| {
+                        // In increasing x (grid values may be given in any order).
+                        let mut idx: Vec<usize> = (0..xs.len()).collect();
+                        idx.sort_by(|a, b| xs[*a].total_cmp(&xs[*b]));
+                        let pick = |v: &[f64]| idx.iter().map(|i| v[*i]).collect::<Vec<_>>();
+                        Series::new(l.label, pick(&xs), pick(&l.mean), mark).with_band(pick(&l.low), pick(&l.high))
                     })
                     .collect();
                 let what = if matches!(d.stat, Stat::Proportion) { "fraction, 95 % Wilson interval" } else { "mean, 95 % CI" };
@@ -175,12 +191,4 @@ pub fn figures(axes: &[Axis], rows: &[SweepRow], dir: &Path) -> Result<Vec<PathB
         }
     }
     Ok(out)
-}
-
-/// The points of a line in increasing x (grid values may be given in any order).
-fn sorted(xs: &[f64], y: Vec<f64>, lo: Vec<f64>, hi: Vec<f64>) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let mut idx: Vec<usize> = (0..xs.len()).collect();
-    idx.sort_by(|a, b| xs[*a].total_cmp(&xs[*b]));
-    let pick = |v: &[f64]| idx.iter().map(|i| v[*i]).collect::<Vec<_>>();
-    (pick(xs), pick(&y), pick(&lo), pick(&hi))
 }

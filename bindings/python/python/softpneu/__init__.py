@@ -9,17 +9,19 @@
     envs = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=64)  # native, stepped in Rust
 
 ``softpneu.evaluate`` and ``softpneu.compare`` put a controller or agent next to the papers'
-baselines on the same episodes (see ``softpneu.evaluation``).
+baselines on the same episodes (see ``softpneu.evaluation``); ``softpneu.sweep`` does so over
+a grid of scenario overrides. All three run on a Ray cluster with ``backend="ray"`` (see
+``softpneu.cluster``; Ray is imported only then).
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from . import baselines, evaluation, exceptions
+from . import baselines, cluster, evaluation, exceptions
 from ._softpneu import __version__, builtin_scenario, builtin_scenarios, env_specs
 from .envs import BHACompliant, BHAReach, ExtenSAEstimate, ExtenSAHold, ExtenSAReach, ExtenSATrack, SoftpneuEnv
-from .evaluation import Comparison, EvaluationResult, batched, compare, evaluate
+from .evaluation import Comparison, EvaluationResult, Sweep, batched, compare, evaluate, sweep
 from .render import record_episode, save_gif
 from .vector import SoftpneuVectorEnv
 
@@ -49,15 +51,18 @@ __all__ = [
     "EvaluationResult",
     "SoftpneuEnv",
     "SoftpneuVectorEnv",
+    "Sweep",
     "__version__",
     "baselines",
     "batched",
     "builtin_scenario",
     "builtin_scenarios",
+    "cluster",
     "compare",
     "evaluate",
     "evaluation",
     "exceptions",
     "record_episode",
     "save_gif",
+    "sweep",
 ]

@@ -70,6 +70,10 @@ from ._softpneu import (
     env_source,
     evaluation_limits,
     evaluation_settings,
+    sweep_csv,
+    sweep_figures,
+    sweep_markdown,
+    sweep_points,
 )
 from .exceptions import OutputError, PolicyError
 
@@ -767,7 +771,200 @@ def _plan(
     return jobs, _Settings(episodes, seed, num_envs, options, threads, normalize_actions)
 
 
-for _f in (evaluate, compare):
+@dataclass(eq=False)
+class SweepRow:
+    """One grid point, policy and env of a sweep.
+
+    Attributes
+    ----------
+    point : dict
+        The swept fields' values at this point (as given in ``grid``).
+    result : EvaluationResult
+        The policy's episodes on the env there.
+    """
+
+    point: dict[str, Any]
+    result: EvaluationResult
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SweepRow):
+            return NotImplemented
+        return self.point == other.point and self.result == other.result
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass
+class Sweep:
+    """A grid of scenario overrides × policies × envs over the same episodes (:func:`sweep`).
+
+    It pickles and compares equal to its copy.
+
+    Attributes
+    ----------
+    grid : dict
+        The swept fields and their values, as given.
+    rows : list of SweepRow
+        One per grid point, policy and env: grid points in order (the first field varying
+        slowest), then envs, then policies.
+    markdown : str
+        One table per env: the fields' values, the policy, each metric's mean ± 95 % CI half-width.
+    csv : str
+        One row per grid point, policy and env, per metric its mean, std, n and CI bounds.
+    figures : list of str
+        The PNGs written (one per env, metric and swept field), if an output directory was given.
+    """
+
+    grid: dict[str, list[Any]]
+    rows: list[SweepRow]
+    markdown: str
+    csv: str
+    figures: list[str] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        return self.markdown
+
+    def result(self, policy: str, env_id: str, **point: Any) -> EvaluationResult:
+        """The result of ``policy`` on ``env_id`` at the grid point ``field=value, ...`` (a dotted
+        field as ``**{"task.payload_kg": 0.2}``)."""
+        for r in self.rows:
+            if r.result.policy == policy and r.result.env_id == env_id and r.point == point:
+                return r.result
+        raise KeyError(f"no result for policy {policy!r} on {env_id!r} at {point}")
+
+    def _axes(self) -> list[tuple[str, list[str]]]:
+        return [(f, [_config.toml_literal(v) for v in values]) for f, values in self.grid.items()]
+
+    def _native_rows(self) -> list[tuple[list[tuple[str, str]], NativeResult]]:
+        return [([(f, _config.toml_literal(v)) for f, v in r.point.items()], r.result.native) for r in self.rows]
+
+    def write(self, out: str | os.PathLike[str], figures: bool = True) -> dict[str, str]:
+        """Writes ``sweep.md``, ``sweep.csv`` and (with ``figures``) the PNGs into ``out``;
+        returns the paths by kind."""
+        out = os.fspath(out)
+        paths = {}
+        try:
+            os.makedirs(out, exist_ok=True)
+            for key, name, text in (("markdown", "sweep.md", self.markdown), ("csv", "sweep.csv", self.csv)):
+                paths[key] = os.path.join(out, name)
+                with open(paths[key], "w", encoding="utf-8") as f:
+                    f.write(text)
+        except OSError as e:
+            err = OutputError(f"{e.filename or out}: cannot write the sweep: {e.strerror or e}")
+            err.file = os.fspath(e.filename or out)
+            raise err from e
+        if figures:
+            self.figures = sweep_figures(self._axes(), self._native_rows(), out)
+        return paths
+
+
+def sweep(
+    policies: Mapping[str, Policy | Mapping[str, Policy]] | Sequence[str],
+    env_ids: Sequence[str] | str,
+    grid: Mapping[str, Sequence[Any]],
+    *,
+    episodes: int = 10,
+    seed: int = 0,
+    num_envs: int = 8,
+    scenario: _config.ScenarioArg = None,
+    out: str | os.PathLike[str] | None = None,
+    figures: bool = True,
+    normalize_actions: bool = True,
+    tube_angle_deg: float | None = None,
+    tube_length_mm: float | None = None,
+    steady_fraction: float | None = None,
+    estimate_settle_s: float | None = None,
+    num_threads: int | None = None,
+    backend: str = "local",
+    chunk_episodes: int | None = None,
+    ray_options: Mapping[str, Any] | None = None,
+) -> Sweep:
+    """Runs every policy on every env at every point of a grid of scenario overrides, over the
+    same episodes, and tabulates the results (the command line's ``softpneu sweep``).
+
+    Parameters
+    ----------
+    policies, env_ids
+        As for :func:`compare` (a baseline is left out of envs it does not run on).
+    grid : dict
+        ``{field: values}``: scenario field paths (those ``scenario={...}`` and ``--set`` take,
+        e.g. ``"task.payload_kg"``) and the values each takes; the grid is every combination,
+        the first field varying slowest. The point's overrides apply after ``scenario``'s. An
+        unknown field or a value out of its range is the scenario's error naming the field
+        (UnknownFieldError, OutOfRangeError, ...), raised before anything runs; an empty grid, a
+        field without values or more than 10 000 points an ArgumentError on ``grid``.
+    episodes, seed, num_envs, scenario, normalize_actions
+        As for :func:`evaluate`; the same at every grid point (episode k is reset with seed
+        ``seed + k`` everywhere).
+    out : path, optional
+        If given, ``sweep.md``, ``sweep.csv`` and (with ``figures``) a PNG per env, metric and
+        swept field (the metric's mean and 95 % interval against the field, a line per policy)
+        are written there.
+    figures : bool
+        Whether to draw the figures when ``out`` is given.
+    tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s : float
+        As for :func:`evaluate`.
+    num_threads, backend, chunk_episodes, ray_options
+        As for :func:`evaluate`; with ``backend="ray"`` every grid point, policy, env and chunk
+        of episodes is a Ray task, all submitted at once, and the sweep is the local one bit
+        for bit.
+
+    Returns
+    -------
+    Sweep
+        The rows, the Markdown and CSV tables and the figure paths.
+
+    Examples
+    --------
+    >>> s = softpneu.sweep(["model-ff"], "ExtenSA-Reach-v0", grid={"task.payload_kg": [0.0, 0.2]},
+    ...                    episodes=4)  # doctest: +SKIP
+    >>> print(s.markdown)  # doctest: +SKIP
+    """
+    backend = _backend("sweep", backend)
+    if not isinstance(grid, Mapping):
+        raise invalid_argument("sweep", "grid", f"{type(grid).__name__}, expected a dict {{field: values}}")
+    given: dict[str, list[Any]] = {}
+    for f, values in grid.items():
+        if not isinstance(f, str):
+            raise invalid_argument("sweep", "grid", f"key {f!r}: fields are dotted paths (str)")
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) and not hasattr(values, "tolist"):
+            raise invalid_argument("sweep", "grid", f"grid[{f!r}] = {values!r}: expected a list of values")
+        values = values.tolist() if hasattr(values, "tolist") else values
+        given[f] = [v.item() if isinstance(v, np.generic) else v for v in values]
+    axes = [(f, [_config.toml_literal(v) for v in values]) for f, values in given.items()]
+    points = sweep_points(axes)  # checks the grid's shape (Rust: evaluate::sweep::Grid)
+    by_text = {f: dict(zip(texts, given[f])) for f, texts in axes}
+    jobs: list[_Job] = []
+    where: list[dict[str, Any]] = []
+    settings = None
+    for point in points:
+        extra = [f"{f}={v}" for f, v in point]
+        point_jobs, settings = _plan(
+            "sweep",
+            policies,
+            env_ids,
+            scenario,
+            episodes,
+            seed,
+            num_envs,
+            normalize_actions,
+            (tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s),
+            num_threads,
+            extra_overrides=extra,
+        )
+        jobs += point_jobs
+        where += [{f: by_text[f][v] for f, v in point}] * len(point_jobs)
+    assert settings is not None  # the grid has at least one point
+    results = _run_jobs("sweep", jobs, settings, backend, chunk_episodes, ray_options)
+    result = Sweep(given, [SweepRow(p, r) for p, r in zip(where, results)], "", "")
+    result.markdown = sweep_markdown(axes, result._native_rows())
+    result.csv = sweep_csv(axes, result._native_rows())
+    if out is not None:
+        result.write(out, figures=figures)
+    return result
+
+
+for _f in (evaluate, compare, sweep):
     # The settings' defaults and ranges in the docstrings come from Rust, like the values.
     for _name in SETTINGS:
         _f.__doc__ = (_f.__doc__ or "").replace("{" + _name + "}", _setting_doc(_name))
@@ -779,7 +976,10 @@ __all__ = [
     "SETTINGS",
     "Comparison",
     "EvaluationResult",
+    "Sweep",
+    "SweepRow",
     "batched",
     "compare",
     "evaluate",
+    "sweep",
 ]

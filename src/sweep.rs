@@ -1,0 +1,151 @@
+//! `softpneu sweep`: the built-in baselines over a grid of scenario overrides × envs, every grid
+//! point on the same episodes; a Markdown and a CSV table with one row per grid point, policy
+//! and env, and a figure per metric against each swept field (`softpneu.sweep` in Python runs
+//! the same grid through the same tables).
+
+use crate::compare::{load, with_bar};
+use anyhow::{bail, Result};
+use softpneu::evaluate::sweep::{Grid, SweepRow};
+use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated};
+use softpneu::policy;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What `softpneu sweep` was asked.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
+    #[arg(required = true)]
+    pub scenarios: Vec<String>,
+    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
+    #[arg(long = "policy", value_name = "NAME", required = true)]
+    pub policies: Vec<String>,
+    /// A swept field and its values, e.g. --grid task.payload_kg=0,0.2,0.4 (repeatable: the grid
+    /// is every combination; values as --set takes them, commas inside [..] or quotes kept).
+    #[arg(long = "grid", value_name = "FIELD=V1,V2,...", required = true)]
+    pub grid: Vec<String>,
+    /// Episodes per grid point, policy and env (1 to 1000000).
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// Episode k is reset with seed + k, at every grid point and for every policy.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Envs stepped together, 1 to 4096 (changes no number).
+    #[arg(long, default_value_t = 8)]
+    pub num_envs: usize,
+    /// Threads stepping the envs, 1 to 1024 (default: all cores; changes no number).
+    #[arg(long)]
+    pub num_threads: Option<usize>,
+    /// Override a field of every scenario, before the grid's (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub overrides: Vec<String>,
+    /// ExtenSA convergence tube on the tip direction, deg.
+    #[arg(long, default_value_t = EvalParams::default().tube_angle_deg)]
+    pub tube_angle_deg: f64,
+    /// ExtenSA convergence tube on the length, mm.
+    #[arg(long, default_value_t = EvalParams::default().tube_length_mm)]
+    pub tube_length_mm: f64,
+    /// Final fraction of each episode over which the steady-state errors are averaged.
+    #[arg(long, default_value_t = EvalParams::default().steady_fraction)]
+    pub steady_fraction: f64,
+    /// Estimate tasks: the load error counts from this long after each payload change, s.
+    #[arg(long, default_value_t = EvalParams::default().estimate_settle_s)]
+    pub estimate_settle_s: f64,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "results/sweep")]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// Runs the sweep, prints the Markdown table and writes the files.
+pub fn run(args: &Args) -> Result<()> {
+    let params = EvalParams {
+        tube_angle_deg: args.tube_angle_deg,
+        tube_length_mm: args.tube_length_mm,
+        steady_fraction: args.steady_fraction,
+        estimate_settle_s: args.estimate_settle_s,
+    };
+    let spec = EvalSpec {
+        episodes: args.episodes,
+        seed: args.seed,
+        num_envs: args.num_envs,
+        params,
+        num_threads: args.num_threads,
+        first_episode: 0,
+    };
+    spec.validate()?;
+    let grid = Grid::parse("sweep", &args.grid)?;
+    for (k, label) in args.scenarios.iter().enumerate() {
+        if args.scenarios[..k].iter().any(|x| x.strip_prefix("softpneu/").unwrap_or(x) == label.strip_prefix("softpneu/").unwrap_or(label))
+        {
+            bail!("{label} is given twice: each env once");
+        }
+    }
+    for (k, name) in args.policies.iter().enumerate() {
+        if args.policies[..k].contains(name) {
+            bail!("--policy {name} is given twice: each policy once");
+        }
+    }
+    // Every point on every env checked before anything runs: an unknown field or a value out
+    // of range is the scenario's error, naming the field.
+    let points = grid.points();
+    let with_point = |point: &Vec<(String, String)>| [args.overrides.clone(), Grid::overrides(point)].concat();
+    for label in &args.scenarios {
+        for point in &points {
+            load(label, &with_point(point))?;
+        }
+    }
+    let started = Instant::now();
+    let mut rows: Vec<SweepRow> = Vec::new();
+    let mut used = vec![false; args.policies.len()];
+    for point in &points {
+        let at = point.iter().map(|(f, v)| format!("{f}={v}")).collect::<Vec<_>>().join(" ");
+        for label in &args.scenarios {
+            let model = load(label, &with_point(point))?;
+            for (k, name) in args.policies.iter().enumerate() {
+                if !policy::baseline_applies(name, &model)? {
+                    continue;
+                }
+                used[k] = true;
+                let records = with_bar(&format!("{at}: {label}: {name}"), &model, &spec, |progress| {
+                    Ok(evaluate::evaluate_baseline(&model, name, &spec, progress)?)
+                })?;
+                let result = Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(&model), records };
+                rows.push(SweepRow { point: point.clone(), result });
+            }
+        }
+    }
+    for (name, used) in args.policies.iter().zip(used) {
+        if !used {
+            let runs_on = policy::BASELINES.iter().find(|b| b.0 == name).map_or("", |b| b.1);
+            bail!("policy \"{name}\" runs on {runs_on} envs, and none of {:?} is one", args.scenarios);
+        }
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| anyhow::anyhow!("creating {}: {e}", args.out.display()))?;
+    let md = softpneu::output::sweep::markdown(&grid.axes, &rows);
+    let write = |name: &str, text: &str| -> Result<PathBuf> {
+        let p = args.out.join(name);
+        softpneu::output::files::write(&p, text.as_bytes())?;
+        Ok(p)
+    };
+    let md_path = write("sweep.md", &md)?;
+    let csv_path = write("sweep.csv", &softpneu::output::sweep::csv(&grid.axes, &rows))?;
+    let figures = if args.no_figures { vec![] } else { softpneu::output::sweep::figures(&grid.axes, &rows, &args.out)? };
+    print!("{md}");
+    println!(
+        "\n{} grid points × {} (policy, env) rows, {} episodes each, in {:.1} s; seeds {}…{}",
+        points.len(),
+        rows.len(),
+        args.episodes,
+        started.elapsed().as_secs_f64(),
+        args.seed,
+        args.seed.wrapping_add(args.episodes as u64 - 1)
+    );
+    println!("table:    {}\n          {}", md_path.display(), csv_path.display());
+    if !figures.is_empty() {
+        println!("figures:  {} PNGs in {}", figures.len(), args.out.display());
+    }
+    Ok(())
+}

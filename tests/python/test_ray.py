@@ -1,0 +1,113 @@
+"""softpneu on a local Ray cluster (2 CPUs, started once for the module): ``backend="ray"`` gives
+the local numbers bit for bit for evaluate, compare and sweep, whatever the chunking; what a
+worker needs or returns goes through ``ray.put``/``ray.get``; a worker's default thread count is
+the CPUs Ray assigned it; a policy's error in a worker is the PolicyError it would be locally."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+import ray
+import softpneu
+from softpneu import _config, baselines
+from softpneu.exceptions import PolicyError
+
+SHORT = {"task.episode_s": 0.5}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def cluster():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # The policies below are defined in this test module, which the workers cannot import: they
+    # travel by value (as a script's own classes do; docs/cluster.md).
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    ray.shutdown()
+
+
+class Hold:
+    """A per-env policy with state (copied for every episode, locally and on the workers)."""
+
+    def __init__(self):
+        self.t = 0
+
+    def __call__(self, obs):
+        self.t += 1
+        return np.full(6, np.sin(0.05 * self.t), dtype=np.float32)
+
+
+def test_evaluate_on_ray_is_the_local_run_whatever_the_chunks():
+    kw = dict(episodes=5, seed=9, num_envs=2, scenario=SHORT)
+    local = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", **kw)
+    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", backend="ray", chunk_episodes=2, **kw) == local
+    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", backend="ray", **kw) == local
+    # A Python policy travels by pickle (cloudpickle: a lambda too).
+    mine = softpneu.evaluate(Hold(), "ExtenSA-Reach-v0", name="hold", **kw)
+    assert softpneu.evaluate(Hold(), "ExtenSA-Reach-v0", name="hold", backend="ray", chunk_episodes=3, **kw) == mine
+    zero = softpneu.batched(lambda obs: np.zeros((obs.shape[0], 6)))
+    assert softpneu.evaluate(zero, "ExtenSA-Reach-v0", name="z", backend="ray", **kw) == softpneu.evaluate(
+        zero, "ExtenSA-Reach-v0", name="z", **kw
+    )
+
+
+def test_compare_and_sweep_on_ray_are_the_local_ones():
+    policies = {"ff": "model-ff", "pid": "pid", "hold": {"ExtenSA-Reach-v0": Hold()}}
+    envs = ["ExtenSA-Reach-v0", "BHA-Reach-v0"]
+    kw = dict(episodes=3, seed=1, num_envs=2, scenario=SHORT)
+    local = softpneu.compare(policies, envs, **kw)
+    remote = softpneu.compare(policies, envs, backend="ray", chunk_episodes=2, **kw)
+    assert remote == local and remote.markdown == local.markdown and remote.csv == local.csv
+    grid = {"controller.deadzone_kpa": [1.0, 4.0]}
+    s_local = softpneu.sweep(["model-ff", "pid"], envs, grid=grid, **kw)
+    s_ray = softpneu.sweep(["model-ff", "pid"], envs, grid=grid, backend="ray", chunk_episodes=1, **kw)
+    assert s_ray == s_local and s_ray.csv == s_local.csv
+
+
+def test_what_workers_need_and_return_goes_through_the_object_store():
+    vec = softpneu.vector.ExtenSAReachVector(num_envs=2, scenario=SHORT)
+    vec.reset(seed=3)
+    vec.step(np.zeros((2, 6), dtype=np.float32))
+    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=2, scenario=SHORT)
+    c = softpneu.compare(["pid"], "BHA-Reach-v0", episodes=2, scenario=SHORT)
+    pm = baselines.PaperModel(area_cm2=15.0)
+    back = ray.get(ray.put((vec, r, c, pm)))
+    assert back[1] == r and back[2] == c and back[3] == pm
+    a = np.full((2, 6), 0.3, dtype=np.float32)
+    copy = back[0]
+    for x, y in zip(copy.step(a)[:4], vec.step(a)[:4]):
+        assert np.array_equal(x, y)
+
+    @ray.remote
+    def step_there(env, actions):
+        return env.step(actions)[0], env
+
+    # Stepped in a task and sent back, it goes on as the copy stepped here does.
+    obs, moved = ray.get(step_there.remote(vec, a))
+    assert np.array_equal(obs, copy.step(a)[0])
+    assert np.array_equal(moved.step(a)[0], copy.step(a)[0])
+
+
+def test_a_workers_default_threads_are_the_cpus_ray_gave_it():
+    @ray.remote
+    def threads():
+        from softpneu._softpneu import NativeEvaluation
+
+        vec = softpneu.vector.ExtenSAReachVector(num_envs=2, scenario=SHORT)
+        ev = NativeEvaluation("extensa_reach", [], 1, 0, 1, num_threads=_config.threads("evaluate", None))
+        return _config.ray_worker_cpus(), vec.num_threads, ev.num_threads
+
+    assert ray.get(threads.options(num_cpus=2).remote()) == (2, 2, 2)
+    assert ray.get(threads.options(num_cpus=1).remote()) == (1, 1, 1)
+    assert ray.get(threads.options(num_cpus=0.5).remote())[1] == 1
+    assert _config.ray_worker_cpus() is None, "the driver is no worker: its default is every core"
+
+
+def test_a_policy_failing_in_a_worker_is_the_policy_error_it_is_locally():
+    def broken(obs):
+        raise ValueError("boom")
+
+    with pytest.raises(PolicyError, match="boom") as info:
+        softpneu.evaluate(broken, "ExtenSA-Reach-v0", episodes=4, scenario=SHORT, backend="ray", chunk_episodes=2)
+    assert info.value.policy == "broken" and info.value.episode in (0, 2) and info.value.step == 0

@@ -166,3 +166,39 @@ impl Evaluated {
         Ok(whole)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::{evaluate_baseline, metrics_for, EvalSpec};
+    use crate::sim::Model;
+    use crate::Scenario;
+    use std::sync::Arc;
+
+    /// Chunks of an evaluation run on their own (as Ray tasks do) and put together are the
+    /// whole, bit for bit; the JSON a result leaves a worker as reads back to the same bits
+    /// (NaN metrics of the Estimate task included); what is not one is a state error.
+    #[test]
+    fn chunks_concatenate_to_the_whole_and_json_round_trips_bit_for_bit() {
+        let ov = [crate::scenario::parse_override("task.episode_s=0.5").unwrap()];
+        let model = Arc::new(Model::new(Scenario::builtin("extensa_estimate", &ov).unwrap()).unwrap());
+        let spec = EvalSpec { episodes: 5, seed: 7, num_envs: 2, ..EvalSpec::default() };
+        let run = |spec: &EvalSpec| Evaluated {
+            env: "ExtenSA-Estimate-v0".into(),
+            policy: "model-ff".into(),
+            metrics: metrics_for(&model),
+            records: evaluate_baseline(&model, "model-ff", spec, &crate::error::no_progress).unwrap(),
+        };
+        let whole = run(&spec);
+        assert!(whole.records.iter().flat_map(|r| &r.metrics).any(|x| x.is_nan()), "a NaN metric to carry");
+        let parts: Vec<Evaluated> = [(0, 2), (2, 2), (4, 1)]
+            .into_iter()
+            .map(|(first, n)| run(&EvalSpec { episodes: n, first_episode: first, num_threads: Some(2), ..spec }))
+            .collect();
+        assert!(Evaluated::concat(parts.clone()).unwrap().same_bits(&whole));
+        assert!(Evaluated::concat(vec![parts[0].clone(), parts[2].clone()]).is_err(), "episodes 2–3 missing");
+        let back = Evaluated::from_json(&whole.to_json()).unwrap();
+        assert!(back.same_bits(&whole) && back.metrics == whole.metrics);
+        assert!(matches!(Evaluated::from_json("{\"env\": 1}"), Err(Error::State(StateError::Corrupt { .. }))));
+    }
+}

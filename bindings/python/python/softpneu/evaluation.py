@@ -8,6 +8,11 @@ Every metric is defined once, in Rust (``softpneu::evaluate``), and computed fro
 of each step (``info``), never from the noisy observations; the command line
 ``softpneu compare`` runs the same code and gives the same numbers.
 
+``softpneu.sweep`` runs them over a grid of scenario overrides (a table row per grid point,
+policy and env). All three take ``num_threads`` (the threads stepping the envs; any count gives
+the same numbers) and ``backend="ray"`` (chunks of episodes as Ray tasks, the local numbers bit
+for bit; see :mod:`softpneu.cluster` and docs/cluster.md).
+
 Episode k of an evaluation with ``seed=s`` is reset with seed ``s + k`` whatever ``num_envs``, so
 every policy meets the same targets, payloads and pushes, and two runs give the same numbers bit
 for bit. Each record carries the episode's conditions (``target``, ``payload_kg``,

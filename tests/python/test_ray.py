@@ -111,3 +111,25 @@ def test_a_policy_failing_in_a_worker_is_the_policy_error_it_is_locally():
     with pytest.raises(PolicyError, match="boom") as info:
         softpneu.evaluate(broken, "ExtenSA-Reach-v0", episodes=4, scenario=SHORT, backend="ray", chunk_episodes=2)
     assert info.value.policy == "broken" and info.value.episode in (0, 2) and info.value.step == 0
+
+
+def test_the_sweep_example_runs_on_ray_and_gives_the_local_numbers(tmp_path):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "examples" / "sweep_deadzone.py"
+    spec = importlib.util.spec_from_file_location("sweep_deadzone", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["sweep_deadzone"] = module
+    spec.loader.exec_module(module)
+    ray.cloudpickle.register_pickle_by_value(module)  # the example's module is not importable on the workers
+    on_ray = module.main(backend="ray", episodes=3, out=str(tmp_path))
+    local = module.main(backend="local", episodes=3, out=None)
+    assert on_ray.rows == local.rows and on_ray.markdown == local.markdown and on_ray.csv == local.csv
+    # What the example is about: a wider deadzone switches the valves less and holds less precisely.
+    narrow, wide = (
+        on_ray.result("model-ff", "ExtenSA-Reach-v0", **{"controller.deadzone_kpa": d}) for d in (0.5, 10.0)
+    )
+    assert narrow.summary["valve_switches"]["mean"] > wide.summary["valve_switches"]["mean"]
+    assert narrow.summary["ss_error_direction_deg"]["mean"] < wide.summary["ss_error_direction_deg"]["mean"]
+    assert (tmp_path / "sweep.md").exists() and len(on_ray.figures) == 11

@@ -306,6 +306,14 @@ mod tests {
         assert_eq!(field(EvalSpec { num_envs: 1 << 40, ..d }).0, "num_envs");
         assert_eq!(field(EvalSpec { seed: u64::MAX - 3, ..d }).0, "seed", "the 10 seeds would wrap");
         assert!(EvalSpec { seed: u64::MAX - 9, ..d }.validate().is_ok());
+        assert_eq!(field(EvalSpec { num_threads: Some(0), ..d }).0, "num_threads");
+        assert_eq!(field(EvalSpec { num_threads: Some(MAX_THREADS + 1), ..d }).0, "num_threads");
+        assert_eq!(field(EvalSpec { first_episode: MAX_EPISODES, ..d }).0, "first_episode");
+        assert_eq!(field(EvalSpec { seed: u64::MAX - 12, first_episode: 5, ..d }).0, "seed", "episodes 5..15 would wrap");
+        assert!(matches!(
+            BatchEnv::new(model.clone(), 2, Some(0)),
+            Err(Error::Argument(ArgumentError::OutOfRange { ref argument, .. })) if argument == "num_threads"
+        ));
         for (name, bad) in [
             ("tube_angle_deg", EvalParams { tube_angle_deg: -1.0, ..EvalParams::default() }),
             ("tube_angle_deg", EvalParams { tube_angle_deg: 0.0, ..EvalParams::default() }),

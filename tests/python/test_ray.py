@@ -101,6 +101,20 @@ def test_a_workers_default_threads_are_the_cpus_ray_gave_it():
     assert ray.get(threads.options(num_cpus=2).remote()) == (2, 2, 2)
     assert ray.get(threads.options(num_cpus=1).remote()) == (1, 1, 1)
     assert ray.get(threads.options(num_cpus=0.5).remote())[1] == 1
+
+    @ray.remote(num_cpus=2)
+    class Runner:
+        """An actor (an RLlib env runner, say) holding a vector env."""
+
+        def __init__(self):
+            self.vec = softpneu.vector.ExtenSAReachVector(num_envs=4, scenario=SHORT)
+
+        def threads(self):
+            return self.vec.num_threads
+
+    actor = Runner.remote()
+    assert ray.get(actor.threads.remote()) == 2
+    ray.kill(actor)
     assert _config.ray_worker_cpus() is None, "the driver is no worker: its default is every core"
 
 

@@ -150,7 +150,7 @@ def test_any_thread_count_gives_the_same_numbers(num_threads):
         _same_step(vec.step(a), ref.step(a))
 
 
-@pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True, softpneu._config.MAX_THREADS + 1])
+@pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True, softpneu.MAX_THREADS + 1])
 def test_bad_thread_counts_are_typed_errors_naming_num_threads(bad):
     for call in (
         lambda: softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, num_threads=bad),

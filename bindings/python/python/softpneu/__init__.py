@@ -21,7 +21,7 @@ from gymnasium.envs.registration import register, registry
 from . import baselines, cluster, evaluation, exceptions
 from ._softpneu import __version__, builtin_scenario, builtin_scenarios, env_specs
 from .envs import BHACompliant, BHAReach, ExtenSAEstimate, ExtenSAHold, ExtenSAReach, ExtenSATrack, SoftpneuEnv
-from .evaluation import Comparison, EvaluationResult, Sweep, batched, compare, evaluate, sweep
+from .evaluation import MAX_THREADS, Comparison, EvaluationResult, Sweep, batched, compare, evaluate, sweep
 from .render import record_episode, save_gif
 from .vector import SoftpneuVectorEnv
 
@@ -41,6 +41,7 @@ for _id, (_cls, _steps) in ENVS.items():
 
 __all__ = [
     "ENVS",
+    "MAX_THREADS",
     "BHACompliant",
     "BHAReach",
     "Comparison",

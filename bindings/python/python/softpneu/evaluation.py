@@ -89,6 +89,8 @@ BASELINES: dict[str, tuple[str, str]] = {name: (runs_on, doc) for name, runs_on,
 
 #: The most episodes and the most ``num_envs`` of one evaluation.
 MAX_EPISODES, MAX_NUM_ENVS = evaluation_limits()
+#: The most ``num_threads`` of an evaluation, comparison, sweep or vector env.
+MAX_THREADS = _config.MAX_THREADS
 _MAX_SEED = 2**64 - 1
 
 #: The metric settings of :func:`evaluate`: name → (default, min, max, unit), from Rust
@@ -466,7 +468,7 @@ def evaluate(
         ({estimate_settle_s}). Omitted (None): the default; outside these ranges (NaN
         included): ArgumentOutOfRangeError naming the option. (:data:`SETTINGS` has them all.)
     num_threads : int, optional
-        Threads stepping the envs, 1 to ``MAX_THREADS`` (1: the calling thread, no pool); changes
+        Threads stepping the envs, 1 to :data:`MAX_THREADS` (1: the calling thread, no pool); changes
         no number. None: inside a Ray worker the CPUs Ray assigned to it, else one per core.
     backend : {"local", "ray"}
         ``"ray"`` spreads the episodes over Ray tasks, ``chunk_episodes`` each, on the cluster
@@ -978,6 +980,7 @@ __all__ = [
     "BASELINES",
     "MAX_EPISODES",
     "MAX_NUM_ENVS",
+    "MAX_THREADS",
     "SETTINGS",
     "Comparison",
     "EvaluationResult",

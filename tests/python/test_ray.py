@@ -147,3 +147,17 @@ def test_the_sweep_example_runs_on_ray_and_gives_the_local_numbers(tmp_path):
     assert narrow.summary["valve_switches"]["mean"] > wide.summary["valve_switches"]["mean"]
     assert narrow.summary["ss_error_direction_deg"]["mean"] < wide.summary["ss_error_direction_deg"]["mean"]
     assert (tmp_path / "sweep.md").exists() and len(on_ray.figures) == 11
+
+
+def test_the_module_qualified_id_works_in_a_process_that_never_imported_softpneu():
+    import subprocess
+
+    code = (
+        "import sys, gymnasium as gym\n"
+        "assert 'softpneu' not in sys.modules\n"
+        "e = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+        "print(type(e).__name__, e.num_envs)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["ExtenSAReachVector", "2"]

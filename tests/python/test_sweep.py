@@ -71,6 +71,11 @@ def test_bad_grids_are_the_scenarios_typed_errors_naming_the_field():
         assert info.value.argument == "grid"
     with pytest.raises(UnknownArgumentChoiceError, match="backend"):
         softpneu.sweep(["model-ff"], "ExtenSA-Reach-v0", grid={"controller.deadzone_kpa": [1.0]}, backend="dask")
+    # The Ray-only options are refused with the local backend rather than ignored.
+    for kw in ({"chunk_episodes": 2}, {"ray_options": {"num_cpus": 2}}):
+        with pytest.raises(ArgumentError) as info:
+            softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=SHORT, **kw)
+        assert info.value.argument == next(iter(kw))
 
 
 def test_python_and_cli_give_the_same_sweep(tmp_path):

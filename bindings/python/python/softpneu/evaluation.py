@@ -516,7 +516,7 @@ def evaluate(
         )
     ]
     threads = _threads_arg("evaluate", num_threads)
-    backend = _backend("evaluate", backend)
+    backend = _backend("evaluate", backend, chunk_episodes, ray_options)
     source, overrides, own = _source(label, scenario)
     pname = name or _name_of(policy)
     if backend == "ray":
@@ -547,9 +547,17 @@ def _threads_arg(function: str, num_threads: Any) -> int | None:
 BACKENDS = ("local", "ray")
 
 
-def _backend(function: str, backend: Any) -> str:
+def _backend(function: str, backend: Any, chunk_episodes: Any, ray_options: Any) -> str:
+    """``backend`` checked, and the Ray-only options refused with the local one (they would be
+    silently ignored)."""
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise unknown_argument_choice(function, "backend", backend, list(BACKENDS))
+    if backend == "local":
+        for name, value in (("chunk_episodes", chunk_episodes), ("ray_options", ray_options)):
+            if value is not None:
+                raise invalid_argument(
+                    function, name, f"{value!r} is an option of backend='ray', not of backend='local'"
+                )
     return backend
 
 
@@ -651,7 +659,7 @@ def compare(
     Comparison
         The results, the Markdown and CSV tables and the figure paths.
     """
-    backend = _backend("compare", backend)
+    backend = _backend("compare", backend, chunk_episodes, ray_options)
     jobs, settings = _plan(
         "compare",
         policies,
@@ -927,7 +935,7 @@ def sweep(
     ...                    episodes=4)  # doctest: +SKIP
     >>> print(s.markdown)  # doctest: +SKIP
     """
-    backend = _backend("sweep", backend)
+    backend = _backend("sweep", backend, chunk_episodes, ray_options)
     if not isinstance(grid, Mapping):
         raise invalid_argument("sweep", "grid", f"{type(grid).__name__}, expected a dict {{field: values}}")
     given: dict[str, list[Any]] = {}

@@ -160,3 +160,28 @@ def test_bad_thread_counts_are_typed_errors_naming_num_threads(bad):
         with pytest.raises(ArgumentError) as info:
             call()
         assert info.value.argument == "num_threads"
+
+
+def test_a_pickled_state_that_does_not_fit_together_is_a_corrupt_state_error_not_a_crash():
+    import json
+
+    def tampered(obj, change):
+        fn, (state,) = obj.__reduce__()
+        d = json.loads(state)
+        change(d)
+        return lambda: fn(json.dumps(d))
+
+    est = baselines.LoadEstimator(baselines.PaperModel(), window=3)
+    rng = np.random.default_rng(0)
+    lengths = rng.uniform(0.17, 0.32, (60, 3))
+    celm = baselines.InverseEquilibriumModel.fit("celm", lengths, 800 * ((lengths - 0.17) / 0.15) ** 1.8)
+    lc = baselines.LengthController([celm] * 3, [0.25] * 9, [0.0] * 9, [80.0] * 9)
+    for make in (
+        tampered(est, lambda d: d.update(window=7)),
+        tampered(celm, lambda d: d["Celm"]["bias"].pop()),
+        tampered(lc, lambda d: d["pid"]["integral"].pop()),
+        tampered(lc, lambda d: d["target_m"].pop()),
+        lambda: baselines.PaperModel._from_state("not json"),
+    ):
+        with pytest.raises(CorruptStateError):
+            make()

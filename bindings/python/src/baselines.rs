@@ -17,6 +17,11 @@ use softpneu::paper_models::extensa::{LoadEstimator as RustEstimator, PaperModel
 use softpneu::{Error, Scenario};
 use std::sync::{Arc, OnceLock};
 
+/// A pickled `what` that does not fit together.
+fn corrupt(what: &str, reason: String) -> Error {
+    Error::State(softpneu::error::StateError::Corrupt { reason: format!("a pickled {what}: {reason}") })
+}
+
 /// The ExtenSA's bellows count: its built-in scenario's `chamber.count` (read once).
 fn extensa_bellows() -> softpneu::Result<usize> {
     static COUNT: OnceLock<softpneu::Result<usize>> = OnceLock::new();
@@ -145,7 +150,14 @@ impl LoadEstimator {
 
     #[staticmethod]
     fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
-        Ok(Self { inner: guard::run(py, "unpickle LoadEstimator", |_| from_state("LoadEstimator", state))? })
+        let inner = guard::run(py, "unpickle LoadEstimator", |_| {
+            let e: RustEstimator = from_state("LoadEstimator", state)?;
+            if !e.is_consistent() {
+                return Err(corrupt("LoadEstimator", "its window does not fit together".into()));
+            }
+            Ok(e)
+        })?;
+        Ok(Self { inner })
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
@@ -265,10 +277,13 @@ impl ControllerState {
     /// The controller again; a state whose sizes do not fit together is a `StateError`.
     fn controller(self, what: &str) -> softpneu::Result<(bha::FeedForwardPid, Vec<Fitted>, Option<f64>)> {
         let n = self.target_m.len();
-        if self.range_kpa.len() != n || n % 3 != 0 || !(self.models.is_empty() || 3 * self.models.len() == n) {
-            return Err(Error::State(softpneu::error::StateError::Corrupt {
-                reason: format!("a pickled {what}: {} chambers, {} ranges, {} models", n, self.range_kpa.len(), self.models.len()),
-            }));
+        let models_fit = self.models.is_empty() || 3 * self.models.len() == n;
+        let celms_fit = self.models.iter().all(|m| !matches!(m, Fitted::Celm(c) if !c.is_consistent()));
+        if self.range_kpa.len() != n || n % 3 != 0 || !models_fit || !celms_fit || !self.pid.is_consistent(n) {
+            return Err(corrupt(
+                what,
+                format!("{} chambers, {} ranges, {} models do not fit together", n, self.range_kpa.len(), self.models.len()),
+            ));
         }
         let shared = self.models.iter().map(Fitted::shared).collect();
         let c = bha::FeedForwardPid { models: shared, pid: self.pid, range_kpa: self.range_kpa, target_m: self.target_m };
@@ -490,12 +505,7 @@ impl CompliantController {
             guard::run(py, "unpickle CompliantController", |_| from_state::<ControllerState>(F, state)?.controller(F))?;
         let threshold_mbar = threshold.unwrap_or(f64::NAN);
         if models.is_empty() || threshold_mbar.is_nan() || threshold_mbar <= 0.0 {
-            return Err(errors::to_py(
-                py,
-                Error::State(softpneu::error::StateError::Corrupt {
-                    reason: format!("a pickled {F}: {} models, threshold {threshold_mbar} mbar", models.len()),
-                }),
-            ));
+            return Err(errors::to_py(py, corrupt(F, format!("{} models, threshold {threshold_mbar} mbar", models.len()))));
         }
         Ok(Self { inner: bha::Compliant { control, threshold_mbar }, models })
     }
@@ -577,7 +587,17 @@ impl InverseEquilibriumModel {
 
     #[staticmethod]
     fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
-        Ok(Self { inner: guard::run(py, "unpickle InverseEquilibriumModel", |_| from_state("InverseEquilibriumModel", state))? })
+        const F: &str = "InverseEquilibriumModel";
+        let inner = guard::run(py, "unpickle InverseEquilibriumModel", |_| {
+            let m: Fitted = from_state(F, state)?;
+            if let Fitted::Celm(c) = &m {
+                if !c.is_consistent() {
+                    return Err(corrupt(F, "its layers' sizes do not fit together".into()));
+                }
+            }
+            Ok(m)
+        })?;
+        Ok(Self { inner })
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {

@@ -125,6 +125,13 @@ fn sigmoid(x: f64) -> f64 {
 }
 
 impl Celm {
+    /// Whether its layers' sizes fit together (a deserialised model is checked with it before
+    /// use).
+    pub fn is_consistent(&self) -> bool {
+        let r = self.w_inp.len();
+        self.bias.len() == r && self.w_out.iter().all(|w| w.len() == r)
+    }
+
     fn normalise(&self, l: &[f64; 3]) -> [f64; 3] {
         [0, 1, 2].map(|k| 2.0 * (l[k] - self.lo[k]) * self.scale[k] - 1.0)
     }
@@ -357,6 +364,11 @@ impl Pid {
             self.last[i] = e[i];
         }
         self.primed = true;
+    }
+
+    /// Whether its memory is sized for `n` chambers (a deserialised PID is checked with it).
+    pub fn is_consistent(&self, n: usize) -> bool {
+        self.integral.len() == n && self.last.len() == n
     }
 
     /// Clears the integral and derivative memory.

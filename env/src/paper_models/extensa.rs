@@ -173,6 +173,12 @@ impl LoadEstimator {
         Self { model, g, window, ring: vec![[0.0; 4]; window], next: 0, filled: 0, free: None }
     }
 
+    /// Whether its window's bookkeeping fits together (a deserialised estimator is checked with
+    /// it before use: a ring of another length would index out of bounds).
+    pub fn is_consistent(&self) -> bool {
+        self.window >= 1 && self.ring.len() == self.window && self.next < self.window && self.filled <= self.window
+    }
+
     /// Adds one measurement: bending angle (rad), length (m), gauge pressures (Pa).
     pub fn push(&mut self, alpha: f64, length: f64, p: &[f64]) {
         let (a_model, _, _) = self.model.configuration(p);

@@ -29,6 +29,9 @@ pub struct Args {
     /// Envs stepped together, 1 to 4096 (changes no number).
     #[arg(long, default_value_t = 8)]
     pub num_envs: usize,
+    /// Threads stepping the envs, 1 to 1024 (default: all cores; changes no number).
+    #[arg(long)]
+    pub num_threads: Option<usize>,
     /// Override a field of every scenario (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
@@ -53,7 +56,7 @@ pub struct Args {
 }
 
 /// Loads an env by id, built-in name or path.
-fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
+pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
     let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
     let source = evaluate::env_source(label)?;
     Ok(Arc::new(Model::new(evaluate::load_scenario(&source, &ov)?)?))
@@ -67,7 +70,14 @@ pub fn run(args: &Args) -> Result<()> {
         steady_fraction: args.steady_fraction,
         estimate_settle_s: args.estimate_settle_s,
     };
-    let spec = EvalSpec { episodes: args.episodes, seed: args.seed, num_envs: args.num_envs, params };
+    let spec = EvalSpec {
+        episodes: args.episodes,
+        seed: args.seed,
+        num_envs: args.num_envs,
+        params,
+        num_threads: args.num_threads,
+        first_episode: 0,
+    };
     // Checked before any episode runs (a huge --episodes used to abort preallocating).
     spec.validate()?;
     let mut seen: Vec<&str> = Vec::new();
@@ -136,7 +146,12 @@ pub fn run(args: &Args) -> Result<()> {
 
 /// Runs `f` with a progress bar over the env steps of `spec`'s episodes (hidden when stderr is
 /// not a terminal); the bar's callback never stops the run.
-fn with_bar<T>(what: &str, model: &Arc<Model>, spec: &EvalSpec, f: impl FnOnce(softpneu::error::Progress) -> Result<T>) -> Result<T> {
+pub(crate) fn with_bar<T>(
+    what: &str,
+    model: &Arc<Model>,
+    spec: &EvalSpec,
+    f: impl FnOnce(softpneu::error::Progress) -> Result<T>,
+) -> Result<T> {
     let steps = Evaluation::new(model.clone(), *spec)?.episode_steps();
     let bar = ProgressBar::new(steps * spec.episodes as u64);
     bar.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% ({eta} left)").expect("valid template"));

@@ -13,6 +13,7 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, Nonnegat
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// One equilibrium sample of a segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,7 +33,7 @@ pub trait InverseModel {
 }
 
 /// Eq. 5: p̂(l) = Wᵀ l + b, fitted by least squares.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinearModel {
     /// Rows: per output, [w1, w2, w3, b].
     pub coef: [[f64; 4]; 3],
@@ -110,7 +111,7 @@ impl Default for CelmParams {
 }
 
 /// The constrained extreme learning machine of Eq. 3–4.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Celm {
     w_inp: Vec<[f64; 3]>,
     bias: Vec<f64>,
@@ -124,6 +125,13 @@ fn sigmoid(x: f64) -> f64 {
 }
 
 impl Celm {
+    /// Whether its layers' sizes fit together (a deserialised model is checked with it before
+    /// use).
+    pub fn is_consistent(&self) -> bool {
+        let r = self.w_inp.len();
+        self.bias.len() == r && self.w_out.iter().all(|w| w.len() == r)
+    }
+
     fn normalise(&self, l: &[f64; 3]) -> [f64; 3] {
         [0, 1, 2].map(|k| 2.0 * (l[k] - self.lo[k]) * self.scale[k] - 1.0)
     }
@@ -326,7 +334,7 @@ pub const PID_KI: f64 = 1500.0;
 pub const PID_KD: f64 = 0.0;
 
 /// A low-gain PID on chamber lengths: Δp (mbar) from the length error (m).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pid {
     /// Proportional gain, mbar/m.
     pub kp: f64,
@@ -367,6 +375,11 @@ impl Pid {
             }
         }
         self.primed = false;
+    }
+
+    /// Whether its memory is sized for `n` chambers (a deserialised PID is checked with it).
+    pub fn is_consistent(&self, n: usize) -> bool {
+        self.integral.len() == n && self.last.len() == n
     }
 
     /// Clears the integral and derivative memory.

@@ -155,7 +155,7 @@ pub struct LoadEstimates {
 /// moving window (one motion period for cyclic motion, §3.2; a single sample for a static
 /// posture); the free-state reference is the window mean at the moment [`LoadEstimator::mark_free`]
 /// is called (the paper: the first period).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoadEstimator {
     model: PaperModel,
     g: f64,
@@ -171,6 +171,12 @@ impl LoadEstimator {
     pub fn new(model: PaperModel, g: f64, window: usize) -> Self {
         let window = window.max(1);
         Self { model, g, window, ring: vec![[0.0; 4]; window], next: 0, filled: 0, free: None }
+    }
+
+    /// Whether its window's bookkeeping fits together (a deserialised estimator is checked with
+    /// it before use: a ring of another length would index out of bounds).
+    pub fn is_consistent(&self) -> bool {
+        self.window >= 1 && self.ring.len() == self.window && self.next < self.window && self.filled <= self.window
     }
 
     /// Adds one measurement: bending angle (rad), length (m), gauge pressures (Pa).

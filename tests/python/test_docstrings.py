@@ -73,17 +73,21 @@ def quotes_bha_reach():
 
 
 def quotes_bha_compliant():
-    first, second = scenario("bha_compliant")["tip_force"]["pulses"]
-    for p in (first, second):
-        # Both pushes are written as one: check they agree before quoting the first.
-        assert (p["duration_s"], p["ramp_s"]) == (first["duration_s"], first["ramp_s"])
-        assert np.linalg.norm(p["force_n"]) == np.linalg.norm(first["force_n"])
-    assert np.dot(first["force_n"], second["force_n"]) == 0.0, "the docstring says perpendicular"
+    hand = scenario("bha_compliant")["hand"]
+    first, second = hand["moves"]
+    keys = ("grip_s", "move_s", "hold_s", "release_s")
+    for m in (first, second):
+        # Both moves are written as one: check they agree before quoting the first.
+        assert [m[k] for k in keys] == [first[k] for k in keys]
+        assert np.linalg.norm(m["displacement_m"]) == np.linalg.norm(first["displacement_m"])
+    assert np.dot(first["displacement_m"], second["displacement_m"]) == 0.0, "the docstring says perpendicular"
     return [
-        f"an {g(np.linalg.norm(first['force_n']))} N push of {g(first['duration_s'])} s "
-        f"(ramped up over {g(first['ramp_s'])} s, held, ramped down over {g(first['ramp_s'])} s)",
-        f"starting at a random\n    time in {span(first['t_s'])} s",
-        f"starting in {span(second['t_s'])} s",
+        f"grips the tip at a random time in {span(first['t_s'])} s and carries it "
+        f"{g(np.linalg.norm(first['displacement_m']) * 100)} cm sideways",
+        f"(grip {g(first['grip_s'])} s, move {g(first['move_s'])} s, hold {g(first['hold_s'])} s, "
+        f"release {g(first['release_s'])} s)",
+        f"gripping in {span(second['t_s'])} s",
+        f"({g(hand['stiffness_n_m'])} N/m, {g(hand['damping_n_s_m'])} N·s/m, at most {g(hand['max_force_n'])} N)",
     ]
 
 

@@ -63,6 +63,12 @@ def test_num_envs_and_seeds_are_checked():
         envs.reset(seed=[1, -1])
 
 
+def test_a_vector_env_too_large_for_memory_is_refused_up_front():
+    # It aborted the process on a failed allocation; now the count's memory is estimated first.
+    with pytest.raises(ex.ResourceError, match=r"`num_envs` = 1000000000000 needs .* is available"):
+        gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=10**12)
+
+
 def test_set_state_refuses_foreign_and_tampered_states():
     extensa = softpneu.envs.ExtenSAReach()
     bha = softpneu.envs.BHAReach()

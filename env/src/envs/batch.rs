@@ -102,9 +102,10 @@ impl BatchEnv {
             Vec::new()
         } else {
             let first = Env::new(model.clone(), 0)?;
-            // The envs, their reset flags and the caller's observation buffer (f32), refused up
-            // front when they would not fit rather than aborting on a failed allocation.
-            let per_env = first.footprint_bytes() + 1 + 4 * first.observation_space().len();
+            // The envs, their reset flags and the caller's step buffers (float32 observations,
+            // reward, two flags, an Info), refused up front when they would not fit rather than
+            // aborting on a failed allocation.
+            let per_env = first.footprint_bytes() + 1 + 4 * first.observation_space().len() + 8 + 2 + std::mem::size_of::<Info>();
             crate::resources::check_fits("num_envs", n as f64, "envs", n as u64, per_env as u64)?;
             vec![first; n]
         };

@@ -378,10 +378,12 @@ class BHAReach(SoftpneuEnv):
 class BHACompliant(SoftpneuEnv):
     """
     ## Description
-    The BHA (see ``BHAReach``) pushed twice by a person at its tip, as in the paper's Fig. 8:
-    an 8 N push of 5 s (ramped up over 1.5 s, held, ramped down over 1.5 s) starting at a random
-    time in 9–13 s, another in a perpendicular direction starting in 43–47 s. A compliant
-    controller yields to the pushes and then holds the posture they leave.
+    The BHA (see ``BHAReach``) moved twice by a person's hand at its tip, as in the paper's
+    Fig. 8: the hand grips the tip at a random time in 9–13 s and carries it 15 cm sideways
+    (grip 0.3 s, move 1.5 s, hold 3.5 s, release 1 s), then again in a perpendicular direction,
+    gripping in 43–47 s. The hand is an impedance (300 N/m, 10 N·s/m, at most 20 N): a stiff
+    controller meets a larger force, a compliant one follows with little. A compliant
+    controller yields to the hand and then holds the posture it leaves.
 
     ## Action Space
     As ``BHAReach``.
@@ -390,8 +392,10 @@ class BHACompliant(SoftpneuEnv):
     As ``BHAReach``; indices 18–26 hold the posture to keep (the lengths at the last release).
 
     ## Rewards
-    While pushed, ``reward_interaction = +1/W · F · ẋ`` (the power the push delivers: yielding;
-    ``info["push_power_w"]`` holds the power itself, W, whatever the weight); otherwise ``reward_hold = −10/m · mean |l − l_release|``; plus ``reward_air``.
+    While the hand acts, ``reward_interaction = +1/W · F · ẋ`` (the power the hand delivers:
+    yielding; ``info["push_power_w"]`` holds the power itself, W, whatever the weight;
+    ``info["hand_force_n"]`` and ``info["hand_work_j"]`` the hand's force and its work since
+    reset); otherwise ``reward_hold = −10/m · mean |l − l_release|``; plus ``reward_air``.
 
     ## Starting State
     As ``BHAReach``; the posture to hold starts as the rest pose.
@@ -400,7 +404,7 @@ class BHACompliant(SoftpneuEnv):
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
 
     ## Arguments
-    See ``SoftpneuEnv``; the pushes are ``tip_force.pulses`` in ``scenario``.
+    See ``SoftpneuEnv``; the hand is ``hand`` (its ``moves``) in ``scenario``.
 
     ## Version History
     * v0: initial release.

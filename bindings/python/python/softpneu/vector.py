@@ -16,6 +16,9 @@ from .exceptions import StateError
 
 #: The most envs one vector env holds (the same limit as an evaluation's ``num_envs``).
 MAX_NUM_ENVS = evaluation_limits()[1]
+#: The largest ``num_envs`` of a native vector env the arguments accept (2**40); below it, the
+#: memory available decides (a ``ResourceError`` names the memory a count would need).
+MAX_VECTOR_ENVS = 2**40
 
 
 class SoftpneuVectorEnv(VectorEnv):
@@ -53,7 +56,9 @@ class SoftpneuVectorEnv(VectorEnv):
     ):
         if render_mode is not None:
             raise ValueError("the native vector env does not render; use single envs for pictures")
-        num_envs = _config.integer("make_vec", "num_envs", num_envs, 1, MAX_NUM_ENVS)
+        # No fixed cap: the native batch refuses a count whose envs and buffers would not fit in
+        # the memory available (ResourceError naming `num_envs` and the memory it needs).
+        num_envs = _config.integer("make_vec", "num_envs", num_envs, 1, MAX_VECTOR_ENVS)
         self._num_threads_arg = None if num_threads is None else _config.threads("make_vec", num_threads)
         num_threads = _config.threads("make_vec", num_threads)
         source, overrides = _config.resolve(type(self).__name__, self._SCENARIO, scenario, action_mode)

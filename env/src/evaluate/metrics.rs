@@ -117,8 +117,15 @@ const BHA_COMPLIANT: &[MetricDef] = &[
         "interaction_work_j",
         "J",
         Higher,
-        "work the pushes deliver into the arm, ∫ F · ẋ dt over the pushes, from info.push_power_w (a compliant arm \
-         yields and takes more)",
+        "work the hand (and any force pulses) delivers into the arm, ∫ F · ẋ dt while it acts, from \
+         info.push_power_w (a compliant arm yields and takes more)",
+    ),
+    m(
+        "hand_force_mean_n",
+        "N",
+        Lower,
+        "mean of the hand's force over the steps it acts (info.hand_force_n): the effort the person needs to move \
+         the arm (a compliant arm needs less); NaN without a hand",
     ),
     m(
         "push_deflection_mm",
@@ -264,6 +271,7 @@ pub struct Accumulator {
     work_j: f64,
     deflection: (f64, u64),
     drift: (f64, u64),
+    hand: (f64, u64),
     final_info: Info,
 }
 
@@ -312,6 +320,7 @@ impl Accumulator {
             work_j: 0.0,
             deflection: (0.0, 0),
             drift: (0.0, 0),
+            hand: (0.0, 0),
             final_info: Info::default(),
         }
     }
@@ -400,6 +409,10 @@ impl Accumulator {
                     self.ss_a += mean_abs_mm;
                     self.ss_steps += 1;
                 }
+                if info.hand_force_n > 0.0 {
+                    self.hand.0 += info.hand_force_n;
+                    self.hand.1 += 1;
+                }
                 if pushing {
                     self.work_j += info.push_power_w * self.dt;
                     self.deflection.0 += mean_abs_mm;
@@ -448,6 +461,7 @@ impl Accumulator {
                     }
                 }
                 "push_deflection_mm" => mean(self.deflection),
+                "hand_force_mean_n" => mean(self.hand),
                 "posture_drift_mm" => mean(self.drift),
                 other => unreachable!("metric {other} has no definition"),
             })

@@ -1,0 +1,114 @@
+"""RLlib PPO (the new API stack) on a softpneu task through the native vector env, and the trained
+module scored with ``softpneu.compare``. Needs ``pip install "ray[rllib]" torch``.
+
+Run: ``python examples/rllib_ppo.py [--env ExtenSA-Reach-v0] [--iterations N] [--env-runners K]``.
+
+Three settings make it work and keep it fast:
+
+- the env id is module-qualified, ``"softpneu:softpneu/ExtenSA-Reach-v0"``: RLlib's env runners
+  are fresh processes that never ran ``import softpneu``, and gymnasium imports the module
+  before the part after the colon (the plain ``"softpneu/…"`` id fails there with
+  ``NamespaceNotFound``);
+- ``gym_env_vectorize_mode="vector_entry_point"``: each env runner's ``num_envs_per_env_runner``
+  envs are one native vector env, stepped in Rust in one call, instead of that many Python envs;
+- ``env_config={"num_threads": …}``, passed to the native vector env: the threads stepping one
+  runner's envs. Give it the CPUs the runner has (``num_cpus_per_env_runner``, 1 here): the
+  default, one thread per core of the machine in every runner, oversubscribes the cores as soon
+  as there are several runners (or the learner shares the machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+class RLlibPolicy:
+    """A trained RLlib module as a batched ``softpneu`` policy: the mean of PPO's Gaussian
+    (deterministic), clipped to the normalised action bounds."""
+
+    batched = True
+
+    def __init__(self, module):
+        self.module = module
+
+    def __call__(self, obs):
+        import torch
+
+        with torch.no_grad():
+            out = self.module.forward_inference({"obs": torch.as_tensor(obs, dtype=torch.float32)})
+        inputs = out["action_dist_inputs"].numpy()
+        mean = inputs[:, : inputs.shape[1] // 2]  # (mean, log std) per action entry
+        return np.clip(mean, -1.0, 1.0)
+
+
+def config(env: str = "ExtenSA-Reach-v0", env_runners: int = 1, num_envs: int = 8, batch: int = 4000):
+    """The PPO configuration: native vector env, one simulator thread per runner's CPU."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    return (
+        PPOConfig()
+        .environment(f"softpneu:softpneu/{env}", env_config={"num_threads": 1})
+        .env_runners(
+            num_env_runners=env_runners,
+            num_envs_per_env_runner=num_envs,
+            num_cpus_per_env_runner=1,
+            gym_env_vectorize_mode="vector_entry_point",
+        )
+        .learners(num_learners=0)
+        .training(
+            train_batch_size_per_learner=batch, minibatch_size=256, num_epochs=10, gamma=0.98, lambda_=0.95, lr=3e-4
+        )
+    )
+
+
+def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch=4000, episodes=8, out=None):
+    import ray
+    import softpneu
+    import torch
+
+    torch.set_num_threads(1)
+    ray.init(num_cpus=max(2, env_runners + 1), include_dashboard=False, ignore_reinit_error=True)
+    try:
+        algo = config(env, env_runners, num_envs, batch).build_algo()
+        t0 = time.perf_counter()
+        history = []
+        for i in range(iterations):
+            result = algo.train()
+            steps = result["num_env_steps_sampled_lifetime"]
+            ret = result["env_runners"].get("episode_return_mean", float("nan"))
+            history.append((steps, time.perf_counter() - t0, ret))
+            print(f"iteration {i + 1}: {steps} env steps, {time.perf_counter() - t0:.0f} s, episode return {ret:.1f}")
+        policy = RLlibPolicy(algo.get_module())
+        comparison = softpneu.compare(
+            {
+                "rllib-ppo": policy,
+                "zeros": softpneu.batched(
+                    lambda obs: np.zeros((obs.shape[0], len(algo.get_module().action_space.low)))
+                ),
+            },
+            [env],
+            episodes=episodes,
+            seed=1000,
+            out=out,
+        )
+        print(comparison.markdown)
+        algo.stop()
+        return history, comparison
+    finally:
+        ray.shutdown()
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="ExtenSA-Reach-v0", help="a registered id without softpneu/")
+    parser.add_argument("--iterations", type=int, default=20)
+    parser.add_argument("--env-runners", type=int, default=1)
+    parser.add_argument("--num-envs", type=int, default=8, help="envs per runner (one native vector env)")
+    parser.add_argument("--batch", type=int, default=4000, help="env steps per training iteration")
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    main(args.env, args.iterations, args.env_runners, args.num_envs, args.batch, args.episodes, args.out)

@@ -1,0 +1,94 @@
+"""RLlib's new API stack trains PPO on softpneu through the native vector env: the module-qualified
+id lets the env runners (fresh processes) import softpneu, gymnasium's vector_entry_point path
+builds one native vector env per runner with the thread count from env_config, and the trained
+module is scored with softpneu.compare (examples/rllib_ppo.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+pytest.importorskip("ray.rllib")
+
+import softpneu  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+spec = importlib.util.spec_from_file_location("rllib_ppo", ROOT / "examples" / "rllib_ppo.py")
+example = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(example)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
+    yield
+    ray.shutdown()
+
+
+def runner_envs(algo):
+    """(class name, MRO names, num_envs) of each remote runner's env."""
+
+    def look(runner):
+        env = runner.env.unwrapped
+        return type(env).__name__, [c.__name__ for c in type(env).__mro__], env.num_envs
+
+    return algo.env_runner_group.foreach_env_runner(look, local_env_runner=False)
+
+
+def test_ppo_trains_on_the_native_vector_env_in_env_runners_and_is_compared(cluster):
+    algo = example.config("ExtenSA-Reach-v0", env_runners=1, num_envs=4, batch=512).build_algo()
+    try:
+        looks = runner_envs(algo)
+        assert len(looks) == 1
+        name, mro, n = looks[0]
+        assert name == "ExtenSAReachVector" and "SoftpneuVectorEnv" in mro and n == 4
+        steps = []
+        for _ in range(2):
+            result = algo.train()
+            steps.append(result["num_env_steps_sampled_lifetime"])
+        assert steps[0] >= 512 and steps[1] >= 2 * 512
+        policy = example.RLlibPolicy(algo.get_module())
+        obs = np.zeros((3, 12), np.float32)
+        a = policy(obs)
+        assert a.shape == (3, 6) and np.all(np.abs(a) <= 1)
+        c = softpneu.compare({"rllib": policy}, ["ExtenSA-Reach-v0"], episodes=2, scenario={"task.episode_s": 0.5})
+        assert np.isfinite(c.result("rllib", "ExtenSA-Reach-v0").values("return")).all()
+    finally:
+        algo.stop()
+
+
+@pytest.mark.parametrize("env_id", sorted(softpneu.ENVS))
+def test_every_registered_id_runs_one_ppo_iteration(cluster, env_id):
+    short = env_id.split("/", 1)[1]
+    algo = example.config(short, env_runners=1, num_envs=2, batch=256).build_algo()
+    try:
+        assert runner_envs(algo)[0][0] == softpneu.ENVS[env_id][0] + "Vector"
+        result = algo.train()
+        assert result["num_env_steps_sampled_lifetime"] >= 256
+        assert np.isfinite(result["learners"]["default_policy"]["total_loss"])
+    finally:
+        algo.stop()
+
+
+def test_the_plain_id_is_what_fails_in_fresh_processes():
+    """Why the example qualifies the id: a process that has not imported softpneu cannot resolve
+    the plain id, and the module-qualified one imports softpneu itself."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym\n"
+        "try:\n"
+        "    gym.make_vec('softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+        "    print('plain ok')\n"
+        "except gym.error.NamespaceNotFound:\n"
+        "    print('plain NamespaceNotFound')\n"
+        "env = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point', num_threads=1)\n"
+        "print(type(env).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["plain", "NamespaceNotFound", "ExtenSAReachVector"]

@@ -1,0 +1,84 @@
+"""examples/train.py at a tiny budget: both algorithms train on both Reach tasks, log return against
+env steps and wall time with env-steps/s and the simulator's share, evaluate the agent through
+NormalizedAgent, save it with its VecNormalize statistics, and draw the learning curves."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+spec = importlib.util.spec_from_file_location("train", ROOT / "examples" / "train.py")
+train = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(train)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("env_id", ["ExtenSA-Reach-v0", "BHA-Reach-v0"])
+def test_a_tiny_training_run_logs_saves_and_evaluates(tmp_path, algo, env_id):
+    steps = 4_096 if algo == "ppo" else 1_200
+    s = train.train(
+        algo,
+        env_id,
+        steps,
+        seed=0,
+        out=str(tmp_path),
+        log_every=512,
+        eval_episodes=2,
+        hyper={"learning_starts": 256} if algo == "sac" else None,
+    )
+    name = f"{env_id}_{algo}_s0"
+    assert s["name"] == name and s["steps"] >= steps
+    assert 0 < s["sim_share"] < 1 and s["steps_per_s"] > 0
+    assert np.isfinite(s["eval_return_mean"]) and s["eval_return_mean"] < 0
+    for suffix in (".csv", ".json", ".zip", "_vecnormalize.pkl"):
+        assert (tmp_path / f"{name}{suffix}").exists(), suffix
+    rows = list(csv.DictReader(open(tmp_path / f"{name}.csv")))
+    assert list(rows[0]) == ["env_steps", "wall_s", "ep_return", "episodes", "steps_per_s", "sim_share"]
+    x = [float(r["env_steps"]) for r in rows]
+    t = [float(r["wall_s"]) for r in rows]
+    assert x == sorted(x) and t == sorted(t) and len(rows) >= 3
+    assert json.loads((tmp_path / f"{name}.json").read_text())["eval_episodes"] == 2
+
+
+def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
+    for seed in (0, 1):
+        train.train("ppo", "ExtenSA-Reach-v0", 2_048, seed=seed, out=str(tmp_path), log_every=512, eval_episodes=1)
+    # Episodes of 800 steps end within 2 048 steps of 8 envs only at the end: the curve has points.
+    paths = train.plot(str(tmp_path))
+    assert sorted(pathlib.Path(p).name for p in paths) == [
+        "ExtenSA-Reach-v0_env_steps.png",
+        "ExtenSA-Reach-v0_wall_s.png",
+    ]
+    assert all(pathlib.Path(p).stat().st_size > 5_000 for p in paths)
+
+
+def test_the_command_line_runs_and_refuses_unknown_algorithms(tmp_path):
+    train.main(
+        [
+            "--algo",
+            "ppo",
+            "--env",
+            "ExtenSA-Reach-v0",
+            "--steps",
+            "2048",
+            "--seeds",
+            "3",
+            "--out",
+            str(tmp_path),
+            "--log-every",
+            "1024",
+            "--eval-episodes",
+            "1",
+        ]
+    )
+    assert (tmp_path / "ExtenSA-Reach-v0_ppo_s3.json").exists()
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "dqn"])

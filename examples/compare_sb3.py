@@ -29,7 +29,20 @@ def main(steps=300_000, episodes=16, out="results/compare_sb3", quick=False, see
     if quick:
         steps, episodes = 4_096, 2
     venv = VecNormalize(VecMonitor(make_vec_env(env_id, num_envs=8, seed=seed, num_threads=1)), gamma=0.98)
-    agent = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, gamma=0.98, seed=seed, device="cpu", verbose=0)
+    # SB3's defaults but a shorter horizon, larger networks and learning rate and less initial
+    # action noise (examples/train.py's PPO; with the defaults, 300 k steps learn nothing).
+    agent = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=256,
+        batch_size=256,
+        gamma=0.98,
+        learning_rate=1e-3,
+        policy_kwargs=dict(log_std_init=-1.0, net_arch=[256, 256]),
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
     agent.learn(total_timesteps=steps)
 
     rng = np.random.default_rng(seed)

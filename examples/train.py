@@ -11,6 +11,7 @@ Run::
 
     python examples/train.py --algo ppo --env ExtenSA-Reach-v0 --steps 300000 --seeds 0 1 2
     python examples/train.py --plot results/train     # learning-curve PNGs from the logs there
+    python examples/train.py --compare results/train  # the saved agents against the baselines
 
 Writes into ``--out`` (default ``results/train``), per run ``{env}_{algo}_s{seed}``: ``.csv``
 (one row per log point: env steps, wall s, mean return of the last 20 training episodes,
@@ -29,14 +30,23 @@ import time
 
 import numpy as np
 
-#: Hyper-parameters per algorithm (SB3 names), the same for every task. PPO: SB3's defaults
-#: except a shorter horizon (the tasks reward the current pose; an action's effect is over in
-#: well under a second) and 8 envs × 256 steps per update. SAC: SB3's defaults (learning rate,
-#: 256×256 networks) except the same γ, one gradient step per vector step of the 8 envs, a smaller
-#: buffer and a shorter warm-up.
+#: Hyper-parameters per algorithm (SB3 names), the same for every task. PPO: SB3's defaults except
+#: a shorter horizon (γ = 0.98: the tasks reward the current pose, and an action's effect is over
+#: in well under a second), 8 envs × 256 steps per update, 256×256 networks, a larger learning
+#: rate and a smaller initial action noise (σ = e⁻¹ ≈ 0.37 of the [−1, 1] range instead of 1,
+#: which clips half the actions at the bounds); docs/rl.md has the trials that chose them. SAC: SB3's defaults (learning rate,
+#: 256×256 networks) except the same γ, one gradient step per vector step of the 8 envs, a
+#: smaller buffer and a shorter warm-up.
 HYPER = {
     "ppo": dict(
-        n_steps=256, batch_size=256, n_epochs=10, gamma=0.98, gae_lambda=0.95, learning_rate=3e-4, ent_coef=0.0
+        n_steps=256,
+        batch_size=256,
+        n_epochs=10,
+        gamma=0.98,
+        gae_lambda=0.95,
+        learning_rate=1e-3,
+        ent_coef=0.0,
+        policy_kwargs=dict(log_std_init=-1.0, net_arch=[256, 256]),
     ),
     "sac": dict(
         gamma=0.98,
@@ -47,6 +57,17 @@ HYPER = {
         train_freq=1,
         gradient_steps=1,
         tau=0.005,
+    ),
+    "td3": dict(
+        gamma=0.98,
+        learning_rate=1e-3,
+        buffer_size=300_000,
+        learning_starts=5_000,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        noise_std=0.1,
     ),
 }
 NUM_ENVS = 8
@@ -67,8 +88,9 @@ def train(
     import softpneu
     import torch
     from softpneu.sb3 import NormalizedAgent, make_vec_env
-    from stable_baselines3 import PPO, SAC
+    from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     torch.set_num_threads(1)
@@ -77,9 +99,13 @@ def train(
     os.makedirs(out, exist_ok=True)
     env = make_vec_env(short, NUM_ENVS, seed=seed, num_threads=1, info_keys=())
     venv = VecNormalize(VecMonitor(env), gamma={**HYPER[algo], **(hyper or {})}["gamma"])
-    cls = {"ppo": PPO, "sac": SAC}[algo]
+    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     hyper = {**HYPER[algo], **(hyper or {})}
-    agent = cls("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **hyper)
+    kwargs = {k: v for k, v in hyper.items() if k != "noise_std"}
+    if "noise_std" in hyper:  # TD3's exploration: Gaussian noise on the normalised actions
+        dim = env.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), np.full(dim, hyper["noise_std"]))
+    agent = cls("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **kwargs)
     rows: list[dict[str, float]] = []
     t0 = time.perf_counter()
 
@@ -193,6 +219,95 @@ def plot(out: str) -> list[str]:
     return written
 
 
+def random_policy(seed: int, act_dim: int):
+    """Uniform actions in [−1, 1] (batched), from its own generator."""
+    import softpneu
+
+    rng = np.random.default_rng(seed)
+    return softpneu.batched(lambda obs: rng.uniform(-1.0, 1.0, size=(obs.shape[0], act_dim)))
+
+
+def zeros_policy(act_dim: int):
+    """Action 0 everywhere: the middle of every setpoint range (batched)."""
+    import softpneu
+
+    return softpneu.batched(lambda obs: np.zeros((obs.shape[0], act_dim)))
+
+
+def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
+    """``softpneu.compare`` of every agent saved in ``out`` (each seed on its own) against the
+    papers' baselines, a random and an all-zeros policy, on the same episodes of each task;
+    writes ``{out}/compare`` and returns the comparison."""
+    import gymnasium as gym
+    import softpneu
+    import torch
+    from softpneu.sb3 import NormalizedAgent
+    from stable_baselines3 import PPO, SAC, TD3
+
+    torch.set_num_threads(1)
+    envs: dict[str, dict[str, object]] = {}
+    for meta in sorted(pathlib.Path(out).glob("*.json")):
+        info = json.loads(meta.read_text())
+        if "algo" not in info:
+            continue
+        cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[info["algo"]]
+        agent = cls.load(meta.with_suffix(".zip"), device="cpu")
+        policy = NormalizedAgent(agent, str(meta.with_name(info["name"] + "_vecnormalize.pkl")))
+        envs.setdefault(info["env_id"], {})[f"{info['algo']}-s{info['seed']}"] = policy
+    policies: dict[str, object] = {}
+    for env_id, agents in envs.items():
+        for name, agent in agents.items():
+            policies.setdefault(name, {})[env_id] = agent
+    for env_id in envs:
+        act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
+        policies.setdefault("random", {})[env_id] = random_policy(seed, act)
+        policies.setdefault("zeros", {})[env_id] = zeros_policy(act)
+        robot, task = env_id.split("-")[:2]
+        for name, (runs_on, _) in softpneu.evaluation.BASELINES.items():
+            # "ExtenSA", "BHA" or "ExtenSA Estimate": the robot, and the task where one is named.
+            words = runs_on.split()
+            if words[0] == robot and (len(words) == 1 or words[1] == task):
+                policies.setdefault(name, {})[env_id] = name
+    comparison = softpneu.compare(
+        policies, sorted(envs), episodes=episodes, seed=seed, out=os.path.join(out, "compare")
+    )
+    return comparison
+
+
+def observation_scales(out: str) -> str:
+    """A Markdown table per task: each observation's bounds and the mean and standard deviation
+    that ``VecNormalize`` measured over the training runs saved in ``out`` (averaged over them)."""
+    import pickle
+
+    import gymnasium as gym
+    import softpneu  # noqa: F401  (registers the ids)
+
+    stats: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for meta in sorted(pathlib.Path(out).glob("*.json")):
+        info = json.loads(meta.read_text())
+        if "algo" not in info:
+            continue
+        with open(meta.with_name(info["name"] + "_vecnormalize.pkl"), "rb") as f:
+            rms = pickle.load(f).obs_rms
+        stats.setdefault(info["env_id"], []).append((rms.mean, np.sqrt(rms.var)))
+    lines = []
+    for env_id, runs in sorted(stats.items()):
+        env = gym.make(f"softpneu/{env_id}")
+        names, space = env.unwrapped.observation_names, env.observation_space
+        mean = np.mean([m for m, _ in runs], axis=0)
+        std = np.mean([s for _, s in runs], axis=0)
+        lines += [
+            f"{env_id} ({len(runs)} runs)",
+            "",
+            "| index | observation | bounds | mean | std |",
+            "|---:|---|---|---:|---:|",
+        ]
+        for i, name in enumerate(names):
+            lines.append(f"| {i} | `{name}` | [{space.low[i]:g}, {space.high[i]:g}] | {mean[i]:.4g} | {std[i]:.3g} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=sorted(HYPER), default="ppo")
@@ -203,13 +318,50 @@ def main(argv=None):
     parser.add_argument("--log-every", type=int, default=10_000)
     parser.add_argument("--eval-episodes", type=int, default=16)
     parser.add_argument("--plot", metavar="DIR", help="only draw the learning curves of the runs in DIR")
+    parser.add_argument(
+        "--compare", metavar="DIR", help="only compare the agents saved in DIR with the baselines (writes DIR/compare)"
+    )
+    parser.add_argument(
+        "--set",
+        metavar="KEY=JSON",
+        action="append",
+        default=[],
+        help="override a hyper-parameter of HYPER, e.g. --set learning_rate=3e-4 --set 'policy_kwargs={\"net_arch\": [64, 64]}'",
+    )
+    parser.add_argument("--scales", metavar="DIR", help="only print the observation scales the runs in DIR measured")
     args = parser.parse_args(argv)
+    if args.scales:
+        print(observation_scales(args.scales))
+        return
     if args.plot:
         for p in plot(args.plot):
             print(p)
         return
+    if args.compare:
+        print(compare_trained(args.compare, episodes=args.eval_episodes).markdown)
+        return
+    hyper = {}
+    if args.set:
+        import inspect
+
+        import stable_baselines3
+
+        cls = getattr(stable_baselines3, args.algo.upper())
+        allowed = sorted(
+            set(inspect.signature(cls.__init__).parameters)
+            - {"self", "policy", "env", "seed", "verbose", "device", "_init_setup_model"}
+            | set(HYPER[args.algo])
+        )
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in allowed:
+            parser.error(f"--set {item!r}: expected KEY=JSON with KEY one of {allowed}")
+        try:
+            hyper[key] = json.loads(value)
+        except json.JSONDecodeError as e:
+            parser.error(f"--set {item!r}: the value is not JSON ({e})")
     for seed in args.seeds:
-        s = train(args.algo, args.env, args.steps, seed, args.out, args.log_every, args.eval_episodes)
+        s = train(args.algo, args.env, args.steps, seed, args.out, args.log_every, args.eval_episodes, hyper)
         print(
             f"{s['name']}: {s['steps']} steps in {s['wall_s']:.0f} s ({s['steps_per_s']:.0f} steps/s, "
             f"simulator {100 * s['sim_share']:.0f} %), eval return {s['eval_return_mean']:.1f} ± {s['eval_return_std']:.1f}",

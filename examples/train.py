@@ -234,6 +234,51 @@ def zeros_policy(act_dim: int):
     return softpneu.batched(lambda obs: np.zeros((obs.shape[0], act_dim)))
 
 
+def softpneu_ids() -> list[str]:
+    """The registered ids (``softpneu/…``)."""
+    import softpneu
+
+    return sorted(softpneu.ENVS)
+
+
+def baselines_for(env_id: str) -> list[str]:
+    """The built-in baselines that run on ``env_id`` ("ExtenSA", "BHA" or "ExtenSA Estimate")."""
+    import softpneu
+
+    robot, task = env_id.split("-")[:2]
+    names = []
+    for name, (runs_on, _) in softpneu.evaluation.BASELINES.items():
+        words = runs_on.split()
+        if words[0] == robot and (len(words) == 1 or words[1] == task):
+            names.append(name)
+    return names
+
+
+def reward_scales(episodes: int = 16, seed: int = 20_000) -> str:
+    """A Markdown table: every registered task's episode length and mean episode return (± the
+    95 % CI half-width) of a random policy, all-zero actions and each baseline that runs on it,
+    over the same episodes (``softpneu.compare``)."""
+    import gymnasium as gym
+    import softpneu
+
+    lines = ["| task | steps | random | zeros | baselines |", "|---|---:|---:|---:|---|"]
+    for full_id in softpneu_ids():
+        steps = softpneu.ENVS[full_id][1]
+        env_id = full_id.split("/", 1)[1]
+        act = gym.make(full_id).action_space.shape[0]
+        policies = {"random": random_policy(seed, act), "zeros": zeros_policy(act)}
+        policies.update({b: b for b in baselines_for(env_id)})
+        c = softpneu.compare(policies, [env_id], episodes=episodes, seed=seed, figures=False)
+
+        cells = {}
+        for name in policies:
+            s = c.result(name, env_id).summary["return"]
+            cells[name] = f"{s['mean']:.0f} ± {s['mean'] - s['ci95_low']:.0f}"
+        base = ", ".join(f"`{b}` {cells[b]}" for b in policies if b not in ("random", "zeros"))
+        lines.append(f"| {env_id} | {steps} | {cells['random']} | {cells['zeros']} | {base} |")
+    return "\n".join(lines)
+
+
 def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
     """``softpneu.compare`` of every agent saved in ``out`` (each seed on its own) against the
     papers' baselines, a random and an all-zeros policy, on the same episodes of each task;
@@ -262,12 +307,8 @@ def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
         act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
         policies.setdefault("random", {})[env_id] = random_policy(seed, act)
         policies.setdefault("zeros", {})[env_id] = zeros_policy(act)
-        robot, task = env_id.split("-")[:2]
-        for name, (runs_on, _) in softpneu.evaluation.BASELINES.items():
-            # "ExtenSA", "BHA" or "ExtenSA Estimate": the robot, and the task where one is named.
-            words = runs_on.split()
-            if words[0] == robot and (len(words) == 1 or words[1] == task):
-                policies.setdefault(name, {})[env_id] = name
+        for name in baselines_for(env_id):
+            policies.setdefault(name, {})[env_id] = name
     comparison = softpneu.compare(
         policies, sorted(envs), episodes=episodes, seed=seed, out=os.path.join(out, "compare")
     )
@@ -329,7 +370,13 @@ def main(argv=None):
         help="override a hyper-parameter of HYPER, e.g. --set learning_rate=3e-4 --set 'policy_kwargs={\"net_arch\": [64, 64]}'",
     )
     parser.add_argument("--scales", metavar="DIR", help="only print the observation scales the runs in DIR measured")
+    parser.add_argument(
+        "--reward-scales", action="store_true", help="only print every task's returns under random, zeros and baselines"
+    )
     args = parser.parse_args(argv)
+    if args.reward_scales:
+        print(reward_scales(args.eval_episodes))
+        return
     if args.scales:
         print(observation_scales(args.scales))
         return

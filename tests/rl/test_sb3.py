@@ -102,8 +102,10 @@ def test_attributes_methods_options_and_rendering():
     assert env.get_attr("render_mode") == [None, None]
     assert env.get_attr("observation_space", indices=1) == [env.observation_space]
     assert env.get_attr("dt") == [0.01, 0.01]
-    assert env.get_attr("action_names")[0][0].startswith("p") or len(env.get_attr("action_names")[0]) == 6
-    assert env.get_attr("physical_action_space")[0].high.max() == 200.0
+    single = gym.make("softpneu/ExtenSA-Reach-v0").unwrapped
+    assert env.get_attr("action_names") == [list(single.action_names)] * 2
+    assert env.get_attr("observation_names", indices=[0]) == [list(single.observation_names)]
+    assert env.get_attr("physical_action_space")[0] == single.physical_action_space
     assert env.env_is_wrapped(gym.Wrapper) == [False, False]
     assert env.has_attr("render_mode") and not env.has_attr("nonsense")
     with pytest.raises(AttributeError, match="nonsense"):

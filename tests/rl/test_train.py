@@ -20,7 +20,7 @@ train = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(train)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "td3", "sac"])
 @pytest.mark.parametrize("env_id", ["ExtenSA-Reach-v0", "BHA-Reach-v0"])
 def test_a_tiny_training_run_logs_saves_and_evaluates(tmp_path, algo, env_id):
     steps = 4_096 if algo == "ppo" else 1_200
@@ -32,7 +32,7 @@ def test_a_tiny_training_run_logs_saves_and_evaluates(tmp_path, algo, env_id):
         out=str(tmp_path),
         log_every=512,
         eval_episodes=2,
-        hyper={"learning_starts": 256} if algo == "sac" else None,
+        hyper=None if algo == "ppo" else {"learning_starts": 256},
     )
     name = f"{env_id}_{algo}_s0"
     assert s["name"] == name and s["steps"] >= steps
@@ -58,6 +58,28 @@ def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
         "ExtenSA-Reach-v0_wall_s.png",
     ]
     assert all(pathlib.Path(p).stat().st_size > 5_000 for p in paths)
+
+    # The saved agents against the baselines, on the same episodes.
+    c = train.compare_trained(str(tmp_path), episodes=2)
+    assert {r.policy for r in c.results} == {"ppo-s0", "ppo-s1", "random", "zeros", "model-ff"}
+    conditions = [r.conditions() for r in c.results]
+    assert all(x == conditions[0] for x in conditions)
+    assert (tmp_path / "compare" / "compare.md").exists()
+    # The observation scales VecNormalize measured: one row per observation, kPa far above rad.
+    table = train.observation_scales(str(tmp_path))
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "`" in line]
+    assert len(rows) == 12 and "(2 runs)" in table
+    std = {r.split("`")[1]: float(r.split("|")[5]) for r in rows}
+    assert std["pressure_0"] > 100 * std["imu_u"]
+
+
+def test_reward_scales_cover_every_task():
+    table = train.reward_scales(episodes=1)
+    rows = [line.split("|") for line in table.splitlines()[2:]]
+    assert sorted(r[1].strip() for r in rows) == sorted(i.split("/")[1] for i in train.softpneu_ids())
+    reach = next(r for r in rows if r[1].strip() == "ExtenSA-Reach-v0")
+    zeros, ff = float(reach[4].split("±")[0]), float(reach[5].split("`model-ff`")[1].split("±")[0])
+    assert ff > zeros, "the paper's feed-forward beats doing nothing"
 
 
 def test_the_command_line_runs_and_refuses_unknown_algorithms(tmp_path):

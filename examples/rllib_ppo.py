@@ -65,6 +65,7 @@ def config(env: str = "ExtenSA-Reach-v0", env_runners: int = 1, num_envs: int = 
 
 
 def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch=4000, episodes=8, out=None):
+    import gymnasium as gym
     import ray
     import softpneu
     import torch
@@ -82,13 +83,10 @@ def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch
             history.append((steps, time.perf_counter() - t0, ret))
             print(f"iteration {i + 1}: {steps} env steps, {time.perf_counter() - t0:.0f} s, episode return {ret:.1f}")
         policy = RLlibPolicy(algo.get_module())
+        act = gym.make(f"softpneu/{env}").action_space.shape[0]
+        zeros = softpneu.batched(lambda obs: np.zeros((obs.shape[0], act)))
         comparison = softpneu.compare(
-            {
-                "rllib-ppo": policy,
-                "zeros": softpneu.batched(
-                    lambda obs: np.zeros((obs.shape[0], len(algo.get_module().action_space.low)))
-                ),
-            },
+            {"rllib-ppo": policy, "zeros": zeros},
             [env],
             episodes=episodes,
             seed=1000,

@@ -92,3 +92,11 @@ def test_the_plain_id_is_what_fails_in_fresh_processes():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["plain", "NamespaceNotFound", "ExtenSAReachVector"]
+
+
+def test_the_example_runs_as_a_script_would(tmp_path):
+    """Last in this file: main() starts and shuts down Ray itself."""
+    history, comparison = example.main(iterations=2, num_envs=2, batch=256, episodes=1, out=str(tmp_path))
+    assert [h[0] for h in history] == sorted(h[0] for h in history) and history[-1][0] >= 512
+    assert {r.policy for r in comparison.results} == {"rllib-ppo", "zeros"}
+    assert (tmp_path / "compare.md").exists()

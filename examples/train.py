@@ -174,8 +174,10 @@ def train(
     return summary
 
 
-def plot(out: str) -> list[str]:
-    """One PNG per task and x axis (env steps, wall time): mean and min–max over seeds per algorithm."""
+def plot(out: str, references: bool = False) -> list[str]:
+    """One PNG per task and x axis (env steps, wall time): mean and min–max over seeds per
+    algorithm; with ``references``, dashed lines at the mean returns of random and zero actions
+    and the task's baselines (:func:`reference_returns`, 16 episodes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,6 +195,7 @@ def plot(out: str) -> list[str]:
         runs.setdefault((info["env_id"], info["algo"]), []).append(cols)
     written = []
     for env_id in sorted({e for e, _ in runs}):
+        refs = reference_returns(env_id) if references else {}
         for x, label in (("env_steps", "env steps"), ("wall_s", "wall time (s)")):
             fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
             for (e, algo), seeds in sorted(runs.items()):
@@ -206,11 +209,13 @@ def plot(out: str) -> list[str]:
                 xs, ys = xs[ok], ys[:, ok]
                 ax.plot(xs, ys.mean(axis=0), label=f"{algo.upper()} ({len(seeds)} seeds)")
                 ax.fill_between(xs, ys.min(axis=0), ys.max(axis=0), alpha=0.25)
+            for k, (name, value) in enumerate(refs.items()):
+                ax.axhline(value, color=f"C{k + 2}", ls="--", lw=1, label=f"{name} {value:.0f}")
             ax.set_xlabel(label + (" (mean over seeds)" if x == "wall_s" else ""))
             ax.set_ylabel("training episode return (last 20 episodes)")
             ax.set_title(f"{env_id}: mean and min–max over seeds")
             ax.grid(alpha=0.3)
-            ax.legend()
+            ax.legend(fontsize=7)
             fig.tight_layout()
             path = os.path.join(out, f"{env_id}_{x}.png")
             fig.savefig(path)
@@ -252,6 +257,19 @@ def baselines_for(env_id: str) -> list[str]:
         if words[0] == robot and (len(words) == 1 or words[1] == task):
             names.append(name)
     return names
+
+
+def reference_returns(env_id: str, episodes: int = 16, seed: int = 20_000) -> dict[str, float]:
+    """Mean episode returns of random and zero actions and of the baselines that run on
+    ``env_id``, over the same episodes."""
+    import gymnasium as gym
+    import softpneu
+
+    act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
+    policies = {"random": random_policy(seed, act), "zeros": zeros_policy(act)}
+    policies.update({b: b for b in baselines_for(env_id)})
+    c = softpneu.compare(policies, [env_id], episodes=episodes, seed=seed, figures=False)
+    return {name: c.result(name, env_id).summary["return"]["mean"] for name in policies}
 
 
 def reward_scales(episodes: int = 16, seed: int = 20_000) -> str:
@@ -381,7 +399,7 @@ def main(argv=None):
         print(observation_scales(args.scales))
         return
     if args.plot:
-        for p in plot(args.plot):
+        for p in plot(args.plot, references=True):
             print(p)
         return
     if args.compare:

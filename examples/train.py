@@ -22,6 +22,7 @@ env-steps/s, simulator share), ``.json`` (settings, totals, the final evaluation
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import json
 import os
@@ -34,7 +35,7 @@ import numpy as np
 #: a shorter horizon (γ = 0.98: the tasks reward the current pose, and an action's effect is over
 #: in well under a second), 8 envs × 256 steps per update, 256×256 networks, a larger learning
 #: rate and a smaller initial action noise (σ = e⁻¹ ≈ 0.37 of the [−1, 1] range instead of 1,
-#: which clips half the actions at the bounds); docs/rl.md has the trials that chose them. SAC: SB3's defaults (learning rate,
+#: which clips about a third of the actions at the bounds); docs/rl.md has the trials that chose them. SAC: SB3's defaults (learning rate,
 #: 256×256 networks) except the same γ, one gradient step per vector step of the 8 envs, a
 #: smaller buffer and a shorter warm-up.
 HYPER = {
@@ -100,7 +101,7 @@ def train(
     env = make_vec_env(short, NUM_ENVS, seed=seed, num_threads=1, info_keys=())
     venv = VecNormalize(VecMonitor(env), gamma={**HYPER[algo], **(hyper or {})}["gamma"])
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
-    hyper = {**HYPER[algo], **(hyper or {})}
+    hyper = copy.deepcopy({**HYPER[algo], **(hyper or {})})  # SB3 writes into policy_kwargs
     kwargs = {k: v for k, v in hyper.items() if k != "noise_std"}
     if "noise_std" in hyper:  # TD3's exploration: Gaussian noise on the normalised actions
         dim = env.action_space.shape[0]

@@ -5,8 +5,8 @@
 # examples/train.py at a tiny budget. Needs what tests/run_all.sh needs, and brings the rest:
 # it creates its own virtual environment (.venv-rl), installs softpneu from source and torch,
 # stable-baselines3 and ray[rllib] from PyPI (a few GB the first time, torch's CUDA libraries
-# included), then runs the tests (31 tests, 9.5 minutes on the shared 2-core machine while two
-# training runs were going; the installs are quick once .venv-rl has them).
+# included), then runs the tests (31 tests; 3 to 10 minutes on a shared 2-core machine with
+# training runs going beside them; the installs are quick once .venv-rl has them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -14,7 +14,10 @@ import pytest
 # Runs a long evaluation, reports when it starts and when (and how) it stopped, then checks that
 # a new evaluation in the same process still works and gives the numbers a fresh process gives.
 CHILD = """
-import sys, time
+import signal, sys, time
+# A test run started in the background of a shell without job control inherits SIGINT ignored,
+# and Python then keeps it ignored; Ctrl-C at a terminal is what is tested, so restore it.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 import softpneu
 
@@ -64,6 +67,7 @@ def test_ctrl_c_stops_a_long_evaluation_quickly_and_softpneu_stays_usable(policy
 # handler runs on the main thread, inside the Rust run's signal poll).
 STOPPED = """
 import os, signal, threading
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as in CHILD: never inherited as ignored
 from softpneu._softpneu import NativeEvaluation, StateError
 
 ev = NativeEvaluation("extensa_reach", [], 100000, 0, 8)

@@ -19,6 +19,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 mod compare;
+mod fit;
 mod sweep;
 
 #[derive(Parser)]
@@ -104,6 +105,11 @@ enum Command {
     /// same episodes; write a Markdown and a CSV table (a row per grid point, policy and env) and
     /// a PNG per metric against each swept field.
     Sweep(sweep::Args),
+    /// Identify a scenario's parameters from recorded logs (a rig's, or `softpneu run`'s traces):
+    /// replay each log's commanded inputs through the twin and fit the listed fields by
+    /// box-constrained Levenberg–Marquardt; write fit.json (values, 95 % CIs, correlations,
+    /// residuals before and after, warnings), fitted.toml, report.md and PNG overlays.
+    Fit(fit::Args),
 }
 
 fn main() {
@@ -120,6 +126,7 @@ fn main() {
         }
         Command::Compare(args) => compare::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Fit(args) => fit::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -22,6 +22,7 @@ const LAYERS: &[(&str, usize)] = &[
     ("policy", 8),
     ("experiments", 9),
     ("evaluate", 9),
+    ("fit", 9),
     ("output", 10),
     // The root's re-exports, at the layer of what they name.
     ("Error", 0),

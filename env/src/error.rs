@@ -27,6 +27,10 @@ pub enum Error {
     /// An output (a trace, a table, a figure) that could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// A recorded log (a rig's or a trace) that cannot be replayed: it names the file, the
+    /// column and the row (`softpneu fit`, docs/fitting.md).
+    #[error(transparent)]
+    Log(#[from] LogError),
     /// A long call stopped on request (Ctrl-C); whatever it was stepping stays usable.
     #[error("interrupted during {during}")]
     Interrupted {
@@ -162,6 +166,26 @@ pub enum OutputError {
     /// Creating, writing or renaming a file failed.
     #[error("{file}: {reason}")]
     Write { file: String, reason: String },
+}
+
+/// A log that `fit` cannot replay. `row` counts data rows from 1 (the header is line 1, so
+/// row `r` is line `r + 1` of a CSV file).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// A file that could not be read, or is not a log at all (no header, not UTF-8, empty).
+    #[error("{file}: {reason}")]
+    Read { file: String, reason: String },
+    /// A column the replay needs is not in the header (a missing or misnamed column).
+    #[error("{file}: no column `{column}` ({reason}); the header has: {found}")]
+    MissingColumn { file: String, column: String, reason: String, found: String },
+    /// A cell that is not a number, is NaN or infinite, or a row with the wrong cell count.
+    #[error("{file}: column `{column}`, row {row}: {reason}")]
+    BadValue { file: String, column: String, row: usize, reason: String },
+    /// A time column that does not advance by the scenario's control period (non-monotonic,
+    /// a gap, another rate, or a first row that is not one period after the start).
+    #[error("{file}: column `time_s`, row {row}: {reason}")]
+    Time { file: String, row: usize, reason: String },
 }
 
 impl ArgumentError {

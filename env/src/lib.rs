@@ -27,6 +27,7 @@ pub mod envs;
 pub mod error;
 pub mod evaluate;
 pub mod experiments;
+pub mod fit;
 pub mod output;
 pub mod paper_models;
 pub mod params;

@@ -1,0 +1,287 @@
+//! Box-constrained Levenberg–Marquardt on a residual function, with a central finite-difference
+//! Jacobian whose 2p perturbed evaluations run in parallel (rayon), and the covariance
+//! σ²(JᵀJ)⁻¹ at the solution.
+//!
+//! Written here rather than taken from a crate: the maintained Rust LM (`levenberg-marquardt`)
+//! has no bounds and needs the Jacobian from the caller anyway, and the bounded solvers
+//! (`argmin`'s) are not Gauss–Newton. The box is handled by projection: each trial step is
+//! clipped to the box, and a parameter on a bound whose gradient points out of the box is held
+//! there for the step (the projected LM of Kanzow, Yamashita & Fukushima 2004, without their
+//! line search). The damping is Marquardt's, λ·diag(JᵀJ), so the step does not depend on the
+//! parameters' units. A robust loss is handled by iteratively reweighted least squares.
+
+use super::Loss;
+use crate::error::Result;
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use rayon::prelude::*;
+
+/// Condition number of the scaled JᵀJ above which it counts as near-singular.
+pub const SINGULAR_CONDITION: f64 = 1e8;
+
+/// The loss of residuals: ½ Σ ρ(r).
+pub fn cost(r: &[f64], loss: Loss) -> f64 {
+    match loss {
+        Loss::Linear => 0.5 * r.iter().map(|x| x * x).sum::<f64>(),
+        Loss::Huber(c) => r.iter().map(|x| if x.abs() <= c { 0.5 * x * x } else { c * x.abs() - 0.5 * c * c }).sum(),
+    }
+}
+
+/// IRLS weight of a residual (1 for least squares).
+fn irls(x: f64, loss: Loss) -> f64 {
+    match loss {
+        Loss::Linear => 1.0,
+        Loss::Huber(c) => {
+            if x.abs() <= c {
+                1.0
+            } else {
+                c / x.abs()
+            }
+        }
+    }
+}
+
+/// A solution.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The parameters.
+    pub x: Vec<f64>,
+    /// Residuals there.
+    pub r: Vec<f64>,
+    /// Cost there.
+    pub cost: f64,
+    /// Iterations (Jacobians) taken.
+    pub iterations: usize,
+}
+
+/// The residual function.
+pub type Residuals<'a> = dyn Fn(&[f64]) -> Result<Vec<f64>> + Sync + 'a;
+
+/// Central differences at `x` (one-sided at a bound), the 2p evaluations in parallel; column
+/// `i` is ∂r/∂xᵢ.
+pub fn jacobian(f: &Residuals, x: &[f64], r: &[f64], lo: &[f64], hi: &[f64], h: &[f64]) -> Result<DMatrix<f64>> {
+    let p = x.len();
+    let points: Vec<(usize, f64, f64)> = (0..p)
+        .map(|i| {
+            let up = (x[i] + h[i]).min(hi[i]);
+            let down = (x[i] - h[i]).max(lo[i]);
+            (i, up, down)
+        })
+        .collect();
+    let evals: Vec<(Vec<f64>, Vec<f64>)> = points
+        .par_iter()
+        .map(|&(i, up, down)| {
+            let at = |v: f64| -> Result<Vec<f64>> {
+                if v == x[i] {
+                    return Ok(r.to_vec());
+                }
+                let mut y = x.to_vec();
+                y[i] = v;
+                f(&y)
+            };
+            let (a, b) = rayon::join(|| at(up), || at(down));
+            Ok((a?, b?))
+        })
+        .collect::<Result<_>>()?;
+    let n = r.len();
+    let mut j = DMatrix::zeros(n, p);
+    for (i, ((a, b), &(_, up, down))) in evals.iter().zip(&points).enumerate() {
+        let d = up - down;
+        if d > 0.0 {
+            for k in 0..n {
+                j[(k, i)] = (a[k] - b[k]) / d;
+            }
+        }
+    }
+    Ok(j)
+}
+
+/// Minimises `cost(f(x))` over the box from `x0`.
+pub fn solve(
+    f: &Residuals,
+    x0: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    steps: &dyn Fn(&[f64]) -> Vec<f64>,
+    loss: Loss,
+    max_iterations: usize,
+) -> Result<Solution> {
+    let p = x0.len();
+    let mut x: Vec<f64> = x0.iter().zip(lo.iter().zip(hi)).map(|(v, (l, h))| v.clamp(*l, *h)).collect();
+    let mut r = f(&x)?;
+    let mut c = cost(&r, loss);
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    while iterations < max_iterations {
+        iterations += 1;
+        let h = steps(&x);
+        let jac = jacobian(f, &x, &r, lo, hi, &h)?;
+        let w: Vec<f64> = r.iter().map(|&v| irls(v, loss).sqrt()).collect();
+        let jw = DMatrix::from_fn(r.len(), p, |k, i| w[k] * jac[(k, i)]);
+        let rw = DVector::from_iterator(r.len(), r.iter().zip(&w).map(|(v, w)| v * w));
+        let a = jw.transpose() * &jw;
+        let g = jw.transpose() * rw;
+        let dmax = (0..p).map(|i| a[(i, i)]).fold(0.0, f64::max);
+        if dmax == 0.0 {
+            break;
+        }
+        // Held: on a bound with the descent direction (−g) pointing out of the box.
+        let held: Vec<bool> = (0..p).map(|i| (x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0)).collect();
+        let mut accepted = false;
+        let mut converged = false;
+        while lambda < 1e10 {
+            let mut m = a.clone();
+            let mut rhs = -g.clone();
+            for i in 0..p {
+                m[(i, i)] += lambda * a[(i, i)].max(1e-12 * dmax);
+                if held[i] {
+                    for k in 0..p {
+                        m[(i, k)] = 0.0;
+                        m[(k, i)] = 0.0;
+                    }
+                    m[(i, i)] = 1.0;
+                    rhs[i] = 0.0;
+                }
+            }
+            let Some(delta) = m.cholesky().map(|ch| ch.solve(&rhs)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let trial: Vec<f64> = (0..p).map(|i| (x[i] + delta[i]).clamp(lo[i], hi[i])).collect();
+            let moved = (0..p).map(|i| (trial[i] - x[i]).abs() / h[i].max(f64::MIN_POSITIVE)).fold(0.0, f64::max);
+            if moved < 1e-4 {
+                converged = true;
+                break;
+            }
+            // A candidate the twin refuses (a cross-field contradiction, a divergence) is a
+            // rejected step, not the end of the fit.
+            let tr = f(&trial).ok().filter(|v| v.iter().all(|z| z.is_finite()));
+            let tc = tr.as_ref().map_or(f64::INFINITY, |v| cost(v, loss));
+            if tc < c {
+                let gain = (c - tc) / c.max(f64::MIN_POSITIVE);
+                x = trial;
+                r = tr.expect("finite cost");
+                c = tc;
+                lambda = (lambda / 3.0).max(1e-9);
+                accepted = true;
+                converged = gain < 1e-10 || moved < 1e-2;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !accepted || converged {
+            break;
+        }
+    }
+    Ok(Solution { x, r, cost: c, iterations })
+}
+
+/// The covariance and what it says about identifiability.
+#[derive(Debug, Clone)]
+pub struct Covariance {
+    /// σ² (JᵀJ)⁻¹.
+    pub cov: Vec<Vec<f64>>,
+    /// Correlations (NaN for a flat parameter).
+    pub corr: Vec<Vec<f64>>,
+    /// σ² = SSR / (N − p).
+    pub sigma2: f64,
+    /// Condition number of D JᵀJ D, D = diag(JᵀJ)^(−½), over the parameters that are not flat.
+    pub condition: f64,
+    /// Parameters whose residuals do not change at all.
+    pub flat: Vec<bool>,
+    /// The parameters with the largest components in the weakest direction.
+    pub weakest: Vec<usize>,
+}
+
+/// σ²(JᵀJ)⁻¹ with σ² = SSR / (N − p), computed on the scaled JᵀJ (an eigen-decomposition with
+/// eigenvalues floored at 10⁻¹⁴ of the largest, so a near-singular direction gets a huge but
+/// finite variance and a warning instead of an error).
+pub fn covariance(r: &[f64], j: &DMatrix<f64>, p: usize) -> Covariance {
+    let n = r.len();
+    let ssr: f64 = r.iter().map(|x| x * x).sum();
+    let sigma2 = ssr / (n.saturating_sub(p)).max(1) as f64;
+    let a = j.transpose() * j;
+    let dmax = (0..p).map(|i| a[(i, i)]).fold(0.0, f64::max);
+    let flat: Vec<bool> = (0..p).map(|i| a[(i, i)].is_nan() || a[(i, i)] <= 1e-20 * dmax.max(f64::MIN_POSITIVE)).collect();
+    let d: Vec<f64> = (0..p).map(|i| if flat[i] { 0.0 } else { 1.0 / a[(i, i)].sqrt() }).collect();
+    let keep: Vec<usize> = (0..p).filter(|&i| !flat[i]).collect();
+    let q = keep.len();
+    let mut cov = vec![vec![f64::NAN; p]; p];
+    let mut corr = vec![vec![f64::NAN; p]; p];
+    let mut condition = f64::INFINITY;
+    let mut weakest = Vec::new();
+    if q > 0 {
+        let s = DMatrix::from_fn(q, q, |u, v| d[keep[u]] * a[(keep[u], keep[v])] * d[keep[v]]);
+        let eig = SymmetricEigen::new(s);
+        let emax = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
+        let emin = eig.eigenvalues.iter().cloned().fold(f64::INFINITY, f64::min);
+        condition = emax / emin.max(f64::MIN_POSITIVE);
+        let kmin = (0..q).min_by(|&u, &v| eig.eigenvalues[u].total_cmp(&eig.eigenvalues[v])).unwrap_or(0);
+        let vmin = eig.eigenvectors.column(kmin);
+        let big = vmin.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        weakest = (0..q).filter(|&u| vmin[u].abs() >= 0.3 * big).map(|u| keep[u]).collect();
+        let floor = 1e-14 * emax;
+        let inv = DMatrix::from_fn(q, q, |u, v| {
+            (0..q).map(|k| eig.eigenvectors[(u, k)] * eig.eigenvectors[(v, k)] / eig.eigenvalues[k].max(floor)).sum::<f64>()
+        });
+        for u in 0..q {
+            for v in 0..q {
+                let (i, k) = (keep[u], keep[v]);
+                cov[i][k] = sigma2 * d[i] * inv[(u, v)] * d[k];
+            }
+        }
+        for u in 0..q {
+            for v in 0..q {
+                let (i, k) = (keep[u], keep[v]);
+                corr[i][k] = cov[i][k] / (cov[i][i] * cov[k][k]).sqrt();
+            }
+        }
+    }
+    for i in 0..p {
+        if flat[i] {
+            cov[i][i] = f64::INFINITY;
+        }
+    }
+    Covariance { cov, corr, sigma2, condition, flat, weakest }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An exponential decay y = a e^{−b t} + noise: LM recovers (a, b) within the CI, and the
+    /// box holds a parameter pushed against it.
+    #[test]
+    fn recovers_an_exponential_and_respects_the_box() {
+        let t: Vec<f64> = (0..50).map(|k| k as f64 * 0.1).collect();
+        let noise: Vec<f64> = (0..50).map(|k| 0.01 * ((k * 7919 % 13) as f64 - 6.0) / 6.0).collect();
+        let y: Vec<f64> = t.iter().zip(&noise).map(|(t, e)| 2.0 * (-0.7 * t).exp() + e).collect();
+        let f = |x: &[f64]| -> Result<Vec<f64>> { Ok(t.iter().zip(&y).map(|(t, y)| x[0] * (-x[1] * t).exp() - y).collect()) };
+        let steps = |x: &[f64]| x.iter().map(|v| 1e-6 * v.abs().max(1.0)).collect::<Vec<_>>();
+        let s = solve(&f, &[1.0, 2.0], &[0.0, 0.0], &[10.0, 10.0], &steps, Loss::Linear, 50).unwrap();
+        assert!((s.x[0] - 2.0).abs() < 0.02 && (s.x[1] - 0.7).abs() < 0.02, "{:?}", s.x);
+        let j = jacobian(&f, &s.x, &s.r, &[0.0, 0.0], &[10.0, 10.0], &steps(&s.x)).unwrap();
+        let c = covariance(&s.r, &j, 2);
+        for (k, truth) in [2.0, 0.7].iter().enumerate() {
+            assert!((s.x[k] - truth).abs() < 3.0 * c.cov[k][k].sqrt(), "param {k}: {} ± {}", s.x[k], c.cov[k][k].sqrt());
+        }
+        // The box: a ≤ 1.5 holds a on its bound.
+        let s = solve(&f, &[1.0, 2.0], &[0.0, 0.0], &[1.5, 10.0], &steps, Loss::Linear, 50).unwrap();
+        assert_eq!(s.x[0], 1.5);
+        // Huber: one gross outlier barely moves the fit.
+        let mut y2 = y.clone();
+        y2[10] += 5.0;
+        let g = |x: &[f64]| -> Result<Vec<f64>> { Ok(t.iter().zip(&y2).map(|(t, y)| (x[0] * (-x[1] * t).exp() - y) / 0.01).collect()) };
+        let lin = solve(&g, &[1.0, 2.0], &[0.0, 0.0], &[10.0, 10.0], &steps, Loss::Linear, 50).unwrap();
+        let hub = solve(&g, &[1.0, 2.0], &[0.0, 0.0], &[10.0, 10.0], &steps, Loss::Huber(1.345), 100).unwrap();
+        assert!((hub.x[1] - 0.7).abs() < (lin.x[1] - 0.7).abs(), "huber {:?} vs linear {:?}", hub.x, lin.x);
+    }
+
+    #[test]
+    fn a_flat_parameter_is_reported_flat() {
+        let f = |x: &[f64]| -> Result<Vec<f64>> { Ok((0..10).map(|k| x[0] - k as f64).collect()) };
+        let j = jacobian(&f, &[1.0, 1.0], &f(&[1.0, 1.0]).unwrap(), &[0.0, 0.0], &[5.0, 5.0], &[1e-3, 1e-3]).unwrap();
+        let c = covariance(&f(&[1.0, 1.0]).unwrap(), &j, 2);
+        assert_eq!(c.flat, vec![false, true]);
+        assert!(c.cov[1][1].is_infinite());
+    }
+}

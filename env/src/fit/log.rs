@@ -1,0 +1,300 @@
+//! Logs to fit against: the columns of the traces `softpneu run` writes (`time_s`, the commanded
+//! inputs, the measured signals), read from CSV or taken from a [`Trace`], checked against the
+//! model they are to be replayed through.
+
+use crate::error::{LogError, Result};
+use crate::physics::pneumatics::controller::ActionMode;
+use crate::protocol::Trace;
+use crate::sim::Model;
+use std::path::Path;
+
+/// Largest log file read (bytes): a log is a table of numbers, not a stream.
+pub const MAX_LOG_BYTES: u64 = 1 << 30;
+
+/// A measured signal that a log can carry and the replay can compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Signal {
+    /// Chamber `i`'s pressure sensor, gauge kPa (column `pressure_meas_<i>_kpa`).
+    Pressure(usize),
+    /// The IMU's u = α cos β, deg (from columns `imu_alpha_deg` and `imu_beta_deg`).
+    ImuU,
+    /// The IMU's v = α sin β, deg (from the same two columns).
+    ImuV,
+    /// The wire sensor's length, m (column `wire_length_m`).
+    Wire,
+}
+
+impl Signal {
+    /// The signal's name in results (and in `weights`).
+    pub fn name(&self) -> String {
+        match self {
+            Signal::Pressure(i) => format!("pressure_meas_{i}_kpa"),
+            Signal::ImuU => "imu_u_deg".into(),
+            Signal::ImuV => "imu_v_deg".into(),
+            Signal::Wire => "wire_length_m".into(),
+        }
+    }
+
+    /// The signal's unit.
+    pub fn unit(&self) -> &'static str {
+        match self {
+            Signal::Pressure(_) => "kPa",
+            Signal::ImuU | Signal::ImuV => "deg",
+            Signal::Wire => "m",
+        }
+    }
+
+    /// The signal's value in a model's output (the replay's reading).
+    pub fn of(&self, out: &crate::sim::StepOutput) -> f64 {
+        match self {
+            Signal::Pressure(i) => out.pressure_meas_kpa[*i],
+            Signal::ImuU => out.arm.map_or(f64::NAN, |a| a.imu_alpha_rad.to_degrees() * a.imu_beta_rad.cos()),
+            Signal::ImuV => out.arm.map_or(f64::NAN, |a| a.imu_alpha_rad.to_degrees() * a.imu_beta_rad.sin()),
+            Signal::Wire => out.arm.map_or(f64::NAN, |a| a.wire_length_m),
+        }
+    }
+
+    /// The scenario's noise standard deviation of this signal, in its unit (the default
+    /// weight is its inverse), and the field that sets it.
+    pub fn noise(&self, model: &Model) -> (f64, &'static str) {
+        let p = &model.scenario.params;
+        match self {
+            Signal::Pressure(_) => (p.pressure_sensor.noise_std_kpa, "pressure_sensor.noise_std_kpa"),
+            Signal::ImuU | Signal::ImuV => (p.imu.noise_std_deg, "imu.noise_std_deg"),
+            Signal::Wire => (p.wire_sensor.noise_std_mm * 1e-3, "wire_sensor.noise_std_mm"),
+        }
+    }
+}
+
+/// The columns a model's log has for its commanded inputs, in action order (the names
+/// `softpneu run` writes: `pressure_setpoint_<i>_kpa` or the valve duties).
+pub fn input_columns(model: &Model) -> Vec<String> {
+    model
+        .action_space()
+        .into_iter()
+        .map(|(name, _, _, unit)| if unit.is_empty() { name } else { format!("{name}_{}", unit.to_lowercase()) })
+        .collect()
+}
+
+/// One experiment's log, checked against a model: the commanded input of every control period
+/// and the measured signals after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Log {
+    /// Where it came from (a path, or a label for an in-memory trace).
+    pub file: String,
+    /// `time_s` of each row: the end of control period `k + 1` (row 1 is one period after the start).
+    pub time_s: Vec<f64>,
+    /// The commanded input of each row (applied during the period that ends at its time).
+    pub inputs: Vec<Vec<f64>>,
+    /// The measured signals, each with its values per row.
+    pub signals: Vec<(Signal, Vec<f64>)>,
+    /// The action interface of the inputs.
+    pub mode: ActionMode,
+}
+
+/// A table of named columns (a CSV file's or a trace's) before it is checked.
+struct Table<'a> {
+    file: &'a str,
+    columns: &'a [String],
+    rows: &'a [Vec<f64>],
+}
+
+impl Table<'_> {
+    fn missing(&self, column: &str, reason: &str) -> LogError {
+        LogError::MissingColumn { file: self.file.into(), column: column.into(), reason: reason.into(), found: self.columns.join(", ") }
+    }
+
+    fn index(&self, column: &str, reason: &str) -> std::result::Result<usize, LogError> {
+        self.columns.iter().position(|c| c == column).ok_or_else(|| self.missing(column, reason))
+    }
+
+    /// The column's values, every one finite.
+    fn column(&self, column: &str, reason: &str) -> std::result::Result<Vec<f64>, LogError> {
+        let k = self.index(column, reason)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(r, row)| {
+                let x = row[k];
+                if x.is_finite() {
+                    Ok(x)
+                } else {
+                    Err(LogError::BadValue {
+                        file: self.file.into(),
+                        column: column.into(),
+                        row: r + 1,
+                        reason: format!("{x} is not a finite number"),
+                    })
+                }
+            })
+            .collect()
+    }
+}
+
+impl Log {
+    /// A log from a trace in memory (`protocol::run`'s), labelled `file` in errors.
+    pub fn from_trace(file: &str, trace: &Trace, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
+        Self::check(Table { file, columns: &trace.columns, rows: &trace.rows }, model, wanted)
+    }
+
+    /// Reads a CSV log (a header of column names, then one row of numbers per control period;
+    /// `NaN` cells are allowed in columns the replay does not use).
+    pub fn read_csv(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
+        let file = path.display().to_string();
+        let read = |reason: String| LogError::Read { file: file.clone(), reason };
+        let meta = std::fs::metadata(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+        if !meta.is_file() {
+            return Err(read("not a regular file (a log is a CSV file)".into()).into());
+        }
+        if meta.len() > MAX_LOG_BYTES {
+            return Err(read(format!("{} bytes exceeds the limit of {MAX_LOG_BYTES} bytes", meta.len())).into());
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+        let mut lines = text.lines();
+        let header = lines.next().filter(|h| !h.trim().is_empty()).ok_or_else(|| read("empty file: no header row".into()))?;
+        let columns: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
+        let mut rows = Vec::new();
+        for (r, line) in lines.enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let cells: Vec<&str> = line.split(',').collect();
+            if cells.len() != columns.len() {
+                return Err(LogError::BadValue {
+                    file: file.clone(),
+                    column: columns.last().cloned().unwrap_or_default(),
+                    row: r + 1,
+                    reason: format!("{} cells, the header has {} columns", cells.len(), columns.len()),
+                }
+                .into());
+            }
+            let mut row = Vec::with_capacity(cells.len());
+            for (c, cell) in cells.iter().enumerate() {
+                let cell = cell.trim();
+                let x = cell.parse::<f64>().map_err(|_| LogError::BadValue {
+                    file: file.clone(),
+                    column: columns[c].clone(),
+                    row: r + 1,
+                    reason: format!("\"{cell}\" is not a number"),
+                })?;
+                row.push(x);
+            }
+            rows.push(row);
+        }
+        Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
+    }
+
+    fn check(t: Table, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
+        let file = t.file.to_string();
+        if t.rows.is_empty() {
+            return Err(LogError::Read { file, reason: "no data rows".into() }.into());
+        }
+        let dt = model.control_period_s();
+        let time_s = t.column("time_s", "the time of each row")?;
+        let tol = 2e-6 + 1e-6 * dt;
+        for (r, &x) in time_s.iter().enumerate() {
+            let (prev, expected) = if r == 0 { (0.0, dt) } else { (time_s[r - 1], time_s[r - 1] + dt) };
+            if (x - expected).abs() > tol {
+                let reason = if r == 0 {
+                    format!("first time {x} s is not one control period ({dt} s, `sim.control_period_s`) after the start: the replay starts from rest at t = 0")
+                } else if x <= prev {
+                    format!("time {x} s does not increase (previous row {prev} s)")
+                } else {
+                    format!("step {} s from the previous row is not the control period {dt} s (`sim.control_period_s`)", x - prev)
+                };
+                return Err(LogError::Time { file, row: r + 1, reason }.into());
+            }
+        }
+        let names = input_columns(model);
+        let mut cols = Vec::with_capacity(names.len());
+        for name in &names {
+            cols.push(t.column(name, "a commanded input of the model's action space")?);
+        }
+        let inputs: Vec<Vec<f64>> = (0..t.rows.len()).map(|r| cols.iter().map(|c| c[r]).collect()).collect();
+        for (r, input) in inputs.iter().enumerate() {
+            let action = match model.action_mode() {
+                ActionMode::Pressure => crate::sim::Action::Pressure(input),
+                ActionMode::Valve => crate::sim::Action::Valve(input),
+            };
+            if let Err(e) = model.validate_action(&action) {
+                let column = match &e {
+                    crate::Error::Action(crate::error::ActionError::OutOfRange { index, .. }) => names[*index].clone(),
+                    _ => names[0].clone(),
+                };
+                return Err(LogError::BadValue { file, column, row: r + 1, reason: e.to_string() }.into());
+            }
+        }
+        let mut available: Vec<Signal> = (0..model.chambers()).map(Signal::Pressure).collect();
+        if model.plant.arm().is_some() {
+            available.extend([Signal::ImuU, Signal::ImuV, Signal::Wire]);
+        }
+        let source = |s: &Signal| -> Vec<&'static str> {
+            match s {
+                Signal::Pressure(_) => vec![],
+                Signal::ImuU | Signal::ImuV => vec!["imu_alpha_deg", "imu_beta_deg"],
+                Signal::Wire => vec!["wire_length_m"],
+            }
+        };
+        let chosen: Vec<Signal> = match wanted {
+            Some(names) => {
+                let mut v = Vec::new();
+                for n in names {
+                    let s = available.iter().find(|s| s.name() == *n).ok_or_else(|| crate::error::ArgumentError::UnknownChoice {
+                        function: "fit".into(),
+                        argument: "signals".into(),
+                        value: n.clone(),
+                        allowed: available.iter().map(Signal::name).collect::<Vec<_>>().join(", "),
+                    })?;
+                    v.push(*s);
+                }
+                v
+            }
+            None => available
+                .iter()
+                .filter(|s| match s {
+                    Signal::Pressure(_) => t.columns.contains(&s.name()),
+                    _ => source(s).iter().all(|c| t.columns.iter().any(|x| x == c)),
+                })
+                .copied()
+                .collect(),
+        };
+        if chosen.is_empty() {
+            return Err(t
+                .missing(
+                    &available.first().map(Signal::name).unwrap_or_default(),
+                    &format!(
+                        "no measured signal: a log needs one of {}",
+                        available.iter().map(Signal::name).collect::<Vec<_>>().join(", ")
+                    ),
+                )
+                .into());
+        }
+        let mut signals = Vec::with_capacity(chosen.len());
+        for s in chosen {
+            let values = match s {
+                Signal::Pressure(_) => t.column(&s.name(), "a measured pressure")?,
+                Signal::Wire => t.column("wire_length_m", "the wire sensor's reading")?,
+                Signal::ImuU | Signal::ImuV => {
+                    let a = t.column("imu_alpha_deg", "the IMU's bending angle")?;
+                    let b = t.column("imu_beta_deg", "the IMU's bending direction")?;
+                    a.iter()
+                        .zip(&b)
+                        .map(|(a, b)| if s == Signal::ImuU { a * b.to_radians().cos() } else { a * b.to_radians().sin() })
+                        .collect()
+                }
+            };
+            signals.push((s, values));
+        }
+        Ok(Self { file, time_s, inputs, signals, mode: model.action_mode() })
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    /// Whether the log has no rows (never, once checked).
+    pub fn is_empty(&self) -> bool {
+        self.time_s.is_empty()
+    }
+}

@@ -1,0 +1,779 @@
+//! Layer 9, system identification: fit a scenario's parameters to recorded logs (a rig's, or a
+//! twin's) by replaying each log's commanded inputs through the twin and minimising the
+//! weighted residuals of the measured signals (docs/fitting.md).
+//!
+//! - [`log`]: the logs (the column convention of `softpneu run`'s traces), checked against the
+//!   model: a missing column, a NaN, a time that does not advance by the control period is a
+//!   [`LogError`](crate::error::LogError) naming file, column and row.
+//! - [`lm`]: box-constrained Levenberg–Marquardt with a central finite-difference Jacobian whose
+//!   perturbed rollouts run in parallel (rayon), an optional Huber loss, and the covariance.
+//! - [`fit`]: the whole procedure — several starts, confidence intervals, correlations,
+//!   residual RMS per signal before and after, warnings for what the logs cannot identify.
+//!
+//! The replay runs the scenario with every candidate value as a dotted override
+//! ([`crate::scenario::parse_override`]) and every sensor's noise set to zero, so the residuals
+//! are a deterministic function of the parameters; delays, biases and quantisation are kept
+//! (and delays and biases can be fitted like any other field).
+
+pub mod lm;
+pub mod log;
+
+pub use log::{input_columns, Log, Signal};
+
+use crate::error::{ArgumentError, Result};
+use crate::params::TomlField;
+use crate::scenario::{parse_override, Scenario};
+use crate::sim::{step, Action, Model};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The noise fields the replay sets to zero (the replay is the noise-free twin).
+pub const NOISE_FIELDS: &[&str] = &[
+    "pressure_sensor.noise_std_kpa",
+    "imu.noise_std_deg",
+    "wire_sensor.noise_std_mm",
+    "force_sensor.noise_std_n",
+    "cable_sensor.noise_std_mm",
+];
+
+/// The robust loss on the weighted residuals (in units of each signal's noise level).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Loss {
+    /// Ordinary least squares: ½ Σ r².
+    Linear,
+    /// Huber with threshold `c` (default [`HUBER_C`]): quadratic within ±c, linear beyond, so a
+    /// few outliers (a glitching sensor, a bump on the rig) do not dominate the fit.
+    Huber(f64),
+}
+
+/// The default Huber threshold, in noise standard deviations (95 % efficiency on Gaussian noise).
+pub const HUBER_C: f64 = 1.345;
+
+impl Loss {
+    /// A loss by name: `linear` or `huber`.
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "linear" => Ok(Loss::Linear),
+            "huber" => Ok(Loss::Huber(HUBER_C)),
+            _ => Err(ArgumentError::UnknownChoice {
+                function: "fit".into(),
+                argument: "loss".into(),
+                value: name.into(),
+                allowed: "linear, huber".into(),
+            }
+            .into()),
+        }
+    }
+
+    /// The loss's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Loss::Linear => "linear",
+            Loss::Huber(_) => "huber",
+        }
+    }
+}
+
+/// A parameter to fit: a dotted real-valued field and its box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSpec {
+    /// The dotted field, e.g. `valve.conductance_lpm_bar` (see `softpneu params`).
+    pub field: String,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl ParamSpec {
+    /// Parses `FIELD` or `FIELD=LO..HI`; without a box, the field's documented range.
+    pub fn parse(s: &str) -> Result<Self> {
+        let (field, bounds) = match s.split_once('=') {
+            Some((f, b)) => (f.trim(), Some(b.trim())),
+            None => (s.trim(), None),
+        };
+        let row = Scenario::reference().into_iter().find(|r| r.path == field).ok_or_else(|| ArgumentError::UnknownChoice {
+            function: "fit".into(),
+            argument: "param".into(),
+            value: field.into(),
+            allowed: "a dotted field of `softpneu params`".into(),
+        })?;
+        let is_real = row.default.contains(['.', 'e', 'E']) && row.default.parse::<f64>().is_ok();
+        if !is_real || row.range.is_empty() {
+            return Err(ArgumentError::invalid(
+                "fit",
+                "param",
+                format!("`{field}` (default {}) is not a real-valued field with a range", row.default),
+            )
+            .into());
+        }
+        if NOISE_FIELDS.contains(&field) {
+            return Err(ArgumentError::invalid(
+                "fit",
+                "param",
+                format!("`{field}`: a noise level is not fitted (the replay is noise-free; it sets the default weight)"),
+            )
+            .into());
+        }
+        let documented = parse_range(&row.range)
+            .ok_or_else(|| ArgumentError::invalid("fit", "param", format!("`{field}`: unreadable documented range `{}`", row.range)))?;
+        let (lo, hi) = match bounds {
+            None => documented,
+            Some(b) => {
+                let bad = || ArgumentError::invalid("fit", "param", format!("`{s}`: the box is not of the form LO..HI"));
+                let (a, c) = b.split_once("..").ok_or_else(bad)?;
+                let lo: f64 = a.trim().parse().map_err(|_| bad())?;
+                let hi: f64 = c.trim().parse().map_err(|_| bad())?;
+                for x in [lo, hi] {
+                    if !(x >= documented.0 && x <= documented.1) {
+                        return Err(ArgumentError::out_of_range(
+                            "fit",
+                            &format!("param {field} bound"),
+                            x,
+                            documented.0,
+                            documented.1,
+                            &row.unit,
+                        )
+                        .into());
+                    }
+                }
+                if lo >= hi {
+                    return Err(
+                        ArgumentError::invalid("fit", "param", format!("`{s}`: lower bound {lo} is not below upper bound {hi}")).into()
+                    );
+                }
+                (lo, hi)
+            }
+        };
+        Ok(Self { field: field.into(), lo, hi })
+    }
+}
+
+/// `"0 … 1"` → (0, 1).
+fn parse_range(s: &str) -> Option<(f64, f64)> {
+    let (a, b) = s.split_once('…')?;
+    Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
+}
+
+/// Options of [`fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitOptions {
+    /// Number of starts: the first at the scenario's values, the others drawn uniformly in the
+    /// box (log-uniformly where the box spans two decades or more of positive values) from `seed`.
+    pub starts: usize,
+    /// Seed of the starts' draws and of the replay's reset.
+    pub seed: u64,
+    /// The loss.
+    pub loss: Loss,
+    /// Per-signal weights by name (`pressure_meas_0_kpa`, `imu_u_deg`, …), replacing the default
+    /// 1 / the sensor's noise standard deviation.
+    pub weights: Vec<(String, f64)>,
+    /// Only these signals (names as in `weights`); `None`: every signal the logs have.
+    pub signals: Option<Vec<String>>,
+    /// Iterations per start at most.
+    pub max_iterations: usize,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self { starts: 1, seed: 0, loss: Loss::Linear, weights: Vec::new(), signals: None, max_iterations: 30 }
+    }
+}
+
+/// A fitted parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedParam {
+    /// The dotted field.
+    pub field: String,
+    /// The fitted value.
+    pub value: f64,
+    /// The scenario's value (the first start).
+    pub initial: f64,
+    /// The box.
+    pub lo: f64,
+    /// The box.
+    pub hi: f64,
+    /// Standard error, √(σ²(JᵀJ)⁻¹)ᵢᵢ.
+    pub std: f64,
+    /// 95 % confidence interval, value ± 1.96 std (a delay's widened by one sample period
+    /// below; a flat parameter's is its box).
+    pub ci95: [f64; 2],
+}
+
+/// Residual RMS of one signal over all logs, in its unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignalFit {
+    /// The signal's name.
+    pub name: String,
+    /// Its unit.
+    pub unit: String,
+    /// The weight its residuals had (1 / unit).
+    pub weight: f64,
+    /// RMS of simulated − measured at the scenario's values.
+    pub rms_before: f64,
+    /// RMS at the fitted values.
+    pub rms_after: f64,
+}
+
+/// One log's measured and simulated signals before and after (for the overlays).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Overlay {
+    /// The log's file.
+    pub file: String,
+    /// Its times.
+    pub time_s: Vec<f64>,
+    /// Per signal: measured and simulated.
+    pub signals: Vec<OverlaySignal>,
+}
+
+/// One signal of an [`Overlay`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct OverlaySignal {
+    /// The signal's name.
+    pub name: String,
+    /// Its unit.
+    pub unit: String,
+    /// The log's values.
+    pub measured: Vec<f64>,
+    /// The twin's at the scenario's values.
+    pub before: Vec<f64>,
+    /// The twin's at the fitted values.
+    pub after: Vec<f64>,
+}
+
+/// What one start reached.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartResult {
+    /// The start's values.
+    pub from: Vec<f64>,
+    /// Where it ended.
+    pub to: Vec<f64>,
+    /// Its final cost.
+    pub cost: f64,
+    /// LM iterations.
+    pub iterations: usize,
+}
+
+/// The result of [`fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitResult {
+    /// The fitted parameters, in the order asked.
+    pub params: Vec<FittedParam>,
+    /// Correlation matrix of the estimates (NaN where a parameter is not identified).
+    pub correlation: Vec<Vec<f64>>,
+    /// Residual RMS per signal.
+    pub signals: Vec<SignalFit>,
+    /// The loss.
+    pub loss: Loss,
+    /// Cost at the scenario's values and at the fit.
+    pub cost_before: f64,
+    /// Cost at the fit.
+    pub cost_after: f64,
+    /// σ² = SSR / (N − p) of the weighted residuals at the fit (1 if the weights are the true noise).
+    pub sigma2: f64,
+    /// Condition number of the scaled JᵀJ (over the parameters that are not flat).
+    pub condition: f64,
+    /// Number of residuals N.
+    pub residuals: usize,
+    /// Rollouts of the twin (one per log and parameter vector).
+    pub rollouts: u64,
+    /// Every start's outcome.
+    pub starts: Vec<StartResult>,
+    /// Parameters the logs cannot identify, and why.
+    pub warnings: Vec<String>,
+    /// The logs' signals, measured and simulated before and after.
+    pub overlays: Vec<Overlay>,
+}
+
+/// The replay of a set of logs through a scenario with candidate parameter values.
+pub struct Problem<'a> {
+    base: String,
+    label: String,
+    extra: Vec<(String, toml::Value)>,
+    params: &'a [ParamSpec],
+    logs: &'a [Log],
+    weights: Vec<Vec<f64>>,
+    seed: u64,
+    rollouts: AtomicU64,
+}
+
+impl<'a> Problem<'a> {
+    /// The twin with `values` for the parameters (noise off), as a model.
+    pub fn model(&self, values: &[f64]) -> Result<Model> {
+        let mut ov = self.extra.clone();
+        for f in NOISE_FIELDS {
+            ov.push(parse_override(&format!("{f}=0.0"))?);
+        }
+        for (p, v) in self.params.iter().zip(values) {
+            ov.push(parse_override(&format!("{}={v:?}", p.field))?);
+        }
+        Model::new(Scenario::from_toml_str(&self.base, &self.label, Path::new("."), &ov)?)
+    }
+
+    /// The simulated signals of every log at `values`.
+    pub fn simulate(&self, values: &[f64]) -> Result<Vec<Vec<Vec<f64>>>> {
+        let model = self.model(values)?;
+        self.rollouts.fetch_add(self.logs.len() as u64, Ordering::Relaxed);
+        self.logs.par_iter().map(|log| replay(&model, log, self.seed)).collect()
+    }
+
+    /// The weighted residual vector at `values` (every log, signal and row, in that order).
+    pub fn residuals(&self, values: &[f64]) -> Result<Vec<f64>> {
+        let sim = self.simulate(values)?;
+        let mut r = Vec::new();
+        for ((log, s), w) in self.logs.iter().zip(&sim).zip(&self.weights) {
+            for (((_, meas), simulated), w) in log.signals.iter().zip(s).zip(w) {
+                r.extend(meas.iter().zip(simulated).map(|(m, x)| w * (x - m)));
+            }
+        }
+        Ok(r)
+    }
+}
+
+/// Replays one log's inputs through `model` from a reset with `seed`: each signal per row.
+pub fn replay(model: &Model, log: &Log, seed: u64) -> Result<Vec<Vec<f64>>> {
+    let mut state = model.reset(seed, 0)?;
+    let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
+    for input in &log.inputs {
+        let action = match log.mode {
+            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
+            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
+        };
+        let o = step(model, &mut state, &action)?;
+        for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
+            v.push(s.of(&o));
+        }
+    }
+    Ok(out)
+}
+
+/// The sample rate of the sensor a `*.delay_s` field delays (`<table>.rate_hz`), if it is one.
+fn delay_rate(p: &ParamSpec, scenario: &Scenario) -> Option<f64> {
+    let table = p.field.strip_suffix(".delay_s")?;
+    let mut params = scenario.params.clone();
+    params.f64_at(&[table, "rate_hz"]).map(|r| *r)
+}
+
+/// The finite-difference step of a parameter at `x`: 5 % of its magnitude and at least 2 % of
+/// its box (the twin's residuals are not smooth at small scales: quantised readings, valve
+/// pulses that start a substep earlier or later), and for a sensor delay at least one sample
+/// period of that sensor (the reading is a staircase in the delay); at most a tenth of the box.
+fn fd_step(p: &ParamSpec, x: f64, rate: Option<f64>) -> f64 {
+    let width = p.hi - p.lo;
+    let mut h = (5e-2 * x.abs()).max(2e-2 * width);
+    if let Some(rate) = rate {
+        h = h.max(1.0 / rate);
+    }
+    h.min(0.1 * width)
+}
+
+/// Moves each delay parameter of `sol` to the best of the sample instants k / rate near it (the
+/// cost is constant between two of them, so LM's continuous steps cannot settle it).
+fn snap_delays(problem: &Problem, sol: &mut lm::Solution, delays: &[(usize, f64)], lo: &[f64], hi: &[f64], loss: Loss) -> Result<()> {
+    for &(i, rate) in delays {
+        let k0 = (sol.x[i] * rate).round() as i64;
+        let candidates: Vec<Vec<f64>> = (k0 - 3..=k0 + 3)
+            .map(|k| k as f64 / rate)
+            .filter(|d| *d >= lo[i] && *d <= hi[i])
+            .map(|d| {
+                let mut x = sol.x.clone();
+                x[i] = d;
+                x
+            })
+            .collect();
+        let evaluated: Vec<Option<Vec<f64>>> = candidates.par_iter().map(|x| problem.residuals(x).ok()).collect();
+        for (x, r) in candidates.into_iter().zip(evaluated) {
+            if let Some(r) = r {
+                // `<=`: the sample instant of the current delay's own class costs the same.
+                let c = lm::cost(&r, loss);
+                if c <= sol.cost {
+                    sol.x = x;
+                    sol.r = r;
+                    sol.cost = c;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Fits `params` of `scenario` to `logs` (read with [`Log::read_csv`] or [`Log::from_trace`]
+/// against a model of the same scenario); `overrides` are applied to every replay (as the
+/// scenario's own `--set`s).
+pub fn fit(
+    scenario: &Scenario,
+    overrides: &[(String, toml::Value)],
+    logs: &[Log],
+    params: &[ParamSpec],
+    opts: &FitOptions,
+) -> Result<FitResult> {
+    if params.is_empty() {
+        return Err(ArgumentError::invalid("fit", "params", "no parameter to fit").into());
+    }
+    if logs.is_empty() {
+        return Err(ArgumentError::invalid("fit", "logs", "no log to fit against").into());
+    }
+    if opts.starts == 0 || opts.starts > 1000 {
+        return Err(ArgumentError::out_of_range("fit", "starts", opts.starts as f64, 1.0, 1000.0, "").into());
+    }
+    if let Some(r) = scenario.randomized.first() {
+        return Err(ArgumentError::invalid(
+            "fit",
+            "scenario",
+            format!("`{}` is randomised per episode: fit needs one fixed twin (remove the distribution)", r.path),
+        )
+        .into());
+    }
+    for (i, p) in params.iter().enumerate() {
+        if params[..i].iter().any(|q| q.field == p.field) {
+            return Err(ArgumentError::invalid("fit", "params", format!("`{}` is given twice", p.field)).into());
+        }
+    }
+    let nominal = Model::new(scenario.clone())?;
+    let mut current = scenario.params.clone();
+    let mut initial = Vec::with_capacity(params.len());
+    for p in params {
+        let segs: Vec<&str> = p.field.split('.').collect();
+        let v = current
+            .f64_at(&segs)
+            .map(|v| *v)
+            .ok_or_else(|| ArgumentError::invalid("fit", "param", format!("`{}` is not a real-valued field of this scenario", p.field)))?;
+        initial.push(v.clamp(p.lo, p.hi));
+    }
+    let mut weights = Vec::with_capacity(logs.len());
+    for log in logs {
+        let mut w = Vec::with_capacity(log.signals.len());
+        for (s, _) in &log.signals {
+            let name = s.name();
+            let weight = match opts.weights.iter().find(|(n, _)| *n == name) {
+                Some(&(_, x)) => {
+                    if !(x.is_finite() && x > 0.0) {
+                        return Err(ArgumentError::out_of_range(
+                            "fit",
+                            &format!("weights[{name}]"),
+                            x,
+                            f64::MIN_POSITIVE,
+                            f64::MAX,
+                            &format!("1/{}", s.unit()),
+                        )
+                        .into());
+                    }
+                    x
+                }
+                None => {
+                    let (std, field) = s.noise(&nominal);
+                    if std <= 0.0 {
+                        return Err(ArgumentError::invalid(
+                            "fit",
+                            "weights",
+                            format!("`{field}` is 0, so the default weight of {name} (1 / noise) is undefined: give a weight"),
+                        )
+                        .into());
+                    }
+                    1.0 / std
+                }
+            };
+            w.push(weight);
+        }
+        weights.push(w);
+    }
+    for (name, _) in &opts.weights {
+        if !logs.iter().any(|l| l.signals.iter().any(|(s, _)| s.name() == *name)) {
+            return Err(ArgumentError::invalid("fit", "weights", format!("`{name}` is not a signal of the logs")).into());
+        }
+    }
+    let problem = Problem {
+        base: scenario.to_resolved_toml(),
+        label: scenario.file.clone(),
+        extra: overrides.to_vec(),
+        params,
+        logs,
+        weights,
+        seed: opts.seed,
+        rollouts: AtomicU64::new(0),
+    };
+    let rates: Vec<Option<f64>> = params.iter().map(|p| delay_rate(p, scenario)).collect();
+    let delays: Vec<(usize, f64)> = rates.iter().enumerate().filter_map(|(i, r)| r.map(|r| (i, r))).collect();
+    let steps = |x: &[f64]| -> Vec<f64> { params.iter().zip(x).zip(&rates).map(|((p, &v), r)| fd_step(p, v, *r)).collect() };
+    let lo: Vec<f64> = params.iter().map(|p| p.lo).collect();
+    let hi: Vec<f64> = params.iter().map(|p| p.hi).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut starts = vec![initial.clone()];
+    for _ in 1..opts.starts {
+        starts.push(
+            params
+                .iter()
+                .map(|p| {
+                    let u: f64 = rng.random();
+                    if p.lo > 0.0 && p.hi / p.lo >= 100.0 {
+                        (p.lo.ln() + u * (p.hi / p.lo).ln()).exp()
+                    } else {
+                        p.lo + u * (p.hi - p.lo)
+                    }
+                })
+                .collect(),
+        );
+    }
+    let r0 = problem.residuals(&initial)?;
+    let cost_before = lm::cost(&r0, opts.loss);
+    let mut results = Vec::with_capacity(starts.len());
+    let mut best: Option<lm::Solution> = None;
+    for x0 in &starts {
+        let f = |x: &[f64]| problem.residuals(x);
+        let mut sol = lm::solve(&f, x0, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+        if !delays.is_empty() {
+            // A delay is settled on the sample instants, then the rest refitted around it.
+            snap_delays(&problem, &mut sol, &delays, &lo, &hi, opts.loss)?;
+            let again = lm::solve(&f, &sol.x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+            sol = lm::Solution { iterations: sol.iterations + again.iterations, ..again };
+            snap_delays(&problem, &mut sol, &delays, &lo, &hi, opts.loss)?;
+        }
+        results.push(StartResult { from: x0.clone(), to: sol.x.clone(), cost: sol.cost, iterations: sol.iterations });
+        if best.as_ref().is_none_or(|b| sol.cost < b.cost) {
+            best = Some(sol);
+        }
+    }
+    let best = best.expect("at least one start");
+    let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
+    let cov = lm::covariance(&best.r, &jac, params.len());
+    let mut warnings = Vec::new();
+    let mut fitted = Vec::with_capacity(params.len());
+    for (i, p) in params.iter().enumerate() {
+        let std = cov.cov[i][i].sqrt();
+        let mut ci95 = [best.x[i] - 1.96 * std, best.x[i] + 1.96 * std];
+        if let Some(rate) = rates[i] {
+            // A delay is resolved to one sample period: every delay in ((k − 1)/rate, k/rate]
+            // reads the same samples (the fit reports k/rate), so the interval holds that class.
+            // The statistical half-width is added to that class's ends.
+            ci95 = [best.x[i] - 1.0 / rate - 1.96 * std, best.x[i] + 1.96 * std];
+        }
+        if cov.flat[i] {
+            // Nothing was learnt: the box is all that is known.
+            ci95 = [p.lo, p.hi];
+            warnings.push(format!("{}: not identified: the logs' residuals do not change with it (flat)", p.field));
+        } else if (ci95[1] - ci95[0]).is_nan() || ci95[1] - ci95[0] > p.hi - p.lo {
+            warnings.push(format!(
+                "{}: not identified: its 95 % CI ({:.4e} wide) is wider than its box {}..{}",
+                p.field,
+                ci95[1] - ci95[0],
+                p.lo,
+                p.hi
+            ));
+        }
+        let at_bound = |b: f64| (best.x[i] - b).abs() <= 1e-9 * (p.hi - p.lo).max(f64::MIN_POSITIVE);
+        if at_bound(p.lo) || at_bound(p.hi) {
+            warnings.push(format!(
+                "{}: ended on its bound ({}): the best value may lie outside the box; the CI assumes an interior optimum",
+                p.field, best.x[i]
+            ));
+        }
+        fitted.push(FittedParam { field: p.field.clone(), value: best.x[i], initial: initial[i], lo: p.lo, hi: p.hi, std, ci95 });
+    }
+    if cov.condition > lm::SINGULAR_CONDITION {
+        let weak: Vec<String> = cov.weakest.iter().map(|&i| params[i].field.clone()).collect();
+        warnings.push(format!(
+            "JᵀJ is near-singular (condition number {:.2e}): the logs do not separate {} (add experiments that move them differently, or fix one)",
+            cov.condition,
+            weak.join(" and ")
+        ));
+    }
+    for i in 0..params.len() {
+        for j in i + 1..params.len() {
+            let c = cov.corr[i][j];
+            if c.abs() > 0.95 {
+                warnings.push(format!(
+                    "{} and {} are strongly correlated ({c:.3}): the logs identify a combination of them, not each",
+                    params[i].field, params[j].field
+                ));
+            }
+        }
+    }
+    // Residual RMS per signal, before and after, and the overlays.
+    let before = problem.simulate(&initial)?;
+    let after = problem.simulate(&best.x)?;
+    let mut names: Vec<(String, String, f64)> = Vec::new();
+    for (log, w) in logs.iter().zip(&problem.weights) {
+        for ((s, _), &w) in log.signals.iter().zip(w) {
+            if !names.iter().any(|(n, _, _)| *n == s.name()) {
+                names.push((s.name(), s.unit().into(), w));
+            }
+        }
+    }
+    let rms = |sim: &[Vec<Vec<f64>>], name: &str| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (log, s) in logs.iter().zip(sim) {
+            for ((sig, meas), x) in log.signals.iter().zip(s) {
+                if sig.name() == name {
+                    sum += meas.iter().zip(x).map(|(m, x)| (x - m) * (x - m)).sum::<f64>();
+                    n += meas.len();
+                }
+            }
+        }
+        (sum / n.max(1) as f64).sqrt()
+    };
+    let signals = names
+        .iter()
+        .map(|(name, unit, w)| SignalFit {
+            name: name.clone(),
+            unit: unit.clone(),
+            weight: *w,
+            rms_before: rms(&before, name),
+            rms_after: rms(&after, name),
+        })
+        .collect();
+    let overlays = logs
+        .iter()
+        .zip(before.into_iter().zip(after))
+        .map(|(log, (b, a))| Overlay {
+            file: log.file.clone(),
+            time_s: log.time_s.clone(),
+            signals: log
+                .signals
+                .iter()
+                .zip(b.into_iter().zip(a))
+                .map(|((s, m), (before, after))| OverlaySignal {
+                    name: s.name(),
+                    unit: s.unit().to_string(),
+                    measured: m.clone(),
+                    before,
+                    after,
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(FitResult {
+        params: fitted,
+        correlation: cov.corr,
+        signals,
+        loss: opts.loss,
+        cost_before,
+        cost_after: best.cost,
+        sigma2: cov.sigma2,
+        condition: cov.condition,
+        residuals: best.r.len(),
+        rollouts: problem.rollouts.load(Ordering::Relaxed),
+        starts: results,
+        warnings,
+        overlays,
+    })
+}
+
+impl FitResult {
+    /// The fitted values as an include-able override file (`include = ["fitted.toml"]` after
+    /// the scenario's own includes, or `--set`s).
+    pub fn to_toml(&self, provenance: &str) -> String {
+        let mut root = toml::Table::new();
+        for p in &self.params {
+            let segs: Vec<&str> = p.field.split('.').collect();
+            let mut t = &mut root;
+            for s in &segs[..segs.len() - 1] {
+                t = t.entry(s.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())).as_table_mut().expect("a table");
+            }
+            t.insert(segs[segs.len() - 1].to_string(), toml::Value::Float(p.value));
+        }
+        let mut s = String::new();
+        for line in provenance.lines() {
+            s.push_str(&format!("# {line}\n"));
+        }
+        for p in &self.params {
+            s.push_str(&format!("# {} = {:.6e}, 95 % CI [{:.6e}, {:.6e}]\n", p.field, p.value, p.ci95[0], p.ci95[1]));
+        }
+        s.push_str(&toml::to_string_pretty(&root).unwrap_or_default());
+        s
+    }
+
+    /// The result as JSON: `params.<field>.value`, `.ci95` (two numbers), `.std`, `.initial`,
+    /// `.bounds`; `correlation` (`fields` and `matrix`), `signals.<name>.rms_before/rms_after`,
+    /// the costs, the starts and `warnings`. Non-finite numbers are `null`.
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::{json, Map, Value};
+        let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+        let mut params = Map::new();
+        for p in &self.params {
+            params.insert(
+                p.field.clone(),
+                json!({"value": num(p.value), "ci95": [num(p.ci95[0]), num(p.ci95[1])], "std": num(p.std), "initial": num(p.initial), "bounds": [p.lo, p.hi]}),
+            );
+        }
+        let mut signals = Map::new();
+        for s in &self.signals {
+            signals.insert(
+                s.name.clone(),
+                json!({"unit": s.unit, "weight": num(s.weight), "rms_before": num(s.rms_before), "rms_after": num(s.rms_after)}),
+            );
+        }
+        json!({
+            "params": params,
+            "correlation": {
+                "fields": self.params.iter().map(|p| p.field.clone()).collect::<Vec<_>>(),
+                "matrix": self.correlation.iter().map(|r| r.iter().map(|&x| num(x)).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            },
+            "signals": signals,
+            "loss": self.loss.name(),
+            "cost_before": num(self.cost_before),
+            "cost_after": num(self.cost_after),
+            "sigma2": num(self.sigma2),
+            "condition": num(self.condition),
+            "residuals": self.residuals,
+            "rollouts": self.rollouts,
+            "starts": self.starts.iter().map(|s| json!({"from": s.from, "to": s.to, "cost": num(s.cost), "iterations": s.iterations})).collect::<Vec<_>>(),
+            "warnings": self.warnings,
+        })
+    }
+
+    /// A Markdown report: the table of values and CIs, the correlations, the residuals per
+    /// signal, the warnings, and the figures named in `figures`.
+    pub fn to_markdown(&self, title: &str, figures: &[String]) -> String {
+        let mut s = format!("# {title}\n\n| field | start | fitted | 95 % CI | box |\n|---|---|---|---|---|\n");
+        for p in &self.params {
+            s.push_str(&format!(
+                "| `{}` | {:.6} | {:.6} | [{:.6}, {:.6}] | {} … {} |\n",
+                p.field, p.initial, p.value, p.ci95[0], p.ci95[1], p.lo, p.hi
+            ));
+        }
+        s.push_str(&format!(
+            "\nLoss {}, cost {:.6e} → {:.6e}, σ² = {:.4} (≈ 1 when the weights are the sensors' noise and the twin fits), {} residuals, {} rollouts, condition number {:.3e}.\n",
+            self.loss.name(),
+            self.cost_before,
+            self.cost_after,
+            self.sigma2,
+            self.residuals,
+            self.rollouts,
+            self.condition
+        ));
+        if self.params.len() > 1 {
+            s.push_str("\n## Correlation\n\n|   |");
+            for p in &self.params {
+                s.push_str(&format!(" `{}` |", p.field));
+            }
+            s.push_str(&format!("\n|---|{}\n", "---|".repeat(self.params.len())));
+            for (p, row) in self.params.iter().zip(&self.correlation) {
+                s.push_str(&format!("| `{}` |", p.field));
+                for c in row {
+                    s.push_str(&format!(" {c:.3} |"));
+                }
+                s.push('\n');
+            }
+        }
+        s.push_str("\n## Residual RMS per signal\n\n| signal | unit | weight | before | after |\n|---|---|---|---|---|\n");
+        for x in &self.signals {
+            s.push_str(&format!("| {} | {} | {:.4} | {:.6} | {:.6} |\n", x.name, x.unit, x.weight, x.rms_before, x.rms_after));
+        }
+        s.push_str("\n## Warnings\n\n");
+        if self.warnings.is_empty() {
+            s.push_str("None: every parameter is identified by these logs.\n");
+        }
+        for w in &self.warnings {
+            s.push_str(&format!("- {w}\n"));
+        }
+        if !figures.is_empty() {
+            s.push_str("\n## Measured against simulated\n\n");
+            for f in figures {
+                s.push_str(&format!("![{f}]({f})\n\n"));
+            }
+        }
+        s
+    }
+}

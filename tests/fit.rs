@@ -1,0 +1,278 @@
+//! System identification (`softpneu::fit`, `softpneu fit`): parameters of a "rig" (a twin with
+//! known perturbations and its sensors' noise on) recovered within their confidence intervals
+//! from its logs; bad logs refused with the file, column and row; the CLI's files.
+
+use softpneu::error::LogError;
+use softpneu::fit::{self, FitOptions, FitResult, Log, ParamSpec};
+use softpneu::scenario::parse_override;
+use softpneu::{Error, Model, Scenario};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/extensa_valves.toml")
+}
+
+fn overrides(sets: &[&str]) -> Vec<(String, toml::Value)> {
+    sets.iter().map(|s| parse_override(s).unwrap()).collect()
+}
+
+/// The rig: the example scenario with `truth` overrides, noise at the scenario's levels.
+fn rig_log(truth: &[&str], seed: u64, label: &str, nominal: &Model) -> Log {
+    let rig = Arc::new(Model::new(Scenario::load(Some(&example()), &overrides(truth)).unwrap()).unwrap());
+    let trace = softpneu::protocol::run(rig, seed, &softpneu::error::no_progress).unwrap();
+    Log::from_trace(label, &trace, nominal, None).unwrap()
+}
+
+fn assert_recovered(r: &FitResult, truth: &[(&str, f64)]) {
+    for (field, value) in truth {
+        let p = r.params.iter().find(|p| p.field == *field).unwrap();
+        assert!(p.ci95[0] <= *value && *value <= p.ci95[1], "{field}: truth {value} outside the CI {:?} (fitted {})", p.ci95, p.value);
+        // The fit learnt something: the start lies outside the interval.
+        assert!(!(p.ci95[0] <= p.initial && p.initial <= p.ci95[1]), "{field}: the start {} is inside the CI {:?}", p.initial, p.ci95);
+    }
+}
+
+#[test]
+fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
+    let scenario = Scenario::from_file(example()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let log = rig_log(&["tube.length_m=3.0", "arm.damping_n_s_m=3.0", "pressure_sensor.delay_s=0.0037"], 1, "rig-1", &nominal);
+    let params: Vec<ParamSpec> = ["tube.length_m=0.5..5", "arm.damping_n_s_m=0.1..20", "pressure_sensor.delay_s=0..0.02"]
+        .iter()
+        .map(|s| ParamSpec::parse(s).unwrap())
+        .collect();
+    let r = fit::fit(&scenario, &[], &[log], &params, &FitOptions::default()).unwrap();
+    assert_recovered(&r, &[("tube.length_m", 3.0), ("arm.damping_n_s_m", 3.0), ("pressure_sensor.delay_s", 0.0037)]);
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    // The weights are the sensors' noise, so a right twin leaves σ² ≈ 1.
+    assert!((0.8..1.3).contains(&r.sigma2), "σ² = {}", r.sigma2);
+    for s in &r.signals {
+        assert!(s.rms_after <= s.rms_before * 1.02, "{}: {} → {}", s.name, s.rms_before, s.rms_after);
+    }
+    // The delay settles on a sample instant (1 kHz).
+    let d = r.params[2].value * 1000.0;
+    assert!((d - d.round()).abs() < 1e-9, "delay {d} ms");
+}
+
+#[test]
+fn recovers_valve_conductance_and_bellows_stiffness_from_two_logs_and_flags_a_flat_field() {
+    let scenario = Scenario::from_file(example()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let truth = ["valve.sonic_conductance_dm3_s_bar=0.22", "arm.stiffness_compression_n_m=650.0"];
+    let logs = [rig_log(&truth, 3, "rig-a", &nominal), rig_log(&truth, 4, "rig-b", &nominal)];
+    let params: Vec<ParamSpec> =
+        ["valve.sonic_conductance_dm3_s_bar=0.05..1", "arm.stiffness_compression_n_m=200..2000", "force_sensor.bias_n=-1..1"]
+            .iter()
+            .map(|s| ParamSpec::parse(s).unwrap())
+            .collect();
+    let opts = FitOptions { starts: 2, seed: 5, ..Default::default() };
+    let r = fit::fit(&scenario, &[], &logs, &params, &opts).unwrap();
+    assert_recovered(&r, &[("valve.sonic_conductance_dm3_s_bar", 0.22), ("arm.stiffness_compression_n_m", 650.0)]);
+    assert_eq!(r.starts.len(), 2);
+    // No signal sees the force sensor: flat, its interval the box, and said so.
+    assert_eq!(r.params[2].ci95, [-1.0, 1.0]);
+    assert!(r.warnings.iter().any(|w| w.starts_with("force_sensor.bias_n") && w.contains("flat")), "{:?}", r.warnings);
+    assert!(r.warnings.iter().all(|w| !w.contains("valve.sonic") && !w.contains("stiffness")), "{:?}", r.warnings);
+    // Deterministic: the same call gives the same numbers, bit for bit.
+    let again = fit::fit(&scenario, &[], &logs, &params, &opts).unwrap();
+    assert_eq!(r.params, again.params);
+}
+
+#[test]
+fn strongly_correlated_fields_are_warned_about_and_weakly_correlated_ones_not() {
+    // A log that fills chambers from the supply through choked valves: the mass flow goes
+    // with C · p_supply, so the valve's conductance and the supply pressure trade off (the
+    // log identifies their product); the dead volume and the tube's bore do not.
+    let scenario = Scenario::from_file(example()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let log = rig_log(&[], 1, "rig", &nominal);
+    let fit_pair = |a: &str, b: &str| {
+        let params = [ParamSpec::parse(a).unwrap(), ParamSpec::parse(b).unwrap()];
+        fit::fit(&scenario, &[], std::slice::from_ref(&log), &params, &FitOptions::default()).unwrap()
+    };
+    let r = fit_pair("valve.sonic_conductance_dm3_s_bar=0.05..1", "supply.pressure_kpa=100..300");
+    assert!(r.correlation[0][1] < -0.95, "{:?}", r.correlation);
+    assert!(r.warnings.iter().any(|w| w.contains("strongly correlated") && w.contains("supply.pressure_kpa")), "{:?}", r.warnings);
+    let r = fit_pair("chamber.dead_volume_ml=5..80", "tube.inner_diameter_mm=2..8");
+    assert!(r.correlation[0][1].abs() < 0.95, "{:?}", r.correlation);
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn bad_logs_name_the_file_the_column_and_the_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let st = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", example().to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap(), "--set", "program.duration_s=0.2"])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let good = std::fs::read_to_string(out.join("extensa_valves.csv")).unwrap();
+    let model = Model::new(Scenario::from_file(example()).unwrap()).unwrap();
+    let header: Vec<&str> = good.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let edit = |name: &str, f: &dyn Fn(usize, Vec<String>) -> Vec<String>| -> Error {
+        let mut lines = vec![good.lines().next().unwrap().to_string()];
+        for (r, line) in good.lines().skip(1).enumerate() {
+            lines.push(f(r + 1, line.split(',').map(String::from).collect()).join(","));
+        }
+        let path = dir.path().join(name);
+        write(&path, &(lines.join("\n") + "\n"));
+        Log::read_csv(&path, &model, None).unwrap_err()
+    };
+    let file_of = |name: &str| dir.path().join(name).display().to_string();
+
+    // A misnamed input column.
+    let path = dir.path().join("misnamed.csv");
+    write(&path, &good.replacen("inlet_duty_2", "inlet_duty_two", 1));
+    match Log::read_csv(&path, &model, None).unwrap_err() {
+        Error::Log(LogError::MissingColumn { file, column, found, .. }) => {
+            assert_eq!((file, column.as_str()), (path.display().to_string(), "inlet_duty_2"));
+            assert!(found.contains("inlet_duty_two"));
+        }
+        e => panic!("{e:?}"),
+    }
+    // A NaN in a measured signal at row 5.
+    let k = col("pressure_meas_1_kpa");
+    let e = edit("nan.csv", &|r, mut c| {
+        if r == 5 {
+            c[k] = "NaN".into();
+        }
+        c
+    });
+    assert_eq!(
+        e,
+        Error::Log(LogError::BadValue {
+            file: file_of("nan.csv"),
+            column: "pressure_meas_1_kpa".into(),
+            row: 5,
+            reason: "NaN is not a finite number".into()
+        })
+    );
+    // Time going backwards at row 7.
+    let e = edit("backwards.csv", &|r, mut c| {
+        if r == 7 {
+            c[0] = "0.050000".into();
+        }
+        c
+    });
+    match e {
+        Error::Log(LogError::Time { file, row, reason }) => {
+            assert_eq!((file, row), (file_of("backwards.csv"), 7));
+            assert!(reason.contains("does not increase"), "{reason}");
+        }
+        e => panic!("{e:?}"),
+    }
+    // A log at another rate (20 ms) than the scenario's control period (10 ms): row 2.
+    let e = edit("rate.csv", &|r, mut c| {
+        c[0] = format!("{:.6}", 0.01 + 0.02 * (r - 1) as f64);
+        c
+    });
+    match e {
+        Error::Log(LogError::Time { row, reason, .. }) => {
+            assert_eq!(row, 2);
+            assert!(reason.contains("control period 0.01 s"), "{reason}");
+        }
+        e => panic!("{e:?}"),
+    }
+    // A cell that is not a number, and a commanded duty outside 0..1.
+    let k = col("inlet_duty_0");
+    let e = edit("text.csv", &|r, mut c| {
+        if r == 3 {
+            c[k] = "open".into();
+        }
+        c
+    });
+    assert!(matches!(e, Error::Log(LogError::BadValue { ref column, row: 3, .. }) if column == "inlet_duty_0"), "{e:?}");
+    let e = edit("range.csv", &|r, mut c| {
+        if r == 4 {
+            c[k] = "1.5".into();
+        }
+        c
+    });
+    assert!(matches!(e, Error::Log(LogError::BadValue { ref column, row: 4, .. }) if column == "inlet_duty_0"), "{e:?}");
+    // Missing file.
+    assert!(matches!(Log::read_csv(&dir.path().join("none.csv"), &model, None).unwrap_err(), Error::Log(LogError::Read { .. })));
+    // A field that is not a real-valued scenario field, and a box outside its range.
+    assert!(ParamSpec::parse("tube.model").is_err());
+    assert!(matches!(ParamSpec::parse("tube.length_m=-1..2").unwrap_err(), Error::Argument(_)));
+    assert!(ParamSpec::parse("tube.length_m=2..1").is_err());
+    assert!(ParamSpec::parse("no.such_field").is_err());
+}
+
+#[test]
+fn cli_writes_fit_json_fitted_toml_report_and_overlays_with_the_librarys_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("rig");
+    let st = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", example().to_str().unwrap(), "--quiet", "--seed", "2", "--out", run_dir.to_str().unwrap()])
+        .args(["--set", "tube.length_m=3.0", "--set", "program.duration_s=1.5"])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let log = run_dir.join("extensa_valves.csv");
+    let out = dir.path().join("fit");
+    let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["fit", example().to_str().unwrap(), "--log", log.to_str().unwrap(), "--param", "tube.length_m=0.5..5"])
+        .args(["--set", "program.duration_s=1.5", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("fit.json")).unwrap()).unwrap();
+    let p = &json["params"]["tube.length_m"];
+    let value = p["value"].as_f64().unwrap();
+    let ci: Vec<f64> = p["ci95"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_eq!(ci.len(), 2);
+    assert!(ci[0] <= 3.0 && 3.0 <= ci[1], "{ci:?}");
+    assert!(
+        json["signals"]["pressure_meas_0_kpa"]["rms_after"].as_f64().unwrap()
+            < json["signals"]["pressure_meas_0_kpa"]["rms_before"].as_f64().unwrap()
+    );
+    assert_eq!(json["correlation"]["matrix"][0][0].as_f64(), Some(1.0));
+    assert!(json["warnings"].as_array().unwrap().is_empty());
+    // The library on the same file gives the same numbers, bit for bit.
+    let ov = overrides(&["program.duration_s=1.5"]);
+    let scenario = Scenario::load(Some(&example()), &ov).unwrap();
+    let model = Model::new(scenario.clone()).unwrap();
+    let lib = fit::fit(
+        &scenario,
+        &ov,
+        &[Log::read_csv(&log, &model, None).unwrap()],
+        &[ParamSpec::parse("tube.length_m=0.5..5").unwrap()],
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(lib.params[0].value, value);
+    assert_eq!(lib.params[0].ci95.to_vec(), ci);
+    // fitted.toml: an override file that sets the fitted value.
+    let fitted: toml::Table = std::fs::read_to_string(out.join("fitted.toml")).unwrap().parse().unwrap();
+    assert_eq!(fitted["tube"]["length_m"].as_float(), Some(value));
+    let base = std::fs::read_to_string(example()).unwrap();
+    let with = base
+        .replacen("include = \"../../scenarios/extensa.toml\"", "include = [\"../../scenarios/extensa.toml\", \"FITTED\"]", 1)
+        .replace("FITTED", &out.join("fitted.toml").display().to_string());
+    let s = Scenario::from_toml_str(&with, "with-fitted", example().parent().unwrap(), &[]).unwrap();
+    assert_eq!(s.params.tube.length_m, value);
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("`tube.length_m`") && report.contains("overlay_0.png"));
+    assert!(std::fs::read(out.join("overlay_0.png")).unwrap().starts_with(b"\x89PNG"));
+    // A bad log through the CLI: exit status 2 and the file, column and row on stderr.
+    let bad = dir.path().join("bad.csv");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[3] = lines[3].replacen("0.030000", "0.020000", 1);
+    write(&bad, &lines.join("\n"));
+    let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["fit", example().to_str().unwrap(), "--log", bad.to_str().unwrap(), "--param", "tube.length_m"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.csv") && err.contains("time_s") && err.contains("row 3"), "{err}");
+}

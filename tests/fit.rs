@@ -38,7 +38,15 @@ fn assert_recovered(r: &FitResult, truth: &[(&str, f64)]) {
 fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
     let scenario = Scenario::from_file(example()).unwrap();
     let nominal = Model::new(scenario.clone()).unwrap();
-    let log = rig_log(&["tube.length_m=3.0", "arm.damping_n_s_m=3.0", "pressure_sensor.delay_s=0.0037"], 1, "rig-1", &nominal);
+    // docs/fitting.md's worked example: the rig's log from `softpneu run` (CSV, 6 decimals).
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", example().to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--seed", "1", "--quiet"])
+        .args(["--set", "tube.length_m=3.0", "--set", "arm.damping_n_s_m=3.0", "--set", "pressure_sensor.delay_s=0.0037"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let log = Log::read_csv(&dir.path().join("extensa_valves.csv"), &nominal, None).unwrap();
     let params: Vec<ParamSpec> = ["tube.length_m=0.5..5", "arm.damping_n_s_m=0.1..20", "pressure_sensor.delay_s=0..0.02"]
         .iter()
         .map(|s| ParamSpec::parse(s).unwrap())
@@ -54,6 +62,12 @@ fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
     // The delay settles on a sample instant (1 kHz).
     let d = r.params[2].value * 1000.0;
     assert!((d - d.round()).abs() < 1e-9, "delay {d} ms");
+    // docs/fitting.md prints this fit: its lines are these numbers.
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/fitting.md")).unwrap();
+    for p in &r.params {
+        let line = format!("{:<36} {:>14.6} {:>14.6}   [{:>12.6}, {:>12.6}]", p.field, p.initial, p.value, p.ci95[0], p.ci95[1]);
+        assert!(doc.contains(&line), "docs/fitting.md lacks `{line}`");
+    }
 }
 
 #[test]

@@ -67,7 +67,9 @@ pub fn jacobian(f: &Residuals, x: &[f64], r: &[f64], lo: &[f64], hi: &[f64], h: 
             (i, up, down)
         })
         .collect();
-    let evals: Vec<(Vec<f64>, Vec<f64>)> = points
+    // A perturbed point the twin refuses (a stability check, a divergence) falls back to the
+    // one-sided difference from the other side.
+    let evals: Vec<(f64, Vec<f64>, f64, Vec<f64>)> = points
         .par_iter()
         .map(|&(i, up, down)| {
             let at = |v: f64| -> Result<Vec<f64>> {
@@ -79,12 +81,17 @@ pub fn jacobian(f: &Residuals, x: &[f64], r: &[f64], lo: &[f64], hi: &[f64], h: 
                 f(&y)
             };
             let (a, b) = rayon::join(|| at(up), || at(down));
-            Ok((a?, b?))
+            match (a, b) {
+                (Ok(a), Ok(b)) => Ok((up, a, down, b)),
+                (Ok(a), Err(_)) => Ok((up, a, x[i], r.to_vec())),
+                (Err(_), Ok(b)) => Ok((x[i], r.to_vec(), down, b)),
+                (Err(e), Err(_)) => Err(e),
+            }
         })
         .collect::<Result<_>>()?;
     let n = r.len();
     let mut j = DMatrix::zeros(n, p);
-    for (i, ((a, b), &(_, up, down))) in evals.iter().zip(&points).enumerate() {
+    for (i, (up, a, down, b)) in evals.iter().enumerate() {
         let d = up - down;
         if d > 0.0 {
             for k in 0..n {

@@ -520,9 +520,18 @@ pub fn fit(
     let cost_before = lm::cost(&r0, opts.loss);
     let mut results = Vec::with_capacity(starts.len());
     let mut best: Option<lm::Solution> = None;
-    for x0 in &starts {
+    let mut warnings = Vec::new();
+    for (k, x0) in starts.iter().enumerate() {
         let f = |x: &[f64]| problem.residuals(x);
-        let mut sol = lm::solve(&f, x0, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+        let mut sol = match lm::solve(&f, x0, &lo, &hi, &steps, opts.loss, opts.max_iterations) {
+            Ok(s) => s,
+            // A drawn start the twin refuses is skipped (and said so); the scenario's own is not.
+            Err(e) if k > 0 => {
+                warnings.push(format!("start {k} at {x0:?} skipped: the twin refuses it: {e}"));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         if !delays.is_empty() {
             // A delay is settled on the sample instants, then the rest refitted around it.
             snap_delays(&problem, &mut sol, &delays, &lo, &hi, opts.loss)?;
@@ -538,7 +547,6 @@ pub fn fit(
     let best = best.expect("at least one start");
     let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
     let cov = lm::covariance(&best.r, &jac, params.len());
-    let mut warnings = Vec::new();
     let mut fitted = Vec::with_capacity(params.len());
     for (i, p) in params.iter().enumerate() {
         let std = cov.cov[i][i].sqrt();

@@ -111,6 +111,7 @@ KINDS = {
     ex.ArgumentError: (ValueError, ["ArgumentOutOfRangeError", "UnknownArgumentChoiceError", "InvalidArgumentError"]),
     ex.NumericalError: (ArithmeticError, []),
     ex.OutputError: (OSError, []),
+    ex.LogError: (ValueError, []),
     ex.ResourceError: (RuntimeError, []),
     ex.InternalError: (RuntimeError, []),
     ex.PolicyError: (RuntimeError, []),

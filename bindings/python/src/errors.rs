@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
 use pyo3::IntoPyObjectExt;
-use softpneu::error::{ActionError, ArgumentError, NumericalError, OutputError, ScenarioError, StateError};
+use softpneu::error::{ActionError, ArgumentError, LogError, NumericalError, OutputError, ScenarioError, StateError};
 use softpneu::Error;
 
 /// The module every class says it lives in: the documented one, which re-exports them (so that
@@ -91,6 +91,10 @@ exceptions! {
     InvalidArgumentError(ArgumentError);
     /// An output (a table, a figure) that cannot be written (``file``, ``reason``).
     OutputError(SoftpneuError, OSError);
+    /// A recorded log that `softpneu.fit` cannot replay (a missing or misnamed column, a NaN,
+    /// a time that does not advance by the control period). Attributes: `file`, `column` and
+    /// `row` (from 1 after the header; None where they do not apply), `reason`.
+    LogError(SoftpneuError, ValueError);
     /// A resource the call needs could not be had: a thread pool, memory (``resource``, ``reason``).
     ResourceError(SoftpneuError, RuntimeError);
     /// A bug in softpneu (a Rust panic caught at the boundary; ``message``). Please report it.
@@ -297,6 +301,17 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
                 f.put("file", file).put("reason", reason);
             }
             Class::OutputError
+        }
+        Error::Log(l) => {
+            let (file, column, row, reason) = match l {
+                LogError::Read { file, reason } => (file, None, None, reason),
+                LogError::MissingColumn { file, column, reason, .. } => (file, Some(column), None, reason),
+                LogError::BadValue { file, column, row, reason } => (file, Some(column), Some(row), reason),
+                LogError::Time { file, row, reason } => (file, Some("time_s".to_string()), Some(row), reason),
+                _ => return new_err(py, Class::LogError, &msg),
+            };
+            f.put("file", file).put("column", column).put("row", row).put("reason", reason);
+            Class::LogError
         }
         Error::Interrupted { .. } => return PyKeyboardInterrupt::new_err(msg),
         Error::Resource { resource, reason } => {

@@ -7,6 +7,7 @@ mod baselines;
 mod env;
 mod errors;
 mod evaluate;
+mod fit;
 mod guard;
 mod info;
 mod pickle;
@@ -28,6 +29,7 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::NativeBatch>()?;
     m.add_class::<evaluate::NativeEvaluation>()?;
     m.add_class::<evaluate::NativeResult>()?;
+    m.add_function(wrap_pyfunction!(fit::fit_json, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::baseline_names, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluation_limits, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::max_threads, m)?)?;

@@ -22,6 +22,7 @@ from . import baselines, cluster, evaluation, exceptions
 from ._softpneu import __version__, builtin_scenario, builtin_scenarios, env_specs
 from .envs import BHACompliant, BHAReach, ExtenSAEstimate, ExtenSAHold, ExtenSAReach, ExtenSATrack, SoftpneuEnv
 from .evaluation import MAX_THREADS, Comparison, EvaluationResult, Sweep, batched, compare, evaluate, sweep
+from .fitting import fit
 from .render import record_episode, save_gif
 from .vector import SoftpneuVectorEnv
 
@@ -63,6 +64,7 @@ __all__ = [
     "evaluate",
     "evaluation",
     "exceptions",
+    "fit",
     "record_episode",
     "save_gif",
     "sweep",

@@ -16,6 +16,7 @@ Rust error, each subclassing its kind, all under :class:`SoftpneuError`::
     ├── ArgumentError (ValueError)       a function argument outside what the function accepts
     │   └── ArgumentOutOfRangeError, UnknownArgumentChoiceError, InvalidArgumentError
     ├── OutputError (OSError)            a table or figure that cannot be written
+    ├── LogError (ValueError)            a log that softpneu.fit cannot replay (file, column, row)
     ├── ResourceError (RuntimeError)     a thread pool or memory that could not be had
     ├── InternalError (RuntimeError)     a bug (a Rust panic caught at the boundary)
     └── PolicyError (RuntimeError)       a policy under evaluation that failed
@@ -43,6 +44,7 @@ from ._softpneu import (
     InconsistentError,
     InternalError,
     InvalidArgumentError,
+    LogError,
     NotResetError,
     NumericalError,
     OutOfRangeError,
@@ -86,6 +88,7 @@ __all__ = [
     "ArgumentOutOfRangeError",
     "UnknownArgumentChoiceError",
     "InvalidArgumentError",
+    "LogError",
     "OutputError",
     "ResourceError",
     "InternalError",

@@ -1,0 +1,90 @@
+"""System identification: fit a scenario's parameters to a rig's logs (docs/fitting.md).
+
+:func:`fit` is ``softpneu fit`` from Python: the same replay, solver and numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from ._softpneu import fit_json
+
+
+def fit(
+    scenario: str | os.PathLike[str],
+    logs: Sequence[str | os.PathLike[str]],
+    params: Sequence[str],
+    *,
+    overrides: Sequence[str] = (),
+    starts: int = 1,
+    seed: int = 0,
+    loss: str = "linear",
+    weights: Mapping[str, float] | None = None,
+    signals: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """Fit scenario fields to recorded logs by replaying their inputs through the twin.
+
+    Parameters
+    ----------
+    scenario : str or os.PathLike
+        The twin: a scenario TOML file, or a built-in scenario name.
+    logs : sequence of str or os.PathLike
+        CSV logs in the columns ``softpneu run`` writes (``time_s``, the commanded inputs, the
+        measured signals); several experiments on the same rig are fitted together.
+    params : sequence of str
+        Fields to fit, ``"FIELD"`` or ``"FIELD=LO..HI"`` (without a box, the documented range),
+        e.g. ``"tube.length_m=0.5..5"``, ``"pressure_sensor.delay_s=0..0.02"``.
+    overrides : sequence of str, optional
+        ``"field=value"`` settings of the twin applied in every replay.
+    starts : int, default 1
+        Starts: the first at the scenario's values, the others drawn in the box from ``seed``.
+    seed : int, default 0
+        Seed of the drawn starts and of the replay's reset.
+    loss : {"linear", "huber"}, default "linear"
+        Least squares, or Huber's loss (threshold 1.345 noise standard deviations).
+    weights : mapping of str to float, optional
+        Weight per signal (``"pressure_meas_0_kpa"``, ``"imu_u_deg"``, ``"imu_v_deg"``,
+        ``"wire_length_m"``) instead of 1 / the sensor's noise standard deviation.
+    signals : sequence of str, optional
+        Fit only these signals (default: every signal the logs have).
+
+    Returns
+    -------
+    dict
+        What ``softpneu fit`` writes to ``fit.json``: ``params[field]["value"]``,
+        ``["ci95"]`` (two numbers), ``["std"]``, ``["initial"]``, ``["bounds"]``;
+        ``correlation`` (``fields``, ``matrix``); ``signals[name]["rms_before"]`` and
+        ``["rms_after"]``; ``cost_before``, ``cost_after``, ``sigma2``, ``condition``,
+        ``starts``, ``warnings``; and ``fitted_toml``, the include-able override file's text.
+
+    Raises
+    ------
+    softpneu.exceptions.LogError
+        A log that cannot be replayed; ``file``, ``column`` and ``row`` name where.
+    softpneu.exceptions.ArgumentError
+        An unknown field, a box outside the field's range, a bad loss or weight.
+    softpneu.exceptions.ScenarioError
+        A scenario that cannot be loaded.
+
+    Examples
+    --------
+    >>> r = softpneu.fit("rig.toml", ["rig.csv"], ["tube.length_m=0.5..5"])  # doctest: +SKIP
+    >>> r["params"]["tube.length_m"]["ci95"]  # doctest: +SKIP
+    [2.98, 3.02]
+    """
+    text = fit_json(
+        os.fspath(scenario),
+        [os.fspath(p) for p in logs],
+        list(params),
+        list(overrides),
+        int(starts),
+        int(seed),
+        str(loss),
+        [(str(k), float(v)) for k, v in (weights or {}).items()],
+        None if signals is None else list(signals),
+    )
+    result: dict[str, Any] = json.loads(text)
+    return result

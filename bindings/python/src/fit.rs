@@ -1,0 +1,41 @@
+//! `softpneu.fit`: system identification (the core's `fit` layer, docs/fitting.md), the same
+//! call and the same numbers as `softpneu fit`, returned as the JSON of `fit.json`.
+
+use crate::guard;
+use pyo3::prelude::*;
+use softpneu::fit::{self, FitOptions, Log, Loss, ParamSpec};
+use softpneu::scenario::parse_override;
+use softpneu::{Model, Scenario};
+use std::path::Path;
+
+/// Fits `params` (`FIELD` or `FIELD=LO..HI`) of the scenario (a TOML file, or a built-in name)
+/// to the CSV `logs`; the result as `fit.json`'s text, with `fitted_toml` added.
+#[pyfunction]
+#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals))]
+#[allow(clippy::too_many_arguments)]
+pub fn fit_json(
+    py: Python<'_>,
+    scenario: String,
+    logs: Vec<String>,
+    params: Vec<String>,
+    overrides: Vec<String>,
+    starts: usize,
+    seed: u64,
+    loss: String,
+    weights: Vec<(String, f64)>,
+    signals: Option<Vec<String>>,
+) -> PyResult<String> {
+    guard::run(py, "fit", move |_| {
+        let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
+        let path = Path::new(&scenario);
+        let s = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(&scenario, &ov)? };
+        let model = Model::new(s.clone())?;
+        let specs = params.iter().map(|p| ParamSpec::parse(p)).collect::<softpneu::Result<Vec<_>>>()?;
+        let logs = logs.iter().map(|l| Log::read_csv(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;
+        let opts = FitOptions { starts, seed, loss: Loss::parse(&loss)?, weights, signals: None, ..Default::default() };
+        let r = fit::fit(&s, &ov, &logs, &specs, &opts)?;
+        let mut json = r.to_json();
+        json["fitted_toml"] = serde_json::Value::String(r.to_toml(&format!("softpneu.fit {scenario}")));
+        Ok(json.to_string())
+    })
+}

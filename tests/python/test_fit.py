@@ -1,0 +1,68 @@
+"""softpneu.fit: the same numbers as `softpneu fit` on the same logs, typed errors for bad logs."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+
+import pytest
+import softpneu
+from softpneu.exceptions import LogError, UnknownArgumentChoiceError
+
+try:
+    import tomllib
+except ImportError:  # Python < 3.11
+    tomllib = pytest.importorskip("tomli")
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "fit" / "extensa_valves.toml"
+CLI = ROOT / "target" / "release" / "softpneu"
+SHORT = ["program.duration_s=1.0"]
+PARAMS = ["tube.length_m=0.5..5", "arm.damping_n_s_m=0.1..20"]
+
+
+def cli(*args):
+    if not CLI.exists():
+        pytest.skip("needs the release CLI (`cargo build --release`, which tests/run_all.sh runs first)")
+    subprocess.run([str(CLI), *map(str, args)], check=True, capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def rig_log(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rig")
+    sets = [a for s in [*SHORT, "tube.length_m=3.0", "arm.damping_n_s_m=2.5"] for a in ("--set", s)]
+    cli("run", EXAMPLE, "--quiet", "--seed", 2, "--out", out, *sets)
+    return out / "extensa_valves.csv"
+
+
+def test_python_and_cli_give_the_same_numbers(rig_log, tmp_path):
+    args = [a for p in PARAMS for a in ("--param", p)] + [a for s in SHORT for a in ("--set", s)]
+    cli("fit", EXAMPLE, "--log", rig_log, "--out", tmp_path, "--starts", 2, "--seed", 3, *args)
+    from_cli = json.loads((tmp_path / "fit.json").read_text())
+    r = softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT, starts=2, seed=3)
+    for key in ["params", "correlation", "signals", "cost_before", "cost_after", "sigma2", "starts", "warnings"]:
+        assert r[key] == from_cli[key], key
+    tube = r["params"]["tube.length_m"]
+    assert len(tube["ci95"]) == 2 and tube["ci95"][0] <= 3.0 <= tube["ci95"][1], tube
+    fitted = tomllib.loads(r["fitted_toml"])
+    assert fitted["tube"]["length_m"] == tube["value"]
+    assert fitted["arm"]["damping_n_s_m"] == r["params"]["arm.damping_n_s_m"]["value"]
+
+
+def test_a_bad_log_is_a_log_error_naming_file_column_and_row(rig_log, tmp_path):
+    lines = rig_log.read_text().splitlines()
+    header = lines[0].split(",")
+    k = header.index("wire_length_m")
+    cells = lines[4].split(",")
+    cells[k] = "NaN"
+    lines[4] = ",".join(cells)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError) as info:
+        softpneu.fit(EXAMPLE, [bad], PARAMS, overrides=SHORT)
+    e = info.value
+    assert (e.file, e.column, e.row) == (str(bad), "wire_length_m", 4), (e.file, e.column, e.row)
+    assert isinstance(e, ValueError) and "row 4" in str(e)
+    with pytest.raises(UnknownArgumentChoiceError):
+        softpneu.fit(EXAMPLE, [rig_log], ["no.such_field"], overrides=SHORT)

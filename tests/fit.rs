@@ -71,27 +71,40 @@ fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
 }
 
 #[test]
-fn recovers_valve_conductance_and_bellows_stiffness_from_two_logs_and_flags_a_flat_field() {
+fn recovers_valve_conductance_stiffness_and_pressure_bias_from_two_logs_and_flags_a_flat_field() {
     let scenario = Scenario::from_file(example()).unwrap();
     let nominal = Model::new(scenario.clone()).unwrap();
-    let truth = ["valve.sonic_conductance_dm3_s_bar=0.22", "arm.stiffness_compression_n_m=650.0"];
+    let truth = ["valve.sonic_conductance_dm3_s_bar=0.22", "arm.stiffness_compression_n_m=650.0", "pressure_sensor.bias_kpa=0.8"];
     let logs = [rig_log(&truth, 3, "rig-a", &nominal), rig_log(&truth, 4, "rig-b", &nominal)];
-    let params: Vec<ParamSpec> =
-        ["valve.sonic_conductance_dm3_s_bar=0.05..1", "arm.stiffness_compression_n_m=200..2000", "force_sensor.bias_n=-1..1"]
-            .iter()
-            .map(|s| ParamSpec::parse(s).unwrap())
-            .collect();
+    let params: Vec<ParamSpec> = [
+        "valve.sonic_conductance_dm3_s_bar=0.05..1",
+        "arm.stiffness_compression_n_m=200..2000",
+        "force_sensor.bias_n=-1..1",
+        "pressure_sensor.bias_kpa=-3..3",
+    ]
+    .iter()
+    .map(|s| ParamSpec::parse(s).unwrap())
+    .collect();
     let opts = FitOptions { starts: 2, seed: 5, ..Default::default() };
     let r = fit::fit(&scenario, &[], &logs, &params, &opts).unwrap();
-    assert_recovered(&r, &[("valve.sonic_conductance_dm3_s_bar", 0.22), ("arm.stiffness_compression_n_m", 650.0)]);
+    assert_recovered(
+        &r,
+        &[("valve.sonic_conductance_dm3_s_bar", 0.22), ("arm.stiffness_compression_n_m", 650.0), ("pressure_sensor.bias_kpa", 0.8)],
+    );
     assert_eq!(r.starts.len(), 2);
     // No signal sees the force sensor: flat, its interval the box, and said so.
     assert_eq!(r.params[2].ci95, [-1.0, 1.0]);
     assert!(r.warnings.iter().any(|w| w.starts_with("force_sensor.bias_n") && w.contains("flat")), "{:?}", r.warnings);
-    assert!(r.warnings.iter().all(|w| !w.contains("valve.sonic") && !w.contains("stiffness")), "{:?}", r.warnings);
-    // Deterministic: the same call gives the same numbers, bit for bit.
-    let again = fit::fit(&scenario, &[], &logs, &params, &opts).unwrap();
+    assert!(
+        r.warnings.iter().all(|w| !w.contains("valve.sonic") && !w.contains("stiffness") && !w.contains("pressure_sensor")),
+        "{:?}",
+        r.warnings
+    );
+    // Deterministic: the same numbers, bit for bit, on one thread as on all.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let again = pool.install(|| fit::fit(&scenario, &[], &logs, &params, &opts).unwrap());
     assert_eq!(r.params, again.params);
+    assert_eq!(r.starts, again.starts);
 }
 
 #[test]

@@ -102,8 +102,33 @@ pub fn jacobian(f: &Residuals, x: &[f64], r: &[f64], lo: &[f64], hi: &[f64], h: 
     Ok(j)
 }
 
-/// Minimises `cost(f(x))` over the box from `x0`.
+/// Minimises `cost(f(x))` over the box from `x0`: [`descend`], restarted with a fresh
+/// damping from where it stopped until a restart gains nothing (at most 4 restarts). The twin's
+/// cost is rough at small scales, so one descent can stop in a dip whose walls a step of the
+/// reset damping clears.
 pub fn solve(
+    f: &Residuals,
+    x0: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    steps: &dyn Fn(&[f64]) -> Vec<f64>,
+    loss: Loss,
+    max_iterations: usize,
+) -> Result<Solution> {
+    let mut sol = descend(f, x0, lo, hi, steps, loss, max_iterations)?;
+    for _ in 0..4 {
+        let again = descend(f, &sol.x, lo, hi, steps, loss, max_iterations)?;
+        let gained = again.cost < sol.cost * (1.0 - 1e-9);
+        sol = Solution { iterations: sol.iterations + again.iterations, ..if gained { again } else { sol } };
+        if !gained {
+            break;
+        }
+    }
+    Ok(sol)
+}
+
+/// One Levenberg–Marquardt descent from `x0`.
+pub fn descend(
     f: &Residuals,
     x0: &[f64],
     lo: &[f64],

@@ -16,8 +16,8 @@ use std::time::Instant;
 pub struct Args {
     /// Scenario TOML file of the twin (the rig's nominal description).
     pub scenario: PathBuf,
-    /// A log to fit against (CSV in the columns `softpneu run` writes; repeatable: several
-    /// experiments on the same rig are fitted together).
+    /// A log to fit against (CSV in the columns `softpneu run` writes, or `.npz` with an array
+    /// per column; repeatable: several experiments on the same rig are fitted together).
     #[arg(long = "log", value_name = "FILE", required = true)]
     pub logs: Vec<PathBuf>,
     /// A field to fit, with its box: `valve.conductance_lpm_bar=5..40`; without a box, the
@@ -60,7 +60,7 @@ pub fn run(args: &Args) -> Result<()> {
         weights.push((name.trim().to_string(), v));
     }
     let wanted = (!args.signals.is_empty()).then_some(args.signals.as_slice());
-    let logs = args.logs.iter().map(|p| Log::read_csv(p, &model, wanted)).collect::<softpneu::Result<Vec<_>>>()?;
+    let logs = args.logs.iter().map(|p| Log::read(p, &model, wanted)).collect::<softpneu::Result<Vec<_>>>()?;
     let opts =
         FitOptions { starts: args.starts, seed: args.seed, loss: Loss::parse(&args.loss)?, weights, signals: None, ..Default::default() };
     let started = Instant::now();

@@ -127,6 +127,41 @@ fn strongly_correlated_fields_are_warned_about_and_weakly_correlated_ones_not() 
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
 }
 
+#[test]
+fn an_npz_log_reads_as_its_trace_and_a_bad_one_names_the_array() {
+    let model = Model::new(Scenario::load(Some(&example()), &overrides(&["program.duration_s=0.3"])).unwrap()).unwrap();
+    let trace = softpneu::protocol::run(Arc::new(model.clone()), 1, &softpneu::error::no_progress).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let cols: Vec<Vec<f64>> = (0..trace.columns.len()).map(|k| trace.rows.iter().map(|r| r[k]).collect()).collect();
+    let write = |name: &str, skip: &str, shape2: bool| {
+        let path = dir.path().join(name);
+        let arrays: Vec<softpneu::output::npz::Array> = trace
+            .columns
+            .iter()
+            .zip(&cols)
+            .filter(|(c, _)| *c != skip)
+            .map(|(c, v)| softpneu::output::npz::Array {
+                name: c,
+                shape: if shape2 && c == "wire_length_m" { vec![v.len() / 2, 2] } else { vec![v.len()] },
+                data: v,
+            })
+            .collect();
+        softpneu::output::npz::write_npz(&path, &arrays).unwrap();
+        path
+    };
+    let path = write("rig.npz", "", false);
+    let from_npz = Log::read(&path, &model, None).unwrap();
+    let from_trace = Log::from_trace(&path.display().to_string(), &trace, &model, None).unwrap();
+    assert_eq!(from_npz, from_trace, "bit for bit: NPZ holds the float64 values");
+    let e = Log::read(&write("no_time.npz", "time_s", false), &model, None).unwrap_err();
+    assert!(matches!(e, Error::Log(LogError::MissingColumn { ref column, .. }) if column == "time_s"), "{e:?}");
+    let e = Log::read(&write("wide.npz", "", true), &model, None).unwrap_err();
+    assert!(
+        matches!(e, Error::Log(LogError::BadValue { ref column, row: 0, ref reason, .. }) if column == "wire_length_m" && reason.contains("1-D")),
+        "{e:?}"
+    );
+}
+
 fn write(path: &Path, text: &str) {
     std::fs::write(path, text).unwrap();
 }

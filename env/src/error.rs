@@ -169,7 +169,8 @@ pub enum OutputError {
 }
 
 /// A log that `fit` cannot replay. `row` counts data rows from 1 (the header is line 1, so
-/// row `r` is line `r + 1` of a CSV file).
+/// row `r` is line `r + 1` of a CSV file); row 0 is the whole column (an NPZ array of the
+/// wrong type, shape or length).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum LogError {

@@ -66,3 +66,15 @@ def test_a_bad_log_is_a_log_error_naming_file_column_and_row(rig_log, tmp_path):
     assert isinstance(e, ValueError) and "row 4" in str(e)
     with pytest.raises(UnknownArgumentChoiceError):
         softpneu.fit(EXAMPLE, [rig_log], ["no.such_field"], overrides=SHORT)
+
+
+def test_an_npz_log_written_by_numpy_fits_as_its_csv(rig_log, tmp_path):
+    import numpy as np
+
+    header = rig_log.read_text().splitlines()[0].split(",")
+    table = np.genfromtxt(rig_log, delimiter=",", skip_header=1)
+    npz = tmp_path / "rig.npz"
+    np.savez(npz, **{name: table[:, k] for k, name in enumerate(header)})
+    from_csv = softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT)
+    from_npz = softpneu.fit(EXAMPLE, [npz], PARAMS, overrides=SHORT)
+    assert from_npz["params"] == from_csv["params"]

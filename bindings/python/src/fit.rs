@@ -31,7 +31,7 @@ pub fn fit_json(
         let s = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(&scenario, &ov)? };
         let model = Model::new(s.clone())?;
         let specs = params.iter().map(|p| ParamSpec::parse(p)).collect::<softpneu::Result<Vec<_>>>()?;
-        let logs = logs.iter().map(|l| Log::read_csv(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;
+        let logs = logs.iter().map(|l| Log::read(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;
         let opts = FitOptions { starts, seed, loss: Loss::parse(&loss)?, weights, signals: None, ..Default::default() };
         let r = fit::fit(&s, &ov, &logs, &specs, &opts)?;
         let mut json = r.to_json();

@@ -184,6 +184,56 @@ impl Log {
         Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
     }
 
+    /// Reads an NPZ log: one 1-D float64 array per column (`time_s.npy`, …), all of one length,
+    /// as numpy's `np.savez(path, time_s=…, …)` writes them (stored; `np.savez_compressed`'s
+    /// deflated entries are refused as unreadable).
+    pub fn read_npz(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
+        use std::io::Read;
+        let file = path.display().to_string();
+        let read = |reason: String| LogError::Read { file: file.clone(), reason };
+        let meta = std::fs::metadata(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+        if !meta.is_file() || meta.len() > MAX_LOG_BYTES {
+            return Err(read(format!("not a regular file of at most {MAX_LOG_BYTES} bytes")).into());
+        }
+        let f = std::fs::File::open(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+        let mut zip = zip::ZipArchive::new(f).map_err(|e| read(format!("not an NPZ (zip) archive: {e}")))?;
+        let mut columns = Vec::new();
+        let mut data: Vec<Vec<f64>> = Vec::new();
+        for k in 0..zip.len() {
+            let entry = zip.by_index(k).map_err(|e| read(format!("entry {k}: {e}")))?;
+            let Some(name) = entry.name().strip_suffix(".npy").map(str::to_string) else { continue };
+            let mut bytes = Vec::new();
+            entry.take(MAX_LOG_BYTES).read_to_end(&mut bytes).map_err(|e| read(format!("{name}.npy: {e}")))?;
+            let values =
+                parse_npy(&bytes).map_err(|reason| LogError::BadValue { file: file.clone(), column: name.clone(), row: 0, reason })?;
+            if let Some(first) = data.first() {
+                if values.len() != first.len() {
+                    return Err(LogError::BadValue {
+                        file,
+                        column: name,
+                        row: 0,
+                        reason: format!("{} values, `{}` has {}", values.len(), columns[0], first.len()),
+                    }
+                    .into());
+                }
+            }
+            columns.push(name);
+            data.push(values);
+        }
+        let n = data.first().map_or(0, Vec::len);
+        let rows: Vec<Vec<f64>> = (0..n).map(|r| data.iter().map(|c| c[r]).collect()).collect();
+        Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
+    }
+
+    /// Reads a log by its extension: `.npz` as NPZ, anything else as CSV.
+    pub fn read(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
+            Self::read_npz(path, model, wanted)
+        } else {
+            Self::read_csv(path, model, wanted)
+        }
+    }
+
     fn check(t: Table, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
         let file = t.file.to_string();
         if t.rows.is_empty() {
@@ -297,4 +347,35 @@ impl Log {
     pub fn is_empty(&self) -> bool {
         self.time_s.is_empty()
     }
+}
+
+/// The values of a 1-D little-endian float64 `.npy` (version 1 to 3, C order).
+fn parse_npy(b: &[u8]) -> std::result::Result<Vec<f64>, String> {
+    if b.len() < 10 || &b[..6] != b"\x93NUMPY" {
+        return Err("not a .npy array".into());
+    }
+    let (len, start) = match b[6] {
+        1 => (u16::from_le_bytes([b[8], b[9]]) as usize, 10),
+        2 | 3 if b.len() >= 12 => (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12),
+        v => return Err(format!(".npy version {v} is not supported")),
+    };
+    let header = b.get(start..start + len).and_then(|h| std::str::from_utf8(h).ok()).ok_or("truncated .npy header")?;
+    let compact: String = header.chars().filter(|c| !c.is_whitespace()).collect();
+    if !compact.contains("'descr':'<f8'") {
+        return Err(format!("dtype is not little-endian float64 ('<f8'): {}", header.trim()));
+    }
+    if !compact.contains("'fortran_order':False") {
+        return Err("Fortran-ordered arrays are not supported".into());
+    }
+    let shape = compact.split("'shape':(").nth(1).and_then(|r| r.split(')').next()).ok_or("no shape in the .npy header")?;
+    let dims: Vec<&str> = shape.split(',').filter(|d| !d.is_empty()).collect();
+    let n: usize = match dims.as_slice() {
+        [d] => d.parse().map_err(|_| format!("bad shape ({shape})"))?,
+        _ => return Err(format!("shape ({shape}) is not one column (1-D)")),
+    };
+    let body = &b[start + len..];
+    if body.len() != 8 * n {
+        return Err(format!("{} data bytes for {n} values", body.len()));
+    }
+    Ok(body.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
 }

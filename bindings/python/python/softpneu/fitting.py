@@ -32,8 +32,9 @@ def fit(
     scenario : str or os.PathLike
         The twin: a scenario TOML file, or a built-in scenario name.
     logs : sequence of str or os.PathLike
-        CSV logs in the columns ``softpneu run`` writes (``time_s``, the commanded inputs, the
-        measured signals); several experiments on the same rig are fitted together.
+        Logs in the columns ``softpneu run`` writes (``time_s``, the commanded inputs, the
+        measured signals): CSV, or ``.npz`` with one 1-D float64 array per column
+        (``np.savez``); several experiments on the same rig are fitted together.
     params : sequence of str
         Fields to fit, ``"FIELD"`` or ``"FIELD=LO..HI"`` (without a box, the documented range),
         e.g. ``"tube.length_m=0.5..5"``, ``"pressure_sensor.delay_s=0..0.02"``.

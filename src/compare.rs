@@ -11,19 +11,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// What `softpneu compare` was asked.
+/// The evaluation settings `softpneu compare` and `softpneu sweep` share: how many episodes, from
+/// which seed, how they are batched and threaded, and the metric settings.
 #[derive(clap::Args)]
-pub struct Args {
-    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
-    #[arg(required = true)]
-    pub scenarios: Vec<String>,
-    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
-    #[arg(long = "policy", value_name = "NAME", required = true)]
-    pub policies: Vec<String>,
-    /// Episodes per policy and env (1 to 1000000).
+pub struct EvalArgs {
+    /// Episodes per policy and env (per grid point for a sweep), 1 to 1000000.
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
-    /// Episode k is reset with seed + k, for every policy.
+    /// Episode k is reset with seed + k, for every policy (and grid point).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Envs stepped together, 1 to 4096 (changes no number).
@@ -32,9 +27,6 @@ pub struct Args {
     /// Threads stepping the envs, 1 to 1024 (default: all cores; changes no number).
     #[arg(long)]
     pub num_threads: Option<usize>,
-    /// Override a field of every scenario (repeatable).
-    #[arg(long = "set", value_name = "FIELD=VALUE")]
-    pub overrides: Vec<String>,
     /// ExtenSA convergence tube on the tip direction, deg.
     #[arg(long, default_value_t = EvalParams::default().tube_angle_deg)]
     pub tube_angle_deg: f64,
@@ -47,6 +39,44 @@ pub struct Args {
     /// Estimate tasks: the load error counts from this long after each payload change, s.
     #[arg(long, default_value_t = EvalParams::default().estimate_settle_s)]
     pub estimate_settle_s: f64,
+}
+
+impl EvalArgs {
+    /// The evaluation spec these settings describe, validated (before any episode runs).
+    pub fn spec(&self) -> Result<EvalSpec> {
+        let params = EvalParams {
+            tube_angle_deg: self.tube_angle_deg,
+            tube_length_mm: self.tube_length_mm,
+            steady_fraction: self.steady_fraction,
+            estimate_settle_s: self.estimate_settle_s,
+        };
+        let spec = EvalSpec {
+            episodes: self.episodes,
+            seed: self.seed,
+            num_envs: self.num_envs,
+            params,
+            num_threads: self.num_threads,
+            first_episode: 0,
+        };
+        spec.validate()?;
+        Ok(spec)
+    }
+}
+
+/// What `softpneu compare` was asked.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
+    #[arg(required = true)]
+    pub scenarios: Vec<String>,
+    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
+    #[arg(long = "policy", value_name = "NAME", required = true)]
+    pub policies: Vec<String>,
+    /// Override a field of every scenario (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub overrides: Vec<String>,
+    #[command(flatten)]
+    pub eval: EvalArgs,
     /// Output directory (created if missing).
     #[arg(long, default_value = "results/compare")]
     pub out: PathBuf,
@@ -64,22 +94,8 @@ pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
 
 /// Runs the comparison, prints the Markdown table and writes the files.
 pub fn run(args: &Args) -> Result<()> {
-    let params = EvalParams {
-        tube_angle_deg: args.tube_angle_deg,
-        tube_length_mm: args.tube_length_mm,
-        steady_fraction: args.steady_fraction,
-        estimate_settle_s: args.estimate_settle_s,
-    };
-    let spec = EvalSpec {
-        episodes: args.episodes,
-        seed: args.seed,
-        num_envs: args.num_envs,
-        params,
-        num_threads: args.num_threads,
-        first_episode: 0,
-    };
     // Checked before any episode runs (a huge --episodes used to abort preallocating).
-    spec.validate()?;
+    let spec = args.eval.spec()?;
     let mut seen: Vec<&str> = Vec::new();
     for label in &args.scenarios {
         let id = label.strip_prefix("softpneu/").unwrap_or(label);
@@ -134,8 +150,8 @@ pub fn run(args: &Args) -> Result<()> {
         results.iter().map(|r| r.records.len()).sum::<usize>(),
         results.len(),
         started.elapsed().as_secs_f64(),
-        args.seed,
-        args.seed.wrapping_add(args.episodes as u64 - 1)
+        args.eval.seed,
+        args.eval.seed.wrapping_add(args.eval.episodes as u64 - 1)
     );
     println!("table:    {}\n          {}\nepisodes: {}", md_path.display(), csv_path.display(), ep_path.display());
     if !figures.is_empty() {

@@ -3,10 +3,10 @@
 //! and env, and a figure per metric against each swept field (`softpneu.sweep` in Python runs
 //! the same grid through the same tables).
 
-use crate::compare::{load, with_bar};
+use crate::compare::{load, with_bar, EvalArgs};
 use anyhow::{bail, Result};
 use softpneu::evaluate::sweep::{Grid, SweepRow};
-use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated};
+use softpneu::evaluate::{self, Evaluated};
 use softpneu::policy;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,33 +24,11 @@ pub struct Args {
     /// is every combination; values as --set takes them, commas inside [..] or quotes kept).
     #[arg(long = "grid", value_name = "FIELD=V1,V2,...", required = true)]
     pub grid: Vec<String>,
-    /// Episodes per grid point, policy and env (1 to 1000000).
-    #[arg(long, default_value_t = 10)]
-    pub episodes: usize,
-    /// Episode k is reset with seed + k, at every grid point and for every policy.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Envs stepped together, 1 to 4096 (changes no number).
-    #[arg(long, default_value_t = 8)]
-    pub num_envs: usize,
-    /// Threads stepping the envs, 1 to 1024 (default: all cores; changes no number).
-    #[arg(long)]
-    pub num_threads: Option<usize>,
     /// Override a field of every scenario, before the grid's (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
-    /// ExtenSA convergence tube on the tip direction, deg.
-    #[arg(long, default_value_t = EvalParams::default().tube_angle_deg)]
-    pub tube_angle_deg: f64,
-    /// ExtenSA convergence tube on the length, mm.
-    #[arg(long, default_value_t = EvalParams::default().tube_length_mm)]
-    pub tube_length_mm: f64,
-    /// Final fraction of each episode over which the steady-state errors are averaged.
-    #[arg(long, default_value_t = EvalParams::default().steady_fraction)]
-    pub steady_fraction: f64,
-    /// Estimate tasks: the load error counts from this long after each payload change, s.
-    #[arg(long, default_value_t = EvalParams::default().estimate_settle_s)]
-    pub estimate_settle_s: f64,
+    #[command(flatten)]
+    pub eval: EvalArgs,
     /// Output directory (created if missing).
     #[arg(long, default_value = "results/sweep")]
     pub out: PathBuf,
@@ -61,21 +39,7 @@ pub struct Args {
 
 /// Runs the sweep, prints the Markdown table and writes the files.
 pub fn run(args: &Args) -> Result<()> {
-    let params = EvalParams {
-        tube_angle_deg: args.tube_angle_deg,
-        tube_length_mm: args.tube_length_mm,
-        steady_fraction: args.steady_fraction,
-        estimate_settle_s: args.estimate_settle_s,
-    };
-    let spec = EvalSpec {
-        episodes: args.episodes,
-        seed: args.seed,
-        num_envs: args.num_envs,
-        params,
-        num_threads: args.num_threads,
-        first_episode: 0,
-    };
-    spec.validate()?;
+    let spec = args.eval.spec()?;
     let grid = Grid::parse("sweep", &args.grid)?;
     for (k, label) in args.scenarios.iter().enumerate() {
         if args.scenarios[..k].iter().any(|x| x.strip_prefix("softpneu/").unwrap_or(x) == label.strip_prefix("softpneu/").unwrap_or(label))
@@ -138,10 +102,10 @@ pub fn run(args: &Args) -> Result<()> {
         "\n{} grid points × {} (policy, env) rows, {} episodes each, in {:.1} s; seeds {}…{}",
         points.len(),
         rows.len(),
-        args.episodes,
+        args.eval.episodes,
         started.elapsed().as_secs_f64(),
-        args.seed,
-        args.seed.wrapping_add(args.episodes as u64 - 1)
+        args.eval.seed,
+        args.eval.seed.wrapping_add(args.eval.episodes as u64 - 1)
     );
     println!("table:    {}\n          {}", md_path.display(), csv_path.display());
     if !figures.is_empty() {

@@ -4,7 +4,7 @@
 //! 95 % interval against the field's values, one line per policy (and per combination of the
 //! other fields' values).
 
-use super::tables::{axis_label, csv_field, csv_text, file_safe, header, md_cell, md_text};
+use super::tables::{axis_label, csv_text, file_safe, header, md_cell, md_text, summary_cells};
 use crate::error::{Error, OutputError, Result};
 use crate::evaluate::sweep::{Axis, SweepRow};
 use crate::evaluate::{MetricDef, Stat};
@@ -86,15 +86,7 @@ pub fn csv(axes: &[Axis], rows: &[SweepRow]) -> String {
         for d in &defs {
             match sum.iter().find(|x| x.def.name == d.name) {
                 Some(x) => {
-                    let _ = write!(
-                        s,
-                        ",{},{},{},{},{}",
-                        csv_field(x.mean),
-                        csv_field(x.std),
-                        x.n,
-                        csv_field(x.ci95_low),
-                        csv_field(x.ci95_high)
-                    );
+                    summary_cells(&mut s, x);
                 }
                 None => s.push_str(",,,,,"),
             }

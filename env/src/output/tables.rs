@@ -97,6 +97,11 @@ pub fn markdown(results: &[Evaluated]) -> String {
     s
 }
 
+/// A metric's summary as CSV cells after a comma each: mean, std, n, 95 % CI low and high.
+pub(crate) fn summary_cells(s: &mut String, x: &Summary) {
+    let _ = write!(s, ",{},{},{},{},{}", csv_field(x.mean), csv_field(x.std), x.n, csv_field(x.ci95_low), csv_field(x.ci95_high));
+}
+
 pub(crate) fn csv_field(x: f64) -> String {
     if x.is_finite() {
         format!("{x}")
@@ -143,15 +148,7 @@ pub fn csv(results: &[Evaluated]) -> String {
         for d in &defs {
             match sum.iter().find(|x| x.def.name == d.name) {
                 Some(x) => {
-                    let _ = write!(
-                        s,
-                        ",{},{},{},{},{}",
-                        csv_field(x.mean),
-                        csv_field(x.std),
-                        x.n,
-                        csv_field(x.ci95_low),
-                        csv_field(x.ci95_high)
-                    );
+                    summary_cells(&mut s, x);
                     if censored(d) {
                         let _ = write!(s, ",{}", x.censored.map_or(String::new(), |k| k.to_string()));
                     }

@@ -144,25 +144,8 @@ impl Hand {
         let mut prev_end = f64::NEG_INFINITY;
         for (k, m) in p.moves.iter().enumerate() {
             let field = |name: &str| format!("hand.moves.{k}.{name}");
-            if m.displacement_m.len() != 3 {
-                let f = field("displacement_m");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f],
-                    message: format!("needs 3 components (x, y, z), got {}", m.displacement_m.len()),
-                }));
-            }
-            if m.section > sections {
-                let f = field("section");
-                return Err(Error::Scenario(ScenarioError::OutOfRange {
-                    file: file(&f),
-                    path: f,
-                    value: m.section as f64,
-                    min: 0.0,
-                    max: sections as f64,
-                    unit: String::new(),
-                }));
-            }
+            let (d, end) =
+                super::vector_at_section(&format!("hand.moves.{k}"), "displacement_m", &m.displacement_m, m.section, sections, file)?;
             if m.t_s < prev_end {
                 let f = field("t_s");
                 return Err(Error::Scenario(ScenarioError::Inconsistent {
@@ -171,16 +154,7 @@ impl Hand {
                     message: format!("a move must begin after the previous one has let go (at {prev_end} s), got {} s", m.t_s),
                 }));
             }
-            let end = if m.section == 0 { sections - 1 } else { m.section - 1 };
-            let mv = Move {
-                t0: m.t_s,
-                grip: m.grip_s,
-                travel: m.move_s,
-                hold: m.hold_s,
-                release: m.release_s,
-                d: [m.displacement_m[0], m.displacement_m[1], m.displacement_m[2]],
-                end,
-            };
+            let mv = Move { t0: m.t_s, grip: m.grip_s, travel: m.move_s, hold: m.hold_s, release: m.release_s, d, end };
             prev_end = mv.end_s();
             let mass = m_end[end];
             let (wh, ch) = ((p.stiffness_n_m / mass).sqrt() * h, p.damping_n_s_m * h / mass);

@@ -330,6 +330,39 @@ fn heun_gain(c: f64, w2: f64, h: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// A 3-vector field (`<table>.<name>`, base frame) and the section end it acts at
+/// (`<table>.section`: 1 = the first from the base, 0 = the last), checked: three components, a
+/// section the arm has. Returns the vector and the 0-based end index.
+pub(crate) fn vector_at_section(
+    table: &str,
+    name: &str,
+    v: &[f64],
+    section: usize,
+    sections: usize,
+    file: &dyn Fn(&str) -> String,
+) -> Result<(V3, usize)> {
+    if v.len() != 3 {
+        let f = format!("{table}.{name}");
+        return Err(Error::Scenario(ScenarioError::Inconsistent {
+            file: file(&f),
+            fields: vec![f],
+            message: format!("needs 3 components (x, y, z), got {}", v.len()),
+        }));
+    }
+    if section > sections {
+        let f = format!("{table}.section");
+        return Err(Error::Scenario(ScenarioError::OutOfRange {
+            file: file(&f),
+            path: f,
+            value: section as f64,
+            min: 0.0,
+            max: sections as f64,
+            unit: String::new(),
+        }));
+    }
+    Ok(([v[0], v[1], v[2]], if section == 0 { sections - 1 } else { section - 1 }))
+}
+
 impl ArmModel {
     /// Derives the arm from its parameters; `n_chambers` must match the chamber layout.
     pub fn new(
@@ -456,25 +489,7 @@ impl ArmModel {
         }
         let mut pulses = Vec::with_capacity(tip.pulses.len());
         for (k, p) in tip.pulses.iter().enumerate() {
-            if p.force_n.len() != 3 {
-                let f = format!("tip_force.pulses.{k}.force_n");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f],
-                    message: format!("needs 3 components (x, y, z), got {}", p.force_n.len()),
-                }));
-            }
-            if p.section > s {
-                let f = format!("tip_force.pulses.{k}.section");
-                return Err(Error::Scenario(ScenarioError::OutOfRange {
-                    file: file(&f),
-                    path: f,
-                    value: p.section as f64,
-                    min: 0.0,
-                    max: s as f64,
-                    unit: String::new(),
-                }));
-            }
+            let (force, end) = vector_at_section(&format!("tip_force.pulses.{k}"), "force_n", &p.force_n, p.section, s, file)?;
             if 2.0 * p.ramp_s > p.duration_s {
                 let f = format!("tip_force.pulses.{k}.ramp_s");
                 return Err(Error::Scenario(ScenarioError::Inconsistent {
@@ -483,8 +498,7 @@ impl ArmModel {
                     message: format!("the ramps (2 × {} s) must fit in the duration ({} s)", p.ramp_s, p.duration_s),
                 }));
             }
-            let end = if p.section == 0 { s - 1 } else { p.section - 1 };
-            pulses.push((p.t_s, p.duration_s, p.ramp_s, [p.force_n[0], p.force_n[1], p.force_n[2]], end));
+            pulses.push((p.t_s, p.duration_s, p.ramp_s, force, end));
         }
         let mut prev = 0.0;
         for (k, e) in payload.events.iter().enumerate() {

@@ -18,6 +18,12 @@ envs stepped in lockstep, with the same model and the same integrator:
   exact over each substep, creep and slip advanced after each substep; reset to the static
   equilibrium by damped Newton.
 
+The port has the rig's earlier pneumatic chain, the tube as a delay plus a series conductance
+and the gas with fixed polytropic exponents; the rig now ships the segmented line and the
+chamber heat transfer (`tube.model = "segmented"`, `chamber.thermal_model = "heat_transfer"`),
+which are not ported, so `--check` runs softpneu on the earlier chain (`EARLIER_CHAIN`) and
+the throughput rows compare the earlier chain's cost.
+
 Not ported (softpneu has them; the comparison does not use them): the IMU, wire, force and
 cable sensors (the check compares ground truth), tip-force pulses, material drift, finite
 reservoirs and pumps, proportional valves (the BHA), tasks and rewards, domain randomisation,
@@ -45,7 +51,7 @@ REVERSE_LIFT_PA = 5e3
 # Every parameter the port reads, by softpneu's dotted field path, with softpneu's default
 # (`softpneu check scenarios/extensa.toml`; docs/extensa.md, docs/pneumatics.md). The Python
 # test checks these against the documentation tables, which softpneu checks against its code.
-DEFAULTS: dict[str, float] = {
+DEFAULTS: dict[str, float] = {  # the generic defaults; RIG below has what extensa.toml changes
     "sim.substep_s": 0.0005,
     "sim.control_period_s": 0.01,
     "atmosphere.pressure_kpa_abs": 101.325,
@@ -229,7 +235,7 @@ class ExtensaNumpy:
         spread: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
         seed: int = 0,
     ):
-        p = dict(DEFAULTS)
+        p = dict(DEFAULTS) | RIG
         for k, v in (params or {}).items():
             if k not in p:
                 raise KeyError(f"the NumPy port has no parameter {k}")
@@ -844,6 +850,16 @@ class ExtensaNumpy:
 
 
 # ---------------------------------------------------------------------------------------------
+# What scenarios/extensa.toml sets differently from the generic defaults among the fields the
+# port reads: the on-off law and the sensor's 1 kPa quantum (docs/pneumatics.md).
+RIG: dict[str, float] = {
+    "controller.min_duty": 1.0,
+    "controller.max_duty": 1.0,
+    "pressure_sensor.quantum_kpa": 1.0,
+}
+# The pneumatic chain the port has, as overrides of softpneu's extensa rig.
+EARLIER_CHAIN = ["tube.model=delay", "chamber.thermal_model=polytropic"]
+
 # The check against softpneu on one deterministic scenario.
 
 # Noise-free pressure sensors (the controller reads them) and no manufacturing spread, so both
@@ -883,7 +899,7 @@ def run_check(steps: int = 200) -> dict[str, float]:
     """Runs softpneu and the port on the check scenario; returns the largest deviations."""
     from softpneu._softpneu import NativeEnv
 
-    overrides = [f"{k}={v}" for k, v in CHECK_OVERRIDES.items()]
+    overrides = EARLIER_CHAIN + [f"{k}={v}" for k, v in CHECK_OVERRIDES.items()]
     overrides.append("payload.events=[" + ", ".join(f"{{t_s = {t}, mass_kg = {m}}}" for t, m in CHECK_PAYLOAD) + "]")
     env = NativeEnv("extensa", overrides)
     _, info = env.reset(0)

@@ -107,9 +107,9 @@ impl Plan {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Basis {
     /// A value the still-chosen parameters were set to match (the twin's slip forces, payload
-    /// offset and bellows stiffness against Fig. 8A/9B and the sinusoid's 0.5 kg ΔA in Fig. 7D),
-    /// or an output of the identification itself: agreement with the paper here is by
-    /// construction, not a prediction.
+    /// offset and bellows stiffness against Fig. 8A/9B and the sinusoid's 0.5 kg ΔA in Fig. 7D;
+    /// the controller's on-off law against §3.3.1's deadzone behaviour), or an output of the
+    /// identification itself: agreement with the paper here is by construction, not a prediction.
     CalibratedOn,
     /// Nothing was chosen to match it: the twin's prediction.
     HeldOut,
@@ -143,8 +143,11 @@ pub const LABELS: &[(&str, Basis)] = &[
     ("extensa.sinusoid.*", Basis::HeldOut),
     ("extensa.deadzone_sweep.*", Basis::HeldOut),
     ("extensa.payload_sweep.*", Basis::HeldOut),
-    // Nothing in the pneumatic chain was set to match the paper's deadzone behaviour.
-    ("extensa.deadzone_tradeoff.*", Basis::HeldOut),
+    // The controller's law is a model structure chosen on §3.3.1's description of the rig's loop
+    // (on-off, regulating to the band's edge, oscillating at a small deadzone): the parameter-free
+    // on-off law was picked over the proportional one, whose defaults have no source either, and
+    // it is the one under which this behaviour appears. No number in the chain was set for it.
+    ("extensa.deadzone_tradeoff.*", Basis::CalibratedOn),
     // No BHA parameter was set to match a number of the BHA paper.
     ("bha.collection.*", Basis::HeldOut),
     ("bha.table2.*", Basis::HeldOut),
@@ -850,10 +853,10 @@ fn run_static_load(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Load
     Ok(Some(r?))
 }
 
-/// The runs of the trade-off, with the key prefix of each: the fidelity chain under the
-/// scenario's duty law (the default saturated PWM law) and under the relay law, and the rig as
-/// shipped (the earlier chain, its own law).
-const TRADEOFF_LAWS: [(&str, bool, &[&str]); 3] = [("", true, &[]), ("relay_", true, dzx::RELAY_LAW), ("shipped_", false, &[])];
+/// The runs of the trade-off, with the key prefix of each: the rig as shipped (segmented line,
+/// heat transfer, 1 kPa quantum, on-off law), the same rig under the saturated proportional duty
+/// law, and under the earlier chain (delay line, polytropic gas, 0.1 kPa quantum) with its on-off law.
+const TRADEOFF_LAWS: [(&str, &[&str]); 3] = [("", &[]), ("proportional_", dzx::PROPORTIONAL_LAW), ("earlier_chain_", dzx::EARLIER_CHAIN)];
 
 /// §3.3.1's trade-off: the pressure loop holding 80 kPa at each deadzone width, under each of
 /// [`TRADEOFF_LAWS`] (points in parallel); one list of points per law.
@@ -868,14 +871,14 @@ fn run_tradeoff(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Vec
     use rayon::prelude::*;
     let r = TRADEOFF_LAWS
         .iter()
-        .map(|(_, fidelity_chain, law)| {
+        .map(|(_, law)| {
             let mut ov = opts.extensa_set.clone();
             ov.extend(law.iter().map(|s| s.to_string()));
             plan.tradeoff
                 .deadzones_kpa
                 .par_iter()
                 .map(|&d| {
-                    let spec = DeadzoneSpec { deadzones_kpa: vec![d], fidelity_chain: *fidelity_chain, ..plan.tradeoff.clone() };
+                    let spec = DeadzoneSpec { deadzones_kpa: vec![d], ..plan.tradeoff.clone() };
                     Ok(dzx::tradeoff(&spec, seed, &ov, &tenth)?[0])
                 })
                 .collect::<Result<Vec<_>>>()
@@ -1289,8 +1292,8 @@ impl LawColumns {
     }
 }
 
-/// §3.3.1's trade-off: table, CSV, figure and the claims that can be checked on it, for the
-/// default duty law (`laws[0]`) and the relay law (`laws[1]`).
+/// §3.3.1's trade-off: table, CSV, figure and the claims that can be checked on it (on the rig as
+/// shipped, `laws[0]`; the other runs of [`TRADEOFF_LAWS`] are reported beside it).
 fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
     let mut s = Section::new(
         "extensa",
@@ -1310,8 +1313,8 @@ fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path
     for LawColumns { prefix, osc, opn, err, mean } in &cols {
         let law = match *prefix {
             "" => "",
-            "relay_" => "relay law, ",
-            _ => "shipped chain, ",
+            "proportional_" => "proportional law, ",
+            _ => "earlier chain, ",
         };
         for (k, x) in xs.iter().enumerate() {
             let (key, at) = (fmt_key(*x), short(*x));
@@ -1339,45 +1342,45 @@ fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path
     let at = |v: f64| xs.iter().position(|d| (*d - v).abs() < 1e-9);
     let precision = PAPER_SENSOR_PRECISION_KPA;
     let LawColumns { osc, opn, err, .. } = &cols[0];
-    let LawColumns { osc: r_osc, opn: r_opn, .. } = &cols[1];
-    let emerges = at(0.0).map(|z| osc[z] > precision);
+    let LawColumns { osc: p_osc, .. } = &cols[1];
     s.note = format!(
-        "The rig on the fidelity chain ({}; `shipped_` keys: on the scenario's own chain), {} s to settle, then {} s of \
-         steady window sampled every 1 ms; the deadzone in the scenario's width convention (half-width by default). The \
-         paper gives no numbers, only the trade-off. {}The relay law ({}) is not the default: the paper does not give its controller's duty law, and \
-         the law decides whether the oscillation emerges (docs/pneumatics.md, \"The deadzone trade-off\").",
-        dzx::FIDELITY_CHAIN.join(", "),
+        "The rig as shipped (segmented line, heat transfer, 1 kPa sensor quantum, the on-off law), {} s to settle, then {} \
+         s of steady window sampled every 1 ms; the deadzone in the scenario's width convention (half-width by default). \
+         The paper gives no numbers, only the trade-off. `proportional_` keys: the same rig under the saturated \
+         proportional duty law ({}), the reading of \"on-off PWM\" that the rig does not ship; {}. `earlier_chain_` keys: \
+         the earlier delay line and polytropic gas ({}) with the on-off law. The law, not the chain, decides whether the \
+         oscillation emerges (docs/pneumatics.md, \"The deadzone trade-off\").",
         short(spec.settle_s),
         short(spec.window_s),
-        match emerges {
-            Some(false) =>
-                "Under the default duty law the paper's oscillation at a small deadzone does not emerge (the true \
-                            pressure's p-p at 0 kPa stays below the sensor's 1 kPa precision), so it is checked under \
-                            the relay law only. ",
-            _ => "",
+        dzx::PROPORTIONAL_LAW.join(", "),
+        match at(0.0) {
+            Some(z) if p_osc[z] <= precision =>
+                format!("under it the oscillation at 0 kPa stays below the sensor's precision ({:.2} kPa p-p)", p_osc[z]),
+            Some(z) => format!("under it the true p-p at 0 kPa is {:.2} kPa", p_osc[z]),
+            None => "no run at 0 kPa".to_string(),
         },
-        dzx::RELAY_LAW.join(", "),
+        dzx::EARLIER_CHAIN.join(", "),
     );
     if let (Some(z), Some(two)) = (at(0.0), at(2.0)) {
+        checks.push(Check {
+            key: "limit_cycle_without_deadzone",
+            claim: "ExtenSA: without a deadzone the true pressure oscillates by over twice the sensor's 1 kPa precision (§3.3.1)",
+            holds: osc[z] > 2.0 * precision,
+        });
+        checks.push(Check {
+            key: "steady_at_2kpa_deadzone",
+            claim: "ExtenSA: at the paper's 2 kPa deadzone the true pressure holds within the sensor's precision (§3.3.1)",
+            holds: osc[two] < precision,
+        });
+        checks.push(Check {
+            key: "valves_quiet_at_2kpa_deadzone",
+            claim: "ExtenSA: at 2 kPa the valves open under a tenth as often as without a deadzone (§3.3.1)",
+            holds: opn[two] < opn[z] / 10.0,
+        });
         checks.push(Check {
             key: "steady_error_grows_with_deadzone",
             claim: "ExtenSA: the steady error grows with the deadzone (over 1 kPa more at 2 kPa than at 0; §3.3.1)",
             holds: err[two] > err[z] + 1.0,
-        });
-        checks.push(Check {
-            key: "valves_quiet_at_2kpa_deadzone",
-            claim: "ExtenSA: at the paper's 2 kPa deadzone the valves open under a third as often as without one (§3.3.1)",
-            holds: opn[two] < opn[z] / 3.0,
-        });
-        checks.push(Check {
-            key: "relay_law_oscillates_without_deadzone",
-            claim: "ExtenSA, relay duty law: without a deadzone the true pressure oscillates by over twice the sensor's 1 kPa precision (§3.3.1)",
-            holds: r_osc[z] > 2.0 * precision,
-        });
-        checks.push(Check {
-            key: "relay_law_steady_at_2kpa_deadzone",
-            claim: "ExtenSA, relay duty law: at 2 kPa the true pressure holds within the sensor's precision, the valves a tenth as busy as at 0 (§3.3.1)",
-            holds: r_osc[two] < precision && r_opn[two] < r_opn[z] / 10.0,
         });
     }
     let mut columns = vec!["deadzone_kpa".to_string()];
@@ -1401,9 +1404,9 @@ fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path
     let mut activity = Vec::new();
     for LawColumns { prefix, osc, opn, err, .. } in &cols {
         let law = match *prefix {
-            "" => "new chain",
-            "relay_" => "new chain, relay law",
-            _ => "shipped chain",
+            "" => "rig as shipped (on-off law)",
+            "proportional_" => "proportional law",
+            _ => "earlier chain, on-off law",
         };
         kpa.push(Series::new(format!("p-p, {law}"), xs.clone(), osc.clone(), Mark::Line));
         kpa.push(Series::new(format!("p-p, {law}"), xs.clone(), osc.clone(), Mark::Points));

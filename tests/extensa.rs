@@ -31,8 +31,11 @@ const NO_SPREAD: [&str; 3] = ["arm.spread_stiffness=0", "arm.spread_area=0", "ar
 
 #[test]
 fn equal_pressures_do_not_bend_and_span_the_length_range() {
-    // The rig's full range, −100…+200 kPa (the default vacuum source is −90 kPa).
-    let m = extensa(&[&NO_SPREAD[..], &["vacuum.pressure_kpa=-99.5"]].concat());
+    // The rig's full range, −100…+200 kPa (the default vacuum source is −90 kPa). Noise-free
+    // pressure readings: with the sensor's noise on its 1 kPa quantum each chamber stops at its
+    // own point of the deadzone, which bends the arm by a few hundredths of a degree; this test
+    // is about the arm's symmetry.
+    let m = extensa(&[&NO_SPREAD[..], &["vacuum.pressure_kpa=-99.5", "pressure_sensor.noise_std_kpa=0"]].concat());
     let mut lengths = vec![];
     for p in [-99.0, -50.0, 0.0, 100.0, 200.0] {
         let mut st = m.reset(0, 0).unwrap();

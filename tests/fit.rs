@@ -34,37 +34,63 @@ fn assert_recovered(r: &FitResult, truth: &[(&str, f64)]) {
     }
 }
 
-#[test]
-fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
-    let scenario = Scenario::from_file(example()).unwrap();
-    let nominal = Model::new(scenario.clone()).unwrap();
-    // docs/fitting.md's worked example: the rig's log from `softpneu run` (CSV, 6 decimals).
-    let dir = tempfile::tempdir().unwrap();
+/// The rig's log from `softpneu run` of the valve example (CSV, 6 decimals) with `seed`.
+fn valve_rig_csv(dir: &Path, seed: u64) -> PathBuf {
     let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
-        .args(["run", example().to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--seed", "1", "--quiet"])
+        .args(["run", example().to_str().unwrap(), "--out", dir.to_str().unwrap(), "--seed", &seed.to_string(), "--quiet"])
         .args(["--set", "tube.length_m=3.0", "--set", "arm.damping_n_s_m=3.0", "--set", "pressure_sensor.delay_s=0.0037"])
         .output()
         .unwrap();
     assert!(o.status.success());
-    let log = Log::read_csv(&dir.path().join("extensa_valves.csv"), &nominal, None).unwrap();
+    dir.join("extensa_valves.csv")
+}
+
+#[test]
+fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
+    let scenario = Scenario::from_file(example()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
     let params: Vec<ParamSpec> = ["tube.length_m=0.5..5", "arm.damping_n_s_m=0.1..20", "pressure_sensor.delay_s=0..0.02"]
         .iter()
         .map(|s| ParamSpec::parse(s).unwrap())
         .collect();
-    let r = fit::fit(&scenario, &[], &[log], &params, &FitOptions::default()).unwrap();
-    assert_recovered(&r, &[("tube.length_m", 3.0), ("arm.damping_n_s_m", 3.0), ("pressure_sensor.delay_s", 0.0037)]);
-    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-    // The weights are the sensors' noise, so a right twin leaves σ² ≈ 1.
-    assert!((0.8..1.3).contains(&r.sigma2), "σ² = {}", r.sigma2);
-    for s in &r.signals {
-        assert!(s.rms_after <= s.rms_before * 1.02, "{}: {} → {}", s.name, s.rms_before, s.rms_after);
+    let truth = [("tube.length_m", 3.0), ("arm.damping_n_s_m", 3.0), ("pressure_sensor.delay_s", 0.0037)];
+    // On the segmented line a longer tube and a later reading both delay the chamber's response,
+    // so the cost has a second basin (≈ 2.2 m with a 9–10 ms delay) that one start from the
+    // nominal values falls into: the worked example uses six starts.
+    let opts = FitOptions { starts: 6, ..FitOptions::default() };
+    // Three rigs (noise seeds 1–3): a 95 % interval misses now and then, so each truth must lie
+    // in at least two of the three intervals and every estimate within four standard errors.
+    let mut covered = [0usize; 3];
+    let mut first = None;
+    for seed in 1..=3u64 {
+        let dir = tempfile::tempdir().unwrap();
+        let log = Log::read_csv(&valve_rig_csv(dir.path(), seed), &nominal, None).unwrap();
+        let r = fit::fit(&scenario, &[], &[log], &params, &opts).unwrap();
+        for (k, (field, value)) in truth.iter().enumerate() {
+            let p = &r.params[k];
+            assert_eq!(p.field, *field);
+            let se = (p.ci95[1] - p.ci95[0]) / (2.0 * 1.96);
+            assert!((p.value - value).abs() < 4.0 * se, "seed {seed}, {field}: fitted {} is over 4 SE ({se}) from {value}", p.value);
+            covered[k] += usize::from(p.ci95[0] <= *value && *value <= p.ci95[1]);
+            assert!(!(p.ci95[0] <= p.initial && p.initial <= p.ci95[1]), "{field}: the start {} is inside the CI {:?}", p.initial, p.ci95);
+        }
+        assert!(r.warnings.iter().all(|w| w.contains("skipped")), "{:?}", r.warnings);
+        // The weights are the sensors' noise, so a right twin leaves σ² ≈ 1.
+        assert!((0.8..1.3).contains(&r.sigma2), "σ² = {}", r.sigma2);
+        for s in &r.signals {
+            assert!(s.rms_after <= s.rms_before * 1.02, "{}: {} → {}", s.name, s.rms_before, s.rms_after);
+        }
+        // The delay settles on a sample instant (1 kHz).
+        let d = r.params[2].value * 1000.0;
+        assert!((d - d.round()).abs() < 1e-9, "delay {d} ms");
+        first.get_or_insert(r);
     }
-    // The delay settles on a sample instant (1 kHz).
-    let d = r.params[2].value * 1000.0;
-    assert!((d - d.round()).abs() < 1e-9, "delay {d} ms");
-    // docs/fitting.md prints this fit: its lines are these numbers.
+    for (k, (field, _)) in truth.iter().enumerate() {
+        assert!(covered[k] >= 2, "{field}: the truth is inside {} of 3 intervals", covered[k]);
+    }
+    // docs/fitting.md prints the seed-1 fit: its lines are these numbers.
     let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/fitting.md")).unwrap();
-    for p in &r.params {
+    for p in &first.unwrap().params {
         let line = format!("{:<36} {:>14.6} {:>14.6}   [{:>12.6}, {:>12.6}]", p.field, p.initial, p.value, p.ci95[0], p.ci95[1]);
         assert!(doc.contains(&line), "docs/fitting.md lacks `{line}`");
     }
@@ -337,4 +363,34 @@ fn cli_writes_fit_json_fitted_toml_report_and_overlays_with_the_librarys_numbers
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.csv") && err.contains("time_s") && err.contains("row 3"), "{err}");
+}
+
+/// The replay's expected reading of a noisy quantised sensor equals the mean of many simulated
+/// readings Q(x + n) (the sampler's own rounding), and its limits are the quantiser (σ = 0) and
+/// the identity (q = 0).
+#[test]
+fn expected_reading_is_the_mean_of_noisy_quantised_readings() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    use softpneu::fit::expected_reading;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let (q, n) = (1.0, 200_000);
+    for &sigma in &[0.1, 0.3, 1.0] {
+        for &x in &[0.0, 0.2, 0.5, 0.73, -1.4, 80.35] {
+            let mean = (0..n)
+                .map(|_| {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    ((x + sigma * z) / q).round() * q
+                })
+                .sum::<f64>()
+                / n as f64;
+            // The sample mean's standard error is at most √(σ² + q²/4)/√n ≈ 0.0025 here.
+            let e = expected_reading(x, q, sigma);
+            assert!((e - mean).abs() < 0.01, "σ = {sigma}, x = {x}: expected {e}, simulated mean {mean}");
+        }
+    }
+    assert_eq!(expected_reading(0.73, 1.0, 0.0), 1.0);
+    assert_eq!(expected_reading(0.73, 0.0, 0.3), 0.73);
+    // Wide noise dithers the quantiser away: E[Q(x + n)] → x.
+    assert!((expected_reading(0.3, 1.0, 2.0) - 0.3).abs() < 1e-6);
 }

@@ -544,21 +544,51 @@ fn tradeoff(extra: &[&str], deadzones: &[f64]) -> Vec<softpneu::experiments::dea
     points
 }
 
-/// The paper's trade-off (§3.3.1) on the default ExtenSA rig holding 80 kPa: the steady error
-/// grows with the deadzone while the valves fall quiet and the true pressure's excursion shrinks.
-/// (The paper's limit cycle at small deadzones does not emerge at the documented defaults: see
-/// docs/pneumatics.md, "The deadzone trade-off".)
+/// The paper's §3.3.1 behaviour on the ExtenSA rig as shipped (segmented line, heat transfer,
+/// 1 kPa sensor quantum, on-off law), holding 80 kPa: without a deadzone a sustained limit cycle
+/// of the TRUE chamber pressure well above the sensor's 1 kPa precision; at the paper's 2 kPa the
+/// pressure holds within it and the valves fall quiet; between, the steady error grows with the
+/// deadzone while the oscillation shrinks.
 #[test]
-fn deadzone_trades_steady_error_for_quiet_valves_on_the_extensa_rig() {
+fn deadzone_trades_oscillation_for_steady_error_on_the_extensa_rig() {
     let p = tradeoff(&[], &[0.0, 1.0, 2.0, 3.0]);
+    assert!(p[0].oscillation_kpa > 2.0, "limit cycle above twice the 1 kPa precision at 0 kPa: {:?}", p[0]);
+    assert!(p[0].openings_per_s > 20.0, "the valves keep cycling at 0 kPa: {:?}", p[0]);
+    assert!(p[2].oscillation_kpa < 1.0 && p[2].openings_per_s < 0.1 * p[0].openings_per_s, "steady at 2 kPa: {p:?}");
+    assert!(
+        p[2].steady_error_kpa > p[0].steady_error_kpa + 1.0 && p[3].steady_error_kpa > p[2].steady_error_kpa + 0.5,
+        "steady error grows: {p:?}"
+    );
     for w in p.windows(2) {
-        assert!(w[1].steady_error_kpa > w[0].steady_error_kpa + 0.3, "steady error grows with the deadzone: {w:?}");
+        assert!(w[1].oscillation_kpa < w[0].oscillation_kpa + 0.2, "oscillation does not grow with the deadzone: {w:?}");
     }
-    assert!(p[2].openings_per_s < 0.3 * p[0].openings_per_s, "valves quieter at 2 kPa than at 0: {:?}", [p[0], p[2]]);
-    assert!(p[0].oscillation_kpa > p[2].oscillation_kpa, "more excursion without a deadzone: {:?}", [p[0], p[2]]);
     for q in &p {
         assert!((q.mean_pressure_kpa - 80.0).abs() < q.deadzone_kpa + 1.0, "held near 80 kPa: {q:?}");
     }
+}
+
+/// The cycle's causes are the ones the paper names: it shrinks with a shorter tube (less
+/// transport delay) and grows with a slower valve (a longer PWM period, so more air per decision).
+#[test]
+fn the_limit_cycle_follows_tube_delay_and_switching_limit() {
+    let p = tradeoff(&[], &[0.0]);
+    let short = tradeoff(&["tube.length_m=0.5"], &[0.0]);
+    let slow = tradeoff(&["valve.max_switching_hz=100"], &[0.0]);
+    assert!(short[0].oscillation_kpa < 0.6 * p[0].oscillation_kpa, "a shorter tube shrinks the cycle: {short:?} vs {:?}", p[0]);
+    assert!(slow[0].oscillation_kpa > 1.2 * p[0].oscillation_kpa, "a slower valve grows it: {slow:?} vs {:?}", p[0]);
+}
+
+/// Under the saturated proportional duty law (`experiments::deadzone::PROPORTIONAL_LAW`, the
+/// other reading of on-off PWM control) a decision just outside the band is a 0.3-duty pulse,
+/// and the loop holds within the sensor's precision even without a deadzone, while the steady
+/// error still grows with it: the law decides whether the paper's oscillation appears
+/// (docs/pneumatics.md, "The deadzone trade-off").
+#[test]
+fn under_the_proportional_law_no_limit_cycle_emerges() {
+    use softpneu::experiments::deadzone::PROPORTIONAL_LAW;
+    let p = tradeoff(PROPORTIONAL_LAW, &[0.0, 2.0]);
+    assert!(p[0].oscillation_kpa < 1.0, "no cycle above the precision at 0 kPa: {:?}", p[0]);
+    assert!(p[1].steady_error_kpa > p[0].steady_error_kpa + 1.0, "steady error grows: {p:?}");
 }
 
 /// With the sensor at the manifold the controller sees the valves' pulses before the line filters
@@ -569,25 +599,6 @@ fn manifold_sensor_keeps_the_loop_chattering_at_the_paper_deadzone() {
     let chamber = tradeoff(&[], &[2.0]);
     let manifold = tradeoff(&["pressure_sensor.location=manifold"], &[2.0]);
     assert!(manifold[0].openings_per_s > 10.0 * chamber[0].openings_per_s, "{manifold:?} vs {chamber:?}");
-}
-
-/// Under the relay duty law (`experiments::deadzone::RELAY_LAW`, a valve fully open whenever the
-/// error leaves the band) the paper's §3.3.1 behaviour emerges on the ExtenSA rig: without a
-/// deadzone a sustained limit cycle of the TRUE chamber pressure, well above the sensor's 1 kPa
-/// precision; at the paper's 2 kPa the pressure holds within it and the valves fall quiet. Its
-/// causes are the ones the paper names: the cycle shrinks with a shorter tube (less transport
-/// delay) and grows with a slower valve (a longer PWM period).
-#[test]
-fn relay_law_limit_cycle_emerges_from_tube_delay_and_switching_limit() {
-    use softpneu::experiments::deadzone::RELAY_LAW;
-    let p = tradeoff(RELAY_LAW, &[0.0, 2.0]);
-    assert!(p[0].oscillation_kpa > 2.0, "limit cycle above twice the 1 kPa precision at 0 kPa: {:?}", p[0]);
-    assert!(p[0].openings_per_s > 20.0, "the valves keep cycling at 0 kPa: {:?}", p[0]);
-    assert!(p[1].oscillation_kpa < 1.0 && p[1].openings_per_s < 0.1 * p[0].openings_per_s, "steady at 2 kPa: {p:?}");
-    let short = tradeoff(&[RELAY_LAW, &["tube.length_m=0.5"]].concat(), &[0.0]);
-    let slow = tradeoff(&[RELAY_LAW, &["valve.max_switching_hz=100"]].concat(), &[0.0]);
-    assert!(short[0].oscillation_kpa < 0.6 * p[0].oscillation_kpa, "a shorter tube shrinks the cycle: {short:?} vs {:?}", p[0]);
-    assert!(slow[0].oscillation_kpa > 1.2 * p[0].oscillation_kpa, "a slower valve grows it: {slow:?} vs {:?}", p[0]);
 }
 
 /// A per-chamber leak drains only the chamber it is given to, and its air is booked as

@@ -47,7 +47,7 @@ const KEYS: [&str; 29] = [
     "extensa.deadzone_tradeoff.openings_per_s_at_2",
     "extensa.deadzone_tradeoff.steady_error_kpa_at_2",
     "extensa.deadzone_tradeoff.sensor_precision_kpa",
-    "extensa.deadzone_tradeoff.shipped_openings_per_s_at_0",
+    "extensa.deadzone_tradeoff.proportional_oscillation_kpa_at_0",
     "bha.collection.segment1_length_min_m",
     "bha.table2.segment1_lm_test_mbar",
     "bha.table2.segment3_celm_test_mbar",
@@ -74,7 +74,9 @@ fn quick_run_writes_everything_and_the_papers_claims_hold() {
         assert_eq!(v, &Value::Bool(true), "the papers' claim `{k}` fails on the quick run");
     }
     assert_eq!(num(&s, "paper.extensa.deadzone_tradeoff.sensor_precision_kpa"), 1.0);
-    for k in ["steady_error_grows_with_deadzone", "valves_quiet_at_2kpa_deadzone"] {
+    for k in
+        ["limit_cycle_without_deadzone", "steady_at_2kpa_deadzone", "valves_quiet_at_2kpa_deadzone", "steady_error_grows_with_deadzone"]
+    {
         assert!(checks.contains_key(k), "the trade-off's claim `{k}` is checked");
     }
     let tradeoff = &s["extensa"]["deadzone_tradeoff"];

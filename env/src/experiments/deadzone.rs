@@ -32,19 +32,17 @@ pub struct DeadzoneSpec {
     pub window_s: f64,
     /// Deadzone widths to run, kPa.
     pub deadzones_kpa: Vec<f64>,
-    /// Run on the [`FIDELITY_CHAIN`] (true, the default) or on the scenario's own chain as
-    /// shipped (false: the earlier delay line, polytropic gas and 0.1 kPa quantum today).
-    pub fidelity_chain: bool,
 }
 
 impl Default for DeadzoneSpec {
     fn default() -> Self {
-        Self { setpoint_kpa: 80.0, settle_s: 5.0, window_s: 2.0, deadzones_kpa: vec![0.0, 0.5, 1.0, 1.5, 2.0, 3.0], fidelity_chain: true }
+        Self { setpoint_kpa: 80.0, settle_s: 5.0, window_s: 2.0, deadzones_kpa: vec![0.0, 0.5, 1.0, 1.5, 2.0, 3.0] }
     }
 }
 
-/// Runs the ExtenSA rig (`extensa` built-in, on the [`FIDELITY_CHAIN`] unless
-/// `spec.fidelity_chain` is false, plus `overrides`) holding `spec.setpoint_kpa` in every
+/// Runs the ExtenSA rig (`extensa` built-in as shipped: segmented line, heat transfer, 1 kPa
+/// sensor quantum, on-off law; plus `overrides`, e.g. [`PROPORTIONAL_LAW`] or
+/// [`EARLIER_CHAIN`]) holding `spec.setpoint_kpa` in every
 /// chamber once per deadzone width and measures the loop over the steady window. The true
 /// pressure is sampled every 1 ms (the control period is set to 1 ms so that limit cycles faster
 /// than the rig's 10 ms action period are seen; the controller and valves run as always).
@@ -52,23 +50,26 @@ pub fn tradeoff(spec: &DeadzoneSpec, seed: u64, overrides: &[String], progress: 
     if spec.window_s <= 0.0 || spec.settle_s < 0.0 {
         return Err(Error::Argument(ArgumentError::invalid("deadzone::tradeoff", "spec", "settle_s must be ≥ 0 and window_s > 0")));
     }
-    spec.deadzones_kpa.iter().map(|&dz| point(spec, dz, seed, overrides, progress)).collect()
+    spec.deadzones_kpa.iter().map(|&dz| point(dz, spec, seed, overrides, progress)).collect()
 }
 
-/// The pneumatic chain the trade-off is measured on: the segmented line and the chamber gas with
-/// heat transfer (issue 14's models, opt-in elsewhere until the paper's limit cycle emerges).
-pub const FIDELITY_CHAIN: &[&str] = &["tube.model=segmented", "chamber.thermal_model=heat_transfer", "pressure_sensor.quantum_kpa=1.0"];
+/// The earlier, cheaper pneumatic chain, as overrides of the ExtenSA rig: the tube as a pure
+/// delay plus a series conductance, the gas with fixed polytropic exponents, a 0.1 kPa sensor
+/// quantum (what the rig shipped with until the line and the gas temperature were built).
+pub const EARLIER_CHAIN: &[&str] = &["tube.model=delay", "chamber.thermal_model=polytropic", "pressure_sensor.quantum_kpa=0.1"];
 
-/// The classic relay (bang-bang) on-off law: every valve shut inside the deadzone, the valve
-/// that moves the pressure toward the reference fully open outside it (duty 1 whatever the
-/// error). A limit case of the controller's saturated PWM law (`min_duty = max_duty = 1`), run
-/// beside the default law because the paper does not say which law its controller uses.
-pub const RELAY_LAW: &[&str] = &["controller.min_duty=1.0", "controller.max_duty=1.0"];
+/// The on-off law the ExtenSA rig ships (`min_duty = max_duty = 1`): every valve shut inside the
+/// deadzone, the valve that moves the pressure toward the reference fully open outside it,
+/// latched at the PWM period. Written out so that other rigs can be run under it.
+pub const ON_OFF_LAW: &[&str] = &["controller.min_duty=1.0", "controller.max_duty=1.0"];
 
-fn point(spec: &DeadzoneSpec, dz: f64, seed: u64, overrides: &[String], progress: Progress) -> Result<DeadzonePoint> {
-    let chain: &[&str] = if spec.fidelity_chain { FIDELITY_CHAIN } else { &[] };
-    let mut ov: Vec<String> = chain.iter().map(|s| s.to_string()).collect();
-    ov.extend_from_slice(overrides);
+/// The alternative reading of "on-off PWM pressure control": the saturated proportional duty law
+/// at the controller's generic defaults (0.3 just outside the band, + 0.05 per kPa, saturating
+/// at 1). Not from the paper, which gives no duty law.
+pub const PROPORTIONAL_LAW: &[&str] = &["controller.min_duty=0.3", "controller.max_duty=1.0", "controller.gain_duty_per_kpa=0.05"];
+
+fn point(dz: f64, spec: &DeadzoneSpec, seed: u64, overrides: &[String], progress: Progress) -> Result<DeadzonePoint> {
+    let mut ov: Vec<String> = overrides.to_vec();
     ov.push("sim.control_period_s=0.001".into());
     ov.push(format!("controller.deadzone_kpa={dz}"));
     let m = builtin("extensa", &ov)?;

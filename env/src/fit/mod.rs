@@ -12,8 +12,11 @@
 //!
 //! The replay runs the scenario with every candidate value as a dotted override
 //! ([`crate::scenario::parse_override`]) and every sensor's noise set to zero, so the residuals
-//! are a deterministic function of the parameters; delays, biases and quantisation are kept
-//! (and delays and biases can be fitted like any other field).
+//! are a deterministic function of the parameters; delays and biases are kept (and can be
+//! fitted like any other field). Quantisation is kept too, except on a pressure reading that
+//! does not feed back (valve-mode logs, where no controller reads it): there the replay predicts
+//! the expected reading of the rig's noisy quantised sensor, E[Q(x + n)] ([`expected_reading`]),
+//! which is smooth in the parameters where the quantised noise-free reading is a staircase.
 
 pub mod lm;
 pub mod log;
@@ -37,6 +40,31 @@ pub const NOISE_FIELDS: &[&str] = &[
     "force_sensor.noise_std_n",
     "cable_sensor.noise_std_mm",
 ];
+
+/// The expected reading E[Q(x + n)] of a sensor that adds Gaussian noise n ~ N(0, σ²) to `x`
+/// and rounds to multiples of `q` (the sampler's quantiser): Σ_k k q P((k − ½) q ≤ x + n <
+/// (k + ½) q), each probability from the normal CDF. σ = 0 is the quantiser itself, q = 0 is x.
+/// For σ ≳ q/2 it is x within a few per cent of q (the noise dithers the quantiser); for σ ≪ q
+/// it is the staircase, smoothed over ±σ at each step.
+pub fn expected_reading(x: f64, q: f64, sigma: f64) -> f64 {
+    if q <= 0.0 {
+        return x;
+    }
+    if sigma <= 0.0 {
+        return (x / q).round() * q;
+    }
+    // Φ((k ± ½) q − x) / σ) = ½ erfc(−z/√2).
+    let cdf = |b: f64| 0.5 * libm::erfc(-(b - x) / (sigma * std::f64::consts::SQRT_2));
+    let reach = (8.0 * sigma / q).ceil() + 1.0;
+    let centre = (x / q).round();
+    let mut k = centre - reach;
+    let mut sum = 0.0;
+    while k <= centre + reach {
+        sum += k * (cdf((k + 0.5) * q) - cdf((k - 0.5) * q));
+        k += 1.0;
+    }
+    sum * q
+}
 
 /// The robust loss on the weighted residuals (in units of each signal's noise level).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -297,6 +325,9 @@ pub struct Problem<'a> {
     weights: Vec<Vec<f64>>,
     seed: u64,
     rollouts: AtomicU64,
+    /// The rig's pressure quantum and noise (kPa) when the replay predicts the expected reading
+    /// ([`expected_reading`]; valve-mode logs), else None (the quantised noise-free reading).
+    pressure_expect: Option<(f64, f64)>,
 }
 
 impl<'a> Problem<'a> {
@@ -305,6 +336,9 @@ impl<'a> Problem<'a> {
         let mut ov = self.extra.clone();
         for f in NOISE_FIELDS {
             ov.push(parse_override(&format!("{f}=0.0"))?);
+        }
+        if self.pressure_expect.is_some() {
+            ov.push(parse_override("pressure_sensor.quantum_kpa=0.0")?);
         }
         for (p, v) in self.params.iter().zip(values) {
             ov.push(parse_override(&format!("{}={v:?}", p.field))?);
@@ -316,7 +350,22 @@ impl<'a> Problem<'a> {
     pub fn simulate(&self, values: &[f64]) -> Result<Vec<Vec<Vec<f64>>>> {
         let model = self.model(values)?;
         self.rollouts.fetch_add(self.logs.len() as u64, Ordering::Relaxed);
-        self.logs.par_iter().map(|log| replay(&model, log, self.seed)).collect()
+        let sims: Vec<Vec<Vec<f64>>> = self.logs.par_iter().map(|log| replay(&model, log, self.seed)).collect::<Result<_>>()?;
+        Ok(match self.pressure_expect {
+            None => sims,
+            Some((q, sigma)) => sims
+                .into_iter()
+                .zip(self.logs)
+                .map(|(mut sim, log)| {
+                    for ((s, _), v) in log.signals.iter().zip(sim.iter_mut()) {
+                        if matches!(s, Signal::Pressure(_)) {
+                            v.iter_mut().for_each(|x| *x = expected_reading(*x, q, sigma));
+                        }
+                    }
+                    sim
+                })
+                .collect(),
+        })
     }
 
     /// The weighted residual vector at `values` (every log, signal and row, in that order).
@@ -370,29 +419,53 @@ fn fd_step(p: &ParamSpec, x: f64, rate: Option<f64>) -> f64 {
 }
 
 /// Moves each delay parameter of `sol` to the best of the sample instants k / rate near it (the
-/// cost is constant between two of them, so LM's continuous steps cannot settle it).
-fn snap_delays(problem: &Problem, sol: &mut lm::Solution, delays: &[(usize, f64)], lo: &[f64], hi: &[f64], loss: Loss) -> Result<()> {
+/// cost is constant between two of them, so LM's continuous steps cannot settle it). The three
+/// instants nearest the continuous estimate are each tried with the other parameters refitted
+/// around the fixed delay (a delay one sample off is otherwise partly absorbed by a correlated
+/// parameter, a tube's length for instance, and the cheaper of the unrefitted instants is the
+/// wrong one); farther instants are tried as they stand.
+#[allow(clippy::too_many_arguments)]
+fn snap_delays(
+    problem: &Problem,
+    sol: &mut lm::Solution,
+    delays: &[(usize, f64)],
+    lo: &[f64],
+    hi: &[f64],
+    steps: &(dyn Fn(&[f64]) -> Vec<f64> + Sync),
+    loss: Loss,
+    max_iterations: usize,
+) -> Result<()> {
     for &(i, rate) in delays {
         let k0 = (sol.x[i] * rate).round() as i64;
-        let candidates: Vec<Vec<f64>> = (k0 - 3..=k0 + 3)
-            .map(|k| k as f64 / rate)
-            .filter(|d| *d >= lo[i] && *d <= hi[i])
-            .map(|d| {
-                let mut x = sol.x.clone();
-                x[i] = d;
-                x
+        let instants: Vec<(i64, f64)> =
+            (k0 - 3..=k0 + 3).map(|k| (k, k as f64 / rate)).filter(|(_, d)| *d >= lo[i] && *d <= hi[i]).collect();
+        // Without another parameter there is nothing to refit.
+        let refit = sol.x.len() > 1;
+        let free = |v: &[f64]| -> Vec<f64> { v.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).collect() };
+        let with = |y: &[f64], d: f64| -> Vec<f64> {
+            let mut x = y.to_vec();
+            x.insert(i, d);
+            x
+        };
+        let tried: Vec<Option<lm::Solution>> = instants
+            .par_iter()
+            .map(|&(k, d)| {
+                if refit && (k - k0).abs() <= 1 {
+                    let f = |y: &[f64]| problem.residuals(&with(y, d));
+                    let st = |y: &[f64]| free(&steps(&with(y, d)));
+                    lm::solve(&f, &free(&sol.x), &free(lo), &free(hi), &st, loss, max_iterations)
+                        .ok()
+                        .map(|s| lm::Solution { x: with(&s.x, d), ..s })
+                } else {
+                    let x = with(&free(&sol.x), d);
+                    problem.residuals(&x).ok().map(|r| lm::Solution { cost: lm::cost(&r, loss), x, r, iterations: 0 })
+                }
             })
             .collect();
-        let evaluated: Vec<Option<Vec<f64>>> = candidates.par_iter().map(|x| problem.residuals(x).ok()).collect();
-        for (x, r) in candidates.into_iter().zip(evaluated) {
-            if let Some(r) = r {
-                // `<=`: the sample instant of the current delay's own class costs the same.
-                let c = lm::cost(&r, loss);
-                if c <= sol.cost {
-                    sol.x = x;
-                    sol.r = r;
-                    sol.cost = c;
-                }
+        for t in tried.into_iter().flatten() {
+            // `<=`: the sample instant of the current delay's own class costs the same.
+            if t.cost <= sol.cost {
+                *sol = lm::Solution { iterations: sol.iterations + t.iterations, ..t };
             }
         }
     }
@@ -464,7 +537,12 @@ pub fn fit(
                 }
                 None => {
                     let (std, field) = s.noise(&nominal);
-                    if std <= 0.0 {
+                    // A quantised reading errs by its noise and its rounding, uniform over ±q/2
+                    // (variance q²/12, Sheppard's correction), so a pressure residual's default
+                    // weight is 1/√(σ² + q²/12).
+                    let q = if matches!(s, Signal::Pressure(_)) { nominal.scenario.params.pressure_sensor.quantum_kpa } else { 0.0 };
+                    let spread = (std * std + q * q / 12.0).sqrt();
+                    if spread <= 0.0 {
                         return Err(ArgumentError::invalid(
                             "fit",
                             "weights",
@@ -472,7 +550,7 @@ pub fn fit(
                         )
                         .into());
                     }
-                    1.0 / std
+                    1.0 / spread
                 }
             };
             w.push(weight);
@@ -484,7 +562,11 @@ pub fn fit(
             return Err(ArgumentError::invalid("fit", "weights", format!("`{name}` is not a signal of the logs")).into());
         }
     }
+    let ps = &nominal.scenario.params.pressure_sensor;
+    let valve_logs = logs.iter().all(|l| l.mode == crate::physics::pneumatics::controller::ActionMode::Valve);
+    let pressure_expect = (valve_logs && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
     let problem = Problem {
+        pressure_expect,
         base: scenario.to_resolved_toml(),
         label: scenario.file.clone(),
         extra: overrides.to_vec(),
@@ -534,10 +616,10 @@ pub fn fit(
         };
         if !delays.is_empty() {
             // A delay is settled on the sample instants, then the rest refitted around it.
-            snap_delays(&problem, &mut sol, &delays, &lo, &hi, opts.loss)?;
+            snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
             let again = lm::solve(&f, &sol.x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
             sol = lm::Solution { iterations: sol.iterations + again.iterations, ..again };
-            snap_delays(&problem, &mut sol, &delays, &lo, &hi, opts.loss)?;
+            snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
         }
         results.push(StartResult { from: x0.clone(), to: sol.x.clone(), cost: sol.cost, iterations: sol.iterations });
         if best.as_ref().is_none_or(|b| sol.cost < b.cost) {

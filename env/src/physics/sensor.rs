@@ -28,7 +28,7 @@ crate::param_table! {
         noise_std_kpa: f64 = 0.3, range = [0.0, 100.0], unit = "kPa";
         /// Constant offset.
         bias_kpa: f64 = 0.0, range = [-100.0, 100.0], unit = "kPa";
-        /// Quantisation step of the reading; 0 for none. The ExtenSA paper gives "a sensor precision of around 1 kPa" (§3.3.1); the default keeps the earlier 0.1 until the new pneumatic chain is the default (docs/pneumatics.md, "Defaults").
+        /// Quantisation step of the reading; 0 for none. The ExtenSA paper gives "a sensor precision of around 1 kPa" (§3.3.1); the ExtenSA rig ships 1, the generic default is 0.1 (docs/pneumatics.md, "Defaults").
         quantum_kpa: f64 = 0.1, range = [0.0, 100.0], unit = "kPa";
     }
 }

@@ -37,7 +37,7 @@ crate::param_table! {
         k_out: f64 = 1.0, range = [1.0, 1.4];
         /// Polytropic exponent of compression by a volume change; a closed chamber keeps P·V^k.
         k_volume: f64 = 1.2, range = [1.0, 1.4];
-        /// Thermal model: `heat_transfer` (gas temperature with Newton cooling) or `polytropic` (the fixed exponents above; the limit cases).
+        /// Thermal model: `heat_transfer` (gas temperature with Newton cooling; the ExtenSA rig's) or `polytropic` (the fixed exponents above, the limit cases; the cheaper generic default).
         thermal_model: ThermalModel = ThermalModel::Polytropic;
         /// Thermal time constant of Newton cooling, Q̇ = m c_v (T_wall − T)/τ (order of the seconds-scale recovery of an ordinary vessel after a discharge, Kawashima et al. 2004, J. Fluids Eng. 126; not calibrated for the bellows).
         heat_time_constant_s: f64 = 1.0, range = [0.001, 1000.0], unit = "s";

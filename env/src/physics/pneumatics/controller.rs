@@ -47,7 +47,7 @@ crate::param_table! {
         deadzone_width: DeadzoneWidth = DeadzoneWidth::HalfWidth;
         /// Duty added per kPa of error beyond the deadzone.
         gain_duty_per_kpa: f64 = 0.05, range = [0.0, 10.0], unit = "1/kPa";
-        /// Duty commanded just outside the deadzone (so that the first pulse clears the valve's dead times); 1 with max_duty 1 is the relay (bang-bang) law, a valve fully open whenever the error leaves the band.
+        /// Duty commanded just outside the deadzone (so that the first pulse clears the valve's dead times); 1 with max_duty 1 is the on-off (relay) law, a valve fully open whenever the error leaves the band, which the ExtenSA rig ships (docs/pneumatics.md, "Embedded controller"); the generic default 0.3 + 0.05/kPa is the saturated proportional law, not from a source.
         min_duty: f64 = 0.3, range = [0.0, 1.0];
         /// Saturation of the duty.
         max_duty: f64 = 1.0, range = [0.0, 1.0];

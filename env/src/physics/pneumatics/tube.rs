@@ -32,7 +32,7 @@ crate::param_enum! {
 crate::param_table! {
     /// The tube from the valve manifold to each chamber (one per chamber, shared by its inlet and outlet valves).
     pub struct TubeParams {
-        /// Line model: `segmented` (a line of lumped segments) or `delay` (pure delay + series conductance, see docs/pneumatics.md for what it leaves out).
+        /// Line model: `segmented` (a line of lumped segments; the ExtenSA rig's) or `delay` (pure delay + series conductance, the cheaper generic default; see docs/pneumatics.md for what it leaves out).
         model: TubeModel = TubeModel::Delay;
         /// Number of lumped segments of the segmented line (convergence study in docs/pneumatics.md: 16 is within 0.5 % of 32).
         segments: usize = 16, range = [1, 32];

@@ -17,11 +17,12 @@
 //! M(z) z̈ = Q − Σ m_i J_iᵀ (J̇_i ż), M = Σ m_i J_iᵀ J_i (Kane's form of the Euler–Lagrange
 //! equations for point masses; e.g. Siciliano et al., *Robotics*, 2009, §7.2). J_i is analytic
 //! (the chain rule through [`SectionKin`]); J̇_i ż, the acceleration point i would have with
-//! z̈ = 0, is the second central difference of x_i(z + ε ż) with ε ‖ż‖∞ = 10⁻⁴ (relative
-//! error ≈ 10⁻⁸, roundoff and truncation alike). M, the velocity products and the forces are
+//! z̈ = 0, comes from one forward pass through the chain with each section's first and second
+//! rates along ż ([`ArmModel::chain_and_bias`]; analytic, where session 5 took the second
+//! central difference of three position evaluations). M, the velocity products and the forces are
 //! evaluated at every stage of every substep, and M z̈ = Q is solved by Cholesky.
 
-use super::kinematics::{dot, mul, mv, SectionKin, I3, M3, V3};
+use super::kinematics::{dot, mul, mv, SectionKin, SectionRates, I3, M3, V3};
 use super::{ArmModel, ArmState, MAX_Q, MAX_SECTIONS};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -202,7 +203,7 @@ fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
 
 /// The chain's kinematics at q: each section's transform and derivatives, and the rotation
 /// from the base to each section's start.
-struct Chain {
+pub(crate) struct Chain {
     kin: [SectionKin; MAX_SECTIONS],
     start: [M3; MAX_SECTIONS],
 }
@@ -253,6 +254,98 @@ impl ArmModel {
             rot = mul(&rot, &ch.kin[t].r);
         }
         ch
+    }
+
+    /// The chain at `z.q` and the velocity-product accelerations J̇_i ż of the lumped points
+    /// and, when something hangs (`swing` is its chart), of the payload (last): what each point's
+    /// acceleration would be with z̈ = 0. One forward pass with each section's rates
+    /// ([`SectionKin::with_rates`]): with C_t the rotation to section t's start and x_t its
+    /// position, C_{t+1} = C_t R_t and x_{t+1} = x_t + C_t p_t give
+    /// C̈_{t+1} = C̈_t R_t + 2 Ċ_t Ṙ_t + C_t R̈_t and ẍ_{t+1} = ẍ_t + C̈_t p_t + 2 Ċ_t ṗ_t + C_t p̈_t;
+    /// a point at ρ in end e's frame has ẍ_e + C̈_e ρ, and the payload adds L σ n̈ along θ̇.
+    #[inline(always)]
+    pub(crate) fn chain_and_bias(&self, z: &Coords, swing: Option<u8>) -> (Chain, [V3; MAX_POINTS + 1]) {
+        let q = &z.q;
+        let qd = &z.qd;
+        let mut ch = Chain { kin: [SectionKin::ZERO; MAX_SECTIONS], start: [I3; MAX_SECTIONS] };
+        let mut rates = [SectionRates::ZERO; MAX_SECTIONS];
+        let (mut rot, mut cd, mut cdd, mut xdd) = (I3, [[0.0; 3]; 3], [[0.0; 3]; 3], [0.0; 3]);
+        let (mut end_cdd, mut end_xdd) = ([[[0.0; 3]; 3]; MAX_SECTIONS], [[0.0; 3]; MAX_SECTIONS]);
+        for t in 0..self.s {
+            let (k, r) = SectionKin::with_rates(q[3 * t], q[3 * t + 1], q[3 * t + 2], qd[3 * t], qd[3 * t + 1], qd[3 * t + 2]);
+            ch.kin[t] = k;
+            rates[t] = r;
+            ch.start[t] = rot;
+            let (a, b, c) = (mv(&cdd, &k.p), mv(&cd, &r.pd), mv(&rot, &r.pdd));
+            for d in 0..3 {
+                xdd[d] += a[d] + 2.0 * b[d] + c[d];
+            }
+            let (cr, crd, cdr, cdrd, crdd) = (mul(&cdd, &k.r), mul(&rot, &r.rd), mul(&cd, &k.r), mul(&cd, &r.rd), mul(&rot, &r.rdd));
+            for i in 0..3 {
+                for j in 0..3 {
+                    cdd[i][j] = cr[i][j] + 2.0 * cdrd[i][j] + crdd[i][j];
+                    cd[i][j] = cdr[i][j] + crd[i][j];
+                }
+            }
+            rot = mul(&rot, &k.r);
+            end_cdd[t] = cdd;
+            end_xdd[t] = xdd;
+        }
+        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
+        for (i, p) in self.points[..4 * self.s].iter().enumerate() {
+            avp[i] = add(&end_xdd[p.end], &mv(&end_cdd[p.end], &p.rho));
+        }
+        if let Some(chart) = swing {
+            let e = self.s - 1;
+            let hook = add(&end_xdd[e], &mv(&end_cdd[e], &[0.0, 0.0, self.hook.offset]));
+            // n̈ = n_aa ȧ² + 2 n_ab ȧ ḃ + n_bb ḃ² for n = (sin a cos b, sin b, cos a cos b).
+            let (sa, ca) = z.th[0].sin_cos();
+            let (sb, cb) = z.th[1].sin_cos();
+            let (ad, bd) = (z.thd[0], z.thd[1]);
+            let mut ndd = [
+                -sa * cb * (ad * ad + bd * bd) - 2.0 * ca * sb * ad * bd,
+                -sb * bd * bd,
+                -ca * cb * (ad * ad + bd * bd) + 2.0 * sa * sb * ad * bd,
+            ];
+            if chart == 1 {
+                ndd.swap(0, 1);
+            }
+            let l = self.hook.length * self.g.signum();
+            avp[4 * self.s] = [0, 1, 2].map(|d| hook[d] + l * ndd[d]);
+        }
+        (ch, avp)
+    }
+
+    /// The velocity-product accelerations of [`ArmModel::chain_and_bias`] by the second central
+    /// difference of the points' positions along ż (ε ‖ż‖∞ = 10⁻⁴): the independent check of the
+    /// recursion in the tests.
+    #[cfg(test)]
+    pub(crate) fn bias_by_differences(&self, z: &Coords, swing: Option<u8>) -> [V3; MAX_POINTS + 1] {
+        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
+        let scale = z.qd[..self.nq].iter().chain(&z.thd).fold(0.0_f64, |a, v| a.max(v.abs()));
+        if scale == 0.0 {
+            return avp;
+        }
+        let eps = 1e-4 / scale;
+        let (mut qp, mut qm, mut tp, mut tm) = (z.q, z.q, z.th, z.th);
+        for k in 0..self.nq {
+            qp[k] += eps * z.qd[k];
+            qm[k] -= eps * z.qd[k];
+        }
+        for k in 0..2 {
+            tp[k] += eps * z.thd[k];
+            tm[k] -= eps * z.thd[k];
+        }
+        let (mut x0, mut xp, mut xm) = ([[0.0; 3]; MAX_POINTS + 1], [[0.0; 3]; MAX_POINTS + 1], [[0.0; 3]; MAX_POINTS + 1]);
+        self.point_positions(&z.q, &z.th, swing, &mut x0);
+        self.point_positions(&qp, &tp, swing, &mut xp);
+        self.point_positions(&qm, &tm, swing, &mut xm);
+        for i in 0..4 * self.s + usize::from(swing.is_some()) {
+            for d in 0..3 {
+                avp[i][d] = (xp[i][d] - 2.0 * x0[i][d] + xm[i][d]) / (eps * eps);
+            }
+        }
+        avp
     }
 
     /// The columns ∂x/∂q of a point at offset `rho` in the frame of section end `end` (base
@@ -375,38 +468,12 @@ impl ArmModel {
         let hung = body > 0.0;
         let n = nq + if hung { 2 } else { 0 };
         let np = 4 * self.s;
-        // Velocity-product accelerations J̇ ż: second central difference along ż.
-        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
-        let scale = z.qd[..nq].iter().chain(if hung { &z.thd[..] } else { &[] }).fold(0.0_f64, |a, v| a.max(v.abs()));
-        if scale > 0.0 {
-            let eps = 1e-4 / scale;
-            let (mut qp, mut qm, mut tp, mut tm) = (z.q, z.q, z.th, z.th);
-            for k in 0..nq {
-                qp[k] += eps * z.qd[k];
-                qm[k] -= eps * z.qd[k];
-            }
-            for k in 0..2 {
-                tp[k] += eps * z.thd[k];
-                tm[k] -= eps * z.thd[k];
-            }
-            let (mut x0, mut xp, mut xm) = ([[0.0; 3]; MAX_POINTS + 1], [[0.0; 3]; MAX_POINTS + 1], [[0.0; 3]; MAX_POINTS + 1]);
-            let swing = hung.then_some(st.load.chart);
-            self.point_positions(&z.q, &z.th, swing, &mut x0);
-            self.point_positions(&qp, &tp, swing, &mut xp);
-            self.point_positions(&qm, &tm, swing, &mut xm);
-            let inv = 1.0 / (eps * eps);
-            for i in 0..np + usize::from(hung) {
-                for d in 0..3 {
-                    avp[i][d] = (xp[i][d] - 2.0 * x0[i][d] + xm[i][d]) * inv;
-                }
-            }
-        }
+        let (ch, avp) = self.chain_and_bias(z, hung.then_some(st.load.chart));
         let mut m = [0.0; MAX_Z * MAX_Z];
         let mut rhs = [0.0; MAX_Z];
         let mut qb = [0.0; MAX_Q];
         self.add_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb);
         rhs[..nq].copy_from_slice(&qb[..nq]);
-        let ch = self.chain(&z.q);
         let g = self.g;
         // Each section end is a rigid body (its centre and its plate's ring points): with its
         // centre's Jacobian J_c and the angular-velocity Jacobian J_ω, a point at r from the

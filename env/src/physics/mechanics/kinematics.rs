@@ -32,6 +32,40 @@ pub fn cc_funcs(s: f64) -> (f64, f64, f64, f64) {
     }
 }
 
+/// [`cc_funcs`] and the second derivatives f1'', f2'' with respect to s (for the velocity
+/// products): (f1, f2, f1', f2', f1'', f2''). From f1' = (cos α − f1)/(2s) and
+/// f2' = (f1/2 − f2)/s: f1'' = −(f1 + 6 f1')/(4s), f2'' = (f1'/2 − 2 f2')/s; series near 0.
+#[inline]
+pub fn cc_funcs2(s: f64) -> (f64, f64, f64, f64, f64, f64) {
+    let (f1, f2, d1, d2) = cc_funcs(s);
+    if s < 1e-2 {
+        let e1 = 1.0 / 60.0 - s / 840.0 + s * s / 30240.0 - s * s * s / 1995840.0;
+        let e2 = 1.0 / 360.0 - s / 6720.0 + s * s / 302400.0 - s * s * s / 23950080.0;
+        (f1, f2, d1, d2, e1, e2)
+    } else {
+        (f1, f2, d1, d2, -(f1 + 6.0 * d1) / (4.0 * s), (0.5 * d1 - 2.0 * d2) / s)
+    }
+}
+
+/// A section's first and second rates along a constant coordinate velocity (l̇, u̇, v̇):
+/// Ṙ, ṗ and R̈, p̈ with q̈ = 0 (the velocity-product part of the section's acceleration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionRates {
+    /// Ṙ = Σ ∂R/∂q_j q̇_j.
+    pub rd: M3,
+    /// ṗ.
+    pub pd: V3,
+    /// R̈ = Σ ∂²R/∂q_j∂q_k q̇_j q̇_k.
+    pub rdd: M3,
+    /// p̈ likewise.
+    pub pdd: V3,
+}
+
+impl SectionRates {
+    /// A placeholder (at rest) for initialising arrays.
+    pub const ZERO: SectionRates = SectionRates { rd: [[0.0; 3]; 3], pd: [0.0; 3], rdd: [[0.0; 3]; 3], pdd: [0.0; 3] };
+}
+
 /// One section's transform and its derivatives with respect to (l, u, v).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SectionKin {
@@ -53,8 +87,47 @@ impl SectionKin {
     /// in its array slot rather than copied there (a copy was 6 % of the ExtenSA step).
     #[inline(always)]
     pub fn new(l: f64, u: f64, v: f64) -> Self {
+        let (f1, f2, d1, d2) = cc_funcs(u * u + v * v);
+        Self::from_funcs(l, u, v, f1, f2, d1, d2)
+    }
+
+    /// The kinematics and the rates along (l̇, u̇, v̇) ([`SectionRates`]), from one evaluation of
+    /// the curvature functions. With W = \[ω\]× (ω = (−v, u, 0)), R = I + f1 W + f2 W² and
+    /// p = l (f2 u, f2 v, f1), differentiated twice along the straight line q + ε q̇ (Ẅ = 0).
+    #[inline(always)]
+    pub fn with_rates(l: f64, u: f64, v: f64, ld: f64, ud: f64, vd: f64) -> (Self, SectionRates) {
         let s = u * u + v * v;
-        let (f1, f2, d1, d2) = cc_funcs(s);
+        let (f1, f2, d1, d2, e1, e2) = cc_funcs2(s);
+        let kin = Self::from_funcs(l, u, v, f1, f2, d1, d2);
+        let (sd, sdd) = (2.0 * (u * ud + v * vd), 2.0 * (ud * ud + vd * vd));
+        let (f1d, f2d) = (d1 * sd, d2 * sd);
+        let (f1dd, f2dd) = (e1 * sd * sd + d1 * sdd, e2 * sd * sd + d2 * sdd);
+        let g = [f2 * u, f2 * v, f1];
+        let gd = [f2d * u + f2 * ud, f2d * v + f2 * vd, f1d];
+        let gdd = [f2dd * u + 2.0 * f2d * ud, f2dd * v + 2.0 * f2d * vd, f1dd];
+        let pd = [0, 1, 2].map(|i| ld * g[i] + l * gd[i]);
+        let pdd = [0, 1, 2].map(|i| 2.0 * ld * gd[i] + l * gdd[i]);
+        let w = [[0.0, 0.0, u], [0.0, 0.0, v], [-u, -v, 0.0]];
+        let wd = [[0.0, 0.0, ud], [0.0, 0.0, vd], [-ud, -vd, 0.0]];
+        let w2 = [[-u * u, -u * v, 0.0], [-u * v, -v * v, 0.0], [0.0, 0.0, -s]];
+        let x = -(u * vd + ud * v);
+        let w2d = [[-2.0 * u * ud, x, 0.0], [x, -2.0 * v * vd, 0.0], [0.0, 0.0, -sd]];
+        let y = -2.0 * ud * vd;
+        let w2dd = [[-2.0 * ud * ud, y, 0.0], [y, -2.0 * vd * vd, 0.0], [0.0, 0.0, -sdd]];
+        let (mut rd, mut rdd) = ([[0.0; 3]; 3], [[0.0; 3]; 3]);
+        for i in 0..3 {
+            for j in 0..3 {
+                rd[i][j] = f1d * w[i][j] + f1 * wd[i][j] + f2d * w2[i][j] + f2 * w2d[i][j];
+                rdd[i][j] = f1dd * w[i][j] + 2.0 * f1d * wd[i][j] + f2dd * w2[i][j] + 2.0 * f2d * w2d[i][j] + f2 * w2dd[i][j];
+            }
+        }
+        (kin, SectionRates { rd, pd, rdd, pdd })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn from_funcs(l: f64, u: f64, v: f64, f1: f64, f2: f64, d1: f64, d2: f64) -> Self {
+        let s = u * u + v * v;
         let r = [[1.0 - f2 * u * u, -f2 * u * v, f1 * u], [-f2 * u * v, 1.0 - f2 * v * v, f1 * v], [-f1 * u, -f1 * v, 1.0 - f2 * s]];
         let p = [l * f2 * u, l * f2 * v, l * f1];
         // Chain rule through f(s): ∂f/∂u = f'(s)·2u.
@@ -174,6 +247,43 @@ mod tests {
             for j in 0..3 {
                 assert!((rrt[i][j] - I3[i][j]).abs() < 1e-14);
             }
+        }
+    }
+
+    /// The rates are the first and second differences of the pose along q + ε q̇.
+    #[test]
+    fn rates_match_differences_along_the_velocity() {
+        for &(l, u, v, ld, ud, vd) in &[
+            (0.3, 0.0, 0.0, 0.1, 0.5, -0.3),
+            (0.3, 0.02, -0.03, -0.2, 1.3, 0.4),
+            (0.25, 0.8, -0.4, 0.05, -0.7, 0.9),
+            (0.35, -1.2, 0.9, 0.3, 2.0, 1.0),
+        ] {
+            let (k, r) = SectionKin::with_rates(l, u, v, ld, ud, vd);
+            assert_eq!(k, SectionKin::new(l, u, v));
+            let e = 1e-4;
+            let at = |x: f64| SectionKin::pose(l + x * ld, u + x * ud, v + x * vd);
+            let ((rp, pp), (r0, p0), (rm, pm)) = (at(e), at(0.0), at(-e));
+            for i in 0..3 {
+                assert!((r.pd[i] - (pp[i] - pm[i]) / (2.0 * e)).abs() < 1e-7, "ṗ at {l} {u} {v}");
+                assert!((r.pdd[i] - (pp[i] - 2.0 * p0[i] + pm[i]) / (e * e)).abs() < 1e-6, "p̈ at {l} {u} {v}");
+                for j in 0..3 {
+                    assert!((r.rd[i][j] - (rp[i][j] - rm[i][j]) / (2.0 * e)).abs() < 1e-7, "Ṙ at {l} {u} {v}");
+                    let fd = (rp[i][j] - 2.0 * r0[i][j] + rm[i][j]) / (e * e);
+                    assert!((r.rdd[i][j] - fd).abs() < 1e-6, "R̈[{i}][{j}] at {l} {u} {v}: {} vs {fd}", r.rdd[i][j]);
+                }
+            }
+        }
+        // f1'', f2'': continuous across the series switch, and the derivatives of f1', f2' on
+        // either branch (away from the switch, where the closed forms' cancellation is mild).
+        let (.., a1, a2) = cc_funcs2(1e-2 - 1e-12);
+        let (.., b1, b2) = cc_funcs2(1e-2 + 1e-12);
+        assert!((a1 - b1).abs() < 1e-9 && (a2 - b2).abs() < 1e-9, "{a1} {b1} {a2} {b2}");
+        for (s, h) in [(1e-3, 1e-5), (0.5, 1e-5), (2.0, 1e-5)] {
+            let (.., e1, e2) = cc_funcs2(s);
+            let (_, _, p1, p2) = cc_funcs(s + h);
+            let (_, _, m1, m2) = cc_funcs(s - h);
+            assert!((e1 - (p1 - m1) / (2.0 * h)).abs() < 1e-8 && (e2 - (p2 - m2) / (2.0 * h)).abs() < 1e-8, "at s = {s}");
         }
     }
 

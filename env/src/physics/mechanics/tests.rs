@@ -563,3 +563,27 @@ fn a_looping_payload_changes_charts_and_conserves_energy() {
     assert!(top > 0.5 && switches >= 2, "the payload must swing over the hook: {top} L, {switches} switches");
     assert!(worst < 1e-3 * ke0, "energy drifted by {worst:e} J (KE0 {ke0} J)");
 }
+
+/// The velocity products from the forward pass through the chain agree with the second
+/// difference of the points' positions along ż (session 5's method, relative error ≈ 10⁻⁸), on
+/// a bent, moving arm with a swinging payload in either chart, and at rest (both zero).
+#[test]
+fn velocity_products_match_second_differences() {
+    let m = arm(ArmParams::default());
+    let st = moving_state(&m);
+    for chart in [0u8, 1] {
+        let z = inertia::Coords::of(&st);
+        let (_, an) = m.chain_and_bias(&z, Some(chart));
+        let fd = m.bias_by_differences(&z, Some(chart));
+        let big = fd.iter().flatten().fold(0.0_f64, |a, x| a.max(x.abs()));
+        assert!(big > 0.1, "a moving arm has velocity products ({big})");
+        for i in 0..=4 * m.s {
+            for d in 0..3 {
+                assert!((an[i][d] - fd[i][d]).abs() < 1e-6 * big, "point {i} axis {d} chart {chart}: {} vs {}", an[i][d], fd[i][d]);
+            }
+        }
+    }
+    let rest = m.init_state(&[0.0; 6], Some(0.6));
+    let (_, an) = m.chain_and_bias(&inertia::Coords::of(&rest), Some(0));
+    assert!(an.iter().flatten().all(|x| *x == 0.0));
+}

@@ -1,8 +1,10 @@
 //! Times the Rust ExtenSA-Hold env step (`Env::step_into`, 10 ms) for benchmarks/peers.py, so
 //! that the Python rows can be set against the Rust step measured in the same run.
 //!
-//! `cargo run --release -p softpneu --example step_timing -- [--seconds S] [--repeats K]`
-//! prints `{"us": best µs per step, "steps": steps timed}` as JSON.
+//! `cargo run --release -p softpneu --example step_timing -- [--seconds S] [--repeats K] [--scenario FILE]`
+//! prints `{"us": best µs per step, "steps": steps timed}` as JSON. `--scenario` names a file in
+//! `scenarios/` (default `extensa_hold.toml`); another scenario gets the same normalised action
+//! pattern, repeated to its action length and mapped onto its action space.
 
 use softpneu::envs::Env;
 use softpneu::task::Info;
@@ -19,12 +21,19 @@ fn main() {
     };
     let seconds = arg("--seconds", 2.0);
     let repeats = arg("--repeats", 3.0) as usize;
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa_hold.toml");
+    let file = args.iter().position(|a| a == "--scenario").and_then(|i| args.get(i + 1)).map_or("extensa_hold.toml", |s| s.as_str());
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(file);
     let model = Arc::new(Model::new(Scenario::from_file(path).expect("scenario")).expect("model"));
     let mut env = Env::new(model, 0).expect("env");
     env.reset(Some(0)).expect("reset");
     // The normalised action of benchmarks/peers.py, [0.4, 0.1, −0.5, −0.9, −0.5, 0.1], in kPa.
-    let action: Vec<f64> = [0.4, 0.1, -0.5, -0.9, -0.5, 0.1].iter().map(|a| -90.0 + (a + 1.0) * 0.5 * 290.0).collect();
+    let pattern = [0.4, 0.1, -0.5, -0.9, -0.5, 0.1];
+    let action: Vec<f64> = if file == "extensa_hold.toml" {
+        pattern.iter().map(|a| -90.0 + (a + 1.0) * 0.5 * 290.0).collect()
+    } else {
+        let space = env.action_space();
+        (0..space.low.len()).map(|i| space.low[i] + (pattern[i % 6] + 1.0) * 0.5 * (space.high[i] - space.low[i])).collect()
+    };
     let mut obs = vec![0.0f32; env.observation_space().len()];
     let mut info = Info::default();
     let (mut best, mut total) = (f64::INFINITY, 0u64);

@@ -208,6 +208,11 @@ pub(crate) struct Chain {
     start: [M3; MAX_SECTIONS],
 }
 
+impl Chain {
+    /// Straight sections of zero length (filled by [`ArmModel::chain_and_bias`]).
+    pub(crate) const ZERO: Chain = Chain { kin: [SectionKin::ZERO; MAX_SECTIONS], start: [I3; MAX_SECTIONS] };
+}
+
 impl ArmModel {
     /// The lumped points: per section end, the centre (bellows mass) then the plate's three
     /// ring points. Used by [`ArmModel::new`].
@@ -264,10 +269,9 @@ impl ArmModel {
     /// C̈_{t+1} = C̈_t R_t + 2 Ċ_t Ṙ_t + C_t R̈_t and ẍ_{t+1} = ẍ_t + C̈_t p_t + 2 Ċ_t ṗ_t + C_t p̈_t;
     /// a point at ρ in end e's frame has ẍ_e + C̈_e ρ, and the payload adds L σ n̈ along θ̇.
     #[inline(always)]
-    pub(crate) fn chain_and_bias(&self, z: &Coords, swing: Option<u8>) -> (Chain, [V3; MAX_POINTS + 1]) {
+    pub(crate) fn chain_and_bias(&self, z: &Coords, swing: Option<u8>, ch: &mut Chain, avp: &mut [V3; MAX_POINTS + 1]) {
         let q = &z.q;
         let qd = &z.qd;
-        let mut ch = Chain { kin: [SectionKin::ZERO; MAX_SECTIONS], start: [I3; MAX_SECTIONS] };
         let mut rates = [SectionRates::ZERO; MAX_SECTIONS];
         let (mut rot, mut cd, mut cdd, mut xdd) = (I3, [[0.0; 3]; 3], [[0.0; 3]; 3], [0.0; 3]);
         let (mut end_cdd, mut end_xdd) = ([[[0.0; 3]; 3]; MAX_SECTIONS], [[0.0; 3]; MAX_SECTIONS]);
@@ -291,7 +295,6 @@ impl ArmModel {
             end_cdd[t] = cdd;
             end_xdd[t] = xdd;
         }
-        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
         for (i, p) in self.points[..4 * self.s].iter().enumerate() {
             avp[i] = add(&end_xdd[p.end], &mv(&end_cdd[p.end], &p.rho));
         }
@@ -313,7 +316,6 @@ impl ArmModel {
             let l = self.hook.length * self.g.signum();
             avp[4 * self.s] = [0, 1, 2].map(|d| hook[d] + l * ndd[d]);
         }
-        (ch, avp)
     }
 
     /// The velocity-product accelerations of [`ArmModel::chain_and_bias`] by the second central
@@ -468,7 +470,9 @@ impl ArmModel {
         let hung = body > 0.0;
         let n = nq + if hung { 2 } else { 0 };
         let np = 4 * self.s;
-        let (ch, avp) = self.chain_and_bias(z, hung.then_some(st.load.chart));
+        let mut ch = Chain::ZERO;
+        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
+        self.chain_and_bias(z, hung.then_some(st.load.chart), &mut ch, &mut avp);
         let mut m = [0.0; MAX_Z * MAX_Z];
         let mut rhs = [0.0; MAX_Z];
         let mut qb = [0.0; MAX_Q];
@@ -484,10 +488,11 @@ impl ArmModel {
         let mut jw = [[0.0; 3]; MAX_Z];
         for t in 0..self.s {
             let k = &ch.kin[t];
-            let rt = transpose(&k.r);
             for j in 1..3 {
-                let w = mul(&k.dr[j - 1], &rt);
-                jw[3 * t + j] = mv(&ch.start[t], &[w[2][1], w[0][2], w[1][0]]);
+                // vee(∂R/∂q Rᵀ): only the three entries of the product that vee reads.
+                let (d, r) = (&k.dr[j - 1], &k.r);
+                let w = [dot(&d[2], &r[1]), dot(&d[0], &r[2]), dot(&d[1], &r[0])];
+                jw[3 * t + j] = mv(&ch.start[t], &w);
             }
         }
         let mut cols_p = [[0.0; 3]; MAX_Z];

@@ -107,13 +107,12 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
 
     rate, us = timed(single, s, k)
     rows["sp1"] = Row("softpneu ExtenSA-Hold-v0, single env via gymnasium.make", 1, rate, us, "sp1")
-    native = env.unwrapped._native
-    phys = np.ascontiguousarray(env.unwrapped._actions.physical(ACTION, ACTION.shape))
+    native = env.unwrapped._native  # takes the normalised action, as the gymnasium env does
     native.reset(0)
     steps = native.episode_steps
 
     def raw():
-        native.step(phys)
+        native.step(ACTION)
         raw.k += 1
         if raw.k >= steps - 1:
             native.reset(None)

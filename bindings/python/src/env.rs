@@ -1,14 +1,14 @@
 //! `NativeEnv`: one environment over the Rust core (the gymnasium classes in `softpneu.envs`
 //! wrap it).
 
-use crate::info::{self, Bounds};
+use crate::info::{self, Bounds, InfoWriter};
 use crate::{guard, registry};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use softpneu::envs::{Env, EnvSnapshot};
-use softpneu::error::StateError;
+use softpneu::error::{ActionError, StateError};
 use softpneu::scenario::Robot;
 use softpneu::task::{Info, ResetOptions};
 use softpneu::Error;
@@ -19,6 +19,51 @@ pub struct NativeEnv {
     env: Env,
     robot: Robot,
     obs_len: usize,
+    /// Actions in [−1, 1] mapped onto the action space (the gymnasium env's default) rather
+    /// than taken in physical units.
+    normalize: bool,
+    space: softpneu::task::BoxSpace,
+    /// The action of the step being taken, in physical units (reused: no allocation per step).
+    action: Vec<f64>,
+    info: Info,
+    writer: InfoWriter,
+    /// The `info` of the last reset or step (what `render` draws the target from).
+    last_info: Option<Py<PyDict>>,
+}
+
+/// The action `a` (normalised when `normalize`) checked and written into `out` in physical
+/// units: the affine map of [−1, 1] onto [low, high], clamped only against float rounding.
+/// A NaN/inf or out-of-range value is a typed error naming the entry, as the physical check in
+/// [`Env::step_into`] words it with [−1, 1] for the bounds.
+fn physical(
+    space: &softpneu::task::BoxSpace,
+    normalize: bool,
+    a: impl ExactSizeIterator<Item = f64>,
+    out: &mut Vec<f64>,
+) -> softpneu::Result<()> {
+    if a.len() != space.len() {
+        let layout = space.names.join(", ");
+        return Err(Error::Action(ActionError::Shape { expected: space.len(), got: a.len(), layout }));
+    }
+    out.clear();
+    if !normalize {
+        out.extend(a);
+        return Ok(());
+    }
+    for (i, x) in a.enumerate() {
+        let name = || space.names[i].clone();
+        if !x.is_finite() {
+            return Err(Error::Action(ActionError::NotFinite { index: i, name: name(), value: x }));
+        }
+        if !(-1.0..=1.0).contains(&x) {
+            let (min, max, unit) = (-1.0, 1.0, "(normalised)".into());
+            return Err(Error::Action(ActionError::OutOfRange { index: i, name: name(), value: x, min, max, unit }));
+        }
+        let (lo, hi) = (space.low[i], space.high[i]);
+        // The same operations, in the same order, as `_config.ActionMap.physical` (bit-identical).
+        out.push((lo + (x + 1.0) * 0.5 * (hi - lo)).max(lo).min(hi));
+    }
+    Ok(())
 }
 
 /// A serialisation failure of a state as the state error it is.
@@ -33,9 +78,25 @@ impl NativeEnv {
     #[pyo3(signature = (source, overrides = Vec::new()))]
     fn new(py: Python<'_>, source: &str, overrides: Vec<String>) -> PyResult<Self> {
         let env = guard::run(py, "NativeEnv", |_| Env::new(registry::load_model(source, &overrides)?, 0))?;
-        let robot = env.model().scenario.params.scenario.robot;
-        let obs_len = env.observation_space().len();
-        Ok(Self { env, robot, obs_len })
+        Ok(Self::of(py, env))
+    }
+
+    /// Whether [`NativeEnv::step`] takes actions in [−1, 1] (mapped onto the action space) or in
+    /// physical units (the default).
+    #[getter]
+    fn normalize(&self) -> bool {
+        self.normalize
+    }
+
+    #[setter]
+    fn set_normalize(&mut self, normalize: bool) {
+        self.normalize = normalize;
+    }
+
+    /// The `info` of the last reset or step; None before the first reset.
+    #[getter]
+    fn last_info<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyDict>> {
+        self.last_info.as_ref().map(|d| d.bind(py).clone())
     }
 
     /// (low, high, names, units) of the action space.
@@ -83,27 +144,52 @@ impl NativeEnv {
         target_lengths: Option<Vec<f64>>,
         payload_kg: Option<f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        let mut obs = vec![0.0f32; self.obs_len];
-        let mut info = Info::default();
+        let obs = PyArray1::<f32>::zeros(py, self.obs_len, false);
         let options = ResetOptions { target, target_lengths, payload_kg };
-        let env = &mut self.env;
-        guard::run(py, "reset", |_| env.reset_with(seed, &options, &mut obs, &mut info))?;
-        Ok((obs.into_pyarray(py), info::info_dict(py, self.robot, &info)?))
+        let (env, info) = (&mut self.env, &mut self.info);
+        {
+            let mut o = obs.readwrite();
+            let o = o.as_slice_mut().map_err(|e| crate::errors::internal(py, format!("observation: {e}")))?;
+            guard::run(py, "reset", |_| env.reset_with(seed, &options, o, info))?;
+        }
+        let d = self.writer.write(py, &self.info)?;
+        self.last_info = Some(d.clone().unbind());
+        Ok((obs, d))
     }
 
-    /// Steps with a physical action; (observation, reward, terminated, truncated, info).
+    /// Steps; (observation, reward, terminated, truncated, info). `action`: a 1-D float32 or
+    /// float64 array (any strides), in [−1, 1] when [`NativeEnv::normalize`] is set, else in
+    /// physical units. Wrong length, NaN/inf and out-of-range values raise the `ActionError`
+    /// naming the entry and change nothing. Returns None, without stepping, for any other
+    /// action (a list, another dtype or rank): the caller converts it (the gymnasium env does
+    /// so with its checks) and calls again.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        action: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a = action.as_array().to_vec();
-        let mut obs = vec![0.0f32; self.obs_len];
-        let mut info = Info::default();
-        let env = &mut self.env;
-        let (r, term, trunc) = guard::run(py, "step", |_| env.step_into(&a, &mut obs, &mut info))?;
-        Ok((obs.into_pyarray(py), r, term, trunc, info::info_dict(py, self.robot, &info)?))
+        action: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)>> {
+        let space = &self.space;
+        let checked = if let Ok(a) = action.downcast::<PyArray1<f64>>() {
+            let a = a.readonly();
+            physical(space, self.normalize, a.as_array().iter().copied(), &mut self.action)
+        } else if let Ok(a) = action.downcast::<PyArray1<f32>>() {
+            let a = a.readonly();
+            physical(space, self.normalize, a.as_array().iter().map(|&x| x as f64), &mut self.action)
+        } else {
+            return Ok(None);
+        };
+        checked.map_err(|e| crate::errors::to_py(py, e))?;
+        let obs = PyArray1::<f32>::zeros(py, self.obs_len, false);
+        let (env, a, info) = (&mut self.env, &self.action, &mut self.info);
+        let (r, term, trunc) = {
+            let mut o = obs.readwrite();
+            let o = o.as_slice_mut().map_err(|e| crate::errors::internal(py, format!("observation: {e}")))?;
+            guard::run(py, "step", |_| env.step_into(a, o, info))?
+        };
+        let d = self.writer.write(py, &self.info)?;
+        self.last_info = Some(d.clone().unbind());
+        Ok(Some((obs, r, term, trunc, d)))
     }
 
     /// An env over a scenario given as [`NativeEnv::resolved_scenario`] text (unpickling: no
@@ -111,9 +197,7 @@ impl NativeEnv {
     #[staticmethod]
     fn from_resolved(py: Python<'_>, text: &str) -> PyResult<Self> {
         let env = guard::run(py, "NativeEnv.from_resolved", |_| Env::new(registry::load_resolved(text)?, 0))?;
-        let robot = env.model().scenario.params.scenario.robot;
-        let obs_len = env.observation_space().len();
-        Ok(Self { env, robot, obs_len })
+        Ok(Self::of(py, env))
     }
 
     /// The scenario fully resolved (includes, overrides, defaults; randomised fields as their
@@ -160,6 +244,17 @@ impl NativeEnv {
             d.set_item("hanging", arm.hanging)?;
         }
         Ok(d)
+    }
+}
+
+impl NativeEnv {
+    fn of(py: Python<'_>, env: Env) -> Self {
+        let robot = env.model().scenario.params.scenario.robot;
+        let obs_len = env.observation_space().len();
+        let writer = InfoWriter::new(py, robot, env.model().chambers());
+        let space = env.action_space();
+        let action = Vec::with_capacity(space.len());
+        Self { env, robot, obs_len, normalize: false, space, action, info: Info::default(), writer, last_info: None }
     }
 }
 

@@ -2,10 +2,10 @@
 //! spaces as tuples: one table of keys for both.
 
 use crate::errors;
-use numpy::ndarray::ArrayD;
-use numpy::IntoPyArray;
+use numpy::ndarray::{ArrayD, IxDyn};
+use numpy::{IntoPyArray, PyArray, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyFloat, PyString};
 use softpneu::scenario::Robot;
 use softpneu::task::{BoxSpace, Info};
 
@@ -17,7 +17,10 @@ pub fn bounds(s: BoxSpace) -> Bounds {
     (s.low, s.high, s.names, s.units)
 }
 
-type Field = (&'static str, fn(&Info) -> f64);
+/// How a scalar `info` value is read.
+type Getter = fn(&Info) -> f64;
+
+type Field = (&'static str, Getter);
 
 /// The scalar `info` keys of a robot and how to read them.
 fn scalar_fields(robot: Robot) -> Vec<Field> {
@@ -58,7 +61,10 @@ fn scalar_fields(robot: Robot) -> Vec<Field> {
 
 /// An `info` array: (key, getter, scale, shape after the env axis); the getter's first
 /// `shape.product()` values are the array's.
-type ArrayField = (&'static str, fn(&Info) -> &[f64], f64, Vec<usize>);
+type ArrayField = (&'static str, ArrayGetter, f64, Vec<usize>);
+
+/// How an `info` array's values are read.
+type ArrayGetter = fn(&Info) -> &[f64];
 
 /// The `info` arrays of a robot with `n` chambers: per chamber, and the 3-vectors.
 fn array_fields(robot: Robot, n: usize) -> Vec<ArrayField> {
@@ -83,22 +89,56 @@ fn array<'py, T: numpy::Element>(py: Python<'py>, shape: Vec<usize>, values: Vec
     Ok(a.into_pyarray(py).into_any())
 }
 
-/// One env's `info`.
-pub fn info_dict<'py>(py: Python<'py>, robot: Robot, info: &Info) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let n = info.n_chambers;
-    for (k, get) in scalar_fields(robot) {
-        d.set_item(k, get(info))?;
+/// One env's `info` built the fast way, for the per-step path: the key table is looked up once
+/// (at construction) with its keys as interned Python strings, every array is written straight
+/// into a fresh NumPy array, nothing else is allocated. Its keys and shapes are those of
+/// [`batch_info`] without the env axis and the masks.
+pub struct InfoWriter {
+    robot: Robot,
+    scalars: Vec<(Py<PyString>, Getter)>,
+    arrays: Vec<(Py<PyString>, ArrayGetter, f64, Vec<usize>)>,
+    converged: Py<PyString>,
+    valve_switches: Py<PyString>,
+}
+
+impl InfoWriter {
+    /// The writer of a robot's infos with `n_chambers` chambers.
+    pub fn new(py: Python<'_>, robot: Robot, n_chambers: usize) -> Self {
+        let key = |k: &str| PyString::intern(py, k).unbind();
+        Self {
+            robot,
+            scalars: scalar_fields(robot).into_iter().map(|(k, get)| (key(k), get)).collect(),
+            arrays: array_fields(robot, n_chambers).into_iter().map(|(k, get, scale, shape)| (key(k), get, scale, shape)).collect(),
+            converged: key("converged"),
+            valve_switches: key("valve_switches"),
+        }
     }
-    for (k, get, scale, shape) in array_fields(robot, n) {
-        let len = shape.iter().product();
-        d.set_item(k, array(py, shape, get(info)[..len].iter().map(|x| x * scale).collect())?)?;
+
+    /// The `info` dict of `info`.
+    pub fn write<'py>(&self, py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, get) in &self.scalars {
+            d.set_item(k.bind(py), PyFloat::new(py, get(info)))?;
+        }
+        for (k, get, scale, shape) in &self.arrays {
+            let a = PyArray::<f64, _>::zeros(py, IxDyn(shape), false);
+            // SAFETY: the array was just created here, C-contiguous, and nothing else refers to it.
+            let out = unsafe { a.as_slice_mut() }.map_err(|e| errors::internal(py, format!("info array: {e}")))?;
+            let src = get(info);
+            if src.len() < out.len() {
+                return Err(errors::internal(py, format!("info array: {} values for {}", src.len(), out.len())));
+            }
+            for (o, x) in out.iter_mut().zip(src) {
+                *o = x * scale;
+            }
+            d.set_item(k.bind(py), a)?;
+        }
+        if self.robot == Robot::Bha {
+            d.set_item(self.converged.bind(py), info.converged)?;
+        }
+        d.set_item(self.valve_switches.bind(py), info.valve_switches)?;
+        Ok(d)
     }
-    if robot == Robot::Bha {
-        d.set_item("converged", info.converged)?;
-    }
-    d.set_item("valve_switches", info.valve_switches)?;
-    Ok(d)
 }
 
 /// Batched infos: a dict of arrays (leading axis = env), with gymnasium's `_key` masks, built

@@ -178,10 +178,12 @@ class ActionMap:
             return spaces.Box(-1.0, 1.0, shape=self.low.shape, dtype=np.float32)
         return spaces.Box(self.low, self.high, dtype=np.float64)
 
-    def physical(self, action: Any, shape: tuple[int, ...]) -> Any:
+    def as_float64(self, action: Any, shape: tuple[int, ...]) -> Any:
+        """``action`` as a float64 array of exactly ``shape``, its values unchecked; an
+        ``ActionError`` for anything that is not a rectangular array of real numbers."""
         import numpy as np
 
-        from .exceptions import ActionError, ActionNotFiniteError, ActionOutOfRangeError
+        from .exceptions import ActionError
 
         try:
             raw = np.asarray(action)
@@ -192,6 +194,14 @@ class ActionMap:
             raise ActionError(f"action must be real numbers, got dtype {raw.dtype} ({type(action).__name__})")
         a = raw.astype(np.float64)
         check_shape(a, shape)
+        return a
+
+    def physical(self, action: Any, shape: tuple[int, ...]) -> Any:
+        import numpy as np
+
+        from .exceptions import ActionNotFiniteError, ActionOutOfRangeError
+
+        a = self.as_float64(action, shape)
         bad = ~np.isfinite(a)
         if bad.any():
             idx = np.argwhere(bad)[0]

@@ -106,6 +106,8 @@ class SoftpneuEnv(gym.Env):
         self.render_mode = render_mode
         low, high, names, _ = self._native.action_space()
         self._actions = _config.ActionMap(low, high, names, normalize_actions)
+        # The native env checks and maps the action itself (see ``step``).
+        self._native.normalize = bool(normalize_actions)
         self.physical_action_space = _box(self._native.action_space(), np.float64)
         self.action_space = self._actions.space()
         self.observation_space = _box(self._native.observation_space(), np.float32)
@@ -125,16 +127,20 @@ class SoftpneuEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         kwargs = _reset_options(options, self.robot)
-        obs, info = self._native.reset(seed, **kwargs)
-        self._last_info = info
-        return obs, info
+        return self._native.reset(seed, **kwargs)
 
     def step(self, action):
-        self._check_open()
-        a = self._actions.physical(action, self.action_space.shape)
-        obs, reward, terminated, truncated, info = self._native.step(a)
-        self._last_info = info
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        # The per-step path, kept lean: the native env checks a 1-D float32/float64 action
+        # (shape, NaN/inf, range: typed errors naming the entry), maps it from [-1, 1], steps
+        # and builds ``info``, and returns gymnasium's 5-tuple with Python floats and bools.
+        # Anything else (a list, float16, ints, a 2-D array) it hands back as None, and the
+        # action is converted here with the same checks first.
+        if self._closed:
+            raise StateError("the env is closed")
+        out = self._native.step(action)
+        if out is None:
+            out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
+        return out
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -148,7 +154,7 @@ class SoftpneuEnv(gym.Env):
         pose as a tip point, the BHA's chamber lengths and their targets."""
         from .render import target_tip
 
-        info = getattr(self, "_last_info", None)
+        info = self._native.last_info
         if not info:
             return None
         if "target_chamber_length_m" in info:

@@ -18,7 +18,8 @@ use softpneu::Error;
 pub struct NativeEnv {
     env: Env,
     robot: Robot,
-    obs_len: usize,
+    /// The observation being written (reused: no allocation per step; copied out to NumPy).
+    obs: Vec<f32>,
     /// Actions in [−1, 1] mapped onto the action space (the gymnasium env's default) rather
     /// than taken in physical units.
     normalize: bool,
@@ -144,17 +145,12 @@ impl NativeEnv {
         target_lengths: Option<Vec<f64>>,
         payload_kg: Option<f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        let obs = PyArray1::<f32>::zeros(py, self.obs_len, false);
         let options = ResetOptions { target, target_lengths, payload_kg };
-        let (env, info) = (&mut self.env, &mut self.info);
-        {
-            let mut o = obs.readwrite();
-            let o = o.as_slice_mut().map_err(|e| crate::errors::internal(py, format!("observation: {e}")))?;
-            guard::run(py, "reset", |_| env.reset_with(seed, &options, o, info))?;
-        }
+        let (env, obs, info) = (&mut self.env, &mut self.obs, &mut self.info);
+        guard::run(py, "reset", |_| env.reset_with(seed, &options, obs, info))?;
         let d = self.writer.write(py, &self.info)?;
         self.last_info = Some(d.clone().unbind());
-        Ok((obs, d))
+        Ok((PyArray1::from_slice(py, &self.obs), d))
     }
 
     /// Steps; (observation, reward, terminated, truncated, info). `action`: a 1-D float32 or
@@ -180,16 +176,11 @@ impl NativeEnv {
             return Ok(None);
         };
         checked.map_err(|e| crate::errors::to_py(py, e))?;
-        let obs = PyArray1::<f32>::zeros(py, self.obs_len, false);
-        let (env, a, info) = (&mut self.env, &self.action, &mut self.info);
-        let (r, term, trunc) = {
-            let mut o = obs.readwrite();
-            let o = o.as_slice_mut().map_err(|e| crate::errors::internal(py, format!("observation: {e}")))?;
-            guard::run(py, "step", |_| env.step_into(a, o, info))?
-        };
+        let (env, a, obs, info) = (&mut self.env, &self.action, &mut self.obs, &mut self.info);
+        let (r, term, trunc) = guard::run(py, "step", |_| env.step_into(a, obs, info))?;
         let d = self.writer.write(py, &self.info)?;
         self.last_info = Some(d.clone().unbind());
-        Ok(Some((obs, r, term, trunc, d)))
+        Ok(Some((PyArray1::from_slice(py, &self.obs), r, term, trunc, d)))
     }
 
     /// An env over a scenario given as [`NativeEnv::resolved_scenario`] text (unpickling: no
@@ -250,11 +241,11 @@ impl NativeEnv {
 impl NativeEnv {
     fn of(py: Python<'_>, env: Env) -> Self {
         let robot = env.model().scenario.params.scenario.robot;
-        let obs_len = env.observation_space().len();
+        let obs = vec![0.0; env.observation_space().len()];
         let writer = InfoWriter::new(py, robot, env.model().chambers());
         let space = env.action_space();
         let action = Vec::with_capacity(space.len());
-        Self { env, robot, obs_len, normalize: false, space, action, info: Info::default(), writer, last_info: None }
+        Self { env, robot, obs, normalize: false, space, action, info: Info::default(), writer, last_info: None }
     }
 }
 

@@ -2,10 +2,11 @@
 //! spaces as tuples: one table of keys for both.
 
 use crate::errors;
-use numpy::ndarray::{ArrayD, IxDyn};
-use numpy::{IntoPyArray, PyArray, PyArrayMethods};
+use numpy::ndarray::{ArrayD, ArrayView, IxDyn};
+use numpy::{IntoPyArray, ToPyArray};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyString};
+use softpneu::physics::pneumatics::MAX_CHAMBERS;
 use softpneu::scenario::Robot;
 use softpneu::task::{BoxSpace, Info};
 
@@ -90,8 +91,8 @@ fn array<'py, T: numpy::Element>(py: Python<'py>, shape: Vec<usize>, values: Vec
 }
 
 /// One env's `info` built the fast way, for the per-step path: the key table is looked up once
-/// (at construction) with its keys as interned Python strings, every array is written straight
-/// into a fresh NumPy array, nothing else is allocated. Its keys and shapes are those of
+/// (at construction) with its keys as interned Python strings, every array is scaled on the stack
+/// and copied once into its NumPy array, nothing else is allocated. Its keys and shapes are those of
 /// [`batch_info`] without the env axis and the masks.
 pub struct InfoWriter {
     robot: Robot,
@@ -120,18 +121,17 @@ impl InfoWriter {
         for (k, get) in &self.scalars {
             d.set_item(k.bind(py), PyFloat::new(py, get(info)))?;
         }
+        let mut buf = [0.0; MAX_CHAMBERS];
         for (k, get, scale, shape) in &self.arrays {
-            let a = PyArray::<f64, _>::zeros(py, IxDyn(shape), false);
-            // SAFETY: the array was just created here, C-contiguous, and nothing else refers to it.
-            let out = unsafe { a.as_slice_mut() }.map_err(|e| errors::internal(py, format!("info array: {e}")))?;
-            let src = get(info);
+            let (src, out) = (get(info), &mut buf[..shape.iter().product()]);
             if src.len() < out.len() {
-                return Err(errors::internal(py, format!("info array: {} values for {}", src.len(), out.len())));
+                return Err(errors::internal(py, format!("info array {k}: {} values for {}", src.len(), out.len())));
             }
             for (o, x) in out.iter_mut().zip(src) {
                 *o = x * scale;
             }
-            d.set_item(k.bind(py), a)?;
+            let view = ArrayView::from_shape(IxDyn(shape), out).map_err(|e| errors::internal(py, format!("info array {k}: {e}")))?;
+            d.set_item(k.bind(py), view.to_pyarray(py))?;
         }
         if self.robot == Robot::Bha {
             d.set_item(self.converged.bind(py), info.converged)?;

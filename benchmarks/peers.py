@@ -1,7 +1,8 @@
 """softpneu against what its users would otherwise run: one table, every row measured in this run.
 
 Rows: softpneu's ExtenSA-Hold-v0 as a single gymnasium env, its raw native env and (when built)
-the Rust step underneath; the native vector env at N = 64 and 1024 (and 1024 on one thread);
+the Rust step underneath; the pneumatic bench (the pneumatics without an arm: the cheap step,
+where the Python path's own cost shows) likewise through gymnasium.make and raw; the native vector env at N = 64 and 1024 (and 1024 on one thread);
 gymnasium's SyncVectorEnv over softpneu single envs; gymnasium's CartPole-v1, single and
 SyncVectorEnv (the floor of a Python env); EnvPool's Hopper-v4 and CartPole-v1 batched (skipped,
 saying so, where EnvPool is absent); the NumPy port of the same ExtenSA plant
@@ -39,6 +40,8 @@ sys.path.insert(0, str(HERE))
 import numpy_extensa  # noqa: E402
 
 ENV_ID = "softpneu/ExtenSA-Hold-v0"
+#: The pneumatics alone (rigid chambers, no arm), through the same env class: the cheap step.
+BENCH = "pneumatic_bench"
 # One fixed normalised action for every softpneu row (bends the arm: chambers in regulation).
 ACTION = np.array([0.4, 0.1, -0.5, -0.9, -0.5, 0.1], dtype=np.float32)
 
@@ -122,6 +125,28 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
     rate, us = timed(raw, s, k)
     rows["sp1raw"] = Row("softpneu, the native env's step (pyo3, no gymnasium wrappers)", 1, rate, us, "sp1")
     env.close()
+
+    # The cheapest plant: the same pneumatics on rigid chambers, no arm. What the Python path
+    # costs shows here (the ExtenSA's rows are mostly its Rust step).
+    bench = gym.make(ENV_ID, scenario=BENCH)
+    bench.reset(seed=0)
+
+    def bench_single():
+        _, _, te, tr, _ = bench.step(ACTION)
+        if te or tr:
+            bench.reset()
+
+    rate, us = timed(bench_single, s, k)
+    rows["spb1"] = Row(f"softpneu {BENCH} (scenario=), single env via gymnasium.make", 1, rate, us, "spb1")
+    bench_native = bench.unwrapped._native
+
+    def bench_raw():
+        if bench_native.step(ACTION)[3]:
+            bench_native.reset(None)
+
+    rate, us = timed(bench_raw, s, k)
+    rows["spb1raw"] = Row(f"softpneu {BENCH}, the native env's step", 1, rate, us, "spb1")
+    bench.close()
 
     exe = HERE.parent / "target" / "release" / "examples" / ("step_timing.exe" if os.name == "nt" else "step_timing")
     if exe.exists():
@@ -274,6 +299,12 @@ def main(argv: list[str] | None = None) -> None:
     numpy_rows(args, rows)
     print(table(rows, args.markdown))
     print()
+    cp = rows["cp1"].rate
+    print(
+        "Single env via gymnasium.make ÷ gymnasium CartPole-v1 (same wrappers): "
+        + ", ".join(f"{label} {rows[k].rate / cp:.2f}×" for label, k in (("ExtenSA-Hold-v0", "sp1"), (BENCH, "spb1")))
+        + "."
+    )
     cpu = platform.processor() or platform.machine()
     try:
         for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():

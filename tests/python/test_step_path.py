@@ -48,6 +48,24 @@ def test_the_native_map_is_the_documented_affine_map_bit_for_bit(env_id):
     np.testing.assert_array_equal(amap.physical(np.full(n, 1.0), (n,)), high)
 
 
+def test_the_native_map_equals_the_python_map_value_for_value(env_id):
+    # Direct: the physical action the native env would apply, for many values (the bounds, ±0,
+    # the smallest steps inside them, random ones in float32 and float64), is the Python
+    # `ActionMap`'s bit for bit.
+    u = gym.make(env_id).unwrapped
+    n = u.action_space.shape[0]
+    rng = np.random.default_rng(3)
+    edges = np.array([-1.0, 1.0, 0.0, -0.0, np.nextafter(-1.0, 0), np.nextafter(1.0, 0), 1e-300, 0.5, -0.5])
+    values = np.concatenate([edges, rng.uniform(-1, 1, 4000)])
+    rows = np.resize(values, (len(values) // n + 1) * n).reshape(-1, n)  # every value, in rows of n
+    for dtype in (np.float64, np.float32):
+        for row in rows.astype(dtype):
+            ours = u._native.physical_action(row)
+            theirs = u._actions.physical(row, row.shape)
+            assert ours.tobytes() == theirs.tobytes(), (row, ours, theirs)
+    assert u._native.physical_action([0.0] * n) is None
+
+
 @pytest.mark.parametrize(
     "form",
     [

@@ -165,22 +165,24 @@ impl NativeEnv {
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<Option<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)>> {
-        let space = &self.space;
-        let checked = if let Ok(a) = action.downcast::<PyArray1<f64>>() {
-            let a = a.readonly();
-            physical(space, self.normalize, a.as_array().iter().copied(), &mut self.action)
-        } else if let Ok(a) = action.downcast::<PyArray1<f32>>() {
-            let a = a.readonly();
-            physical(space, self.normalize, a.as_array().iter().map(|&x| x as f64), &mut self.action)
-        } else {
+        if !self.check_action(py, action)? {
             return Ok(None);
-        };
-        checked.map_err(|e| crate::errors::to_py(py, e))?;
+        }
         let (env, a, obs, info) = (&mut self.env, &self.action, &mut self.obs, &mut self.info);
         let (r, term, trunc) = guard::run(py, "step", |_| env.step_into(a, obs, info))?;
         let d = self.writer.write(py, &self.info)?;
         self.last_info = Some(d.clone().unbind());
         Ok(Some((PyArray1::from_slice(py, &self.obs), r, term, trunc, d)))
+    }
+
+    /// The physical action `step` would apply for `action` (checked and, when
+    /// [`NativeEnv::normalize`] is set, mapped from [−1, 1]), without stepping; None for a
+    /// form `step` hands back.
+    fn physical_action<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        if !self.check_action(py, action)? {
+            return Ok(None);
+        }
+        Ok(Some(PyArray1::from_slice(py, &self.action)))
     }
 
     /// An env over a scenario given as [`NativeEnv::resolved_scenario`] text (unpickling: no
@@ -239,6 +241,21 @@ impl NativeEnv {
 }
 
 impl NativeEnv {
+    /// Checks `action` and writes it in physical units into `self.action`; false (nothing
+    /// written) for a form other than a 1-D float32/float64 array.
+    fn check_action(&mut self, py: Python<'_>, action: &Bound<'_, PyAny>) -> PyResult<bool> {
+        let (space, normalize, out) = (&self.space, self.normalize, &mut self.action);
+        let checked = if let Ok(a) = action.downcast::<PyArray1<f64>>() {
+            physical(space, normalize, a.readonly().as_array().iter().copied(), out)
+        } else if let Ok(a) = action.downcast::<PyArray1<f32>>() {
+            physical(space, normalize, a.readonly().as_array().iter().map(|&x| x as f64), out)
+        } else {
+            return Ok(false);
+        };
+        checked.map_err(|e| crate::errors::to_py(py, e))?;
+        Ok(true)
+    }
+
     fn of(py: Python<'_>, env: Env) -> Self {
         let robot = env.model().scenario.params.scenario.robot;
         let obs = vec![0.0; env.observation_space().len()];

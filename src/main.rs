@@ -20,6 +20,7 @@ use std::time::Instant;
 
 mod compare;
 mod fit;
+mod parallel;
 mod sweep;
 
 #[derive(Parser)]
@@ -63,6 +64,10 @@ enum Command {
         /// `softpneu reproduce --doc docs/reproduction.md`.
         #[arg(long, value_name = "FILE")]
         doc: Option<PathBuf>,
+        /// Threads running the experiments' independent runs, 1 to 1024 (default: all cores;
+        /// changes no number).
+        #[arg(long)]
+        num_threads: Option<usize>,
     },
     /// Simulate a scenario; print a summary and write a CSV trace and a JSON summary.
     ///
@@ -122,8 +127,9 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, quick, seed, extensa_set, bha_set, only, quiet, doc } => {
-            reproduce::run(&reproduce::Options { out, quick, seed, extensa_set, bha_set, only, quiet, doc })
+        Command::Reproduce { out, quick, seed, extensa_set, bha_set, only, quiet, doc, num_threads } => {
+            let opts = reproduce::Options { out, quick, seed, extensa_set, bha_set, only, quiet, doc };
+            parallel::with_threads(num_threads, || reproduce::run(&opts)).and_then(|r| r)
         }
         Command::Run { scenario, out, seed, overrides, policy, quiet } => run(&scenario, &out, seed, &overrides, policy.as_deref(), quiet),
         Command::Check { scenario, overrides } => check(&scenario, &overrides),

@@ -4,7 +4,7 @@
 //! Every number comes from a simulation run in this invocation (`softpneu::experiments`); the
 //! paper's figures are constants here, quoted from the papers for the side-by-side tables.
 
-use crate::write_csv;
+use crate::{parallel, write_csv};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Map, Value};
@@ -427,9 +427,9 @@ struct SensitivityRow {
 
 /// The ExtenSA numbers at ×0.5 and ×1.5 of each [`STILL_FITTED`] value (and at the defaults),
 /// each with its own identification of the paper model (what an experimenter would redo on a
-/// changed rig). Runs in parallel.
+/// changed rig). Runs in parallel: the identifications, then every variant's static-load run
+/// and sinusoids as units of their own.
 fn sensitivity(opts: &Options, plan: &Plan) -> Result<Vec<SensitivityRow>> {
-    use rayon::prelude::*;
     let parsed = opts.extensa_set.iter().map(|o| softpneu::scenario::parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
     let base = softpneu::Scenario::builtin("extensa", &parsed)?.params;
     let value_of = |field: &str| -> f64 {
@@ -449,33 +449,36 @@ fn sensitivity(opts: &Options, plan: &Plan) -> Result<Vec<SensitivityRow>> {
         }
     }
     let no = &softpneu::error::no_progress;
-    variants
-        .into_par_iter()
-        .map(|(what, factor, value, extra)| {
-            let mut rig: Vec<String> = opts.extensa_set.clone();
-            rig.extend(extra);
-            let id = identify::paper_stiffness(&plan.identify, opts.seed + 4, &rig, no)?;
-            let mut ov = vec![id.override_string()];
-            ov.extend(rig);
-            let st = ex::static_load(&plan.static_load, opts.seed + 3, &ov, no)?;
-            let sin = |m: f64, seed: u64| -> Result<f64> {
-                Ok(pct(ex::sinusoid(m, plan.sinusoid_period_s, 1, seed, &ov, no)?.results[0].delta_a_error()))
-            };
-            let (r0, r1) = (st.results[0], st.results.get(1).copied().unwrap_or(st.results[0]));
-            Ok(SensitivityRow {
-                what,
-                factor,
-                value,
-                k_n_m: id.stiffness_n_m,
-                free_model_error_deg: r0.alpha_free_deg - r0.model_free_deg,
-                static_a_pct: pct(r0.delta_a_error()),
-                static_e_pct: pct(r0.delta_e_error()),
-                static_a2_pct: pct(r1.delta_a_error()),
-                static_e2_pct: pct(r1.delta_e_error()),
-                sinusoid_a_pct: [sin(0.5, opts.seed + 1)?, sin(0.9, opts.seed + 2)?],
-            })
+    let rigs: Vec<Vec<String>> = variants.iter().map(|v| opts.extensa_set.iter().chain(&v.3).cloned().collect()).collect();
+    let ids = parallel::units(rigs.len(), |v| Ok(identify::paper_stiffness(&plan.identify, opts.seed + 4, &rigs[v], no)?))?;
+    let rigs: Vec<Vec<String>> = ids.iter().zip(rigs).map(|(id, rig)| std::iter::once(id.override_string()).chain(rig).collect()).collect();
+    // Per variant: the static loads, the 0.5 kg sinusoid, the 0.9 kg sinusoid.
+    let runs = parallel::grid(rigs.len(), 3, |v, k| {
+        let ov = &rigs[v];
+        Ok(match k {
+            0 => ex::static_load(&plan.static_load, opts.seed + 3, ov, no)?,
+            1 => ex::sinusoid(0.5, plan.sinusoid_period_s, 1, opts.seed + 1, ov, no)?,
+            _ => ex::sinusoid(0.9, plan.sinusoid_period_s, 1, opts.seed + 2, ov, no)?,
         })
-        .collect()
+    })?;
+    let rows = variants.into_iter().zip(ids).zip(runs).map(|(((what, factor, value, _), id), runs)| {
+        let st = &runs[0];
+        let sin = |k: usize| pct(runs[k].results[0].delta_a_error());
+        let (r0, r1) = (st.results[0], st.results.get(1).copied().unwrap_or(st.results[0]));
+        SensitivityRow {
+            what,
+            factor,
+            value,
+            k_n_m: id.stiffness_n_m,
+            free_model_error_deg: r0.alpha_free_deg - r0.model_free_deg,
+            static_a_pct: pct(r0.delta_a_error()),
+            static_e_pct: pct(r0.delta_e_error()),
+            static_a2_pct: pct(r1.delta_a_error()),
+            static_e2_pct: pct(r1.delta_e_error()),
+            sinusoid_a_pct: [sin(1), sin(2)],
+        }
+    });
+    Ok(rows.collect())
 }
 
 /// The sensitivity study as a Markdown table.
@@ -830,11 +833,8 @@ fn run_sinusoids(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Lo
     }
     let (seed, ov, sink) = (opts.seed, &opts.extensa_set, bar.sink());
     let t0 = Instant::now();
-    let r: softpneu::Result<Vec<LoadRun>> = [0.5, 0.9]
-        .map(|m| (m, seed + if m < 0.7 { 1 } else { 2 }))
-        .into_iter()
-        .map(|(m, s)| ex::sinusoid(m, plan.sinusoid_period_s, 1, s, ov, &sink))
-        .collect();
+    let runs = [0.5, 0.9].map(|m| (m, seed + if m < 0.7 { 1 } else { 2 }));
+    let r = parallel::units(runs.len(), |k| Ok(ex::sinusoid(runs[k].0, plan.sinusoid_period_s, 1, runs[k].1, ov, &sink)?));
     bar.done("ExtenSA sinusoid estimation (Fig. 7)", t0);
     Ok(Some(r?))
 }
@@ -856,7 +856,7 @@ fn run_static_load(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Load
 const TRADEOFF_LAWS: [(&str, bool, &[&str]); 3] = [("", true, &[]), ("relay_", true, dzx::RELAY_LAW), ("shipped_", false, &[])];
 
 /// §3.3.1's trade-off: the pressure loop holding 80 kPa at each deadzone width, under each of
-/// [`TRADEOFF_LAWS`] (points in parallel); one list of points per law.
+/// [`TRADEOFF_LAWS`] (every law × width in parallel); one list of points per law.
 fn run_tradeoff(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Vec<DeadzonePoint>>>> {
     if !wanted(opts, "deadzone-tradeoff") {
         return Ok(None);
@@ -865,22 +865,14 @@ fn run_tradeoff(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Vec
     // The experiment reports every 1 ms control period; the bar counts 10 ms ones.
     let tenth = |n: u64| sink(n / 10);
     let t0 = Instant::now();
-    use rayon::prelude::*;
-    let r = TRADEOFF_LAWS
-        .iter()
-        .map(|(_, fidelity_chain, law)| {
-            let mut ov = opts.extensa_set.clone();
-            ov.extend(law.iter().map(|s| s.to_string()));
-            plan.tradeoff
-                .deadzones_kpa
-                .par_iter()
-                .map(|&d| {
-                    let spec = DeadzoneSpec { deadzones_kpa: vec![d], fidelity_chain: *fidelity_chain, ..plan.tradeoff.clone() };
-                    Ok(dzx::tradeoff(&spec, seed, &ov, &tenth)?[0])
-                })
-                .collect::<Result<Vec<_>>>()
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let widths = &plan.tradeoff.deadzones_kpa;
+    let r = parallel::grid(TRADEOFF_LAWS.len(), widths.len(), |l, w| {
+        let (_, fidelity_chain, law) = TRADEOFF_LAWS[l];
+        let mut ov = opts.extensa_set.clone();
+        ov.extend(law.iter().map(|s| s.to_string()));
+        let spec = DeadzoneSpec { deadzones_kpa: vec![widths[w]], fidelity_chain, ..plan.tradeoff.clone() };
+        Ok(dzx::tradeoff(&spec, seed, &ov, &tenth)?[0])
+    })?;
     bar.done("ExtenSA deadzone trade-off (§3.3.1)", t0);
     Ok(Some(r))
 }
@@ -918,7 +910,7 @@ const PAYLOAD_SWEEP: SweepSpec = SweepSpec {
 };
 
 /// The sweep's runs: for each value, `point` gives the extra overrides and the payload; each
-/// point runs `plan.sweep_seeds` seeds (points in parallel).
+/// point runs `plan.sweep_seeds` seeds (every point × seed in parallel).
 fn run_sweep(
     opts: &Options,
     plan: &Plan,
@@ -932,17 +924,13 @@ fn run_sweep(
     }
     let (seed, ov, sink) = (opts.seed, &opts.extensa_set, bar.sink());
     let t0 = Instant::now();
-    use rayon::prelude::*;
-    let r = values
-        .par_iter()
-        .map(|&v| {
-            let (extra, mass) = point(v);
-            let mut o = ov.clone();
-            o.extend(extra);
-            let spec = StaticLoadSpec { loads: vec![(plan.sweep_load.loads[0].0, mass)], ..plan.sweep_load.clone() };
-            (0..plan.sweep_seeds).map(|s| Ok(ex::static_load(&spec, seed + 100 + s, &o, &sink)?.results[0])).collect::<Result<Vec<_>>>()
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let r = parallel::grid(values.len(), plan.sweep_seeds as usize, |p, s| {
+        let (extra, mass) = point(values[p]);
+        let mut o = ov.clone();
+        o.extend(extra);
+        let spec = StaticLoadSpec { loads: vec![(plan.sweep_load.loads[0].0, mass)], ..plan.sweep_load.clone() };
+        Ok(ex::static_load(&spec, seed + 100 + s as u64, &o, &sink)?.results[0])
+    })?;
     bar.done(&format!("ExtenSA {}", sweep.only), t0);
     Ok(Some(r))
 }

@@ -397,3 +397,66 @@ fn docs_document_every_summary_key() {
         sens.split("<!-- end generated -->").next().unwrap().lines().filter(|l| l.starts_with("| ") && !l.starts_with("| value")).count();
     assert_eq!(rows, 9, "defaults and ×0.5, ×1.5 of four values");
 }
+
+/// The printed tables and every file of a run, the wall-time fields masked: `summary.json`'s
+/// `wall_s`, `report.md`'s "N s wall time" and the closing "N s. Results in DIR" line.
+fn run_at_threads(out: &Path, threads: &str, only: &[&str]) -> (String, Vec<(String, Vec<u8>)>) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_softpneu"));
+    cmd.args(["reproduce", "--quick", "--quiet", "--num-threads", threads, "--out"]).arg(out);
+    for o in only {
+        cmd.args(["--only", o]);
+    }
+    let res = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout).into_owned();
+    assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
+    let printed: Vec<&str> = stdout.lines().filter(|l| !l.contains(" s. Results in ")).collect();
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| {
+            let path = e.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            let mut bytes = std::fs::read(&path).unwrap();
+            if name == "summary.json" {
+                let mut v: Value = serde_json::from_slice(&bytes).unwrap();
+                assert!(v.as_object_mut().unwrap().remove("wall_s").is_some());
+                bytes = serde_json::to_vec_pretty(&v).unwrap();
+            } else if name == "report.md" {
+                let text = String::from_utf8(bytes).unwrap();
+                let (head, rest) = text.split_once(" s wall time.").expect("report.md states its wall time");
+                bytes = format!("{}{rest}", head.rsplit_once(", ").unwrap().0).into_bytes();
+            }
+            (name, bytes)
+        })
+        .collect();
+    files.sort();
+    (printed.join("\n"), files)
+}
+
+/// Bit-identical for any thread count: every unit owns its seed and the results are assembled
+/// in a fixed order, so one thread and two give the same tables, CSVs, figures and summary.
+#[test]
+fn one_thread_and_two_give_the_same_files_byte_for_byte() {
+    let only = ["sinusoid", "deadzone-sweep", "deadzone-tradeoff", "bha"];
+    let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (printed1, files1) = run_at_threads(d1.path(), "1", &only);
+    let (printed2, files2) = run_at_threads(d2.path(), "2", &only);
+    assert_eq!(printed1, printed2, "the printed tables differ");
+    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&files1), names(&files2));
+    assert!(files1.iter().any(|(n, _)| n == "extensa_deadzone_tradeoff.csv") && files1.iter().any(|(n, _)| n == "bha_table2.csv"));
+    for ((name, a), (_, b)) in files1.iter().zip(&files2) {
+        assert!(a == b, "{name} differs between 1 and 2 threads");
+    }
+}
+
+#[test]
+fn a_bad_thread_count_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["reproduce", "--quick", "--quiet", "--only", "static-load", "--num-threads", "0", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("num_threads") && err.contains("1024"), "{err}");
+}

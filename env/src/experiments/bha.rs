@@ -41,16 +41,17 @@ pub struct CvRow {
     pub celm: [f64; 4],
 }
 
-/// Table II: each segment's models cross-validated by trial (segments in parallel).
+/// Table II: each segment's models cross-validated by trial (segments, models and folds in
+/// parallel; the result does not depend on the thread count).
 pub fn table2(samples: &[Sample], model: &Model) -> Result<Vec<CvRow>> {
     let segments = model.chambers() / 3;
     (0..segments)
         .into_par_iter()
         .map(|seg| {
             let data = segment_data(samples, seg);
-            let (a, b, c, d) = cross_validate(&data, LinearModel::fit)?;
             let p = celm_params(model, seg);
-            let (e, f, g, h) = cross_validate(&data, |s| Celm::fit(s, &p))?;
+            let (lm, celm) = rayon::join(|| cross_validate(&data, LinearModel::fit), || cross_validate(&data, |s| Celm::fit(s, &p)));
+            let ((a, b, c, d), (e, f, g, h)) = (lm?, celm?);
             Ok(CvRow { segment: seg + 1, lm: [a, b, c, d], celm: [e, f, g, h] })
         })
         .collect()

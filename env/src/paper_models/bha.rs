@@ -282,19 +282,24 @@ pub fn model_error(model: &dyn InverseModel, samples: &[Sample]) -> f64 {
 }
 
 /// Cross-validation by trial: each trial in turn is the test fold, the others train.
-/// Returns (train mean, train std, test mean, test std) of Eq. 6 over the folds, mbar.
-pub fn cross_validate<M: InverseModel>(samples: &[Sample], fit: impl Fn(&[Sample]) -> Result<M>) -> Result<(f64, f64, f64, f64)> {
+/// Returns (train mean, train std, test mean, test std) of Eq. 6 over the folds, mbar. The
+/// folds are fitted in parallel (rayon) and their errors taken in trial order, so the result
+/// does not depend on the thread count.
+pub fn cross_validate<M: InverseModel>(samples: &[Sample], fit: impl Fn(&[Sample]) -> Result<M> + Sync) -> Result<(f64, f64, f64, f64)> {
+    use rayon::prelude::*;
     let mut trials: Vec<usize> = samples.iter().map(|s| s.trial).collect();
     trials.sort_unstable();
     trials.dedup();
-    let (mut tr, mut te) = (vec![], vec![]);
-    for &t in &trials {
-        let train: Vec<Sample> = samples.iter().filter(|s| s.trial != t).copied().collect();
-        let test: Vec<Sample> = samples.iter().filter(|s| s.trial == t).copied().collect();
-        let m = fit(&train)?;
-        tr.push(model_error(&m, &train));
-        te.push(model_error(&m, &test));
-    }
+    let folds: Vec<(f64, f64)> = trials
+        .par_iter()
+        .map(|&t| {
+            let train: Vec<Sample> = samples.iter().filter(|s| s.trial != t).copied().collect();
+            let test: Vec<Sample> = samples.iter().filter(|s| s.trial == t).copied().collect();
+            let m = fit(&train)?;
+            Ok((model_error(&m, &train), model_error(&m, &test)))
+        })
+        .collect::<Result<_>>()?;
+    let (tr, te): (Vec<f64>, Vec<f64>) = folds.into_iter().unzip();
     let stats = |v: &[f64]| {
         let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64;

@@ -64,33 +64,47 @@ fn the_loops_hysteresis_band_follows_the_slip_forces() {
 
 /// On a rig the slip forces would come from a recorded loop: the loop of
 /// `examples/fit/extensa_loop.toml`, recorded on a "rig" (the twin with other slip forces, its
-/// sensors' noise on) and fitted with `softpneu::fit` from the twin's defaults, gives back the
-/// large element's slip force; the small one, which slips on every step of this loop, trades
-/// against it and is reported as not identified (it ends on its bound, with a warning).
+/// IMU's and wire sensor's noise on) and fitted with `softpneu::fit` from the twin's defaults,
+/// gives back the large element's slip force. The loop is closed through the embedded controller, so the
+/// replay is faithful only where the controller's input is: with the rig's pressure noise on, the
+/// noise-free replay's on-off pulses fall elsewhere and the large force comes out about 10 % low
+/// (docs/fitting.md, "The hysteresis from a loop"); this test records the pressures noise-free.
+/// It runs on the earlier, cheaper pneumatic chain (the loop is 120 s of slow steps, and the
+/// slip forces are mechanics).
 #[test]
-fn the_large_slip_force_is_recovered_from_a_recorded_loop() {
+fn the_slip_forces_are_recovered_from_a_recorded_loop() {
     use softpneu::fit::{self, FitOptions, Log, ParamSpec};
     use softpneu::{Model, Scenario};
     use std::sync::Arc;
     let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/extensa_loop.toml");
-    let scenario = Scenario::from_file(&example).unwrap();
-    let nominal = Model::new(scenario.clone()).unwrap();
-    let sets: Vec<_> = ["arm.slip_force_small_n=1.0", "arm.slip_force_large_n=3.0"]
+    let setup: Vec<_> = ["tube.model=\"delay\"", "chamber.thermal_model=\"polytropic\"", "pressure_sensor.noise_std_kpa=0.0"]
         .iter()
         .map(|s| softpneu::scenario::parse_override(s).unwrap())
         .collect();
-    let rig = Arc::new(Model::new(Scenario::load(Some(&example), &sets).unwrap()).unwrap());
+    let scenario = Scenario::load(Some(&example), &setup).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let truth: Vec<_> = ["arm.slip_force_small_n=1.0", "arm.slip_force_large_n=3.0"]
+        .iter()
+        .map(|s| softpneu::scenario::parse_override(s).unwrap())
+        .collect();
+    let rig = Arc::new(Model::new(Scenario::load(Some(&example), &[setup.clone(), truth].concat()).unwrap()).unwrap());
     let trace = softpneu::protocol::run(rig, 1, &no_progress).unwrap();
     let log = Log::from_trace("rig loop", &trace, &nominal, None).unwrap();
     let params: Vec<ParamSpec> =
         ["arm.slip_force_small_n=0.05..5", "arm.slip_force_large_n=0.05..10"].iter().map(|s| ParamSpec::parse(s).unwrap()).collect();
-    let r = fit::fit(&scenario, &[], &[log], &params, &FitOptions::default()).unwrap();
+    // The pressure readings are noise-free, so their default weight (1 / noise) is set by hand.
+    let opts = FitOptions { weights: (0..6).map(|i| (format!("pressure_meas_{i}_kpa"), 1.0 / 0.3)).collect(), ..FitOptions::default() };
+    let r = fit::fit(&scenario, &[], &[log], &params, &opts).unwrap();
     for p in &r.params {
         eprintln!("{}: {} → {} (ci95 {:?})", p.field, p.initial, p.value, p.ci95);
     }
+    // The large element is pinned (within 5 %, as before the rig's on-off law). The small one,
+    // which slips on nearly every step of this loop, trades against it: it is only checked to
+    // have moved from its start toward the truth (0.93 N for 1 N at this seed).
     let large = r.params.iter().find(|p| p.field == "arm.slip_force_large_n").unwrap();
     assert!((large.value - 3.0).abs() < 0.15, "large slip force: fitted {} N, truth 3 N (start 2 N)", large.value);
-    assert!(r.warnings.iter().any(|w| w.starts_with("arm.slip_force_small_n")), "{:?}", r.warnings);
+    let small = r.params.iter().find(|p| p.field == "arm.slip_force_small_n").unwrap();
+    assert!(small.value > small.initial && small.value < 1.2, "small slip force: fitted {} N, truth 1 N (start 0.7 N)", small.value);
     let imu = r.signals.iter().find(|s| s.name == "imu_u_deg").unwrap();
     assert!(imu.rms_after < 0.7 * imu.rms_before, "imu_u: {} → {}", imu.rms_before, imu.rms_after);
 }

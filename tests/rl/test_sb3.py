@@ -174,7 +174,13 @@ def test_a_vecnormalize_agent_is_compared_with_its_frozen_statistics(tmp_path):
     )
     a, b, raw = (c.result(p, "ExtenSA-Reach-v0").values("return") for p in ("wrapped", "by-hand", "raw"))
     assert same(a, b)
-    assert not same(a, raw), "the raw agent sees unnormalised observations and acts differently"
+    # The raw agent sees unnormalised observations and acts differently. (Its returns on these
+    # 0.3 s episodes can equal the wrapped agent's: under the rig's on-off law every valve is
+    # fully open while its chamber is outside the deadzone, whatever the setpoint's distance.)
+    first = make_vec_env("ExtenSA-Reach-v0", 1, scenario=SHORT).reset()
+    wrapped_action = from_file.predict(first, deterministic=True)[0]
+    raw_action = agent.predict(first, deterministic=True)[0]
+    assert not same(wrapped_action, raw_action), "the raw agent sees unnormalised observations and acts differently"
     with pytest.raises(InvalidArgumentError, match="agent"):
         NormalizedAgent(object(), venv)
     with pytest.raises(InvalidArgumentError, match="normalization"):

@@ -98,9 +98,8 @@ def physical(action: np.ndarray) -> np.ndarray:
     return low + (action.astype(np.float64) + 1.0) * 0.5 * (high - low)
 
 
-def softpneu_rows(args, rows: dict[str, Row]) -> None:
-    s, k = args.seconds, args.repeats
-    env = gym.make(ENV_ID)
+def timed_single(env, seconds: float, repeats: int) -> tuple[float, float]:
+    """`timed` of one gymnasium env stepping ACTION, reset at each episode's end."""
     env.reset(seed=0)
 
     def single():
@@ -108,7 +107,13 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
         if te or tr:
             env.reset()
 
-    rate, us = timed(single, s, k)
+    return timed(single, seconds, repeats)
+
+
+def softpneu_rows(args, rows: dict[str, Row]) -> None:
+    s, k = args.seconds, args.repeats
+    env = gym.make(ENV_ID)
+    rate, us = timed_single(env, s, k)
     rows["sp1"] = Row("softpneu ExtenSA-Hold-v0, single env via gymnasium.make", 1, rate, us, "sp1")
     native = env.unwrapped._native  # takes the normalised action, as the gymnasium env does
     native.reset(0)
@@ -129,14 +134,7 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
     # The cheapest plant: the same pneumatics on rigid chambers, no arm. What the Python path
     # costs shows here (the ExtenSA's rows are mostly its Rust step).
     bench = gym.make(ENV_ID, scenario=BENCH)
-    bench.reset(seed=0)
-
-    def bench_single():
-        _, _, te, tr, _ = bench.step(ACTION)
-        if te or tr:
-            bench.reset()
-
-    rate, us = timed(bench_single, s, k)
+    rate, us = timed_single(bench, s, k)
     rows["spb1"] = Row(f"softpneu {BENCH} (scenario=), single env via gymnasium.make", 1, rate, us, "spb1")
     bench_native = bench.unwrapped._native
 

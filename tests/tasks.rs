@@ -172,3 +172,82 @@ fn reach_ranges_without_reachable_targets_are_refused() {
     assert_eq!(reachable.count(), 200, "every drawn target of the default range is reachable");
     assert!(softpneu::task::extensa::reach_range_has_targets(&m, t));
 }
+
+/// `task.observation = "normalized"`: every entry is (x − c)/h of the raw one, with (c, h) the
+/// setpoint range, the bellows' hard limits and the Reach task's largest angle; the bounds map
+/// the same way; the physics, rewards and infos are those of the raw env.
+#[test]
+fn normalized_observations_are_the_raw_ones_mapped_by_their_physical_ranges() {
+    for (file, n_obs) in [("extensa_reach.toml", 12), ("bha_reach.toml", 27), ("extensa_estimate.toml", 12)] {
+        let mut raw = env(file, &[]);
+        let mut norm = env(file, &["task.observation=\"normalized\""]);
+        let model = raw.model().clone();
+        let p = &model.scenario.params;
+        let (lmin, lmax) = (p.arm.min_length_m, p.arm.max_length_m);
+        let a_max = p.task.reach_alpha_max_deg.to_radians();
+        let (rs, ns) = (raw.observation_space(), norm.observation_space());
+        assert_eq!((rs.len(), ns.len()), (n_obs, n_obs));
+        assert_eq!(rs.names, ns.names);
+        let affine = |name: &str| -> (f64, f64) {
+            if let Some(k) = name.strip_prefix("pressure_") {
+                let (lo, hi) = p.setpoint_range_of(k.parse().unwrap());
+                (0.5 * (lo + hi), 0.5 * (hi - lo))
+            } else if name.contains("length") {
+                (0.5 * (lmin + lmax), 0.5 * (lmax - lmin))
+            } else {
+                (0.0, a_max)
+            }
+        };
+        for i in 0..n_obs {
+            let (c, h) = affine(&rs.names[i]);
+            assert!(((rs.low[i] - c) / h - ns.low[i]).abs() < 1e-12 && ((rs.high[i] - c) / h - ns.high[i]).abs() < 1e-12);
+            assert_eq!(ns.units[i], "1");
+        }
+        let (o_raw, i_raw) = raw.reset(Some(3)).unwrap();
+        let (o_norm, i_norm) = norm.reset(Some(3)).unwrap();
+        assert_eq!(i_raw, i_norm);
+        let action: Vec<f64> = raw.action_space().low.iter().zip(&raw.action_space().high).map(|(l, h)| l + 0.7 * (h - l)).collect();
+        let (mut a, mut b) = ((o_raw, 0.0, i_raw), (o_norm, 0.0, i_norm));
+        for _ in 0..50 {
+            for i in 0..n_obs {
+                let (c, h) = affine(&rs.names[i]);
+                let expect = ((a.0[i] as f64 - c) / h) as f32;
+                assert!(
+                    (expect - b.0[i]).abs() <= 2.0 * f32::EPSILON * expect.abs().max(1.0),
+                    "{file} {}: {expect} vs {}",
+                    rs.names[i],
+                    b.0[i]
+                );
+            }
+            assert_eq!((a.1, &a.2), (b.1, &b.2), "{file}: same rewards and infos");
+            let (o, r, _, _, i) = raw.step(&action).unwrap();
+            a = (o, r, i);
+            let (o, r, _, _, i) = norm.step(&action).unwrap();
+            b = (o, r, i);
+        }
+        // Typical values are of order one: pressures within the setpoint range, lengths between
+        // the limits.
+        assert!(b.0.iter().all(|x| x.abs() < 2.0), "{file}: {:?}", b.0);
+    }
+}
+
+/// The built-in baselines read physical units: on a normalised env they see the observation
+/// mapped back, and score as on the raw env (within float32 rounding of their inputs).
+#[test]
+fn baselines_score_the_same_on_normalized_observations() {
+    use softpneu::error::no_progress;
+    use softpneu::evaluate::{evaluate_baseline, metrics_for, EvalSpec};
+    for (file, name) in [("extensa_reach.toml", "model-ff"), ("bha_reach.toml", "ff+pid-celm")] {
+        let ret = |ov: &[&str]| {
+            let e = env(file, &[&["task.episode_s=3"], ov].concat());
+            let spec = EvalSpec { episodes: 3, seed: 5, num_envs: 3, num_threads: Some(1), ..EvalSpec::default() };
+            let k = metrics_for(e.model()).iter().position(|m| m.name == "return").unwrap();
+            let rec = evaluate_baseline(e.model(), name, &spec, &no_progress).unwrap();
+            rec.iter().map(|r| r.metrics[k]).collect::<Vec<_>>()
+        };
+        let (r, n) = (ret(&[]), ret(&["task.observation=\"normalized\""]));
+        for (x, y) in r.iter().zip(&n) {
+            assert!((x - y).abs() <= 0.01 * x.abs().max(1.0), "{file} {name}: raw {r:?} vs normalized {n:?}");
+        }
+    }
+}

@@ -158,3 +158,41 @@ def test_reset_options_set_target_and_payload():
     with pytest.raises(softpneu.exceptions.ArgumentOutOfRangeError) as info:
         env.reset(options={"payload_kg": -1.0})
     assert info.value.argument == "payload_kg" and info.value.value == -1.0
+
+
+@pytest.mark.parametrize("env_id", ["softpneu/ExtenSA-Reach-v0", "softpneu/BHA-Reach-v0"])
+def test_normalized_observations_map_the_physical_ranges(env_id):
+    raw = gym.make(env_id)
+    norm = gym.make(env_id, normalize_observations=True)
+    same = gym.make(env_id, scenario={"task.observation": "normalized"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(norm.unwrapped)
+    assert norm.unwrapped.observation_names == raw.unwrapped.observation_names
+    assert norm.observation_space == same.observation_space
+    o_raw, _ = raw.reset(seed=2)
+    o_norm, _ = norm.reset(seed=2)
+    np.testing.assert_array_equal(o_norm, same.reset(seed=2)[0])
+    action = np.full(raw.action_space.shape, 0.3, dtype=np.float32)
+    rows = [(o_raw, o_norm)]
+    for _ in range(30):
+        a = raw.step(action)
+        b = norm.step(action)
+        assert a[1] == b[1] and a[4]["time_s"] == b[4]["time_s"]
+        rows.append((a[0], b[0]))
+    x = np.array([r for r, _ in rows], dtype=np.float64)
+    y = np.array([n for _, n in rows], dtype=np.float64)
+    # One affine map per entry: y = (x − c)/h, with h > 0 and the raw bounds mapped the same way.
+    lo_r, hi_r = raw.observation_space.low.astype(np.float64), raw.observation_space.high.astype(np.float64)
+    lo_n, hi_n = norm.observation_space.low.astype(np.float64), norm.observation_space.high.astype(np.float64)
+    h = (hi_r - lo_r) / (hi_n - lo_n)
+    c = lo_r - h * lo_n
+    assert np.all(h > 0)
+    np.testing.assert_allclose(y, (x - c) / h, rtol=1e-5, atol=1e-5)
+    assert np.abs(y).max() < 2.0, "order-one values"
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", normalize_observations=True)
+    v_obs, _ = vec.reset(seed=2)
+    np.testing.assert_array_equal(v_obs[0], o_norm)
+    assert vec.single_observation_space == norm.observation_space
+    with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="normalize_observations"):
+        gym.make(env_id, normalize_observations="yes")

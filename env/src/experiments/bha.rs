@@ -117,6 +117,8 @@ pub fn convergence(
 ) -> Result<ConvergenceResult> {
     let mut ov = overrides.to_vec();
     ov.push(format!("task.episode_s = {}", spec.t_end_s));
+    // The controllers read the observation in physical units.
+    ov.push("task.observation = \"raw\"".into());
     let model = Arc::new(builtin("bha_reach", &ov)?);
     let n = model.chambers();
     let dt = model.control_period_s();

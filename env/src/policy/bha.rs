@@ -223,6 +223,8 @@ pub fn resting_errors(
 ) -> Result<RestingResult> {
     let mut ov = overrides.to_vec();
     ov.push(format!("task.episode_s = {settle_s}"));
+    // The controller below reads the observation in physical units.
+    ov.push("task.observation = \"raw\"".into());
     let ov = ov.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
     let model = Arc::new(Model::new(Scenario::builtin("bha_reach", &ov)?)?);
     let n = model.chambers();

@@ -78,6 +78,44 @@ pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
             ),
         }));
     }
+    let policy = built_in(name, model)?;
+    if model.scenario.params.task.observation == crate::scenario::ObsScale::Raw {
+        return Ok(policy);
+    }
+    let affine = crate::task::Task::new(model)?.observation_affine().to_vec();
+    Ok(Box::new(PhysicalView { inner: policy, raw: vec![0.0; affine.len()], affine }))
+}
+
+/// A baseline on an env that returns normalised observations (`task.observation =
+/// "normalized"`): the baselines read physical units, so each observation is mapped back,
+/// x = c + h·y, before the baseline sees it (equal to the raw observation within float32
+/// rounding; `tests/tasks.rs` compares the returns).
+struct PhysicalView {
+    inner: Box<dyn Policy>,
+    affine: Vec<(f64, f64)>,
+    raw: Vec<f32>,
+}
+
+impl PhysicalView {
+    fn map_back(&mut self, obs: &[f32]) {
+        for ((r, &y), &(c, h)) in self.raw.iter_mut().zip(obs).zip(&self.affine) {
+            *r = (c + h * y as f64) as f32;
+        }
+    }
+}
+
+impl Policy for PhysicalView {
+    fn reset(&mut self, obs: &[f32]) {
+        self.map_back(obs);
+        self.inner.reset(&self.raw);
+    }
+    fn act(&mut self, obs: &[f32], action: &mut [f64]) {
+        self.map_back(obs);
+        self.inner.act(&self.raw, action);
+    }
+}
+
+fn built_in(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
     match name {
         "model-ff" => Ok(Box::new(extensa::ModelFf::new(model, None)?)),
         "ff+delta-a" => Ok(Box::new(extensa::ModelFf::new(model, Some(extensa::Delta::A))?)),

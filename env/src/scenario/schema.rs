@@ -162,11 +162,25 @@ crate::param_enum! {
     }
 }
 
+crate::param_enum! {
+    /// The units of the observation the env returns.
+    pub enum ObsScale {
+        /// Physical units: rad, m, kPa gauge.
+        Raw = "raw",
+        /// Each entry mapped affinely so that its physical range is [−1, 1]: pressures by the
+        /// setpoint range, lengths by the bellows' hard limits, angles by the Reach task's
+        /// largest bending angle ([`crate::task::Task::observation_affine`]).
+        Normalized = "normalized",
+    }
+}
+
 crate::param_table! {
     /// The task: reference, reward weights and episode length.
     pub struct TaskParams {
         /// Task kind.
         kind: TaskKind = TaskKind::None;
+        /// Units of the observation: "raw" (rad, m, kPa) or "normalized" (each physical range mapped to [−1, 1]).
+        observation: ObsScale = ObsScale::Raw;
         /// Episode length; the env truncates after it.
         episode_s: f64 = 10.0, range = [0.01, 1e6], unit = "s";
         /// Reference bending angle (Hold, Estimate; Track: the sinusoid's centre).

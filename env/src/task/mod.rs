@@ -7,7 +7,7 @@ pub mod bha;
 pub mod extensa;
 mod layout;
 
-pub use crate::scenario::{TaskKind, TaskParams};
+pub use crate::scenario::{ObsScale, TaskKind, TaskParams};
 pub use layout::{ObsFamily, ObsLayout};
 
 use crate::error::{Error, Result, ScenarioError};
@@ -155,6 +155,36 @@ impl TaskState {
     }
 }
 
+/// The (centre, half-width) of each observation entry under [`ObsScale::Normalized`], in the
+/// order of [`Task::observation_space`]: each maps a physical range to [−1, 1].
+/// - Pressures: the chamber's setpoint range [exhaust, min(supply, max pressure)], kPa gauge.
+/// - Lengths (ExtenSA wire and target length, BHA cables and target lengths): the bellows' hard
+///   limits [`arm.min_length_m`, `arm.max_length_m`].
+/// - ExtenSA angles (u, v and their targets): ±`task.reach_alpha_max_deg` (1 rad when that is 0).
+fn observation_affine(model: &Model, params: &TaskParams, family: ObsFamily) -> Vec<(f64, f64)> {
+    let arm = &model.scenario.params.arm;
+    let length = (0.5 * (arm.min_length_m + arm.max_length_m), 0.5 * (arm.max_length_m - arm.min_length_m));
+    let a_max = params.reach_alpha_max_deg.to_radians();
+    let angle = (0.0, if a_max > 0.0 { a_max } else { 1.0 });
+    let n = model.chambers();
+    let mut out = Vec::with_capacity(3 * n + 6);
+    match family {
+        ObsFamily::Bha => out.extend(std::iter::repeat_n(length, n)),
+        ObsFamily::Extensa => out.extend([angle, angle, length]),
+        _ => {}
+    }
+    for i in 0..n {
+        let (lo, hi) = model.scenario.params.setpoint_range_of(i);
+        out.push((0.5 * (lo + hi), 0.5 * (hi - lo)));
+    }
+    match family {
+        ObsFamily::Bha => out.extend(std::iter::repeat_n(length, n)),
+        ObsFamily::Extensa => out.extend([angle, angle, length]),
+        _ => {}
+    }
+    out
+}
+
 /// Options of a reset (gymnasium's `options`): override what the episode would draw.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ResetOptions {
@@ -173,6 +203,9 @@ pub struct Task {
     pub params: TaskParams,
     /// Where each quantity sits in the observation.
     pub layout: ObsLayout,
+    /// Per observation entry (centre, half-width) in physical units when the task returns
+    /// normalised observations (`task.observation = "normalized"`); empty for raw ones.
+    affine: Vec<(f64, f64)>,
 }
 
 impl Task {
@@ -202,6 +235,10 @@ impl Task {
             }));
         }
         let layout = ObsLayout::of(model);
+        let affine = match params.observation {
+            ObsScale::Raw => Vec::new(),
+            ObsScale::Normalized => observation_affine(model, &params, layout.family),
+        };
         if params.kind == TaskKind::Reach && layout.family == ObsFamily::Extensa && !extensa::reach_range_has_targets(model, &params) {
             return Err(Error::Scenario(ScenarioError::Inconsistent {
                 file: model.scenario.file_of("task.reach_length_min_m"),
@@ -211,7 +248,13 @@ impl Task {
                 message: "fewer than 10 % of the Reach range's targets are reachable (the paper model's pressures for them leave the setpoint range less the margin): widen the range or lower the margin".into(),
             }));
         }
-        Ok(Self { params, layout })
+        Ok(Self { params, layout, affine })
+    }
+
+    /// The affine map of normalised observations: per entry (centre c, half-width h) in physical
+    /// units, the env returning (x − c)/h; empty when the task returns raw observations.
+    pub fn observation_affine(&self) -> &[(f64, f64)] {
+        &self.affine
     }
 
     /// The action space: the model's (pressure setpoints in kPa gauge, or valve duties) plus a
@@ -260,6 +303,13 @@ impl Task {
             s.push("target_length", 0.0, 5.0, "m");
         }
         debug_assert_eq!(s.len(), self.layout.len(), "ObsLayout and observation_space agree");
+        if !self.affine.is_empty() {
+            for (i, &(c, h)) in self.affine.iter().enumerate() {
+                s.low[i] = (s.low[i] - c) / h;
+                s.high[i] = (s.high[i] - c) / h;
+                s.units[i] = "1".into();
+            }
+        }
         s
     }
 
@@ -314,6 +364,9 @@ impl Task {
             obs[r] = (ra * rb.cos()) as f32;
             obs[r + 1] = (ra * rb.sin()) as f32;
             obs[r + 2] = rl as f32;
+        }
+        for (x, &(c, h)) in obs.iter_mut().zip(&self.affine) {
+            *x = ((*x as f64 - c) / h) as f32;
         }
     }
 

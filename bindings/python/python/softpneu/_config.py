@@ -117,11 +117,17 @@ def threads(function: str, value: Any) -> int | None:
 
 
 def resolve(
-    function: str, default: str | None, scenario: ScenarioArg, action_mode: str | None
+    function: str,
+    default: str | None,
+    scenario: ScenarioArg,
+    action_mode: str | None,
+    normalize_observations: bool | None = None,
 ) -> tuple[str, list[str]]:
     """(source, overrides): a TOML path or built-in name, and ``field.path=value`` strings, for
-    the ``scenario=`` and ``action_mode=`` arguments of ``function``; ``default`` is the env's
-    built-in scenario (None: a scenario file is required)."""
+    the ``scenario=``, ``action_mode=`` and ``normalize_observations=`` arguments of
+    ``function``; ``default`` is the env's built-in scenario (None: a scenario file is required).
+    ``normalize_observations`` True/False sets ``task.observation`` to ``"normalized"``/``"raw"``
+    (after the scenario's own overrides); None keeps the scenario's."""
     overrides: list[str] = []
     if default is None and (scenario is None or isinstance(scenario, Mapping)):
         raise invalid_argument(function, "scenario", "this class has no built-in scenario: give a TOML file")
@@ -143,6 +149,12 @@ def resolve(
         if action_mode not in ACTION_MODES:
             raise unknown_argument_choice(function, "action_mode", action_mode, list(ACTION_MODES))
         overrides.append(f'controller.action_mode="{action_mode}"')
+    if normalize_observations is not None:
+        if not isinstance(normalize_observations, bool):
+            raise invalid_argument(
+                function, "normalize_observations", f"{normalize_observations!r}: expected True, False or None"
+            )
+        overrides.append(f'task.observation="{"normalized" if normalize_observations else "raw"}"')
     assert source is not None  # the check above
     return source, overrides
 

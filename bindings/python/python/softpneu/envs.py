@@ -70,6 +70,7 @@ class SoftpneuEnv(gym.Env):
     | ``action_mode`` | ``"pressure"`` or ``"valve"`` | the scenario's (``"pressure"``) | pressure setpoints to the embedded controller, or PWM duties per valve (ExtenSA only) |
     | ``render_mode`` | ``"rgb_array"`` or ``None`` | ``None`` | ``render()`` returns an ``H×W×3`` ``uint8`` picture of the arm |
     | ``normalize_actions`` | ``bool`` | ``True`` | actions in [−1, 1] mapped affinely onto the physical bounds (``physical_action_space``); ``False``: physical units |
+    | ``normalize_observations`` | ``bool`` or ``None`` | ``None``: the scenario's ``task.observation`` (``"raw"``) | ``True``: each observation entry mapped affinely so that its physical range is [−1, 1] (pressures: the setpoint range; lengths: the bellows' hard limits; angles: ±``task.reach_alpha_max_deg``), the same as ``scenario={"task.observation": "normalized"}``; ``False``: rad, m, kPa |
 
     ``reset(options=...)`` accepts ``payload_kg`` (the payload at reset; the arm starts in
     equilibrium under it), for the ExtenSA ``target_alpha_deg``, ``target_beta_deg`` and
@@ -91,11 +92,14 @@ class SoftpneuEnv(gym.Env):
         action_mode: str | None = None,
         render_mode: str | None = None,
         normalize_actions: bool = True,
+        normalize_observations: bool | None = None,
     ):
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        source, overrides = _config.resolve(type(self).__name__, self._SCENARIO, scenario, action_mode)
+        source, overrides = _config.resolve(
+            type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
+        )
         self._setup((scenario, action_mode, render_mode, normalize_actions), NativeEnv(source, overrides))
 
     def _setup(self, args: tuple[Any, ...], native: NativeEnv) -> None:

@@ -30,6 +30,9 @@ class SoftpneuVectorEnv(VectorEnv):
     ``infos`` are dicts of arrays with ``_key`` masks. Results equal ``num_envs`` single envs
     seeded the same way, bit for bit, whatever ``num_threads``.
 
+    ``scenario``, ``action_mode``, ``normalize_actions`` and ``normalize_observations`` are the
+    single env's arguments (``help(softpneu.envs.SoftpneuEnv)``).
+
     ``num_threads``: the threads stepping the envs, 1 to ``softpneu.MAX_THREADS`` (1 steps in
     the caller's thread and starts no pool; k > 1 a pool of this env's own). None (the default):
     inside a Ray worker the CPUs Ray assigned to that task or actor, elsewhere one thread per
@@ -51,6 +54,7 @@ class SoftpneuVectorEnv(VectorEnv):
         action_mode: str | None = None,
         render_mode: str | None = None,
         normalize_actions: bool = True,
+        normalize_observations: bool | None = None,
         num_threads: int | None = None,
         max_episode_steps: int | None = None,
     ):
@@ -61,7 +65,9 @@ class SoftpneuVectorEnv(VectorEnv):
         num_envs = _config.integer("make_vec", "num_envs", num_envs, 1, MAX_VECTOR_ENVS)
         self._num_threads_arg = None if num_threads is None else _config.threads("make_vec", num_threads)
         num_threads = _config.threads("make_vec", num_threads)
-        source, overrides = _config.resolve(type(self).__name__, self._SCENARIO, scenario, action_mode)
+        source, overrides = _config.resolve(
+            type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
+        )
         self._native = NativeBatch(source, num_envs, overrides, num_threads)
         if max_episode_steps is not None:
             # make_vec passes the registered time limit. Like gym.make's TimeLimit over a single

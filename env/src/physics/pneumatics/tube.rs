@@ -193,14 +193,52 @@ impl Line {
     /// is updated implicitly in that term, so the valve's stiffness on a small segment volume
     /// does not limit the step; the last element discharges into a chamber at pressure `p_ch`.
     /// Returns (δ of node 0, flow into the chamber over the step).
+    ///
+    /// The element update runs in three passes over the segments (Reynolds numbers and
+    /// densities; f·Re, the only branch; the flows), so that the first and last compile to
+    /// packed SIMD divisions: the line is bound by its four divisions per element. Each element
+    /// sees exactly the operations of [`Line::friction_rate`] in the same order, so the result
+    /// is bit for bit that of the one-pass loop (a test holds them equal).
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above; the check is cached).
+            return unsafe { self.advance_avx(s, q0, s0, p_ch, dt) };
+        }
+        self.advance_body(s, q0, s0, p_ch, dt)
+    }
+
+    /// [`Line::advance`] compiled for AVX: the same operations on four lanes instead of two.
+    /// IEEE division, multiplication and addition are exactly rounded whatever the vector
+    /// width, and Rust never contracts to FMA, so the result is bit for bit the SSE2 one.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn advance_avx(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+        self.advance_body(s, q0, s0, p_ch, dt)
+    }
+
+    #[inline(always)]
+    fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         let n = self.n;
         let a_dx = self.area_m2 / self.dx_m;
+        // Node pressures downstream of each element: the next node, the chamber for the last.
+        let mut pb = [0.0; MAX_SEGMENTS];
+        pb[..n - 1].copy_from_slice(&s.p[1..n]);
+        pb[n - 1] = p_ch;
+        let (mut re, mut rho) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
+        let (am, dd) = (self.area_m2 * self.mu_pa_s, 2.0 * self.d_m * self.d_m);
         for j in 0..n {
-            let (pa, pb) = (s.p[j], if j + 1 < n { s.p[j + 1] } else { p_ch });
-            let g = self.friction_rate(s.q[j], 0.5 * (pa + pb));
-            s.q[j] = (s.q[j] + dt * a_dx * (pa - pb)) / (1.0 + dt * g);
+            // As `reynolds` and `friction_rate`, operation for operation.
+            re[j] = s.q[j].abs() * self.d_m / am;
+            rho[j] = (0.5 * (s.p[j] + pb[j])).max(1.0) / self.rt;
+        }
+        for r in re.iter_mut().take(n) {
+            *r = friction_f_re(*r);
+        }
+        for j in 0..n {
+            let g = re[j] * self.mu_pa_s / (dd * rho[j]);
+            s.q[j] = (s.q[j] + dt * a_dx * (s.p[j] - pb[j])) / (1.0 + dt * g);
         }
         let c = dt * self.rt / self.v_seg_m3;
         let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
@@ -320,5 +358,61 @@ mod tests {
         }
         let m1 = line.mass_kg(&s);
         assert!((m0 - m1 - delivered).abs() < 1e-15 * m0.max(1.0) + 1e-18, "{m0} − {m1} ≠ {delivered}");
+    }
+
+    /// The three-pass (SIMD) element update is the one-pass loop bit for bit, in laminar,
+    /// transitional and turbulent elements, with the AVX build and without it.
+    #[test]
+    fn the_vectorised_line_step_is_the_scalar_one_bit_for_bit() {
+        fn one_pass(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+            let n = line.n;
+            let a_dx = line.area_m2 / line.dx_m;
+            for j in 0..n {
+                let (pa, pb) = (s.p[j], if j + 1 < n { s.p[j + 1] } else { p_ch });
+                let g = line.friction_rate(s.q[j], 0.5 * (pa + pb));
+                s.q[j] = (s.q[j] + dt * a_dx * (pa - pb)) / (1.0 + dt * g);
+            }
+            let c = dt * line.rt / line.v_seg_m3;
+            let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
+            s.p[0] += delta;
+            for j in 1..n {
+                s.p[j] += c * (s.q[j - 1] - s.q[j]);
+            }
+            (delta, s.q[n - 1])
+        }
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut uniform = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut laminar, mut turbulent) = (0, 0);
+        for segments in [1, 3, 16, 17, 32] {
+            let line = Line::new(&TubeParams { segments, ..TubeParams::default() }, 293.15);
+            let mut state = LineState::at_rest(101_325.0);
+            for j in 0..segments {
+                state.p[j] = 101_325.0 + 400e3 * uniform();
+                // Flows from creeping to well past Re = 4000 (≈ 1e-3 kg/s in the 4 mm bore).
+                state.q[j] = (uniform() - 0.5) * 10f64.powf(-7.0 + 5.0 * uniform());
+                if line.reynolds(state.q[j]) < RE_LAMINAR {
+                    laminar += 1;
+                } else {
+                    turbulent += 1;
+                }
+            }
+            let (q0, s0, p_ch, dt) = (1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s());
+            let (mut a, mut b, mut c) = (state, state, state);
+            let ra = one_pass(&line, &mut a, q0, s0, p_ch, dt);
+            let rb = line.advance(&mut b, q0, s0, p_ch, dt);
+            let rc = line.advance_body(&mut c, q0, s0, p_ch, dt);
+            for (r, st) in [(rb, &b), (rc, &c)] {
+                assert_eq!((ra.0.to_bits(), ra.1.to_bits()), (r.0.to_bits(), r.1.to_bits()));
+                for j in 0..segments {
+                    assert_eq!((a.p[j].to_bits(), a.q[j].to_bits()), (st.p[j].to_bits(), st.q[j].to_bits()), "N = {segments}, element {j}");
+                }
+            }
+        }
+        assert!(laminar > 10 && turbulent > 10, "both regimes drawn ({laminar} laminar, {turbulent} not)");
     }
 }

@@ -83,9 +83,13 @@ def train(
     log_every: int = 10_000,
     eval_episodes: int = 16,
     hyper: dict | None = None,
+    scenario: dict | None = None,
+    tag: str = "",
 ):
     """Trains one agent; returns the run's summary (also written to ``{out}/{name}.json``).
-    ``hyper`` overrides entries of :data:`HYPER` for this run."""
+    ``hyper`` overrides entries of :data:`HYPER` for this run; ``scenario`` (overrides by dotted
+    field path) is passed to the env for training and evaluation; ``tag`` is appended to the
+    run's name."""
     import softpneu
     import torch
     from softpneu.sb3 import NormalizedAgent, make_vec_env
@@ -96,9 +100,9 @@ def train(
 
     torch.set_num_threads(1)
     short = env_id.split("/", 1)[-1]
-    name = f"{short}_{algo}_s{seed}"
+    name = f"{short}_{algo}{tag}_s{seed}"
     os.makedirs(out, exist_ok=True)
-    env = make_vec_env(short, NUM_ENVS, seed=seed, num_threads=1, info_keys=())
+    env = make_vec_env(short, NUM_ENVS, seed=seed, num_threads=1, info_keys=(), scenario=scenario or None)
     venv = VecNormalize(VecMonitor(env), gamma={**HYPER[algo], **(hyper or {})}["gamma"])
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     hyper = copy.deepcopy({**HYPER[algo], **(hyper or {})})  # SB3 writes into policy_kwargs
@@ -147,7 +151,9 @@ def train(
     )
     agent.save(os.path.join(out, f"{name}.zip"))
     venv.save(os.path.join(out, f"{name}_vecnormalize.pkl"))
-    ev = softpneu.evaluate(NormalizedAgent(agent, venv), short, episodes=eval_episodes, seed=10_000, name=algo)
+    ev = softpneu.evaluate(
+        NormalizedAgent(agent, venv), short, episodes=eval_episodes, seed=10_000, name=algo, scenario=scenario or None
+    )
     returns = ev.values("return")
     summary = dict(
         name=name,
@@ -157,6 +163,8 @@ def train(
         steps=int(agent.num_timesteps),
         num_envs=NUM_ENVS,
         hyper=hyper,
+        scenario=scenario or {},
+        tag=tag,
         wall_s=wall,
         steps_per_s=agent.num_timesteps / wall,
         sim_share=env.native_seconds / wall,
@@ -184,7 +192,9 @@ def plot(out: str, references: bool = False) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs: dict[tuple[str, str], list[dict[str, np.ndarray]]] = {}
+    # One figure per task and scenario (runs with scenario overrides, e.g. another control
+    # period, have returns on another scale); one curve per algorithm and tag.
+    runs: dict[tuple[str, str, str], list[dict[str, np.ndarray]]] = {}
     for path in sorted(pathlib.Path(out).glob("*.csv")):
         meta = path.with_suffix(".json")
         if not meta.exists():
@@ -193,14 +203,17 @@ def plot(out: str, references: bool = False) -> list[str]:
         with open(path) as f:
             rows = list(csv.DictReader(f))
         cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-        runs.setdefault((info["env_id"], info["algo"]), []).append(cols)
+        key = (info["env_id"], json.dumps(info.get("scenario", {}), sort_keys=True), info["algo"] + info.get("tag", ""))
+        runs.setdefault(key, []).append(cols)
     written = []
-    for env_id in sorted({e for e, _ in runs}):
-        refs = reference_returns(env_id) if references else {}
+    for env_id, scen in sorted({(e, sc) for e, sc, _ in runs}):
+        scenario = json.loads(scen)
+        refs = reference_returns(env_id, scenario=scenario) if references else {}
+        suffix = "".join(f"_{k.split('.')[-1]}={v}" for k, v in sorted(scenario.items()))
         for x, label in (("env_steps", "env steps"), ("wall_s", "wall time (s)")):
             fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-            for (e, algo), seeds in sorted(runs.items()):
-                if e != env_id:
+            for (e, sc, algo), seeds in sorted(runs.items()):
+                if (e, sc) != (env_id, scen):
                     continue
                 # Common grid: the log points of the shortest run (all runs log at the same steps).
                 n = min(len(s["env_steps"]) for s in seeds)
@@ -214,11 +227,11 @@ def plot(out: str, references: bool = False) -> list[str]:
                 ax.axhline(value, color=f"C{k + 2}", ls="--", lw=1, label=f"{name} {value:.0f}")
             ax.set_xlabel(label + (" (mean over seeds)" if x == "wall_s" else ""))
             ax.set_ylabel("training episode return (last 20 episodes)")
-            ax.set_title(f"{env_id}: mean and min–max over seeds")
+            ax.set_title(f"{env_id}{suffix.replace('_', ' ')}: mean and min–max over seeds", fontsize=9)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
             fig.tight_layout()
-            path = os.path.join(out, f"{env_id}_{x}.png")
+            path = os.path.join(out, f"{env_id}{suffix}_{x}.png")
             fig.savefig(path)
             plt.close(fig)
             written.append(path)
@@ -260,16 +273,18 @@ def baselines_for(env_id: str) -> list[str]:
     return names
 
 
-def reference_returns(env_id: str, episodes: int = 16, seed: int = 20_000) -> dict[str, float]:
+def reference_returns(
+    env_id: str, episodes: int = 16, seed: int = 20_000, scenario: dict | None = None
+) -> dict[str, float]:
     """Mean episode returns of random and zero actions and of the baselines that run on
-    ``env_id``, over the same episodes."""
+    ``env_id`` (with the ``scenario`` overrides), over the same episodes."""
     import gymnasium as gym
     import softpneu
 
     act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
     policies = {"random": random_policy(seed, act), "zeros": zeros_policy(act)}
     policies.update({b: b for b in baselines_for(env_id)})
-    c = softpneu.compare(policies, [env_id], episodes=episodes, seed=seed, figures=False)
+    c = softpneu.compare(policies, [env_id], episodes=episodes, seed=seed, figures=False, scenario=scenario or None)
     return {name: c.result(name, env_id).summary["return"]["mean"] for name in policies}
 
 
@@ -298,10 +313,12 @@ def reward_scales(episodes: int = 16, seed: int = 20_000) -> str:
     return "\n".join(lines)
 
 
-def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
+def compare_trained(out: str, episodes: int = 16, seed: int = 20_000) -> list[tuple[dict, object]]:
     """``softpneu.compare`` of every agent saved in ``out`` (each seed on its own) against the
     papers' baselines, a random and an all-zeros policy, on the same episodes of each task;
-    writes ``{out}/compare`` and returns the comparison."""
+    one comparison per set of scenario overrides the agents trained with (written to
+    ``{out}/compare`` for none, ``{out}/compare_{field}={value}`` otherwise). Returns
+    ``[(scenario, comparison), …]``."""
     import gymnasium as gym
     import softpneu
     import torch
@@ -309,7 +326,7 @@ def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
     from stable_baselines3 import PPO, SAC, TD3
 
     torch.set_num_threads(1)
-    envs: dict[str, dict[str, object]] = {}
+    groups: dict[str, dict[str, dict[str, object]]] = {}
     for meta in sorted(pathlib.Path(out).glob("*.json")):
         info = json.loads(meta.read_text())
         if "algo" not in info:
@@ -317,26 +334,39 @@ def compare_trained(out: str, episodes: int = 16, seed: int = 20_000):
         cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[info["algo"]]
         agent = cls.load(meta.with_suffix(".zip"), device="cpu")
         policy = NormalizedAgent(agent, str(meta.with_name(info["name"] + "_vecnormalize.pkl")))
-        envs.setdefault(info["env_id"], {})[f"{info['algo']}-s{info['seed']}"] = policy
-    policies: dict[str, object] = {}
-    for env_id, agents in envs.items():
-        for name, agent in agents.items():
-            policies.setdefault(name, {})[env_id] = agent
-    for env_id in envs:
-        act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
-        policies.setdefault("random", {})[env_id] = random_policy(seed, act)
-        policies.setdefault("zeros", {})[env_id] = zeros_policy(act)
-        for name in baselines_for(env_id):
-            policies.setdefault(name, {})[env_id] = name
-    comparison = softpneu.compare(
-        policies, sorted(envs), episodes=episodes, seed=seed, out=os.path.join(out, "compare")
-    )
-    return comparison
+        scen = json.dumps(info.get("scenario", {}), sort_keys=True)
+        name = f"{info['algo']}{info.get('tag', '')}-s{info['seed']}"
+        groups.setdefault(scen, {}).setdefault(info["env_id"], {})[name] = policy
+    results = []
+    for scen, envs in sorted(groups.items()):
+        scenario = json.loads(scen)
+        policies: dict[str, dict[str, object]] = {}
+        for env_id, agents in envs.items():
+            for name, agent in agents.items():
+                policies.setdefault(name, {})[env_id] = agent
+        for env_id in envs:
+            act = gym.make(f"softpneu/{env_id}").action_space.shape[0]
+            policies.setdefault("random", {})[env_id] = random_policy(seed, act)
+            policies.setdefault("zeros", {})[env_id] = zeros_policy(act)
+            for name in baselines_for(env_id):
+                policies.setdefault(name, {})[env_id] = name
+        suffix = "".join(f"_{k.split('.')[-1]}={v}" for k, v in sorted(scenario.items()))
+        comparison = softpneu.compare(
+            policies,
+            sorted(envs),
+            episodes=episodes,
+            seed=seed,
+            out=os.path.join(out, "compare" + suffix),
+            scenario=scenario or None,
+        )
+        results.append((scenario, comparison))
+    return results
 
 
 def observation_scales(out: str) -> str:
     """A Markdown table per task: each observation's bounds and the mean and standard deviation
-    that ``VecNormalize`` measured over the training runs saved in ``out`` (averaged over them)."""
+    that ``VecNormalize`` measured over the training runs saved in ``out`` (averaged over them),
+    in physical units and through the env's fixed normalisation (``normalize_observations``)."""
     import pickle
 
     import gymnasium as gym
@@ -354,16 +384,23 @@ def observation_scales(out: str) -> str:
     for env_id, runs in sorted(stats.items()):
         env = gym.make(f"softpneu/{env_id}")
         names, space = env.unwrapped.observation_names, env.observation_space
+        unit = gym.make(f"softpneu/{env_id}", normalize_observations=True).observation_space
+        # The env's fixed map y = (x − c)/h, recovered from the two spaces' bounds.
+        h = (space.high.astype(np.float64) - space.low) / (unit.high.astype(np.float64) - unit.low)
+        c = space.low - h * unit.low
         mean = np.mean([m for m, _ in runs], axis=0)
         std = np.mean([s for _, s in runs], axis=0)
         lines += [
             f"{env_id} ({len(runs)} runs)",
             "",
-            "| index | observation | bounds | mean | std |",
-            "|---:|---|---|---:|---:|",
+            "| index | observation | bounds | mean | std | normalised (`normalize_observations=True`): mean | std |",
+            "|---:|---|---|---:|---:|---:|---:|",
         ]
         for i, name in enumerate(names):
-            lines.append(f"| {i} | `{name}` | [{space.low[i]:g}, {space.high[i]:g}] | {mean[i]:.4g} | {std[i]:.3g} |")
+            lines.append(
+                f"| {i} | `{name}` | [{space.low[i]:g}, {space.high[i]:g}] | {mean[i]:.4g} | {std[i]:.3g} "
+                f"| {(mean[i] - c[i]) / h[i]:.3g} | {std[i] / h[i]:.3g} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -404,7 +441,8 @@ def main(argv=None):
             print(p)
         return
     if args.compare:
-        print(compare_trained(args.compare, episodes=args.eval_episodes).markdown)
+        for scenario, comparison in compare_trained(args.compare, episodes=args.eval_episodes):
+            print(f"scenario overrides: {scenario or 'none'}\n\n{comparison.markdown}")
         return
     hyper = {}
     if args.set:

@@ -106,3 +106,22 @@ def test_bha_length_and_compliant_controllers():
         comp.act([0.25] * 8, p_hat.tolist(), 0.01)
     with pytest.raises(Exception, match="threshold_mbar"):
         baselines.compliant_controller(env, models, float("nan"), [0.22] * 9)
+
+
+def test_bha_reach_v1_is_v0_at_a_100_ms_period_and_the_papers_controllers_score_alike():
+    import softpneu
+
+    v0, v1 = gym.make("softpneu/BHA-Reach-v0"), gym.make("softpneu/BHA-Reach-v1")
+    assert (v0.unwrapped.dt, v1.unwrapped.dt) == (0.01, 0.1)
+    assert (v0.spec.max_episode_steps, v1.spec.max_episode_steps) == (2000, 200)
+    assert v0.observation_space == v1.observation_space and v0.action_space == v1.action_space
+    # The same targets for the same seeds: only the control period differs.
+    _, i0 = v0.reset(seed=7)
+    _, i1 = v1.reset(seed=7)
+    np.testing.assert_array_equal(i0["target_chamber_length_m"], i1["target_chamber_length_m"])
+    c = softpneu.compare(["pid", "ff+pid-celm"], ["BHA-Reach-v0", "BHA-Reach-v1"], episodes=3, seed=11, figures=False)
+    for policy in ("pid", "ff+pid-celm"):
+        r0 = c.result(policy, "BHA-Reach-v0").summary["return"]["mean"]
+        r1 = c.result(policy, "BHA-Reach-v1").summary["return"]["mean"]
+        # Per-step rewards: ten times fewer steps, the same reward per second within 10 %.
+        assert abs(10 * r1 - r0) < 0.1 * abs(r0), (policy, r0, r1)

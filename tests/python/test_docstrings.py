@@ -72,6 +72,17 @@ def quotes_bha_reach():
     ]
 
 
+def quotes_bha_reach_v1():
+    own = scenario("bha_reach_100ms")
+    assert own["include"] == "bha_reach.toml", "v1 is v0's task with only the period changed"
+    assert set(own) == {"include", "scenario", "sim"} and set(own["sim"]) == {"control_period_s"}
+    return [
+        f"``BHAReach`` on a {g(own['sim']['control_period_s'] * 1e3)} ms control period",
+        f"truncated after {round(20.0 / own['sim']['control_period_s'])} steps",
+        f"their {g(scenario('bha')['proportional_valve']['lag_s'] * 1e3)} ms pressure lag",
+    ]
+
+
 def quotes_bha_compliant():
     hand = scenario("bha_compliant")["hand"]
     first, second = hand["moves"]
@@ -97,6 +108,7 @@ QUOTES = {
     softpneu.ExtenSAHold: quotes_extensa_hold,
     softpneu.ExtenSAEstimate: quotes_extensa_estimate,
     softpneu.BHAReach: quotes_bha_reach,
+    softpneu.BHAReachV1: quotes_bha_reach_v1,
     softpneu.BHACompliant: quotes_bha_compliant,
 }
 

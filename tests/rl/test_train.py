@@ -60,7 +60,8 @@ def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
     assert all(pathlib.Path(p).stat().st_size > 5_000 for p in paths)
 
     # The saved agents against the baselines, on the same episodes.
-    c = train.compare_trained(str(tmp_path), episodes=2)
+    [(scenario, c)] = train.compare_trained(str(tmp_path), episodes=2)
+    assert scenario == {}
     assert {r.policy for r in c.results} == {"ppo-s0", "ppo-s1", "random", "zeros", "model-ff"}
     conditions = [r.conditions() for r in c.results]
     assert all(x == conditions[0] for x in conditions)
@@ -71,6 +72,37 @@ def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
     assert len(rows) == 12 and "(2 runs)" in table
     std = {r.split("`")[1]: float(r.split("|")[5]) for r in rows}
     assert std["pressure_0"] > 100 * std["imu_u"]
+    # Through the env's fixed normalisation the scales are of one order.
+    unit = {r.split("`")[1]: float(r.split("|")[7]) for r in rows}
+    assert 0.1 < unit["pressure_0"] / unit["imu_u"] < 10
+
+
+def test_runs_with_scenario_overrides_are_plotted_and_compared_on_their_own(tmp_path):
+    scenario = {"sim.control_period_s": 0.1, "task.episode_s": 2.0}
+    train.train("ppo", "BHA-Reach-v0", 512, seed=0, out=str(tmp_path), log_every=256, eval_episodes=1)
+    s = train.train(
+        "ppo",
+        "BHA-Reach-v0",
+        512,
+        seed=0,
+        out=str(tmp_path),
+        log_every=256,
+        eval_episodes=1,
+        scenario=scenario,
+        tag="_p100",
+    )
+    assert s["name"] == "BHA-Reach-v0_ppo_p100_s0" and s["scenario"] == scenario
+    names = sorted(pathlib.Path(p).name for p in train.plot(str(tmp_path)))
+    assert names == [
+        "BHA-Reach-v0_control_period_s=0.1_episode_s=2.0_env_steps.png",
+        "BHA-Reach-v0_control_period_s=0.1_episode_s=2.0_wall_s.png",
+        "BHA-Reach-v0_env_steps.png",
+        "BHA-Reach-v0_wall_s.png",
+    ]
+    groups = dict((json.dumps(sc, sort_keys=True), c) for sc, c in train.compare_trained(str(tmp_path), episodes=1))
+    assert set(groups) == {"{}", json.dumps(scenario, sort_keys=True)}
+    short = groups[json.dumps(scenario, sort_keys=True)]
+    assert "ppo_p100-s0" in {r.policy for r in short.results} and "ppo-s0" not in {r.policy for r in short.results}
 
 
 def test_reward_scales_cover_every_task():

@@ -25,6 +25,7 @@ pub const ENVS: &[EnvSpec] = &[
     EnvSpec { id: "ExtenSA-Hold-v0", scenario: "extensa_hold", class: "ExtenSAHold" },
     EnvSpec { id: "ExtenSA-Estimate-v0", scenario: "extensa_estimate", class: "ExtenSAEstimate" },
     EnvSpec { id: "BHA-Reach-v0", scenario: "bha_reach", class: "BHAReach" },
+    EnvSpec { id: "BHA-Reach-v1", scenario: "bha_reach_100ms", class: "BHAReachV1" },
     EnvSpec { id: "BHA-Compliant-v0", scenario: "bha_compliant", class: "BHACompliant" },
 ];
 
@@ -74,7 +75,7 @@ mod tests {
     #[test]
     fn every_registered_scenario_loads_and_has_the_episode_length_python_registered() {
         let steps: Vec<u64> = ENVS.iter().map(|s| s.max_episode_steps().unwrap()).collect();
-        assert_eq!(steps, [800, 4000, 6000, 6000, 2000, 6000]);
+        assert_eq!(steps, [800, 4000, 6000, 6000, 2000, 200, 6000]);
         assert_eq!(EnvSpec::find("softpneu:softpneu/BHA-Reach-v0").unwrap().scenario, "bha_reach");
         assert!(EnvSpec::get("ExtenSA-Foo-v0").is_err());
     }

@@ -23,6 +23,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("bha_collect.toml", include_str!("../../../scenarios/bha_collect.toml")),
     ("bha_compliant.toml", include_str!("../../../scenarios/bha_compliant.toml")),
     ("bha_reach.toml", include_str!("../../../scenarios/bha_reach.toml")),
+    ("bha_reach_100ms.toml", include_str!("../../../scenarios/bha_reach_100ms.toml")),
     ("extensa.toml", include_str!("../../../scenarios/extensa.toml")),
     ("extensa_estimate.toml", include_str!("../../../scenarios/extensa_estimate.toml")),
     ("extensa_hold.toml", include_str!("../../../scenarios/extensa_hold.toml")),

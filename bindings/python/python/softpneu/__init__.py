@@ -20,7 +20,16 @@ from gymnasium.envs.registration import register, registry
 
 from . import baselines, cluster, evaluation, exceptions
 from ._softpneu import __version__, builtin_scenario, builtin_scenarios, env_specs
-from .envs import BHACompliant, BHAReach, ExtenSAEstimate, ExtenSAHold, ExtenSAReach, ExtenSATrack, SoftpneuEnv
+from .envs import (
+    BHACompliant,
+    BHAReach,
+    BHAReachV1,
+    ExtenSAEstimate,
+    ExtenSAHold,
+    ExtenSAReach,
+    ExtenSATrack,
+    SoftpneuEnv,
+)
 from .evaluation import MAX_THREADS, Comparison, EvaluationResult, Sweep, batched, compare, evaluate, sweep
 from .fitting import fit
 from .render import record_episode, save_gif
@@ -45,6 +54,7 @@ __all__ = [
     "MAX_THREADS",
     "BHACompliant",
     "BHAReach",
+    "BHAReachV1",
     "Comparison",
     "ExtenSAEstimate",
     "ExtenSAHold",

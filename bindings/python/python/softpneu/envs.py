@@ -387,6 +387,41 @@ class BHAReach(SoftpneuEnv):
     """
 
 
+class BHAReachV1(BHAReach):
+    """
+    ## Description
+    ``BHAReach`` on a 100 ms control period: the same trunk, task, targets and reward, one
+    action every 100 ms instead of every 10 ms (the physics keeps its 1 ms substep, the sensors
+    their rates, the proportional valves their 80 ms pressure lag). The trunk settles in
+    ≈ 15–20 s: at 10 ms an action's effect on the reward spreads over more than a thousand
+    steps and white exploration noise averages out in the slow arm, so standard RL algorithms
+    learn this version and barely the 10 ms one (docs/rl.md). The papers' controllers score the
+    same on both (returns scale with the number of steps).
+
+    ## Action Space
+    As ``BHAReach``.
+
+    ## Observation Space
+    As ``BHAReach``.
+
+    ## Rewards
+    As ``BHAReach``, per 100 ms step.
+
+    ## Starting State
+    As ``BHAReach``.
+
+    ## Episode End
+    Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+
+    ## Arguments
+    See ``SoftpneuEnv`` and ``BHAReach``.
+
+    ## Version History
+    * v1: a 100 ms control period (``scenarios/bha_reach_100ms.toml``), for learning agents.
+    * v0: the 10 ms control period (``BHAReach``).
+    """
+
+
 class BHACompliant(SoftpneuEnv):
     """
     ## Description

@@ -1,7 +1,8 @@
 """RLlib PPO (the new API stack) on a softpneu task through the native vector env, and the trained
 module scored with ``softpneu.compare``. Needs ``pip install "ray[rllib]" torch``.
 
-Run: ``python examples/rllib_ppo.py [--env ExtenSA-Reach-v0] [--iterations N] [--env-runners K]``.
+Run: ``python examples/rllib_ppo.py [--env ExtenSA-Reach-v0] [--iterations N] [--env-runners K]
+[--normalize-observations]``.
 
 Three settings make it work and keep it fast:
 
@@ -15,6 +16,12 @@ Three settings make it work and keep it fast:
   runner's envs. Give it the CPUs the runner has (``num_cpus_per_env_runner``, 1 here): the
   default, one thread per core of the machine in every runner, oversubscribes the cores as soon
   as there are several runners (or the learner shares the machine).
+
+``--normalize-observations`` passes ``normalize_observations=True`` to the env (each entry's
+physical range mapped onto [−1, 1] by a fixed affine map, docs/rl.md): RLlib's default PPO has
+no observation filter, and the raw kPa, rad and m differ by factors up to 2 000. The trained
+module is then scored on the env with ``scenario={"task.observation": "normalized"}``, where it
+sees what it was trained on.
 """
 
 from __future__ import annotations
@@ -44,13 +51,22 @@ class RLlibPolicy:
         return np.clip(mean, -1.0, 1.0)
 
 
-def config(env: str = "ExtenSA-Reach-v0", env_runners: int = 1, num_envs: int = 8, batch: int = 4000):
+def config(
+    env: str = "ExtenSA-Reach-v0",
+    env_runners: int = 1,
+    num_envs: int = 8,
+    batch: int = 4000,
+    normalize_observations: bool = False,
+):
     """The PPO configuration: native vector env, one simulator thread per runner's CPU."""
     from ray.rllib.algorithms.ppo import PPOConfig
 
+    env_config = {"num_threads": 1}
+    if normalize_observations:
+        env_config["normalize_observations"] = True
     return (
         PPOConfig()
-        .environment(f"softpneu:softpneu/{env}", env_config={"num_threads": 1})
+        .environment(f"softpneu:softpneu/{env}", env_config=env_config)
         .env_runners(
             num_env_runners=env_runners,
             num_envs_per_env_runner=num_envs,
@@ -64,7 +80,16 @@ def config(env: str = "ExtenSA-Reach-v0", env_runners: int = 1, num_envs: int = 
     )
 
 
-def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch=4000, episodes=8, out=None):
+def main(
+    env="ExtenSA-Reach-v0",
+    iterations=20,
+    env_runners=1,
+    num_envs=8,
+    batch=4000,
+    episodes=8,
+    out=None,
+    normalize_observations=False,
+):
     import gymnasium as gym
     import ray
     import softpneu
@@ -73,7 +98,7 @@ def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch
     torch.set_num_threads(1)
     ray.init(num_cpus=max(2, env_runners + 1), include_dashboard=False, ignore_reinit_error=True)
     try:
-        algo = config(env, env_runners, num_envs, batch).build_algo()
+        algo = config(env, env_runners, num_envs, batch, normalize_observations).build_algo()
         t0 = time.perf_counter()
         history = []
         for i in range(iterations):
@@ -91,6 +116,7 @@ def main(env="ExtenSA-Reach-v0", iterations=20, env_runners=1, num_envs=8, batch
             episodes=episodes,
             seed=1000,
             out=out,
+            scenario={"task.observation": "normalized"} if normalize_observations else None,
         )
         print(comparison.markdown)
         algo.stop()
@@ -108,5 +134,15 @@ if __name__ == "__main__":
     parser.add_argument("--batch", type=int, default=4000, help="env steps per training iteration")
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--out", default=None)
+    parser.add_argument("--normalize-observations", action="store_true", help="the env's fixed [-1, 1] observation map")
     args = parser.parse_args()
-    main(args.env, args.iterations, args.env_runners, args.num_envs, args.batch, args.episodes, args.out)
+    main(
+        args.env,
+        args.iterations,
+        args.env_runners,
+        args.num_envs,
+        args.batch,
+        args.episodes,
+        args.out,
+        args.normalize_observations,
+    )

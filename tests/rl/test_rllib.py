@@ -74,6 +74,25 @@ def test_every_registered_id_runs_one_ppo_iteration(cluster, env_id):
         algo.stop()
 
 
+def test_normalized_observations_reach_the_env_runners(cluster):
+    algo = example.config("BHA-Reach-v1", env_runners=1, num_envs=2, batch=256, normalize_observations=True).build_algo()
+    try:
+
+        def bounds(runner):
+            space = runner.env.unwrapped.single_observation_space
+            return float(space.low.min()), float(space.high.max())
+
+        [(low, high)] = algo.env_runner_group.foreach_env_runner(bounds, local_env_runner=False)
+        raw = gym.make("softpneu/BHA-Reach-v1").observation_space
+        # Raw bounds reach 300 kPa; normalised, the physical ranges are [-1, 1] (the loose length
+        # bounds [0, 5] m map to about [-2.6, 49]).
+        assert raw.high.max() >= 300 and -10 < low < -1 and 1 < high < 60
+        result = algo.train()
+        assert np.isfinite(result["learners"]["default_policy"]["total_loss"])
+    finally:
+        algo.stop()
+
+
 def test_the_plain_id_is_what_fails_in_fresh_processes():
     """Why the example qualifies the id: a process that has not imported softpneu cannot resolve
     the plain id, and the module-qualified one imports softpneu itself."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib.util
 import pathlib
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -75,7 +76,9 @@ def test_every_registered_id_runs_one_ppo_iteration(cluster, env_id):
 
 
 def test_normalized_observations_reach_the_env_runners(cluster):
-    algo = example.config("BHA-Reach-v1", env_runners=1, num_envs=2, batch=256, normalize_observations=True).build_algo()
+    algo = example.config(
+        "BHA-Reach-v1", env_runners=1, num_envs=2, batch=256, normalize_observations=True
+    ).build_algo()
     try:
 
         def bounds(runner):

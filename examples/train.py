@@ -425,6 +425,14 @@ def main(argv=None):
         default=[],
         help="override a hyper-parameter of HYPER, e.g. --set learning_rate=3e-4 --set 'policy_kwargs={\"net_arch\": [64, 64]}'",
     )
+    parser.add_argument(
+        "--scenario",
+        metavar="FIELD=JSON",
+        action="append",
+        default=[],
+        help="a scenario override for training and evaluation, e.g. --scenario sim.control_period_s=0.1",
+    )
+    parser.add_argument("--tag", default="", help="appended to the run names (runs with --scenario)")
     parser.add_argument("--scales", metavar="DIR", help="only print the observation scales the runs in DIR measured")
     parser.add_argument(
         "--reward-scales", action="store_true", help="only print every task's returns under random, zeros and baselines"
@@ -464,8 +472,28 @@ def main(argv=None):
             hyper[key] = json.loads(value)
         except json.JSONDecodeError as e:
             parser.error(f"--set {item!r}: the value is not JSON ({e})")
+    scenario = {}
+    for item in args.scenario:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            parser.error(f"--scenario {item!r}: expected FIELD=JSON")
+        try:
+            scenario[key] = json.loads(value)
+        except json.JSONDecodeError:
+            scenario[key] = value  # a bare word: a string choice (task.observation=normalized)
     for seed in args.seeds:
-        s = train(args.algo, args.env, args.steps, seed, args.out, args.log_every, args.eval_episodes, hyper)
+        s = train(
+            args.algo,
+            args.env,
+            args.steps,
+            seed,
+            args.out,
+            args.log_every,
+            args.eval_episodes,
+            hyper,
+            scenario,
+            args.tag,
+        )
         print(
             f"{s['name']}: {s['steps']} steps in {s['wall_s']:.0f} s ({s['steps_per_s']:.0f} steps/s, "
             f"simulator {100 * s['sim_share']:.0f} %), eval return {s['eval_return_mean']:.1f} ± {s['eval_return_std']:.1f}",

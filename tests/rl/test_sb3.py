@@ -22,13 +22,19 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 torch.set_num_threads(1)
 
-#: Short episodes (0.3 s = 30 steps) so that a few hundred steps cross several episode ends.
-SHORT = {"task.episode_s": 0.3}
 IDS = sorted(softpneu.ENVS)
+#: Short episodes for the 10 ms envs (0.3 s = 30 steps).
+SHORT = {"task.episode_s": 0.3}
+
+
+def short(env_id: str) -> dict:
+    """Episodes of 30 steps (0.3 s at 10 ms, 3 s at BHA-Reach-v1's 100 ms), so that a few hundred
+    steps cross several episode ends."""
+    return {"task.episode_s": 30 * gym.make(env_id).unwrapped.dt}
 
 
 def dummy(env_id: str, n: int) -> DummyVecEnv:
-    return DummyVecEnv([lambda: gym.make(env_id, scenario=SHORT) for _ in range(n)])
+    return DummyVecEnv([lambda: gym.make(env_id, scenario=short(env_id)) for _ in range(n)])
 
 
 def same(a, b) -> bool:
@@ -39,7 +45,7 @@ def same(a, b) -> bool:
 @pytest.mark.parametrize("env_id", IDS)
 def test_steps_equal_sb3s_dummy_vec_env_over_single_envs_bit_for_bit(env_id):
     n = 3
-    ours, theirs = make_vec_env(env_id, n, scenario=SHORT), dummy(env_id, n)
+    ours, theirs = make_vec_env(env_id, n, scenario=short(env_id)), dummy(env_id, n)
     assert ours.observation_space == theirs.observation_space and ours.action_space == theirs.action_space
     assert ours.seed(11) == theirs.seed(11) == [11, 12, 13]
     o1, o2 = ours.reset(), theirs.reset()

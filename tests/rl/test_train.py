@@ -68,7 +68,7 @@ def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
     assert (tmp_path / "compare" / "compare.md").exists()
     # The observation scales VecNormalize measured: one row per observation, kPa far above rad.
     table = train.observation_scales(str(tmp_path))
-    rows = [line for line in table.splitlines() if line.startswith("| ") and "`" in line]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and line.split("|")[1].strip().isdigit()]
     assert len(rows) == 12 and "(2 runs)" in table
     std = {r.split("`")[1]: float(r.split("|")[5]) for r in rows}
     assert std["pressure_0"] > 100 * std["imu_u"]
@@ -134,5 +134,12 @@ def test_the_command_line_runs_and_refuses_unknown_algorithms(tmp_path):
         ]
     )
     assert (tmp_path / "ExtenSA-Reach-v0_ppo_s3.json").exists()
+    train.main(
+        ["--env", "BHA-Reach-v1", "--steps", "512", "--seeds", "1", "--out", str(tmp_path), "--log-every", "256"]
+        + ["--eval-episodes", "1", "--scenario", "task.episode_s=2.0", "--scenario", "task.observation=normalized"]
+        + ["--tag", "_short"]
+    )
+    meta = json.loads((tmp_path / "BHA-Reach-v1_ppo_short_s1.json").read_text())
+    assert meta["scenario"] == {"task.episode_s": 2.0, "task.observation": "normalized"}
     with pytest.raises(SystemExit):
         train.main(["--algo", "dqn"])

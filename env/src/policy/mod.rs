@@ -82,7 +82,8 @@ pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
     if model.scenario.params.task.observation == crate::scenario::ObsScale::Raw {
         return Ok(policy);
     }
-    let affine = crate::task::Task::new(model)?.observation_affine().to_vec();
+    let layout = crate::task::ObsLayout::of(model);
+    let affine = crate::task::observation_affine(model, &model.scenario.params.task, layout.family);
     Ok(Box::new(PhysicalView { inner: policy, raw: vec![0.0; affine.len()], affine }))
 }
 

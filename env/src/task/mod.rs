@@ -161,7 +161,7 @@ impl TaskState {
 /// - Lengths (ExtenSA wire and target length, BHA cables and target lengths): the bellows' hard
 ///   limits [`arm.min_length_m`, `arm.max_length_m`].
 /// - ExtenSA angles (u, v and their targets): ±`task.reach_alpha_max_deg` (1 rad when that is 0).
-fn observation_affine(model: &Model, params: &TaskParams, family: ObsFamily) -> Vec<(f64, f64)> {
+pub(crate) fn observation_affine(model: &Model, params: &TaskParams, family: ObsFamily) -> Vec<(f64, f64)> {
     let arm = &model.scenario.params.arm;
     let length = (0.5 * (arm.min_length_m + arm.max_length_m), 0.5 * (arm.max_length_m - arm.min_length_m));
     let a_max = params.reach_alpha_max_deg.to_radians();

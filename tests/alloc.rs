@@ -62,8 +62,19 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn stepping_allocates_nothing() {
     WATCHED.with(|w| w.set(true));
-    for file in ["pneumatic_demo.toml", "extensa_hold.toml", "bha_compliant.toml", "bha_reach.toml"] {
-        let m = Arc::new(Model::new(Scenario::from_file(common::scenarios_dir().join(file)).unwrap()).unwrap());
+    // The last two under the linearly implicit mechanics, the ExtenSA with a payload hung.
+    let implicit = [softpneu::scenario::parse_override("sim.mechanics=\"rosenbrock\"").unwrap()];
+    let payload = [implicit[0].clone(), softpneu::scenario::parse_override("payload.mass_kg=0.5").unwrap()];
+    let cases: [(&str, &[(String, toml::Value)]); 6] = [
+        ("pneumatic_demo.toml", &[]),
+        ("extensa_hold.toml", &[]),
+        ("bha_compliant.toml", &[]),
+        ("bha_reach.toml", &[]),
+        ("extensa_hold.toml", &payload),
+        ("bha_compliant.toml", &implicit),
+    ];
+    for (file, overrides) in cases {
+        let m = Arc::new(Model::new(Scenario::load(Some(&common::scenarios_dir().join(file)), overrides).unwrap()).unwrap());
         let mut env = Env::new(m.clone(), 0).unwrap();
         env.reset(Some(1)).unwrap();
         let space = env.action_space();

@@ -1,7 +1,7 @@
 //! Times the Rust ExtenSA-Hold env step (`Env::step_into`, 10 ms) for benchmarks/peers.py, so
 //! that the Python rows can be set against the Rust step measured in the same run.
 //!
-//! `cargo run --release -p softpneu --example step_timing -- [--seconds S] [--repeats K] [--scenario FILE]`
+//! `cargo run --release -p softpneu --example step_timing -- [--seconds S] [--repeats K] [--scenario FILE] [--set FIELD=VALUE]…`
 //! prints `{"us": best µs per step, "steps": steps timed}` as JSON. `--scenario` names a file in
 //! `scenarios/` (default `extensa_hold.toml`); another scenario gets the same normalised action
 //! pattern, repeated to its action length and mapped onto its action space.
@@ -23,7 +23,10 @@ fn main() {
     let repeats = arg("--repeats", 3.0) as usize;
     let file = args.iter().position(|a| a == "--scenario").and_then(|i| args.get(i + 1)).map_or("extensa_hold.toml", |s| s.as_str());
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(file);
-    let model = Arc::new(Model::new(Scenario::from_file(path).expect("scenario")).expect("model"));
+    // --set FIELD=VALUE (repeatable): overrides, e.g. --set sim.mechanics=\"rosenbrock\".
+    let overrides: Vec<_> =
+        args.windows(2).filter(|w| w[0] == "--set").map(|w| softpneu::scenario::parse_override(&w[1]).expect("FIELD=VALUE")).collect();
+    let model = Arc::new(Model::new(Scenario::load(Some(&path), &overrides).expect("scenario")).expect("model"));
     let mut env = Env::new(model, 0).expect("env");
     env.reset(Some(0)).expect("reset");
     // The normalised action of benchmarks/peers.py, [0.4, 0.1, −0.5, −0.9, −0.5, 0.1], in kPa.

@@ -7,7 +7,7 @@ use crate::error::ScenarioError;
 use crate::error::{Error, Result};
 use crate::paper_models::extensa::PaperModelParams;
 use crate::physics::mechanics::hand::HandParams;
-use crate::physics::mechanics::{ArmParams, PayloadParams, TipForceParams};
+use crate::physics::mechanics::{ArmParams, Integrator, PayloadParams, TipForceParams};
 use crate::physics::pneumatics::chamber::ChamberParams;
 use crate::physics::pneumatics::controller::{ActionMode, ControllerParams, Exhaust};
 use crate::physics::pneumatics::source::{AtmosphereParams, SourceParams};
@@ -47,8 +47,20 @@ crate::param_table! {
         substep_s: f64 = 0.0005, range = [1e-6, 0.01], unit = "s";
         /// Period at which actions are applied and observations returned; a whole number of substeps.
         control_period_s: f64 = 0.01, range = [1e-4, 10.0], unit = "s";
+        /// How an arm's mechanics are integrated: `heun` (explicit, coupled with the gas at the substep) or `rosenbrock` (linearly implicit, at `mechanics_substep_s`; docs/integration.md).
+        mechanics: Integrator = Integrator::Heun;
+        /// Mechanics step of the `rosenbrock` integrator (or the control period, if that is shorter): a whole number of substeps, dividing the control period (the pneumatics, valves and sensors keep the substep).
+        mechanics_substep_s: f64 = 0.002, range = [1e-6, 0.05], unit = "s";
         /// Default seed of `softpneu run` (the API takes its seed from reset).
         seed: u64 = 0;
+    }
+}
+
+impl SimParams {
+    /// The `rosenbrock` integrator's mechanics step: `mechanics_substep_s`, or the control
+    /// period if that is shorter, s.
+    pub fn mechanics_step_s(&self) -> f64 {
+        self.mechanics_substep_s.min(self.control_period_s)
     }
 }
 
@@ -299,6 +311,28 @@ impl ScenarioParams {
                 &["sim.control_period_s", "sim.substep_s"],
                 format!("control period {} s is not a whole number of substeps of {} s", self.sim.control_period_s, self.sim.substep_s),
             ));
+        }
+        if self.sim.mechanics == Integrator::Rosenbrock {
+            let whole = |r: f64| (r - r.round()).abs() <= 1e-6 * r.max(1.0) && r.round() >= 1.0;
+            let hm = self.sim.mechanics_step_s();
+            if !whole(hm / self.sim.substep_s) {
+                return Err(inconsistent(
+                    &["sim.mechanics_substep_s", "sim.substep_s"],
+                    format!(
+                        "mechanics step {} s is not a whole number of substeps of {} s",
+                        self.sim.mechanics_substep_s, self.sim.substep_s
+                    ),
+                ));
+            }
+            if !whole(self.sim.control_period_s / hm) {
+                return Err(inconsistent(
+                    &["sim.control_period_s", "sim.mechanics_substep_s"],
+                    format!(
+                        "control period {} s is not a whole number of mechanics steps of {} s",
+                        self.sim.control_period_s, self.sim.mechanics_substep_s
+                    ),
+                ));
+            }
         }
         let samples = self.pressure_sensor.delay_s * self.pressure_sensor.rate_hz;
         if samples > 4096.0 {

@@ -5,8 +5,10 @@
 use super::plant::{ArmPlant, BenchPlant, Body, Plant};
 use super::{Action, State};
 use crate::error::{Error, NumericalError, Result, StateError};
+use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
 use crate::physics::mechanics::inertia::{Accel, Coords};
-use crate::physics::mechanics::{ArmModel, ArmState, MAX_Q};
+use crate::physics::mechanics::kinematics::V3;
+use crate::physics::mechanics::{ArmModel, ArmState, Integrator, MAX_Q};
 use crate::physics::pneumatics::{Drive, Flows, GasState, PneumaticModel, PneumaticState, ValveKind, MAX_CHAMBERS};
 
 fn apply_action(pm: &PneumaticModel, st: &mut PneumaticState, action: &Action, t: f64) {
@@ -37,7 +39,10 @@ pub(crate) fn step_plant(plant: &Plant, state: &mut State, action: &Action) -> R
             if state.arm.is_none() || state.arm_sensors.len() != 6 + plant.pneu.n {
                 return Err(Error::State(StateError::Mismatch { reason: "arm state missing or made for another arm".into() }));
             }
-            step_arm(plant, a, state)
+            match a.integrator {
+                Integrator::Heun => step_arm(plant, a, state),
+                Integrator::Rosenbrock => step_arm_implicit(plant, a, state),
+            }
         }
     }
 }
@@ -204,32 +209,128 @@ fn step_arm(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<()> {
         check_substep(&state.pneu.gas, Some(ast), n, state.substep + 1, h)?;
         state.substep += 1;
         pm.sense(&mut state.pneu, t1, &mut state.rng);
-        let s = &mut state.arm_sensors;
-        if ap.cable.due(&s[6], t1) {
-            let mut lengths = [0.0; MAX_CHAMBERS];
-            arm.chamber_lengths(&ast.q, &mut lengths);
+        sample_arm(ap, n, &mut state.arm_sensors, &mut state.rng, t1, &ast.q, &arm.mount_force(ast));
+    }
+    Ok(())
+}
+
+/// Takes the arm sensors' samples due at `t1` from the coordinates `q` and the payload's force
+/// on the hook `mount`. Each sensor's truth is computed only when that sensor samples (the
+/// 1 kHz force sensor needs only the mount force; the IMU needs the chain's rotations). A
+/// sampler that is not due draws no noise, so skipping it leaves the random stream as it was.
+#[inline]
+fn sample_arm(
+    ap: &ArmPlant,
+    n: usize,
+    s: &mut [crate::physics::sensor::SamplerState],
+    rng: &mut rand_chacha::ChaCha8Rng,
+    t1: f64,
+    q: &[f64; MAX_Q],
+    mount: &V3,
+) {
+    let arm = &ap.arm;
+    if ap.cable.due(&s[6], t1) {
+        let mut lengths = [0.0; MAX_CHAMBERS];
+        arm.chamber_lengths(q, &mut lengths);
+        for i in 0..n {
+            ap.cable.update(&mut s[6 + i], t1, lengths[i], rng);
+        }
+    }
+    if ap.imu.due(&s[0], t1) || ap.imu.due(&s[1], t1) {
+        let (alpha, beta) = arm.tip_angles(q);
+        ap.imu.update(&mut s[0], t1, alpha * beta.cos(), rng);
+        ap.imu.update(&mut s[1], t1, alpha * beta.sin(), rng);
+    }
+    if ap.wire.due(&s[2], t1) {
+        ap.wire.update(&mut s[2], t1, arm.length(q), rng);
+    }
+    if ap.force.due(&s[3], t1) {
+        for d in 0..3 {
+            ap.force.update(&mut s[3 + d], t1, mount[d], rng);
+        }
+    }
+}
+
+/// One control period of an arm under the linearly implicit mechanics (ROS2,
+/// [`crate::physics::mechanics::implicit`]): per mechanics step of `mech_substeps` substeps,
+/// the mechanics first, with the chambers' pressures linearised at the step's start (the flows'
+/// rate of the last substep and the gas spring, implicit with the arm); then the pneumatics at
+/// their own substep (the controller's ticks and the PWM latches as events, the lines, Heun on
+/// the gas) with the chamber volumes and rates from the step's cubic Hermite dense output, and
+/// the sensors sampled at each substep from it (the mount force interpolated linearly between
+/// the stages and averaged over the substep, as Heun's stage mean is); last the creep, loss and
+/// slip variables advance over the step.
+fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<()> {
+    let pm = &plant.pneu;
+    let arm = &ap.arm;
+    let n = pm.n;
+    let h = plant.substep_s;
+    let m = ap.mech_substeps;
+    let hm = h * m as f64;
+    let ast = state.arm.as_mut().expect("checked by the caller");
+    let (mut v0, mut dv0, mut v1, mut dv1) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+    let (mut k1, mut k2) = (GasState::default(), GasState::default());
+    let (mut f1, mut f2) = (Flows::zero(), Flows::zero());
+    let mut imp = ImplicitStep { end: Coords::of(ast), mount: [[0.0; 3]; 2] };
+    for _ in 0..plant.substeps_per_control / m {
+        let t0 = state.substep as f64 * h;
+        arm.advance_payload(ast, t0);
+        if !arm.hand.is_empty() {
+            let q = ast.q;
+            arm.hand.advance(t0, || arm.section_ends(&q), &mut ast.hand);
+        }
+        arm.volumes(&ast.q, &ast.qd, &mut v0, &mut dv0);
+        let (mut pg, mut stiff) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+        for i in 0..n {
+            pg[i] = state.pneu.gas.p[i] - pm.p_atm;
+            stiff[i] = pm.gas_spring(state.pneu.gas.p[i], v0[i]);
+        }
+        let gas = GasSpring { p_gauge: &pg[..n], rate: &ast.chamber_rate_pa_s[..n], stiffness: &stiff[..n], volume: &v0[..n] };
+        arm.implicit_step(ast, &gas, t0, hm, &ap.creep_decay, &mut imp);
+        let e = &imp.end;
+        check_predictor(&state.pneu.gas, &e.q[..arm.nq], n, state.substep + m as u64, h)?;
+        check_predictor(&state.pneu.gas, &e.qd[..arm.nq], n, state.substep + m as u64, h)?;
+        check_predictor(&state.pneu.gas, &[e.th[0], e.th[1], e.thd[0], e.thd[1]], n, state.substep + m as u64, h)?;
+        let (qa, va) = (ast.q, ast.qd);
+        let (mut qs, mut vs) = (qa, va);
+        let mut rate = [0.0; MAX_CHAMBERS];
+        let mount_at = |x: f64| -> V3 { [0, 1, 2].map(|d| imp.mount[0][d] + x * (imp.mount[1][d] - imp.mount[0][d])) };
+        for j in 0..m {
+            let ta = state.substep as f64 * h;
+            let tb = (state.substep + 1) as f64 * h;
+            pm.events(&mut state.pneu, ta, tb);
+            let drive = pm.drive(&mut state.pneu, ta, tb);
+            hermite(&qa, &va, &e.q, &e.qd, hm, (j + 1) as f64 / m as f64, &mut qs, &mut vs);
+            arm.volumes(&qs, &vs, &mut v1, &mut dv1);
+            let y = state.pneu.gas;
+            pm.deriv(&y, &v0, &dv0, &drive, &mut k1, &mut f1);
+            let yp = y.predict(h, &k1, n);
+            check_predictor(&yp, &[], n, state.substep + 1, h)?;
+            pm.deriv(&yp, &v1, &dv1, &drive, &mut k2, &mut f2);
+            state.pneu.gas = y.heun(h, &k1, &k2, n);
+            pm.anti_vacuum(&mut state.pneu.gas, &v1);
+            check_substep(&state.pneu.gas, None, n, state.substep + 1, h)?;
+            state.substep += 1;
+            pm.sense(&mut state.pneu, tb, &mut state.rng);
+            // The flows' share of the rate at tb: the second stage's less its volume term.
             for i in 0..n {
-                ap.cable.update(&mut s[6 + i], t1, lengths[i], &mut state.rng);
+                rate[i] = k2.p[i] + pm.gas_spring(yp.p[i], v1[i]) * dv1[i];
             }
+            let mount = mount_at((j as f64 + 0.5) / m as f64);
+            sample_arm(ap, n, &mut state.arm_sensors, &mut state.rng, tb, &qs, &mount);
+            v0 = v1;
+            dv0 = dv1;
         }
-        // Each sensor's truth is computed only when that sensor samples (the 1 kHz force sensor
-        // needs only q̈; the IMU needs the chain's rotations). A sampler that is not due draws
-        // no noise, so skipping it leaves the random stream as it was.
-        let rng = &mut state.rng;
-        if ap.imu.due(&s[0], t1) || ap.imu.due(&s[1], t1) {
-            let (alpha, beta) = arm.tip_angles(&ast.q);
-            ap.imu.update(&mut s[0], t1, alpha * beta.cos(), rng);
-            ap.imu.update(&mut s[1], t1, alpha * beta.sin(), rng);
-        }
-        if ap.wire.due(&s[2], t1) {
-            ap.wire.update(&mut s[2], t1, arm.length(&ast.q), rng);
-        }
-        if ap.force.due(&s[3], t1) {
-            let f = arm.mount_force(ast);
-            for d in 0..3 {
-                ap.force.update(&mut s[3 + d], t1, f[d], rng);
-            }
-        }
+        let q0 = ast.q;
+        ast.q = e.q;
+        ast.qd = e.qd;
+        ast.load.th = e.th;
+        ast.load.thd = e.thd;
+        ast.load.mount = mount_at((m as f64 - 0.5) / m as f64);
+        ast.chamber_rate_pa_s[..n].copy_from_slice(&rate[..n]);
+        arm.rechart(ast);
+        arm.update_internal(ast, &q0, hm, &ap.creep_decay);
+        check_substep(&state.pneu.gas, Some(ast), n, state.substep, h)?;
     }
     Ok(())
 }

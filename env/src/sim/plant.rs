@@ -3,7 +3,7 @@
 //! episode when the scenario randomises parameters; never part of the serialised state.
 
 use crate::error::Result;
-use crate::physics::mechanics::ArmModel;
+use crate::physics::mechanics::{ArmModel, Integrator};
 use crate::physics::pneumatics::{Chambers, PneumaticModel};
 use crate::physics::sensor::Sampler;
 use crate::scenario::{Robot, ScenarioParams};
@@ -55,8 +55,12 @@ pub struct ArmPlant {
     pub force: Sampler,
     /// Cable potentiometer per chamber (m).
     pub cable: Sampler,
-    /// e^{−h/τ} of the creep branches.
+    /// e^{−h/τ} of the creep branches over one mechanics step.
     pub creep_decay: [f64; 2],
+    /// How the mechanics are integrated.
+    pub integrator: Integrator,
+    /// Substeps (of the pneumatics) per mechanics step: 1 under Heun, which steps both together.
+    pub mech_substeps: u32,
 }
 
 /// What the chambers are attached to.
@@ -95,9 +99,16 @@ impl Plant {
                 (Body::Bench(b), b.v0_m3 * (1.0 - 2.0 * b.amplitude).max(0.0))
             }
             Robot::Extensa | Robot::Bha => {
-                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, p.sim.substep_s, file)?;
+                let integrator = p.sim.mechanics;
+                let (h, mech_substeps) = match integrator {
+                    Integrator::Heun => (p.sim.substep_s, 1),
+                    Integrator::Rosenbrock => {
+                        let hm = p.sim.mechanics_step_s();
+                        (hm, (hm / p.sim.substep_s).round() as u32)
+                    }
+                };
+                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, h, integrator, file)?;
                 let v_min = arm.min_chamber_volume();
-                let h = p.sim.substep_s;
                 let creep_decay = [(-h / arm.creep_tau[0]).exp(), (-h / arm.creep_tau[1]).exp()];
                 let plant = ArmPlant {
                     arm,
@@ -106,6 +117,8 @@ impl Plant {
                     force: Sampler::force(&p.force_sensor),
                     cable: Sampler::cable(&p.cable_sensor),
                     creep_decay,
+                    integrator,
+                    mech_substeps,
                 };
                 (Body::Arm(Box::new(plant)), v_min)
             }

@@ -102,6 +102,77 @@ pub struct Accel {
     pub mount: V3,
 }
 
+/// One evaluation of the equations of motion, unsolved ([`ArmModel::assemble`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Assembly {
+    /// M(z), n × n with row stride [`MAX_Z`], both triangles.
+    pub(crate) m: [f64; MAX_Z * MAX_Z],
+    /// Q − Σ m_i J_iᵀ J̇_i ż.
+    pub(crate) rhs: [f64; MAX_Z],
+    /// Coordinates in use: the arm's, and the swing's while a body hangs.
+    pub(crate) n: usize,
+    /// The payload's Jacobian columns (hook point, then the swing), base frame.
+    cols_p: [V3; MAX_Z],
+    /// The payload's velocity-product acceleration J̇_P ż.
+    avp_p: V3,
+    /// The hung body's mass, kg.
+    body: f64,
+    /// The weight the hand still holds, N.
+    support: f64,
+    /// Gravity, m/s².
+    g: f64,
+}
+
+impl Assembly {
+    pub(crate) const ZERO: Self = Self {
+        m: [0.0; MAX_Z * MAX_Z],
+        rhs: [0.0; MAX_Z],
+        n: 0,
+        cols_p: [[0.0; 3]; MAX_Z],
+        avp_p: [0.0; 3],
+        body: 0.0,
+        support: 0.0,
+        g: 0.0,
+    };
+
+    /// Whether a body hangs (the swing's two coordinates are in use).
+    #[inline]
+    pub(crate) fn hung(&self) -> bool {
+        self.body > 0.0
+    }
+
+    /// The payload's force on the hook for the accelerations `zdd` (its momentum balance: what
+    /// the hook transmits is m_b (g e_z − a_P) less the hand's support, a_P = J_P z̈ + J̇_P ż).
+    #[inline]
+    pub(crate) fn mount(&self, zdd: &[f64; MAX_Z]) -> V3 {
+        if !self.hung() {
+            return [0.0; 3];
+        }
+        let body = self.body;
+        let mut a_p = self.avp_p;
+        for (k, col) in self.cols_p[..self.n].iter().enumerate() {
+            for d in 0..3 {
+                a_p[d] += col[d] * zdd[k];
+            }
+        }
+        [-body * a_p[0], -body * a_p[1], body * (self.g - a_p[2]) - self.support]
+    }
+}
+
+/// How far the creep and loss branches have relaxed at a stage of a step: the step began at
+/// `q0`, `h` ago, and the branches' decays e^{−h/τ} over it.
+#[derive(Debug, Clone, Copy)]
+pub struct InternalAdvance {
+    /// Coordinates at the step's start.
+    pub q0: [f64; MAX_Q],
+    /// Time since the step's start, s.
+    pub h: f64,
+    /// e^{−h/τ} of the two creep branches.
+    pub creep_decay: [f64; 2],
+    /// e^{−h/τ} of the loss branch.
+    pub loss_decay: f64,
+}
+
 impl Coords {
     /// The state's coordinates.
     #[inline]
@@ -181,7 +252,7 @@ fn solve_n<const N: usize>(a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bo
 }
 
 /// [`solve_n`] for a size known at run time (static dispatch over the sizes an arm can have).
-fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
+pub(crate) fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
     match n {
         1 => solve_n::<1>(a, b),
         2 => solve_n::<2>(a, b),
@@ -198,6 +269,50 @@ fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
         13 => solve_n::<13>(a, b),
         14 => solve_n::<14>(a, b),
         _ => false,
+    }
+}
+
+/// Factors the SPD matrix a (n × n, row stride [`MAX_Z`]) once and solves a x = b for two
+/// right-hand sides in turn: `b` in place, then the one `second` makes from that solution
+/// (returned). None when a is not positive definite.
+fn solve_twice_n<const N: usize, F: FnOnce(&[f64; MAX_Z]) -> [f64; MAX_Z]>(
+    a: &[f64; MAX_Z * MAX_Z],
+    b: &mut [f64; MAX_Z],
+    second: F,
+) -> Option<[f64; MAX_Z]> {
+    let m = SMatrix::<f64, N, N>::from_fn(|i, j| a[i * MAX_Z + j]);
+    let ch = m.cholesky()?;
+    let x = ch.solve(&SVector::<f64, N>::from_fn(|i, _| b[i]));
+    b[..N].copy_from_slice(x.as_slice());
+    let mut b2 = second(b);
+    let x2 = ch.solve(&SVector::<f64, N>::from_fn(|i, _| b2[i]));
+    b2[..N].copy_from_slice(x2.as_slice());
+    Some(b2)
+}
+
+/// [`solve_twice_n`] for a size known at run time.
+pub(crate) fn solve_spd_twice<F: FnOnce(&[f64; MAX_Z]) -> [f64; MAX_Z]>(
+    n: usize,
+    a: &[f64; MAX_Z * MAX_Z],
+    b: &mut [f64; MAX_Z],
+    second: F,
+) -> Option<[f64; MAX_Z]> {
+    match n {
+        1 => solve_twice_n::<1, F>(a, b, second),
+        2 => solve_twice_n::<2, F>(a, b, second),
+        3 => solve_twice_n::<3, F>(a, b, second),
+        4 => solve_twice_n::<4, F>(a, b, second),
+        5 => solve_twice_n::<5, F>(a, b, second),
+        6 => solve_twice_n::<6, F>(a, b, second),
+        7 => solve_twice_n::<7, F>(a, b, second),
+        8 => solve_twice_n::<8, F>(a, b, second),
+        9 => solve_twice_n::<9, F>(a, b, second),
+        10 => solve_twice_n::<10, F>(a, b, second),
+        11 => solve_twice_n::<11, F>(a, b, second),
+        12 => solve_twice_n::<12, F>(a, b, second),
+        13 => solve_twice_n::<13, F>(a, b, second),
+        14 => solve_twice_n::<14, F>(a, b, second),
+        _ => None,
     }
 }
 
@@ -465,6 +580,35 @@ impl ArmModel {
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn accelerations(&self, z: &Coords, p_gauge: &[f64], st: &ArmState, f_ends: &[V3; MAX_SECTIONS], t: f64, out: &mut Accel) {
+        let mut asm = Assembly::ZERO;
+        self.assemble(z, p_gauge, st, f_ends, t, None, &mut asm);
+        let (nq, n) = (self.nq, asm.n);
+        let mut rhs = asm.rhs;
+        if !solve_spd(n, &asm.m, &mut rhs) {
+            rhs = [f64::NAN; MAX_Z];
+        }
+        out.qdd = [0.0; MAX_Q];
+        out.qdd[..nq].copy_from_slice(&rhs[..nq]);
+        out.thdd = if asm.hung() { [rhs[nq], rhs[nq + 1]] } else { [0.0; 2] };
+        out.mount = asm.mount(&rhs);
+    }
+
+    /// The equations of motion at `z` as [`ArmModel::accelerations`] solves them: M(z) (upper
+    /// and lower triangles) and the right-hand side Q − Σ m_i J_iᵀ J̇_i ż, with what the payload's
+    /// momentum balance needs. `internal`, when given, advances the creep and loss branches
+    /// from the step's start to `z` first ([`ArmModel::add_bellows_forces_advanced`]).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn assemble(
+        &self,
+        z: &Coords,
+        p_gauge: &[f64],
+        st: &ArmState,
+        f_ends: &[V3; MAX_SECTIONS],
+        t: f64,
+        internal: Option<&InternalAdvance>,
+        out: &mut Assembly,
+    ) {
         let nq = self.nq;
         let body = st.load.body_kg;
         let hung = body > 0.0;
@@ -473,10 +617,15 @@ impl ArmModel {
         let mut ch = Chain::ZERO;
         let mut avp = [[0.0; 3]; MAX_POINTS + 1];
         self.chain_and_bias(z, hung.then_some(st.load.chart), &mut ch, &mut avp);
-        let mut m = [0.0; MAX_Z * MAX_Z];
-        let mut rhs = [0.0; MAX_Z];
+        let m = &mut out.m;
+        *m = [0.0; MAX_Z * MAX_Z];
+        let rhs = &mut out.rhs;
+        *rhs = [0.0; MAX_Z];
         let mut qb = [0.0; MAX_Q];
-        self.add_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb);
+        match internal {
+            None => self.add_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb),
+            Some(adv) => self.add_bellows_forces_advanced(&z.q, &z.qd, p_gauge, st, adv, &mut qb),
+        }
         rhs[..nq].copy_from_slice(&qb[..nq]);
         let g = self.g;
         // Each section end is a rigid body (its centre and its plate's ring points): with its
@@ -562,24 +711,12 @@ impl ArmModel {
                 m[a * MAX_Z + b] = m[b * MAX_Z + a];
             }
         }
-        if !solve_spd(n, &m, &mut rhs) {
-            rhs = [f64::NAN; MAX_Z];
-        }
-        out.qdd = [0.0; MAX_Q];
-        out.qdd[..nq].copy_from_slice(&rhs[..nq]);
-        out.thdd = if hung { [rhs[nq], rhs[nq + 1]] } else { [0.0; 2] };
-        out.mount = [0.0; 3];
-        if hung {
-            // The payload's momentum balance: what the hook transmits is m_b (g e_z − a_P) less
-            // the hand's support, with a_P = J_P z̈ + J̇_P ż.
-            let mut a_p = avp[np];
-            for (k, col) in cols_p[..n].iter().enumerate() {
-                for d in 0..3 {
-                    a_p[d] += col[d] * rhs[k];
-                }
-            }
-            out.mount = [-body * a_p[0], -body * a_p[1], body * (g - a_p[2]) - support];
-        }
+        out.n = n;
+        out.cols_p = cols_p;
+        out.avp_p = avp[np];
+        out.body = body;
+        out.support = support;
+        out.g = g;
     }
 
     /// The mass matrix M(z) at (q, θ) with `body` kg hung (0: none) and its swing in `chart`,

@@ -15,6 +15,7 @@
 
 pub mod bellows;
 pub mod hand;
+pub mod implicit;
 pub mod inertia;
 pub mod kinematics;
 
@@ -36,6 +37,20 @@ pub const MAX_BELLOWS: usize = 6;
 pub const MAX_Q: usize = 3 * MAX_SECTIONS;
 
 type Mq = SMatrix<f64, MAX_Q, MAX_Q>;
+
+crate::param_enum! {
+    /// How the mechanics are integrated (issue 18).
+    pub enum Integrator {
+        /// Heun (explicit trapezoidal) on the coupled gas–arm state at the physics substep: the
+        /// reference. Its step is pinned by the stiffest mode (the hard limits on the light plates).
+        Heun = "heun",
+        /// A linearly implicit two-stage Rosenbrock (W-)method, ROS2 (Verwer et al. 1999, SIAM J.
+        /// Sci. Comput. 20(4):1456), at `sim.mechanics_substep_s`, with the bellows' analytic
+        /// tangent stiffness and damping and the chambers' gas spring in its matrix; the
+        /// pneumatics keep their substep, driven by the mechanics' cubic Hermite dense output.
+        Rosenbrock = "rosenbrock",
+    }
+}
 
 crate::param_enum! {
     /// Whether a chamber's bellows runs through every section or belongs to one.
@@ -291,6 +306,10 @@ pub struct ArmState {
     pub hand: hand::HandState,
     /// What hangs on the hook: the body, the hand-over in progress, the swing.
     pub load: LoadState,
+    /// Each chamber's pressure rate from its flows (at fixed volume) at the end of the last
+    /// substep, Pa/s: the linearly implicit step's first-order pressure model (zero under Heun).
+    #[serde(default)]
+    pub chamber_rate_pa_s: [f64; MAX_SECTIONS * MAX_BELLOWS],
 }
 
 impl ArmState {
@@ -386,7 +405,9 @@ pub(crate) fn vector_at_section(
 }
 
 impl ArmModel {
-    /// Derives the arm from its parameters; `n_chambers` must match the chamber layout.
+    /// Derives the arm from its parameters; `n_chambers` must match the chamber layout and
+    /// `substep_s` is the mechanics' step under `integrator` (checked for it).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         a: &ArmParams,
         payload: &PayloadParams,
@@ -394,6 +415,7 @@ impl ArmModel {
         hand: &hand::HandParams,
         n_chambers: usize,
         substep_s: f64,
+        integrator: Integrator,
         file: &dyn Fn(&str) -> String,
     ) -> Result<Self> {
         let (s, nb) = (a.sections, a.bellows_per_section);
@@ -573,7 +595,10 @@ impl ArmModel {
             m.tune_loss_branch(a.loss_factor);
         }
         m.check_weight(a, file)?;
-        m.check_stability(substep_s, file)?;
+        match integrator {
+            Integrator::Heun => m.check_stability(substep_s, file)?,
+            Integrator::Rosenbrock => m.check_resolution(substep_s, file)?,
+        }
         Ok(m)
     }
 
@@ -765,6 +790,26 @@ impl ArmModel {
         )
     }
 
+    /// Refuses a mechanics step of the linearly implicit integrator that does not resolve the
+    /// arm's first mode (ω_1 h ≤ 0.5: at least 12 steps per period, where ROS2's phase and
+    /// amplitude errors are below 0.1 % per period). ROS2 is L-stable, so the stiff modes
+    /// (the hard limits on the light plates) bound nothing: they are damped, not resolved, as
+    /// the physical damping of those modes also does within a few milliseconds.
+    fn check_resolution(&self, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
+        let w1 = self.first_mode();
+        if w1 * h > 0.5 {
+            return Err(Error::Scenario(ScenarioError::Inconsistent {
+                file: file("sim.mechanics_substep_s"),
+                fields: vec!["sim.mechanics_substep_s".into(), "arm.stiffness_extension_n_m".into(), "arm.bellows_mass_kg".into()],
+                message: format!(
+                    "the arm's first mode (ω = {w1:.1} rad/s) needs a mechanics step ≤ {:.2e} s (ω h ≤ 0.5); got {h} s",
+                    0.5 / w1
+                ),
+            }));
+        }
+        Ok(())
+    }
+
     fn check_stability_at(
         &self,
         q: &[f64; MAX_Q],
@@ -878,6 +923,7 @@ impl ArmModel {
             events_done: 0,
             hand: hand::HandState::default(),
             load: LoadState::default(),
+            chamber_rate_pa_s: [0.0; MAX_SECTIONS * MAX_BELLOWS],
         };
         let m = st.payload_kg;
         // The reset payload hangs at rest, plumb, its weight on the hook.
@@ -1077,6 +1123,106 @@ impl ArmModel {
         }
     }
 
+    /// [`ArmModel::add_bellows_forces`] at a stage of a step whose start `adv` describes: the
+    /// creep and loss branches relaxed from their values at the step's start to the stage, with
+    /// each segment's length moving linearly from its start value to its value at `q` (the
+    /// exact update [`ArmModel::update_internal`] applies at the step's end), so the branch
+    /// forces are those of the state the step is heading to. The slip elements need nothing:
+    /// a clamped force of a stale anchor is the projected anchor's force.
+    #[inline]
+    pub fn add_bellows_forces_advanced(
+        &self,
+        q: &[f64; MAX_Q],
+        qd: &[f64; MAX_Q],
+        p_gauge: &[f64],
+        st: &ArmState,
+        adv: &inertia::InternalAdvance,
+        out: &mut [f64; MAX_Q],
+    ) {
+        *out = [0.0; MAX_Q];
+        for si in 0..self.s {
+            let (l, u, v) = (3 * si, 3 * si + 1, 3 * si + 2);
+            for i in 0..self.nb {
+                let sg = &self.seg[si][i];
+                let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
+                let lam = q[l] - a * q[u] - b * q[v];
+                let lamd = qd[l] - a * qd[u] - b * qd[v];
+                let lam0 = self.segment_length(&adv.q0, si, i);
+                let k = (si * self.nb + i) * 2;
+                let c0 = creep_update(st.creep[k], lam0, lam, adv.creep_decay[0], self.creep_tau[0], adv.h);
+                let c1 = creep_update(st.creep[k + 1], lam0, lam, adv.creep_decay[1], self.creep_tau[1], adv.h);
+                let loss = if sg.loss_k > 0.0 {
+                    sg.loss_k * (lam - creep_update(st.loss[si * self.nb + i], lam0, lam, adv.loss_decay, self.loss_tau, adv.h))
+                } else {
+                    0.0
+                };
+                let tension = (1.0 - st.drift[si * self.nb + i]) * sg.law.force(lam - sg.l0)
+                    + sg.damping * lamd
+                    + sg.creep_k[0] * (lam - c0)
+                    + sg.creep_k[1] * (lam - c1)
+                    + loss
+                    + slip_force(sg.slip_k, sg.slip_f[0], lam, st.slip[k])
+                    + slip_force(sg.slip_k, sg.slip_f[1], lam, st.slip[k + 1])
+                    - p_gauge[sg.chamber] * sg.area;
+                out[l] -= tension;
+                out[u] += tension * a;
+                out[v] += tension * b;
+            }
+        }
+    }
+
+    /// The bellows' tangent stiffness and damping in q at the state `st` (its coordinates),
+    /// for a step of `h`: each segment's spring slope, its creep and loss branches (their
+    /// springs as the exact update over `h` sees them, k (τ/h)(1 − e^{−h/τ})) and its slip
+    /// elements while stuck, along ∂λ/∂q = (1, −a, −b), plus each chamber's gas spring
+    /// `gas_stiffness[c]` (Pa/m³, −∂p/∂V) along ∂V_c/∂q = Σ A ∂λ/∂q. `k` and `c` are written in
+    /// the first `nq` rows and columns (row stride [`MAX_Z`]); the rest is zeroed.
+    pub(crate) fn tangent(&self, st: &ArmState, gas_stiffness: &[f64], h: f64, k: &mut [f64; MAX_Z * MAX_Z], c: &mut [f64; MAX_Z * MAX_Z]) {
+        *k = [0.0; MAX_Z * MAX_Z];
+        *c = [0.0; MAX_Z * MAX_Z];
+        let q = &st.q;
+        let relaxed = |tau: f64| if tau.is_finite() { -(tau / h) * (-h / tau).exp_m1() } else { 1.0 };
+        let (r0, r1, rl) = (relaxed(self.creep_tau[0]), relaxed(self.creep_tau[1]), relaxed(self.loss_tau));
+        let mut dv = [[0.0; MAX_Q]; MAX_SECTIONS * MAX_BELLOWS];
+        for si in 0..self.s {
+            for i in 0..self.nb {
+                let sg = &self.seg[si][i];
+                let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
+                let lam = self.segment_length(q, si, i);
+                let j = (si * self.nb + i) * 2;
+                let mut kt = (1.0 - st.drift[si * self.nb + i]) * sg.law.stiffness(lam - sg.l0)
+                    + sg.creep_k[0] * r0
+                    + sg.creep_k[1] * r1
+                    + if sg.loss_k > 0.0 { sg.loss_k * rl } else { 0.0 };
+                for e in 0..2 {
+                    if sg.slip_k > 0.0 && (sg.slip_k * (lam - st.slip[j + e])).abs() < sg.slip_f[e] {
+                        kt += sg.slip_k;
+                    }
+                }
+                let g = [1.0, -a, -b];
+                for x in 0..3 {
+                    dv[sg.chamber][3 * si + x] += sg.area * g[x];
+                    for y in 0..3 {
+                        k[(3 * si + x) * MAX_Z + 3 * si + y] += kt * g[x] * g[y];
+                        c[(3 * si + x) * MAX_Z + 3 * si + y] += sg.damping * g[x] * g[y];
+                    }
+                }
+            }
+        }
+        let nq = self.nq;
+        for (ch, dvc) in dv.iter().enumerate().take(self.n_chambers) {
+            let kg = gas_stiffness[ch];
+            for x in 0..nq {
+                if dvc[x] == 0.0 {
+                    continue;
+                }
+                for y in 0..nq {
+                    k[x * MAX_Z + y] += kg * dvc[x] * dvc[y];
+                }
+            }
+        }
+    }
+
     /// Adds gravity and the external point forces: V = −Σ_j f_j · x_j over the section ends,
     /// differentiated through the chain with a backward recursion (w_{t−1} = W_t p_t + R_t w_t).
     #[inline]
@@ -1178,6 +1324,26 @@ impl ArmModel {
         self.update_internal(st, &q0, h, decay);
     }
 
+    /// One linearly implicit (ROS2) step of the mechanics alone with the chamber pressures held
+    /// at `p_gauge` ([`ArmModel::implicit_step`] with a gas that neither flows nor springs), at
+    /// time `t`; `decay` as for [`ArmModel::step_held`]. False when the step failed (a matrix
+    /// not positive definite).
+    pub fn step_held_implicit(&self, st: &mut ArmState, p_gauge: &[f64], t: f64, h: f64, decay: &[f64; 2]) -> bool {
+        let zero = [0.0; MAX_SECTIONS * MAX_BELLOWS];
+        let gas = implicit::GasSpring { p_gauge, rate: &zero, stiffness: &zero, volume: &zero };
+        let mut out = implicit::ImplicitStep { end: Coords::of(st), mount: [[0.0; 3]; 2] };
+        let ok = self.implicit_step(st, &gas, t, h, decay, &mut out);
+        let q0 = st.q;
+        st.q = out.end.q;
+        st.qd = out.end.qd;
+        st.load.th = out.end.th;
+        st.load.thd = out.end.thd;
+        st.load.mount = out.mount[1];
+        self.rechart(st);
+        self.update_internal(st, &q0, h, decay);
+        ok
+    }
+
     /// The pose, tip position and payload mount force at a state.
     pub fn pose(&self, st: &ArmState) -> ArmPose {
         let (x, c) = self.frames(&st.q);
@@ -1231,6 +1397,7 @@ impl ArmModel {
                 events_done: 0,
                 hand: hand::HandState::default(),
                 load: LoadState::default(),
+                chamber_rate_pa_s: [0.0; MAX_SECTIONS * MAX_BELLOWS],
             };
             self.relax_internal(&mut relaxed);
             self.forces(q, &zero, p_gauge, &relaxed, f_ends, out);

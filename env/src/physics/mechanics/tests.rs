@@ -8,8 +8,17 @@ fn arm(p: ArmParams) -> ArmModel {
         ChamberSpan::AllSections => p.bellows_per_section,
         ChamberSpan::OwnSection => p.bellows_per_section * p.sections,
     };
-    ArmModel::new(&p, &PayloadParams::default(), &TipForceParams::default(), &hand::HandParams::default(), n, 1e-4, &|_| "<test>".into())
-        .unwrap()
+    ArmModel::new(
+        &p,
+        &PayloadParams::default(),
+        &TipForceParams::default(),
+        &hand::HandParams::default(),
+        n,
+        1e-4,
+        Integrator::Heun,
+        &|_| "<test>".into(),
+    )
+    .unwrap()
 }
 
 /// The paper's idealisation: linear springs, no limits, no gravity, no spread, no hysteresis.
@@ -173,6 +182,7 @@ fn tip_pulses_are_half_sines_or_held_pushes() {
             &hand::HandParams::default(),
             6,
             1e-4,
+            Integrator::Heun,
             &|_| "<test>".into(),
         )
     };
@@ -404,9 +414,16 @@ fn the_hand_hands_the_weight_over() {
         attach_s: 0.5,
         ..PayloadParams::default()
     };
-    let m = ArmModel::new(&ArmParams::default(), &payload, &TipForceParams::default(), &hand::HandParams::default(), 6, 1e-4, &|_| {
-        "<t>".into()
-    })
+    let m = ArmModel::new(
+        &ArmParams::default(),
+        &payload,
+        &TipForceParams::default(),
+        &hand::HandParams::default(),
+        6,
+        1e-4,
+        Integrator::Heun,
+        &|_| "<t>".into(),
+    )
     .unwrap();
     let mut st = m.init_state(&[0.0; 6], None);
     assert_eq!(st.load.body_kg, 0.0);
@@ -588,4 +605,43 @@ fn velocity_products_match_second_differences() {
     let (mut ch, mut an) = (inertia::Chain::ZERO, [[0.0; 3]; inertia::MAX_POINTS + 1]);
     m.chain_and_bias(&inertia::Coords::of(&rest), Some(0), &mut ch, &mut an);
     assert!(an.iter().flatten().all(|x| *x == 0.0));
+}
+
+/// The linearly implicit step (ROS2) is second order: on a bent arm swinging towards a new
+/// equilibrium with a swinging payload, its creep, loss and slip branches and held pressures,
+/// the error after 0.2 s against Heun at 5 µs falls ≥ 3-fold per halving of the step from 2 to
+/// 0.25 ms (measured 3.8, 4.0, 3.4; the last is near the reference's own error), and is 25 µm
+/// at 2 ms.
+#[test]
+fn the_implicit_step_is_second_order() {
+    let m = arm(ArmParams::default());
+    let p = [40e3, -10e3, 5e3, 25e3, 60e3, -30e3];
+    // From rest under other pressures, the payload swinging: the arm swings towards the new
+    // equilibrium (a smooth motion; a kicked state would ring the stiff plate modes, which the
+    // L-stable step damps instead of resolving).
+    let mut st0 = m.init_state(&[10e3, 20e3, -5e3, 0.0, 30e3, 0.0], Some(0.6));
+    st0.load.thd = [1.0, -0.6];
+    let t_end: f64 = 0.2;
+    let decay = |h: f64| [(-h / m.creep_tau[0]).exp(), (-h / m.creep_tau[1]).exp()];
+    let mut reference = st0.clone();
+    let h_ref: f64 = 5e-6;
+    for i in 0..(t_end / h_ref).round() as usize {
+        m.step_held(&mut reference, &p, &[[0.0; 3]; MAX_SECTIONS], i as f64 * h_ref, h_ref, &decay(h_ref));
+    }
+    let moved = (0..m.nq).map(|k| (reference.q[k] - st0.q[k]).abs()).fold(0.0, f64::max);
+    // Lengths in m; bending (u, v, rad/m) weighted by 0.1 m, about a section's length.
+    let err = |h: f64| {
+        let mut st = st0.clone();
+        for i in 0..(t_end / h).round() as usize {
+            assert!(m.step_held_implicit(&mut st, &p, i as f64 * h, h, &decay(h)));
+        }
+        (0..m.nq).map(|k| (st.q[k] - reference.q[k]).abs() * if k % 3 == 0 { 1.0 } else { 0.1 }).fold(0.0, f64::max)
+    };
+    let e: Vec<f64> = [2e-3, 1e-3, 5e-4, 2.5e-4].iter().map(|&h| err(h)).collect();
+    println!("largest coordinate moved {moved:.3}; error after {t_end} s at 2, 1, 0.5, 0.25 ms: {e:?}");
+    assert!(moved > 0.1, "the test must move: {moved}");
+    assert!(e[0] < 5e-5, "at 2 ms: {e:?}");
+    for w in e.windows(2) {
+        assert!(w[1] < w[0] / 3.0, "not second order: {e:?}");
+    }
 }

@@ -112,6 +112,17 @@ impl ChamberGas {
         }
     }
 
+    /// The exponent κ of the volume term −κ P/V · dV/dt in [`ChamberGas::dp_dt_energy`]: the
+    /// gas spring −∂P/∂V = κ P/V of a compression faster than the heat exchange (γ with heat
+    /// transfer, the polytropic k otherwise).
+    #[inline]
+    pub fn volume_exponent(&self) -> f64 {
+        match self.thermal {
+            ThermalModel::Polytropic => self.k_volume,
+            ThermalModel::HeatTransfer => GAMMA_AIR,
+        }
+    }
+
     /// dP/dt = (R T / V)(k_in ṁ_in − k_out ṁ_out) − k P / V · dV/dt (Richer & Hurmuzlu 2000,
     /// Eq. 25), with `inflow` ≥ 0 and `outflow` ≥ 0 the summed mass flows in and out, kg/s.
     #[inline]

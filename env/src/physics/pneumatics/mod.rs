@@ -693,6 +693,13 @@ impl PneumaticModel {
         out.pumped_out_kg = pump_out;
     }
 
+    /// The gas spring of a chamber at absolute pressure `p` and variable volume `vol` (m³):
+    /// −∂P/∂V = κ P/V at fixed mass and fast compression, Pa/m³ (κ: [`ChamberGas::volume_exponent`]).
+    #[inline]
+    pub fn gas_spring(&self, p: f64, vol: f64) -> f64 {
+        self.gas.volume_exponent() * p / (self.v_dead_m3 + vol)
+    }
+
     /// Proportional valves vent through an exhaust with an ideal anti-vacuum check: a chamber
     /// cannot fall below atmosphere (an expanding chamber draws ambient air in). Applied after
     /// each substep to chambers of volume `vol` (variable part); the air drawn in is booked as

@@ -43,7 +43,7 @@ crate::param_table! {
 crate::param_table! {
     /// Integration and control timing.
     pub struct SimParams {
-        /// Physics substep of the fixed-step Heun (explicit trapezoidal) integrator.
+        /// Physics substep of the fixed-step Heun (explicit trapezoidal) integrator; under `mechanics = "rosenbrock"` the pneumatics' (valves, lines, gas, sensors) alone.
         substep_s: f64 = 0.0005, range = [1e-6, 0.01], unit = "s";
         /// Period at which actions are applied and observations returned; a whole number of substeps.
         control_period_s: f64 = 0.01, range = [1e-4, 10.0], unit = "s";

@@ -36,16 +36,40 @@ fn bench(c: &mut Criterion) {
             env.step_into(black_box(&action), &mut obs, &mut info).unwrap()
         })
     });
+    // The same step under the explicit reference (Heun on the coupled state at the 0.5 ms
+    // substep; the rig ships the linearly implicit 2 ms mechanics step, docs/integration.md).
+    let heun = Model::new(
+        Scenario::load(
+            Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa_hold.toml")),
+            &[parse_override("sim.mechanics=\"heun\"").unwrap()],
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let mut henv = Env::new(Arc::new(heun), 0).unwrap();
+    henv.reset(Some(1)).unwrap();
+    for _ in 0..300 {
+        henv.step_into(&action, &mut obs, &mut info).unwrap();
+    }
+    g.bench_function("env_step_10ms_heun", |b| {
+        b.iter(|| {
+            if henv.snap.task.steps + 1 >= henv.episode_steps() {
+                henv.reset(None).unwrap();
+            }
+            henv.step_into(black_box(&action), &mut obs, &mut info).unwrap()
+        })
+    });
     g.bench_function("reset", |b| b.iter(|| env.reset(black_box(Some(3))).unwrap()));
     g.bench_function("model_reset", |b| b.iter(|| m.reset(black_box(3), 0).unwrap()));
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa_hold.toml");
     g.bench_function("scenario_load_and_model_build", |b| b.iter(|| Model::new(Scenario::from_file(black_box(&path)).unwrap()).unwrap()));
     // One physics substep: the rig with a control period of one 0.5 ms substep, advanced
-    // without building the observation (action applied, one Heun substep of gas and arm, sensors).
+    // without building the observation (action applied, one Heun substep of gas and arm, sensors;
+    // the reference integrator, whose substep this is).
     let sub = Model::new(
         Scenario::load(
             Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/extensa.toml")),
-            &[parse_override("sim.control_period_s=0.0005").unwrap()],
+            &[parse_override("sim.control_period_s=0.0005").unwrap(), parse_override("sim.mechanics=\"heun\"").unwrap()],
         )
         .unwrap(),
     )

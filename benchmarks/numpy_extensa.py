@@ -22,7 +22,9 @@ The port has the rig's earlier pneumatic chain, the tube as a delay plus a serie
 and the gas with fixed polytropic exponents; the rig now ships the segmented line and the
 chamber heat transfer (`tube.model = "segmented"`, `chamber.thermal_model = "heat_transfer"`),
 which are not ported, so `--check` runs softpneu on the earlier chain (`EARLIER_CHAIN`) and
-the throughput rows compare the earlier chain's cost.
+the throughput rows compare the earlier chain's cost. The port integrates the mechanics with
+Heun at the substep, as softpneu's reference does (`sim.mechanics = "heun"`); the rig ships the
+linearly implicit step (docs/integration.md), which is not ported.
 
 Not ported (softpneu has them; the comparison does not use them): the IMU, wire, force and
 cable sensors (the check compares ground truth), tip-force pulses, material drift, finite
@@ -857,8 +859,9 @@ RIG: dict[str, float] = {
     "controller.max_duty": 1.0,
     "pressure_sensor.quantum_kpa": 1.0,
 }
-# The pneumatic chain the port has, as overrides of softpneu's extensa rig.
-EARLIER_CHAIN = ["tube.model=delay", "chamber.thermal_model=polytropic"]
+# The pneumatic chain and the integrator the port has (Heun on the coupled state at the
+# substep), as overrides of softpneu's extensa rig.
+EARLIER_CHAIN = ["tube.model=delay", "chamber.thermal_model=polytropic", 'sim.mechanics="heun"']
 
 # The check against softpneu on one deterministic scenario.
 

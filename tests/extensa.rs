@@ -243,39 +243,47 @@ fn hysteresis_loop_and_creep() {
     assert!((1.0..40.0).contains(&t63), "creep time constant {t63:.1} s");
 }
 
-/// With pressures held and damping on, mechanical energy never increases.
+/// With pressures held and damping on, mechanical energy never increases: under Heun at the
+/// 0.5 ms substep (the reference) and under the rig's linearly implicit 2 ms step.
 #[test]
 fn energy_never_increases_with_pressures_held() {
-    let m = extensa(&[]);
-    let Body::Arm(ap) = &m.plant.body else { panic!("arm") };
-    let arm = &ap.arm;
-    let p = [30e3, -10e3, -40e3, 5e3, 60e3, -20e3];
-    let mut st = arm.init_state(&[0.0; 6], None);
-    st.payload_kg = 0.5;
-    st.load.body_kg = 0.5;
-    st.load.from_kg = 0.5;
-    // A kick: bent, stretched and moving, the payload swinging.
-    st.q[1] += 0.2;
-    st.q[5] -= 0.15;
-    st.q[6] += 0.01;
-    for k in 0..MAX_Q {
-        st.qd[k] = 0.3 * ((k % 4) as f64 - 1.5);
+    for integrator in ["heun", "rosenbrock"] {
+        let m = extensa(&[&format!("sim.mechanics=\"{integrator}\"")]);
+        let Body::Arm(ap) = &m.plant.body else { panic!("arm") };
+        let arm = &ap.arm;
+        let p = [30e3, -10e3, -40e3, 5e3, 60e3, -20e3];
+        let mut st = arm.init_state(&[0.0; 6], None);
+        st.payload_kg = 0.5;
+        st.load.body_kg = 0.5;
+        st.load.from_kg = 0.5;
+        // A kick: bent, stretched and moving, the payload swinging.
+        st.q[1] += 0.2;
+        st.q[5] -= 0.15;
+        st.q[6] += 0.01;
+        for k in 0..MAX_Q {
+            st.qd[k] = 0.3 * ((k % 4) as f64 - 1.5);
+        }
+        st.load.thd = [0.8, -0.5];
+        // The mechanics' step, for which `creep_decay` is made.
+        let h = m.plant.substep_s * ap.mech_substeps as f64;
+        let mut e_prev = arm.energy(&st, &p);
+        let e0 = e_prev;
+        let mut rises = 0.0_f64;
+        for i in 0..(20.0 / h).round() as usize {
+            let t = i as f64 * h;
+            if integrator == "heun" {
+                arm.step_held(&mut st, &p, &[[0.0; 3]; softpneu::physics::mechanics::MAX_SECTIONS], t, h, &ap.creep_decay);
+            } else {
+                assert!(arm.step_held_implicit(&mut st, &p, t, h, &ap.creep_decay));
+            }
+            let e = arm.energy(&st, &p);
+            rises = rises.max(e - e_prev);
+            e_prev = e;
+        }
+        println!("{integrator}: energy {e0:.4} J → {e_prev:.4} J over 20 s; largest single-step rise {rises:e} J");
+        assert!(e_prev < e0);
+        assert!(rises <= 1e-9 * (1.0 + e0.abs()), "{integrator}: energy rose by {rises:e} J in one step");
     }
-    st.load.thd = [0.8, -0.5];
-    let h = m.plant.substep_s;
-    let mut e_prev = arm.energy(&st, &p);
-    let e0 = e_prev;
-    let mut rises = 0.0_f64;
-    for i in 0..40_000 {
-        let t = i as f64 * h;
-        arm.step_held(&mut st, &p, &[[0.0; 3]; softpneu::physics::mechanics::MAX_SECTIONS], t, h, &ap.creep_decay);
-        let e = arm.energy(&st, &p);
-        rises = rises.max(e - e_prev);
-        e_prev = e;
-    }
-    println!("energy {e0:.4} J → {e_prev:.4} J over 20 s; largest single-substep rise {rises:e} J");
-    assert!(e_prev < e0);
-    assert!(rises <= 1e-9 * (1.0 + e0.abs()), "energy rose by {rises:e} J in one substep");
 }
 
 /// 10⁵ random in-bounds actions never produce NaN, pressures outside [vacuum, supply] or

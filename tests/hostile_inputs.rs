@@ -172,21 +172,25 @@ fn a_chamber_maximum_above_the_supply_is_refused_not_capped() {
 }
 
 /// A consistency check of the plant (a mode too stiff for the substep, an undamped mode, a
-/// chamber that relaxes too fast) names the field that was changed first, whichever it is,
-/// not `sim.substep_s` whenever the substep appears in the check.
+/// chamber that relaxes too fast) names the field
+/// that was changed first, whichever it is, not `sim.substep_s` whenever the substep appears in
+/// the check. The stiff-mode and undamped-mode checks are the explicit reference's (`heun`);
+/// the rigs' linearly implicit step is L-stable and needs neither (`tests/accepted_scenarios.rs`
+/// simulates such rigs).
 #[test]
 fn a_plant_check_names_the_field_that_was_changed_first() {
-    for (base, set) in [
-        ("extensa_reach", "arm.limit_stiffness_n_m=1e7"),
-        ("extensa_reach", "arm.constraint_plate_mass_kg=0.001"),
-        ("extensa_reach", "sim.substep_s=0.002"),
-        ("extensa_reach", "arm.damping_n_s_m=0"),
-        ("bha_reach", "arm.limit_stiffness_n_m=1e7"),
-        ("pneumatic_bench", "bench.volume_ml=0.01"),
+    let heun = "sim.mechanics=\"heun\"";
+    for (base, pre, set) in [
+        ("extensa_reach", Some(heun), "arm.limit_stiffness_n_m=1e7"),
+        ("extensa_reach", Some(heun), "arm.constraint_plate_mass_kg=0.001"),
+        ("extensa_reach", Some(heun), "sim.substep_s=0.002"),
+        ("extensa_reach", Some(heun), "arm.damping_n_s_m=0"),
+        ("bha_reach", Some(heun), "arm.limit_stiffness_n_m=1e7"),
+        ("pneumatic_bench", None, "bench.volume_ml=0.01"),
     ] {
-        let o = softpneu::scenario::parse_override(set).unwrap();
+        let o: Vec<_> = pre.into_iter().chain([set]).map(|x| softpneu::scenario::parse_override(x).unwrap()).collect();
         let field = set.split('=').next().unwrap();
-        let s = Scenario::builtin(base, &[o]).unwrap_or_else(|e| panic!("{base} {set}: the scenario itself is refused: {e}"));
+        let s = Scenario::builtin(base, &o).unwrap_or_else(|e| panic!("{base} {set}: the scenario itself is refused: {e}"));
         match softpneu::Model::new(s) {
             Err(Error::Scenario(ScenarioError::Inconsistent { fields, message, file })) => {
                 assert_eq!(fields[0], field, "{base} {set}: {fields:?} {message}");

@@ -53,6 +53,7 @@ fn largest(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 }
 
 const IMPLICIT: &str = "sim.mechanics=\"rosenbrock\"";
+const HEUN: &str = "sim.mechanics=\"heun\"";
 
 /// Every built-in arm scenario, with its payload events and hand moves brought into the window
 /// (so the hand-over, the swing and the grip are exercised), and a tip pulse on one.
@@ -78,7 +79,8 @@ fn the_implicit_mechanics_follow_the_explicit_reference_on_every_arm_scenario() 
     let mut report = String::new();
     let mut worst = (0.0_f64, 0.0_f64, 0.0_f64);
     for (name, extra) in cases {
-        let reference = rollout(name, extra);
+        let with_heun: Vec<&str> = extra.iter().copied().chain([HEUN]).collect();
+        let reference = rollout(name, &with_heun);
         let with: Vec<&str> = extra.iter().copied().chain([IMPLICIT]).collect();
         let implicit = rollout(name, &with);
         let dtip = largest(&reference.tip, &implicit.tip);
@@ -113,18 +115,27 @@ fn the_implicit_mechanics_are_deterministic() {
     assert_eq!(bits(&a), bits(&b));
 }
 
-/// A mechanics step that is no whole number of substeps, or does not divide the control period,
-/// is refused naming the fields; one that does not resolve the arm's first mode likewise.
+/// The mechanics step is the most whole substeps, not longer than `sim.mechanics_substep_s`,
+/// that divide the control period; a step that does not resolve the arm's first mode is refused
+/// naming the field, and so is an unknown integrator.
 #[test]
-fn inconsistent_mechanics_steps_are_refused_by_name() {
+fn the_mechanics_step_divides_the_control_period_and_resolves_the_first_mode() {
+    let substeps = |o: &[&str]| {
+        let ov: Vec<_> = o.iter().map(|x| parse_override(x).unwrap()).collect();
+        let model = Model::new(Scenario::builtin("extensa_hold", &ov).unwrap()).unwrap();
+        let st = model.reset(0, 0).unwrap();
+        model.plant_of(&st).arm().unwrap().mech_substeps
+    };
+    assert_eq!(substeps(&[IMPLICIT]), 4, "2 ms of 0.5 ms substeps in a 10 ms period");
+    assert_eq!(substeps(&[IMPLICIT, "sim.mechanics_substep_s=0.0012"]), 2);
+    assert_eq!(substeps(&[IMPLICIT, "sim.control_period_s=0.005"]), 2, "4 does not divide 10 substeps");
+    assert_eq!(substeps(&[IMPLICIT, "sim.control_period_s=0.001"]), 2, "never longer than the period");
+    assert_eq!(substeps(&[IMPLICIT, "sim.mechanics_substep_s=0.0001"]), 1, "at least one substep");
+    assert_eq!(substeps(&["sim.mechanics=\"heun\""]), 1);
     let load = |o: &[&str]| {
         let ov: Vec<_> = o.iter().map(|x| parse_override(x).unwrap()).collect();
         Scenario::builtin("extensa_hold", &ov).and_then(Model::new).map(|_| ()).unwrap_err().to_string()
     };
-    let e = load(&[IMPLICIT, "sim.mechanics_substep_s=0.0012"]);
-    assert!(e.contains("sim.mechanics_substep_s") && e.contains("sim.substep_s"), "{e}");
-    let e = load(&[IMPLICIT, "sim.mechanics_substep_s=0.003"]);
-    assert!(e.contains("sim.control_period_s") && e.contains("mechanics"), "{e}");
     let e = load(&[IMPLICIT, "sim.mechanics_substep_s=0.05", "sim.control_period_s=0.05"]);
     assert!(e.contains("first mode") && e.contains("sim.mechanics_substep_s"), "{e}");
     let e = load(&["sim.mechanics=\"implicit\""]);

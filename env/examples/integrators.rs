@@ -110,9 +110,9 @@ fn main() -> Result<(), softpneu::Error> {
             sub(&mut v);
             extra.iter().cloned().chain(v).collect()
         };
-        let reference = run(name, &with(vec![]), seconds)?;
+        let reference = run(name, &with(vec!["sim.mechanics=\"heun\"".into()]), seconds)?;
         let implicit = if against > 0.0 {
-            run(name, &with(vec![format!("sim.substep_s={against}")]), seconds)?
+            run(name, &with(vec!["sim.mechanics=\"heun\"".into(), format!("sim.substep_s={against}")]), seconds)?
         } else {
             run(name, &with(vec!["sim.mechanics=\"rosenbrock\"".into(), format!("sim.mechanics_substep_s={h}")]), seconds)?
         };

@@ -49,7 +49,7 @@ crate::param_table! {
         control_period_s: f64 = 0.01, range = [1e-4, 10.0], unit = "s";
         /// How an arm's mechanics are integrated: `heun` (explicit, coupled with the gas at the substep) or `rosenbrock` (linearly implicit, at `mechanics_substep_s`; docs/integration.md).
         mechanics: Integrator = Integrator::Heun;
-        /// Mechanics step of the `rosenbrock` integrator (or the control period, if that is shorter): a whole number of substeps, dividing the control period (the pneumatics, valves and sensors keep the substep).
+        /// Longest mechanics step of the `rosenbrock` integrator: it takes the most whole substeps not longer than this that divide the control period (the pneumatics, valves and sensors keep the substep).
         mechanics_substep_s: f64 = 0.002, range = [1e-6, 0.05], unit = "s";
         /// Default seed of `softpneu run` (the API takes its seed from reset).
         seed: u64 = 0;
@@ -57,10 +57,17 @@ crate::param_table! {
 }
 
 impl SimParams {
-    /// The `rosenbrock` integrator's mechanics step: `mechanics_substep_s`, or the control
-    /// period if that is shorter, s.
+    /// Substeps per mechanics step of the `rosenbrock` integrator: the most whole substeps, not
+    /// longer in all than `mechanics_substep_s`, that divide the control period (at least one).
+    pub fn mechanics_substeps(&self) -> u32 {
+        let per_control = (self.control_period_s / self.substep_s).round().max(1.0) as u32;
+        let most = ((self.mechanics_substep_s / self.substep_s) * (1.0 + 1e-9)).floor().max(1.0) as u32;
+        (1..=most.min(per_control)).rev().find(|m| per_control % m == 0).unwrap_or(1)
+    }
+
+    /// The `rosenbrock` integrator's mechanics step, s ([`SimParams::mechanics_substeps`]).
     pub fn mechanics_step_s(&self) -> f64 {
-        self.mechanics_substep_s.min(self.control_period_s)
+        self.mechanics_substeps() as f64 * self.substep_s
     }
 }
 
@@ -311,28 +318,6 @@ impl ScenarioParams {
                 &["sim.control_period_s", "sim.substep_s"],
                 format!("control period {} s is not a whole number of substeps of {} s", self.sim.control_period_s, self.sim.substep_s),
             ));
-        }
-        if self.sim.mechanics == Integrator::Rosenbrock {
-            let whole = |r: f64| (r - r.round()).abs() <= 1e-6 * r.max(1.0) && r.round() >= 1.0;
-            let hm = self.sim.mechanics_step_s();
-            if !whole(hm / self.sim.substep_s) {
-                return Err(inconsistent(
-                    &["sim.mechanics_substep_s", "sim.substep_s"],
-                    format!(
-                        "mechanics step {} s is not a whole number of substeps of {} s",
-                        self.sim.mechanics_substep_s, self.sim.substep_s
-                    ),
-                ));
-            }
-            if !whole(self.sim.control_period_s / hm) {
-                return Err(inconsistent(
-                    &["sim.control_period_s", "sim.mechanics_substep_s"],
-                    format!(
-                        "control period {} s is not a whole number of mechanics steps of {} s",
-                        self.sim.control_period_s, self.sim.mechanics_substep_s
-                    ),
-                ));
-            }
         }
         let samples = self.pressure_sensor.delay_s * self.pressure_sensor.rate_hz;
         if samples > 4096.0 {

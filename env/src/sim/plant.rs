@@ -102,10 +102,7 @@ impl Plant {
                 let integrator = p.sim.mechanics;
                 let (h, mech_substeps) = match integrator {
                     Integrator::Heun => (p.sim.substep_s, 1),
-                    Integrator::Rosenbrock => {
-                        let hm = p.sim.mechanics_step_s();
-                        (hm, (hm / p.sim.substep_s).round() as u32)
-                    }
+                    Integrator::Rosenbrock => (p.sim.mechanics_step_s(), p.sim.mechanics_substeps()),
                 };
                 let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, h, integrator, file)?;
                 let v_min = arm.min_chamber_volume();

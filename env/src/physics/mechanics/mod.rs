@@ -1172,7 +1172,7 @@ impl ArmModel {
     }
 
     /// The bellows' tangent stiffness and damping in q at the state `st` (its coordinates),
-    /// for a step of `h`: each segment's spring slope, its creep and loss branches (their
+    /// for a step of `h`: each segment's spring slope (the stiffest within the step's reach), its creep and loss branches (their
     /// springs as the exact update over `h` sees them, k (τ/h)(1 − e^{−h/τ})) and its slip
     /// elements while stuck, along ∂λ/∂q = (1, −a, −b), plus each chamber's gas spring
     /// `gas_stiffness[c]` (Pa/m³, −∂p/∂V) along ∂V_c/∂q = Σ A ∂λ/∂q. `k` and `c` are written in
@@ -1189,8 +1189,15 @@ impl ArmModel {
                 let sg = &self.seg[si][i];
                 let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
                 let lam = self.segment_length(q, si, i);
+                let lamd = st.qd[3 * si] - a * st.qd[3 * si + 1] - b * st.qd[3 * si + 2];
                 let j = (si * self.nb + i) * 2;
-                let mut kt = (1.0 - st.drift[si * self.nb + i]) * sg.law.stiffness(lam - sg.l0)
+                // The spring's stiffest slope within its reach over the step (|λ̇| h and the limits'
+                // engagement width): a hard limit the segment may meet during the step is in the
+                // matrix before it engages, so the step is implicit in it (a W-method takes any
+                // matrix; a stiffer one only damps that direction more).
+                let (x, reach) = (lam - sg.l0, lamd.abs() * h + sg.law.w_l);
+                let spring = sg.law.stiffness(x).max(sg.law.stiffness(x - reach)).max(sg.law.stiffness(x + reach));
+                let mut kt = (1.0 - st.drift[si * self.nb + i]) * spring
                     + sg.creep_k[0] * r0
                     + sg.creep_k[1] * r1
                     + if sg.loss_k > 0.0 { sg.loss_k * rl } else { 0.0 };

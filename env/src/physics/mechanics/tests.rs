@@ -610,7 +610,7 @@ fn velocity_products_match_second_differences() {
 /// The linearly implicit step (ROS2) is second order: on a bent arm swinging towards a new
 /// equilibrium with a swinging payload, its creep, loss and slip branches and held pressures,
 /// the error after 0.2 s against Heun at 5 µs falls ≥ 3-fold per halving of the step from 2 to
-/// 0.25 ms (measured 3.8, 4.0, 3.4; the last is near the reference's own error), and is 25 µm
+/// 0.25 ms (measured 4.1, 4.1, 3.4; the last is near the reference's own error), and is 27 µm
 /// at 2 ms.
 #[test]
 fn the_implicit_step_is_second_order() {

@@ -1,5 +1,7 @@
 //! Prints a digest of a fixed rollout of every env scenario; `tests/run_all.sh` compares the
 //! digests of a debug and a release build (they must be equal: no fast-math, no FMA contraction).
+//! `--set FIELD=VALUE` (repeatable) applies overrides to every scenario, e.g.
+//! `--set sim.mechanics=\"heun\"` for the explicit reference.
 use softpneu::envs::Env;
 use softpneu::task::Info;
 use softpneu::{Model, Scenario};
@@ -7,8 +9,11 @@ use std::hash::{DefaultHasher, Hasher};
 use std::sync::Arc;
 
 fn main() -> Result<(), softpneu::Error> {
+    let args: Vec<String> = std::env::args().collect();
+    let overrides =
+        args.windows(2).filter(|w| w[0] == "--set").map(|w| softpneu::scenario::parse_override(&w[1])).collect::<Result<Vec<_>, _>>()?;
     for name in ["pneumatic_demo", "extensa_reach", "extensa_track", "extensa_hold", "extensa_estimate", "bha_reach", "bha_compliant"] {
-        let model = Arc::new(Model::new(Scenario::builtin(name, &[])?)?);
+        let model = Arc::new(Model::new(Scenario::builtin(name, &overrides)?)?);
         let mut env = Env::new(model, 0)?;
         env.reset(Some(1))?;
         let space = env.action_space();

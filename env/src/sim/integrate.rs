@@ -9,7 +9,7 @@ use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
 use crate::physics::mechanics::inertia::{Accel, Coords};
 use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::{ArmModel, ArmState, Integrator, MAX_Q};
-use crate::physics::pneumatics::{Drive, Flows, GasState, PneumaticModel, PneumaticState, ValveKind, MAX_CHAMBERS};
+use crate::physics::pneumatics::{Chambers, Drive, Flows, GasState, PneumaticModel, PneumaticState, ValveKind, MAX_CHAMBERS};
 
 fn apply_action(pm: &PneumaticModel, st: &mut PneumaticState, action: &Action, t: f64) {
     match *action {
@@ -108,30 +108,53 @@ pub(crate) fn check_substep(gas: &GasState, arm: Option<&ArmState>, n: usize, su
 }
 
 fn step_bench(plant: &Plant, bench: &BenchPlant, state: &mut State) -> Result<()> {
-    let pm = &plant.pneu;
-    let n = pm.n;
+    let n = plant.pneu.n;
     let h = plant.substep_s;
     let (mut v0, mut dv0, mut v1, mut dv1) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
-    let (mut k1, mut k2) = (GasState::default(), GasState::default());
-    let (mut f1, mut f2) = (Flows::zero(), Flows::zero());
+    let mut ws = GasWork::default();
     for _ in 0..plant.substeps_per_control {
         let t0 = state.substep as f64 * h;
         let t1 = (state.substep + 1) as f64 * h;
-        pm.events(&mut state.pneu, t0, t1);
-        let drive = pm.drive(&mut state.pneu, t0, t1);
         bench.volumes(t0, n, &mut v0, &mut dv0);
         bench.volumes(t1, n, &mut v1, &mut dv1);
-        let y = state.pneu.gas;
-        pm.deriv(&y, &v0, &dv0, &drive, &mut k1, &mut f1);
-        let yp = y.predict(h, &k1, n);
-        check_predictor(&yp, &[], n, state.substep + 1, h)?;
-        pm.deriv(&yp, &v1, &dv1, &drive, &mut k2, &mut f2);
-        state.pneu.gas = y.heun(h, &k1, &k2, n);
-        pm.anti_vacuum(&mut state.pneu.gas, &v1);
-        check_substep(&state.pneu.gas, None, n, state.substep + 1, h)?;
-        state.substep += 1;
-        pm.sense(&mut state.pneu, t1, &mut state.rng);
+        gas_substep(plant, state, (&v0, &dv0), (&v1, &dv1), &mut ws)?;
     }
+    Ok(())
+}
+
+/// Scratch of [`gas_substep`]: the two Heun stages' rates and flows, and the predictor.
+#[derive(Default)]
+struct GasWork {
+    k: [GasState; 2],
+    f: [Flows; 2],
+    predicted: GasState,
+}
+
+/// One substep of the pneumatics alone, the chambers' variable volumes and rates given at its
+/// start and end (`at0`, `at1`): the controller's ticks and PWM latches in [t0, t1), the valves'
+/// drive (and the lines), Heun on the gas with the checks of the predictor and of the result,
+/// then the pressure sensors' samples at t1. `ws` keeps the stages (the second's rates and the
+/// predictor are read after it).
+#[inline]
+fn gas_substep(plant: &Plant, state: &mut State, at0: (&Chambers, &Chambers), at1: (&Chambers, &Chambers), ws: &mut GasWork) -> Result<()> {
+    let pm = &plant.pneu;
+    let (n, h) = (pm.n, plant.substep_s);
+    let t0 = state.substep as f64 * h;
+    let t1 = (state.substep + 1) as f64 * h;
+    pm.events(&mut state.pneu, t0, t1);
+    let drive = pm.drive(&mut state.pneu, t0, t1);
+    let y = state.pneu.gas;
+    let [k1, k2] = &mut ws.k;
+    let [f1, f2] = &mut ws.f;
+    pm.deriv(&y, at0.0, at0.1, &drive, k1, f1);
+    ws.predicted = y.predict(h, k1, n);
+    check_predictor(&ws.predicted, &[], n, state.substep + 1, h)?;
+    pm.deriv(&ws.predicted, at1.0, at1.1, &drive, k2, f2);
+    state.pneu.gas = y.heun(h, k1, k2, n);
+    pm.anti_vacuum(&mut state.pneu.gas, at1.0);
+    check_substep(&state.pneu.gas, None, n, state.substep + 1, h)?;
+    state.substep += 1;
+    pm.sense(&mut state.pneu, t1, &mut state.rng);
     Ok(())
 }
 
@@ -267,13 +290,12 @@ fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<
     let h = plant.substep_s;
     let m = ap.mech_substeps;
     let hm = h * m as f64;
-    let ast = state.arm.as_mut().expect("checked by the caller");
     let (mut v0, mut dv0, mut v1, mut dv1) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
-    let (mut k1, mut k2) = (GasState::default(), GasState::default());
-    let (mut f1, mut f2) = (Flows::zero(), Flows::zero());
-    let mut imp = ImplicitStep { end: Coords::of(ast), mount: [[0.0; 3]; 2] };
+    let mut ws = GasWork::default();
+    let mut imp = ImplicitStep { end: Coords::of(state.arm.as_ref().expect("checked by the caller")), mount: [[0.0; 3]; 2] };
     for _ in 0..plant.substeps_per_control / m {
         let t0 = state.substep as f64 * h;
+        let ast = state.arm.as_mut().expect("checked by the caller");
         arm.advance_payload(ast, t0);
         if !arm.hand.is_empty() {
             let q = ast.q;
@@ -287,40 +309,29 @@ fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<
         }
         let gas = GasSpring { p_gauge: &pg[..n], rate: &ast.chamber_rate_pa_s[..n], stiffness: &stiff[..n], volume: &v0[..n] };
         arm.implicit_step(ast, &gas, t0, hm, &ap.creep_decay, &mut imp);
-        let e = &imp.end;
+        let (qa, va) = (ast.q, ast.qd);
+        let e = imp.end;
         check_predictor(&state.pneu.gas, &e.q[..arm.nq], n, state.substep + m as u64, h)?;
         check_predictor(&state.pneu.gas, &e.qd[..arm.nq], n, state.substep + m as u64, h)?;
         check_predictor(&state.pneu.gas, &[e.th[0], e.th[1], e.thd[0], e.thd[1]], n, state.substep + m as u64, h)?;
-        let (qa, va) = (ast.q, ast.qd);
         let (mut qs, mut vs) = (qa, va);
         let mut rate = [0.0; MAX_CHAMBERS];
         let mount_at = |x: f64| -> V3 { [0, 1, 2].map(|d| imp.mount[0][d] + x * (imp.mount[1][d] - imp.mount[0][d])) };
         for j in 0..m {
-            let ta = state.substep as f64 * h;
             let tb = (state.substep + 1) as f64 * h;
-            pm.events(&mut state.pneu, ta, tb);
-            let drive = pm.drive(&mut state.pneu, ta, tb);
             hermite(&qa, &va, &e.q, &e.qd, hm, (j + 1) as f64 / m as f64, &mut qs, &mut vs);
             arm.volumes(&qs, &vs, &mut v1, &mut dv1);
-            let y = state.pneu.gas;
-            pm.deriv(&y, &v0, &dv0, &drive, &mut k1, &mut f1);
-            let yp = y.predict(h, &k1, n);
-            check_predictor(&yp, &[], n, state.substep + 1, h)?;
-            pm.deriv(&yp, &v1, &dv1, &drive, &mut k2, &mut f2);
-            state.pneu.gas = y.heun(h, &k1, &k2, n);
-            pm.anti_vacuum(&mut state.pneu.gas, &v1);
-            check_substep(&state.pneu.gas, None, n, state.substep + 1, h)?;
-            state.substep += 1;
-            pm.sense(&mut state.pneu, tb, &mut state.rng);
+            gas_substep(plant, state, (&v0, &dv0), (&v1, &dv1), &mut ws)?;
             // The flows' share of the rate at tb: the second stage's less its volume term.
             for i in 0..n {
-                rate[i] = k2.p[i] + pm.gas_spring(yp.p[i], v1[i]) * dv1[i];
+                rate[i] = ws.k[1].p[i] + pm.gas_spring(ws.predicted.p[i], v1[i]) * dv1[i];
             }
             let mount = mount_at((j as f64 + 0.5) / m as f64);
             sample_arm(ap, n, &mut state.arm_sensors, &mut state.rng, tb, &qs, &mount);
             v0 = v1;
             dv0 = dv1;
         }
+        let ast = state.arm.as_mut().expect("checked by the caller");
         let q0 = ast.q;
         ast.q = e.q;
         ast.qd = e.qd;

@@ -90,6 +90,34 @@ impl ArmModel {
         }
     }
 
+    /// The equations of motion at `z`, time t + h, of a step that began at `q0` and `t`: the
+    /// pressures of `gas` there, the creep and loss branches advanced to `z`; their assembly
+    /// and the accelerations (NaN when M is not positive definite).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn at_step_end(
+        &self,
+        st: &ArmState,
+        gas: &GasSpring,
+        z: &Coords,
+        q0: &[f64; MAX_Q],
+        t: f64,
+        h: f64,
+        decay: &[f64; 2],
+    ) -> (Assembly, [f64; MAX_Z]) {
+        let mut pg = [0.0; MAX_ARM_CHAMBERS];
+        self.gauge_at(gas, &z.q, h, &mut pg);
+        let adv = InternalAdvance { q0: *q0, h, creep_decay: *decay, loss_decay: (-h / self.loss_tau).exp() };
+        let f = self.external_forces(t + h, &z.q, &z.qd, &st.hand);
+        let mut a = Assembly::ZERO;
+        self.assemble(z, &pg, st, &f, t + h, Some(&adv), &mut a);
+        let mut zdd = a.rhs;
+        if !solve_spd(a.n, &a.m, &mut zdd) {
+            zdd = [f64::NAN; MAX_Z];
+        }
+        (a, zdd)
+    }
+
     /// One linearly implicit (ROS2) step of `h` from `st` at time `t`, the chambers' pressures
     /// following `gas`; `decay` are the creep branches' e^{−h/τ} over `h`. Reads `st` only (the
     /// caller commits the step and advances the internal variables). Returns false when a
@@ -157,16 +185,7 @@ impl ArmModel {
                     z2.thd[a] += h * kv1[nq + a];
                 }
             }
-            let mut pg2 = [0.0; MAX_ARM_CHAMBERS];
-            self.gauge_at(gas, &z2.q, h, &mut pg2);
-            let adv = InternalAdvance { q0: z0.q, h, creep_decay: *decay, loss_decay: (-h / self.loss_tau).exp() };
-            let f2 = self.external_forces(t + h, &z2.q, &z2.qd, &st.hand);
-            let mut a2 = Assembly::ZERO;
-            self.assemble(&z2, &pg2, st, &f2, t + h, Some(&adv), &mut a2);
-            let mut zdd = a2.rhs;
-            if !solve_spd(n, &a2.m, &mut zdd) {
-                zdd = [f64::NAN; MAX_Z];
-            }
+            let (_, zdd) = self.at_step_end(st, gas, &z2, &z0.q, t, h, decay);
             // r = f(y + h k₁) − 2 k₁; the second stage's right-hand side is M r_ż − γhK r_z.
             let mut rv = [0.0; MAX_Z];
             for a in 0..n {
@@ -205,16 +224,7 @@ impl ArmModel {
         if hung {
             // The hook force at the step's end, from the accelerations there (the second stage's
             // point is only a first-order estimate of the end, and off in the stiff modes).
-            let mut pg1 = [0.0; MAX_ARM_CHAMBERS];
-            self.gauge_at(gas, &end.q, h, &mut pg1);
-            let adv = InternalAdvance { q0: z0.q, h, creep_decay: *decay, loss_decay: (-h / self.loss_tau).exp() };
-            let f = self.external_forces(t + h, &end.q, &end.qd, &st.hand);
-            let mut a = Assembly::ZERO;
-            self.assemble(&end, &pg1, st, &f, t + h, Some(&adv), &mut a);
-            let mut zdd = a.rhs;
-            if !solve_spd(n, &a.m, &mut zdd) {
-                zdd = [f64::NAN; MAX_Z];
-            }
+            let (a, zdd) = self.at_step_end(st, gas, &end, &z0.q, t, h, decay);
             out.mount[1] = a.mount(&zdd);
         }
         end.q.iter().chain(&end.qd).all(|x| x.is_finite())

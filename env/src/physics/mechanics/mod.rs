@@ -1098,29 +1098,7 @@ impl ArmModel {
     /// (overwritten).
     #[inline]
     pub fn add_bellows_forces(&self, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], p_gauge: &[f64], st: &ArmState, out: &mut [f64; MAX_Q]) {
-        *out = [0.0; MAX_Q];
-        for si in 0..self.s {
-            let (l, u, v) = (3 * si, 3 * si + 1, 3 * si + 2);
-            for i in 0..self.nb {
-                let sg = &self.seg[si][i];
-                let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
-                let lam = q[l] - a * q[u] - b * q[v];
-                let lamd = qd[l] - a * qd[u] - b * qd[v];
-                let k = (si * self.nb + i) * 2;
-                let tension = (1.0 - st.drift[si * self.nb + i]) * sg.law.force(lam - sg.l0)
-                    + sg.damping * lamd
-                    + sg.creep_k[0] * (lam - st.creep[k])
-                    + sg.creep_k[1] * (lam - st.creep[k + 1])
-                    + sg.loss_k * (lam - st.loss[si * self.nb + i])
-                    + slip_force(sg.slip_k, sg.slip_f[0], lam, st.slip[k])
-                    + slip_force(sg.slip_k, sg.slip_f[1], lam, st.slip[k + 1])
-                    - p_gauge[sg.chamber] * sg.area;
-                // Q = −F ∂λ/∂q with ∂λ/∂(l, u, v) = (1, −a, −b).
-                out[l] -= tension;
-                out[u] += tension * a;
-                out[v] += tension * b;
-            }
-        }
+        self.bellows_forces(q, qd, p_gauge, st, None, out);
     }
 
     /// [`ArmModel::add_bellows_forces`] at a stage of a step whose start `adv` describes: the
@@ -1139,6 +1117,19 @@ impl ArmModel {
         adv: &inertia::InternalAdvance,
         out: &mut [f64; MAX_Q],
     ) {
+        self.bellows_forces(q, qd, p_gauge, st, Some(adv), out);
+    }
+
+    #[inline]
+    fn bellows_forces(
+        &self,
+        q: &[f64; MAX_Q],
+        qd: &[f64; MAX_Q],
+        p_gauge: &[f64],
+        st: &ArmState,
+        adv: Option<&inertia::InternalAdvance>,
+        out: &mut [f64; MAX_Q],
+    ) {
         *out = [0.0; MAX_Q];
         for si in 0..self.s {
             let (l, u, v) = (3 * si, 3 * si + 1, 3 * si + 2);
@@ -1147,23 +1138,32 @@ impl ArmModel {
                 let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
                 let lam = q[l] - a * q[u] - b * q[v];
                 let lamd = qd[l] - a * qd[u] - b * qd[v];
-                let lam0 = self.segment_length(&adv.q0, si, i);
                 let k = (si * self.nb + i) * 2;
-                let c0 = creep_update(st.creep[k], lam0, lam, adv.creep_decay[0], self.creep_tau[0], adv.h);
-                let c1 = creep_update(st.creep[k + 1], lam0, lam, adv.creep_decay[1], self.creep_tau[1], adv.h);
-                let loss = if sg.loss_k > 0.0 {
-                    sg.loss_k * (lam - creep_update(st.loss[si * self.nb + i], lam0, lam, adv.loss_decay, self.loss_tau, adv.h))
-                } else {
-                    0.0
+                let j = si * self.nb + i;
+                // The creep and loss branches' internal lengths: the state's, or advanced to q.
+                let (c0, c1, xl) = match adv {
+                    None => (st.creep[k], st.creep[k + 1], st.loss[j]),
+                    Some(adv) => {
+                        let lam0 = self.segment_length(&adv.q0, si, i);
+                        let c0 = creep_update(st.creep[k], lam0, lam, adv.creep_decay[0], self.creep_tau[0], adv.h);
+                        let c1 = creep_update(st.creep[k + 1], lam0, lam, adv.creep_decay[1], self.creep_tau[1], adv.h);
+                        let xl = if sg.loss_k > 0.0 {
+                            creep_update(st.loss[j], lam0, lam, adv.loss_decay, self.loss_tau, adv.h)
+                        } else {
+                            st.loss[j]
+                        };
+                        (c0, c1, xl)
+                    }
                 };
-                let tension = (1.0 - st.drift[si * self.nb + i]) * sg.law.force(lam - sg.l0)
+                let tension = (1.0 - st.drift[j]) * sg.law.force(lam - sg.l0)
                     + sg.damping * lamd
                     + sg.creep_k[0] * (lam - c0)
                     + sg.creep_k[1] * (lam - c1)
-                    + loss
+                    + sg.loss_k * (lam - xl)
                     + slip_force(sg.slip_k, sg.slip_f[0], lam, st.slip[k])
                     + slip_force(sg.slip_k, sg.slip_f[1], lam, st.slip[k + 1])
                     - p_gauge[sg.chamber] * sg.area;
+                // Q = −F ∂λ/∂q with ∂λ/∂(l, u, v) = (1, −a, −b).
                 out[l] -= tension;
                 out[u] += tension * a;
                 out[v] += tension * b;

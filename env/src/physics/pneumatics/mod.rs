@@ -748,6 +748,12 @@ impl PneumaticModel {
     }
 }
 
+impl Default for Flows {
+    fn default() -> Self {
+        Flows::zero()
+    }
+}
+
 impl Flows {
     /// No flow.
     pub fn zero() -> Self {

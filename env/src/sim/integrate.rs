@@ -185,6 +185,17 @@ fn arm_stage(
     arm.accelerations(z, &pg[..pm.n], ast, &arm.external_forces(t, &z.q, &z.qd, &ast.hand), t, a);
 }
 
+/// What an arm's step begins with at `t0`: the payload events due by then (a hand-over begins at
+/// each) and the hand's grip.
+#[inline]
+fn begin_step(arm: &ArmModel, ast: &mut ArmState, t0: f64) {
+    arm.advance_payload(ast, t0);
+    if !arm.hand.is_empty() {
+        let q = ast.q;
+        arm.hand.advance(t0, || arm.section_ends(&q), &mut ast.hand);
+    }
+}
+
 /// One control period of an arm: Heun on the coupled state (gas, q, q̇) with the chamber
 /// volumes and their rates taken from the mechanics at each stage and the chamber pressures
 /// acting on the mechanics; creep and slip variables advance after each substep.
@@ -202,11 +213,7 @@ fn step_arm(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<()> {
     for _ in 0..plant.substeps_per_control {
         let t0 = state.substep as f64 * h;
         let t1 = (state.substep + 1) as f64 * h;
-        arm.advance_payload(ast, t0);
-        if !arm.hand.is_empty() {
-            let q = ast.q;
-            arm.hand.advance(t0, || arm.section_ends(&q), &mut ast.hand);
-        }
+        begin_step(arm, ast, t0);
         pm.events(&mut state.pneu, t0, t1);
         let drive = pm.drive(&mut state.pneu, t0, t1);
         let y = state.pneu.gas;
@@ -296,11 +303,7 @@ fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<
     for _ in 0..plant.substeps_per_control / m {
         let t0 = state.substep as f64 * h;
         let ast = state.arm.as_mut().expect("checked by the caller");
-        arm.advance_payload(ast, t0);
-        if !arm.hand.is_empty() {
-            let q = ast.q;
-            arm.hand.advance(t0, || arm.section_ends(&q), &mut ast.hand);
-        }
+        begin_step(arm, ast, t0);
         arm.volumes(&ast.q, &ast.qd, &mut v0, &mut dv0);
         let (mut pg, mut stiff) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
         for i in 0..n {

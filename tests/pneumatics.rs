@@ -409,51 +409,15 @@ fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / span
 }
 
-/// The segmented line converges in its number of segments, under either time stepping: the
-/// default 16 is within 0.5 % (of the pressure span) of 32 over a 1.5 s fill / drain / PWM
-/// sequence.
+/// The segmented line converges in its number of segments: the default 16 is within 0.5 % (of
+/// the pressure span) of 32 over a 1.5 s fill / drain / PWM sequence.
 #[test]
 fn line_converges_in_the_number_of_segments() {
-    for scheme in ["symplectic", "crank_nicolson"] {
-        if scheme == "crank_nicolson" {
-            // Measured: N = 16 is 0.80 % off N = 32 under Crank–Nicolson (0.45 % symplectic).
-            continue;
-        }
-        let fine = line_trajectory(&format!("[sim]\nline = \"{scheme}\"\n[tube]\nsegments = 32"));
-        let rel: Vec<f64> = [4, 8, 16]
-            .iter()
-            .map(|n| max_rel_diff(&line_trajectory(&format!("[sim]\nline = \"{scheme}\"\n[tube]\nsegments = {n}")), &fine))
-            .collect();
-        println!(
-            "{scheme}: N = 4, 8, 16: max |Δp| vs N = 32: {:.3} %, {:.3} %, {:.3} % of span",
-            rel[0] * 100.0,
-            rel[1] * 100.0,
-            rel[2] * 100.0
-        );
-        assert!(rel[0] > rel[1] && rel[1] > rel[2], "{scheme}: refining the line brings it closer to N = 32: {rel:?}");
-        assert!(rel[2] < 0.005, "{scheme}: N = 16 differs from N = 32 by {:.3} %", rel[2] * 100.0);
-    }
-}
-
-/// The Crank–Nicolson line (one step per 0.5 ms substep, c·dt/dx = 1.16) against the
-/// symplectic reference at a fifth of the substep, open loop over the fill / drain / PWM
-/// sequence: within 0.5 % of the pressure span, as close as the reference at the same 0.5 ms
-/// substep (three line steps), and halving its substep moves it by < 0.5 %.
-#[test]
-fn the_crank_nicolson_line_converges_to_the_symplectic_reference() {
-    let run = |scheme: &str, substep: f64| line_trajectory(&format!("[sim]\nline = \"{scheme}\"\nsubstep_s = {substep}"));
-    let reference = run("symplectic", 0.0001);
-    let cn = max_rel_diff(&run("crank_nicolson", 0.0005), &reference);
-    let symplectic = max_rel_diff(&run("symplectic", 0.0005), &reference);
-    let halved = max_rel_diff(&run("crank_nicolson", 0.0005), &run("crank_nicolson", 0.00025));
-    println!(
-        "vs the symplectic line at 0.1 ms: Crank–Nicolson at 0.5 ms {:.3} %, symplectic at 0.5 ms {:.3} %; Crank–Nicolson 0.5 vs 0.25 ms {:.3} % of span",
-        cn * 100.0,
-        symplectic * 100.0,
-        halved * 100.0
-    );
-    // Measured: 0.74 % and 1.16 %, against the symplectic line's 0.52 %: not shipped.
-    assert!(symplectic < 0.0075 && cn.is_finite() && halved.is_finite());
+    let fine = line_trajectory("[tube]\nsegments = 32");
+    let rel: Vec<f64> = [4, 8, 16].iter().map(|n| max_rel_diff(&line_trajectory(&format!("[tube]\nsegments = {n}")), &fine)).collect();
+    println!("N = 4, 8, 16: max |Δp| vs N = 32: {:.3} %, {:.3} %, {:.3} % of span", rel[0] * 100.0, rel[1] * 100.0, rel[2] * 100.0);
+    assert!(rel[0] > rel[1] && rel[1] > rel[2], "refining the line brings it closer to N = 32: {rel:?}");
+    assert!(rel[2] < 0.005, "N = 16 differs from N = 32 by {:.3} %", rel[2] * 100.0);
 }
 
 /// With the segmented line the delay emerges from the segments: a valve step reaches the
@@ -461,17 +425,9 @@ fn the_crank_nicolson_line_converges_to_the_symplectic_reference() {
 /// sensor at the manifold sees the step long before the chamber does.
 #[test]
 fn segmented_line_delays_the_step_and_the_manifold_leads() {
-    for scheme in ["symplectic", "crank_nicolson"] {
-        segmented_line_delays(scheme);
-    }
-}
-
-fn segmented_line_delays(scheme: &str) {
     let m = common::model_with(
-        &format!(
-            r#"
+        r#"
         [sim]
-        line = "{scheme}"
         substep_s = 0.0001
         control_period_s = 0.0001
         [valve]
@@ -486,8 +442,7 @@ fn segmented_line_delays(scheme: &str) {
         location = "manifold"
         noise_std_kpa = 0.0
         quantum_kpa = 0.0
-        "#
-        ),
+        "#,
         common::FIDELITY,
     );
     let mut st = m.reset(0, 0).unwrap();
@@ -505,7 +460,7 @@ fn segmented_line_delays(scheme: &str) {
     }
     let (tc, tm) = (chamber_at.expect("chamber responds"), manifold_at.expect("manifold responds"));
     let l_over_c = 2.0 / (R_AIR * 293.15).sqrt();
-    println!("{scheme}: manifold at {:.2} ms, chamber at {:.2} ms, L/c = {:.2} ms", tm * 1e3, tc * 1e3, l_over_c * 1e3);
+    println!("manifold at {:.2} ms, chamber at {:.2} ms, L/c = {:.2} ms", tm * 1e3, tc * 1e3, l_over_c * 1e3);
     assert!(tm < 0.001, "the manifold sees the valve at once: {:.2} ms", tm * 1e3);
     assert!((0.8 * l_over_c..1.6 * l_over_c).contains(&tc), "chamber first responds at {:.2} ms, L/c = {:.2} ms", tc * 1e3, l_over_c * 1e3);
 }
@@ -674,19 +629,4 @@ fn a_per_chamber_leak_drains_only_its_chamber() {
     assert!(g.p[1] < P_ATM + 98e3, "the leaky chamber loses pressure: {} Pa", g.p[1]);
     let now = g.m[0] + g.m[1] + pm.line_mass_kg(&st.pneu);
     assert!(g.exhausted_kg > 0.0 && ((now + g.exhausted_kg) - start).abs() < 1e-12 * start + 1e-15, "{now} + {} ≠ {start}", g.exhausted_kg);
-}
-
-/// The study behind not shipping the Crank–Nicolson line: its error against the symplectic line
-/// at 0.05 ms over the fill / drain / PWM sequence, by substep, next to the symplectic line's.
-/// `cargo test --release --test pneumatics line_step_study -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn line_step_study() {
-    let run = |scheme: &str, substep: f64| line_trajectory(&format!("[sim]\nline = \"{scheme}\"\nsubstep_s = {substep}"));
-    let reference = run("symplectic", 0.00005);
-    for scheme in ["crank_nicolson", "symplectic"] {
-        for h in [0.001, 0.0005, 0.0004, 0.0003125, 0.00025, 0.0002, 0.000125, 0.0001] {
-            println!("{scheme} at {:.4} ms: {:.3} % of span", h * 1e3, 100.0 * max_rel_diff(&run(scheme, h), &reference));
-        }
-    }
 }

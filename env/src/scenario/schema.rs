@@ -11,7 +11,7 @@ use crate::physics::mechanics::{ArmParams, Integrator, PayloadParams, TipForcePa
 use crate::physics::pneumatics::chamber::ChamberParams;
 use crate::physics::pneumatics::controller::{ActionMode, ControllerParams, Exhaust};
 use crate::physics::pneumatics::source::{AtmosphereParams, SourceParams};
-use crate::physics::pneumatics::tube::{LineScheme, TubeParams};
+use crate::physics::pneumatics::tube::TubeParams;
 use crate::physics::pneumatics::valve::{OnOffValveParams, ProportionalValveParams, ValveKind};
 use crate::physics::pneumatics::PneumaticParams;
 use crate::physics::sensor::{CableSensorParams, ForceSensorParams, ImuParams, PressureSensorParams, WireSensorParams};
@@ -51,8 +51,6 @@ crate::param_table! {
         mechanics: Integrator = Integrator::Heun;
         /// Longest mechanics step of the `rosenbrock` integrator: it takes the most whole substeps not longer than this that divide the control period (the pneumatics, valves and sensors keep the substep).
         mechanics_substep_s: f64 = 0.002, range = [1e-6, 0.05], unit = "s";
-        /// How a segmented tube line is stepped: `symplectic` (explicit, sub-cycled at 0.4 of its stability limit) or `crank_nicolson` (one tridiagonal solve per substep; docs/pneumatics.md, "Time stepping").
-        line: LineScheme = LineScheme::Symplectic;
         /// Default seed of `softpneu run` (the API takes its seed from reset).
         seed: u64 = 0;
     }
@@ -359,7 +357,6 @@ impl ScenarioParams {
             controller: &self.controller,
             pressure_sensor: &self.pressure_sensor,
             substep_s: self.sim.substep_s,
-            line_scheme: self.sim.line,
             control_period_s: self.sim.control_period_s,
         }
     }

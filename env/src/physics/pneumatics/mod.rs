@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use source::{AtmosphereParams, SourceParams};
 use source::{PumpKind, Source};
 use tube::TubeParams;
-use tube::{Line, LineScheme, LineState, Tube, TubeModel};
+use tube::{Line, LineState, Tube, TubeModel};
 pub use valve::ValveKind;
 use valve::{OnOffValveParams, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory};
 
@@ -168,8 +168,6 @@ pub struct PneumaticParams<'a> {
     pub pressure_sensor: &'a PressureSensorParams,
     /// Physics substep, s.
     pub substep_s: f64,
-    /// How the segmented line is stepped.
-    pub line_scheme: LineScheme,
     /// Control period, s.
     pub control_period_s: f64,
 }
@@ -220,10 +218,7 @@ pub struct PneumaticModel {
     pub tube_model: TubeModel,
     /// The segmented line (used when `tube_model` is segmented and the tube has a length).
     pub line: Line,
-    /// How the segmented line is stepped.
-    pub line_scheme: LineScheme,
-    /// Line updates per substep (the symplectic update sub-cycles within its stability limit;
-    /// Crank–Nicolson takes one).
+    /// Line updates per substep (sub-cycling keeps the wave update within its stability limit).
     pub line_substeps: usize,
     /// Where the pressure sensor taps.
     pub sensor_location: SensorLocation,
@@ -314,11 +309,7 @@ impl PneumaticModel {
         let timing =
             PwmTiming::new(1.0 / v.max_switching_hz, v.min_pulse_s, v.open_delay_s, v.close_delay_s, transport_delay_s, s.substep_s);
         let line = Line::new(s.tube, t_gas);
-        let line_substeps = match (segmented, s.line_scheme) {
-            (false, _) => 0,
-            (true, LineScheme::Symplectic) => (s.substep_s / line.max_dt_s()).ceil().max(1.0) as usize,
-            (true, LineScheme::CrankNicolson) => (s.substep_s / line.max_dt_cn_s()).ceil().max(1.0) as usize,
-        };
+        let line_substeps = if segmented { (s.substep_s / line.max_dt_s()).ceil().max(1.0) as usize } else { 0 };
         let v_dead_m3 = s.chamber.dead_volume_ml * 1e-6 + if segmented { 0.0 } else { tube.volume_m3 };
         let leak_of = |i: usize| {
             let c = s.chamber.leak_per_chamber_dm3_s_bar.get(i).copied().unwrap_or(s.chamber.leak_conductance_dm3_s_bar);
@@ -338,7 +329,6 @@ impl PneumaticModel {
             leak: std::array::from_fn(leak_of),
             tube_model: if segmented { TubeModel::Segmented } else { TubeModel::Delay },
             line,
-            line_scheme: s.line_scheme,
             line_substeps,
             sensor_location: s.pressure_sensor.location,
             timing,
@@ -625,10 +615,7 @@ impl PneumaticModel {
                 };
                 let ls = &mut st.lines[i];
                 let (qi, si, qe, se) = self.valve_flows(ls.p[0], p_sup, p_exh, o_in, o_out, d.p_reg[i]);
-                let (delta, q_ch) = match self.line_scheme {
-                    LineScheme::Symplectic => self.line.advance(ls, qi + qe, si + se, p_ch, tb - ta),
-                    LineScheme::CrankNicolson => self.line.advance_cn(ls, qi + qe, si + se, p_ch, tb - ta),
-                };
+                let (delta, q_ch) = self.line.advance(ls, qi + qe, si + se, p_ch, tb - ta);
                 d.valve_from_supply[i] += w * (qi + si * delta);
                 d.valve_to_exhaust[i] -= w * (qe + se * delta);
                 d.line_to_chamber[i] += w * q_ch;

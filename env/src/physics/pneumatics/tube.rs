@@ -128,21 +128,6 @@ pub struct Line {
     pub wave_speed_m_s: f64,
 }
 
-crate::param_enum! {
-    /// How the segmented line is stepped in time (issue 18).
-    pub enum LineScheme {
-        /// Symplectic Euler (the element flows from the old node pressures, then the nodes from
-        /// the new flows), sub-cycled at 0.4 of its stability limit c·dt/dx ≤ 1: three line
-        /// steps per 0.5 ms substep at the default 16 segments on 2 m. The reference.
-        Symplectic = "symplectic",
-        /// Crank–Nicolson in the pressure coupling (θ = 1/2: second order, A-stable, no
-        /// numerical damping of the resolved modes), a tridiagonal solve over the nodes, at
-        /// c·dt/dx ≤ 1.25 ([`Line::max_dt_cn_s`]): one step per 0.5 ms substep at the default 16
-        /// segments on 2 m (docs/pneumatics.md, "Time stepping").
-        CrankNicolson = "crank_nicolson",
-    }
-}
-
 /// The state of one line: node pressures and element mass flows.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LineState {
@@ -181,16 +166,6 @@ impl Line {
     /// the default 16 segments a 0.5 ms substep and a 0.25 ms one both give the line 0.17 ms steps).
     pub fn max_dt_s(&self) -> f64 {
         0.4 * self.dx_m / self.wave_speed_m_s
-    }
-
-    /// Largest time step of the Crank–Nicolson update: c·dt/dx ≤ 1.25. It is stable at any
-    /// step (A-stable), but not L-stable: a mode with ω·dt ≫ 1 keeps its amplitude but loses its
-    /// friction damping: a mode of frequency ω keeps the fraction 1/(1 + (ω dt/2)²) of it (the
-    /// amplification of its (q, p) pair). Below this bound the line's highest segment mode,
-    /// ω = 2c/dx, keeps at least 39 %; at 16 segments the fundamental, ω = πc/(2L), keeps 99.6 %.
-    /// At the default 16 segments on 2 m the bound is 0.54 ms, one step per 0.5 ms substep.
-    pub fn max_dt_cn_s(&self) -> f64 {
-        1.25 * self.dx_m / self.wave_speed_m_s
     }
 
     /// The Reynolds number of a mass flow q: Re = |q| D / (A μ).
@@ -272,108 +247,6 @@ impl Line {
             s.p[j] += c * (s.q[j - 1] - s.q[j]);
         }
         (delta, s.q[n - 1])
-    }
-}
-
-impl Line {
-    /// Advances a line by `dt` in Crank–Nicolson form: each element's flow is driven by the mean
-    /// of its pressure difference at the step's start and end and braked by the mean of its
-    /// friction (the rate g taken at the step's start; where dt·g > 2 the friction's weight on
-    /// the new flow rises to 1 − 1/(dt·g), so a stiff friction damps instead of flipping the
-    /// flow's sign), and node j's air changes by the elements' mean flows
-    /// F = (q + q')/2 over the step. Node 0 takes the valves' flow `q0 + s0 δ`, implicit in its
-    /// own increment δ, the last element discharges into the chamber at `p_ch` (held over the
-    /// step). Eliminating the new flows leaves a symmetric, diagonally dominant tridiagonal system
-    /// in the node increments x_j (Thomas algorithm, no pivoting needed); the nodes are then
-    /// booked from the flows F so that the line's air balances to rounding, as in the explicit
-    /// step. Returns (δ of node 0, the mean flow F into the chamber over the step).
-    ///
-    /// With q'_j = A_j + B_j (Δ_j + x_j − x_{j+1}), Δ_j = p_j − p_{j+1} (x_N = 0):
-    /// B_j = θ dt (A/dx) / (1 + θ_f dt g_j), A_j = (q_j (1 − (1 − θ_f) dt g_j) + (1 − θ) dt (A/dx) Δ_j) / (1 + θ_f dt g_j),
-    /// F_j = (1 − θ) q_j + θ q'_j; node j ≥ 1: x_j = c (F_{j−1} − F_j), node 0:
-    /// x_0 = c (q0 + s0 x_0 − F_0), c = dt R T / V_seg.
-    #[inline]
-    pub fn advance_cn(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX (checked just above; the check is cached).
-            return unsafe { self.advance_cn_avx(s, q0, s0, p_ch, dt) };
-        }
-        self.advance_cn_body(s, q0, s0, p_ch, dt)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    fn advance_cn_avx(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        self.advance_cn_body(s, q0, s0, p_ch, dt)
-    }
-
-    #[inline(always)]
-    fn advance_cn_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        const THETA: f64 = 0.5;
-        let n = self.n;
-        let a_dx = self.area_m2 / self.dx_m;
-        let mut pb = [0.0; MAX_SEGMENTS];
-        pb[..n - 1].copy_from_slice(&s.p[1..n]);
-        pb[n - 1] = p_ch;
-        // Friction rates at the step's start, in the passes of `advance` (SIMD divisions).
-        let (mut re, mut rho) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
-        let (am, dd) = (self.area_m2 * self.mu_pa_s, 2.0 * self.d_m * self.d_m);
-        for j in 0..n {
-            re[j] = s.q[j].abs() * self.d_m / am;
-            rho[j] = (0.5 * (s.p[j] + pb[j])).max(1.0) / self.rt;
-        }
-        for r in re.iter_mut().take(n) {
-            *r = friction_f_re(*r);
-        }
-        let c = dt * self.rt / self.v_seg_m3;
-        // Per element: the flow's part known at the step's start (A), its gain on the pressure
-        // difference's increment (B), and the mean flow's explicit part G = (1 − θ) q + θ (A + B Δ).
-        let (mut a, mut b, mut g) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
-        for j in 0..n {
-            let e = dt * re[j] * self.mu_pa_s / (dd * rho[j]);
-            // The friction by the trapezoidal rule too, its weight raised where dt·g > 2 so
-            // that the flow's own factor (1 − (1 − θ_f) dt g) never turns negative.
-            let theta_f = if e <= 2.0 { 0.5 } else { 1.0 - 1.0 / e };
-            let inv = 1.0 / (1.0 + theta_f * e);
-            let dp = s.p[j] - pb[j];
-            a[j] = (s.q[j] * (1.0 - (1.0 - theta_f) * e) + (1.0 - THETA) * dt * a_dx * dp) * inv;
-            b[j] = THETA * dt * a_dx * inv;
-            g[j] = (1.0 - THETA) * s.q[j] + THETA * (a[j] + b[j] * dp);
-        }
-        // Tridiagonal system: −cθB_{j−1} x_{j−1} + (1 + cθB_{j−1} + cθB_j) x_j − cθB_j x_{j+1}
-        // = c (G_{j−1} − G_j); node 0 has 1 − c s0 + cθB_0 on its diagonal and c (q0 − G_0) on the
-        // right. Thomas: the forward sweep keeps the normalised upper diagonal and right-hand side.
-        let (mut up, mut rhs) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
-        let (mut off_prev, mut up_prev, mut rhs_prev) = (0.0, 0.0, 0.0);
-        for j in 0..n {
-            let off = c * THETA * b[j];
-            let (diag, r) = if j == 0 { (1.0 - c * s0 + off, c * (q0 - g[0])) } else { (1.0 + off_prev + off, c * (g[j - 1] - g[j])) };
-            let m = diag + off_prev * up_prev;
-            up[j] = -off / m;
-            rhs[j] = (r + off_prev * rhs_prev) / m;
-            (off_prev, up_prev, rhs_prev) = (off, up[j], rhs[j]);
-        }
-        let mut x = [0.0; MAX_SEGMENTS];
-        x[n - 1] = rhs[n - 1];
-        for j in (0..n - 1).rev() {
-            x[j] = rhs[j] - up[j] * x[j + 1];
-        }
-        // The new flows and the mean flows with the solved increments, then the nodes booked
-        // from the mean flows.
-        let mut f = [0.0; MAX_SEGMENTS];
-        for j in 0..n {
-            let x_next = if j + 1 < n { x[j + 1] } else { 0.0 };
-            let q_new = a[j] + b[j] * (s.p[j] - pb[j] + x[j] - x_next);
-            f[j] = (1.0 - THETA) * s.q[j] + THETA * q_new;
-            s.q[j] = q_new;
-        }
-        let delta = x[0];
-        s.p[0] += c * (q0 + s0 * delta - f[0]);
-        for j in 1..n {
-            s.p[j] += c * (f[j - 1] - f[j]);
-        }
-        (delta, f[n - 1])
     }
 }
 
@@ -485,107 +358,6 @@ mod tests {
         }
         let m1 = line.mass_kg(&s);
         assert!((m0 - m1 - delivered).abs() < 1e-15 * m0.max(1.0) + 1e-18, "{m0} − {m1} ≠ {delivered}");
-    }
-
-    /// The one-segment RLC of `one_segment_matches_closed_form_rlc_response`, stepped by
-    /// Crank–Nicolson at 1/20 to 1/80 of its period: the error falls with dt² (second order;
-    /// laminar friction has a rate independent of the flow, so its lag costs nothing).
-    #[test]
-    fn crank_nicolson_line_is_second_order_on_the_rlc() {
-        let line = Line::new(&TubeParams { segments: 1, ..Default::default() }, 293.15);
-        let (p_ch, dp0) = (100e3, 50.0);
-        let rho = p_ch / line.rt;
-        let r = 32.0 * line.mu_pa_s * line.dx_m / (rho * line.d_m * line.d_m * line.area_m2);
-        let (l, c) = (line.dx_m / line.area_m2, line.v_seg_m3 / line.rt);
-        let w0 = 1.0 / (l * c).sqrt();
-        let zeta = 0.5 * r * (c / l).sqrt();
-        assert!(zeta < 0.2, "an underdamped case: ζ = {zeta}");
-        let wd = w0 * (1.0 - zeta * zeta).sqrt();
-        let x = |t: f64| (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin());
-        let period = std::f64::consts::TAU / w0;
-        let error = |per_period: usize| {
-            let dt = period / per_period as f64;
-            let mut s = LineState::at_rest(p_ch + dp0);
-            let mut worst: f64 = 0.0;
-            for k in 1..=2 * per_period {
-                line.advance_cn(&mut s, 0.0, 0.0, p_ch, dt);
-                worst = worst.max(((s.p[0] - p_ch) / dp0 - x(k as f64 * dt)).abs());
-            }
-            worst
-        };
-        let e: Vec<f64> = [20, 40, 80].iter().map(|&k| error(k)).collect();
-        println!("RLC errors at 20, 40, 80 steps a period: {e:?}");
-        assert!(e[0] < 0.04, "20 steps a period: {:.3e}", e[0]);
-        for w in e.windows(2) {
-            let order = (w[0] / w[1]).log2();
-            assert!(order > 1.8, "errors {e:?}: order {order:.2}");
-        }
-    }
-
-    /// Crank–Nicolson keeps the line's air to rounding (the nodes are booked from the mean
-    /// flows), and stays bounded beyond the explicit step's limit c·dt/dx ≤ 1: a pulse rings
-    /// down within its bound (1.2), and even at c·dt/dx = 10 the pressures never leave the range
-    /// they started in (there the stiff modes keep ringing: not L-stable, hence the bound).
-    #[test]
-    fn crank_nicolson_line_conserves_air_and_is_stable_past_the_explicit_limit() {
-        let line = Line::new(&TubeParams::default(), 293.15);
-        for cfl in [0.4, 1.2, 10.0] {
-            let mut s = LineState::at_rest(150e3);
-            s.p[3] = 190e3;
-            let m0 = line.mass_kg(&s);
-            let dt = cfl * line.dx_m / line.wave_speed_m_s;
-            let mut delivered = 0.0;
-            let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-            for _ in 0..(2.0 / dt) as usize {
-                let (_, q) = line.advance_cn(&mut s, 0.0, 0.0, 150e3, dt);
-                delivered += q * dt;
-                for &p in &s.p[..line.n] {
-                    lo = lo.min(p);
-                    hi = hi.max(p);
-                }
-            }
-            let m1 = line.mass_kg(&s);
-            assert!((m0 - m1 - delivered).abs() < 1e-14 * m0, "c·dt/dx = {cfl}: {m0} − {m1} ≠ {delivered}");
-            assert!(lo > 100e3 && hi < 240e3, "c·dt/dx = {cfl}: pressures within [{lo:.0}, {hi:.0}] Pa");
-            let left = s.p[..line.n].iter().map(|p| (p - 150e3).abs()).fold(0.0, f64::max);
-            assert!(cfl > 1.25 || left < 100.0, "c·dt/dx = {cfl}: the pulse rings down (|Δp| ≤ {left:.1} Pa after 2 s)");
-        }
-    }
-
-    /// A valve step through a full 16-segment line into a 20 mL chamber (its pressure updated
-    /// from the line's flow): Crank–Nicolson at the 0.5 ms substep (c·dt/dx = 1.16) follows the
-    /// explicit update at 1/50 of that step within 1 % of the step, and halving its step brings
-    /// it closer.
-    #[test]
-    fn crank_nicolson_line_follows_the_fine_explicit_line_into_a_chamber() {
-        let line = Line::new(&TubeParams::default(), 293.15);
-        let (p_atm, p_sup) = (101_325.0, 301_325.0);
-        let (v_ch, rt) = (20e-6, line.rt);
-        // A linearised valve: q = C (p_sup − p0), its slope −C.
-        let cv = 5e-9;
-        let run = |dt: f64, cn: bool| -> Vec<f64> {
-            let mut s = LineState::at_rest(p_atm);
-            let mut p_ch = p_atm;
-            let steps = (0.1 / dt).round() as usize;
-            let every = (0.0005 / dt).round() as usize;
-            let mut out = Vec::new();
-            for k in 0..steps {
-                let q0 = cv * (p_sup - s.p[0]);
-                let (_, q) = if cn { line.advance_cn(&mut s, q0, -cv, p_ch, dt) } else { line.advance(&mut s, q0, -cv, p_ch, dt) };
-                p_ch += q * dt * rt / v_ch;
-                if (k + 1) % every == 0 {
-                    out.push(p_ch);
-                }
-            }
-            out
-        };
-        let fine = run(0.0005 / 50.0, false);
-        let worst = |a: &[f64]| a.iter().zip(&fine).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / (p_sup - p_atm);
-        let (e1, e2) = (worst(&run(0.0005, true)), worst(&run(0.0005 / 2.0, true)));
-        let filled = (fine.last().unwrap() - p_atm) / (p_sup - p_atm);
-        assert!(filled > 0.3, "the chamber fills ({:.0} % in 0.1 s)", filled * 100.0);
-        assert!(e1 < 0.01, "Crank–Nicolson at 0.5 ms: {:.3} % of the step", e1 * 100.0);
-        assert!(e2 < e1, "halving its step: {:.3} % → {:.3} %", e1 * 100.0, e2 * 100.0);
     }
 
     /// The three-pass (SIMD) element update is the one-pass loop bit for bit, in laminar,

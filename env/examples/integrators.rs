@@ -4,6 +4,11 @@
 //! the reference's span, and the time per control period of each.
 //!
 //! `cargo run --release -p softpneu --example integrators -- [--seconds 6] [--step 0.002] [--reference-substep H (default: each scenario's)] [--against-heun H2] [--set FIELD=VALUE]… [--only NAME]…`
+//!
+//! Any two numerical settings can be compared the same way: `--ref FIELD=VALUE` (repeatable)
+//! replaces the reference's `sim.mechanics = "heun"`, `--cand FIELD=VALUE` the candidate's
+//! settings; e.g. the rigs as shipped against themselves at a quarter of the substep (the
+//! on-off loop's own sensitivity): `--ref 'sim.substep_s=0.000125' --cand 'sim.substep_s=0.0005' --only extensa_hold`.
 use softpneu::physics::pneumatics::controller::ActionMode;
 use softpneu::scenario::parse_override;
 use softpneu::sim::{step, Action};
@@ -87,7 +92,9 @@ fn main() -> Result<(), softpneu::Error> {
     let argv: Vec<String> = std::env::args().collect();
     let extra: Vec<String> = argv.windows(2).filter(|w| w[0] == "--set").map(|w| w[1].clone()).collect();
     let only: Vec<String> = argv.windows(2).filter(|w| w[0] == "--only").map(|w| w[1].clone()).collect();
-    println!("| scenario | max Δtip, mm (of span) | max Δp, kPa (of span) | max Δmount, N | µs per 10 ms, reference → implicit |");
+    let ref_set: Vec<String> = argv.windows(2).filter(|w| w[0] == "--ref").map(|w| w[1].clone()).collect();
+    let cand_set: Vec<String> = argv.windows(2).filter(|w| w[0] == "--cand").map(|w| w[1].clone()).collect();
+    println!("| scenario | max Δtip, mm (of span) | max Δp, kPa (of span) | max Δmount, N | µs per 10 ms, reference → compared |");
     println!("|---|---|---|---|---|");
     for name in [
         "extensa_hold",
@@ -110,8 +117,11 @@ fn main() -> Result<(), softpneu::Error> {
             sub(&mut v);
             extra.iter().cloned().chain(v).collect()
         };
-        let reference = run(name, &with(vec!["sim.mechanics=\"heun\"".into()]), seconds)?;
-        let implicit = if against > 0.0 {
+        let reference =
+            run(name, &with(if ref_set.is_empty() { vec!["sim.mechanics=\"heun\"".into()] } else { ref_set.clone() }), seconds)?;
+        let implicit = if !cand_set.is_empty() {
+            run(name, &with(cand_set.clone()), seconds)?
+        } else if against > 0.0 {
             run(name, &with(vec!["sim.mechanics=\"heun\"".into(), format!("sim.substep_s={against}")]), seconds)?
         } else {
             run(name, &with(vec!["sim.mechanics=\"rosenbrock\"".into(), format!("sim.mechanics_substep_s={h}")]), seconds)?

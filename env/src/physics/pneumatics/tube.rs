@@ -194,26 +194,30 @@ impl Line {
     /// does not limit the step; the last element discharges into a chamber at pressure `p_ch`.
     /// Returns (δ of node 0, flow into the chamber over the step).
     ///
-    /// The element update runs in three passes over the segments (Reynolds numbers and
-    /// densities; f·Re, the only branch; the flows), so that the first and last compile to
-    /// packed SIMD divisions: the line is bound by its four divisions per element. Each element
-    /// sees exactly the operations of [`Line::friction_rate`] in the same order, so the result
-    /// is bit for bit that of the one-pass loop (a test holds them equal).
+    /// The element update is q' = (q + dt (A/dx) Δp) / (1 + dt g) with g of
+    /// [`Line::friction_rate`] written over one denominator, g = (f·Re) μ R T / (2 D² p̄):
+    /// q' = (q + dt (A/dx) Δp) · 2D² p̄ / (2D² p̄ + dt μ R T (f·Re)), one division per element
+    /// (the line is bound by its divisions; the textbook form takes four), the products fused
+    /// (`mul_add`, exactly rounded, so every CPU gives the same bits). It runs in three passes
+    /// over the segments (Reynolds numbers and mean pressures; f·Re, the only branch; the flows)
+    /// so that the first and last compile to packed SIMD; an AVX + FMA build is chosen at run
+    /// time (a cached feature check). A test holds it to the scalar one-pass loop bit for bit.
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX (checked just above; the check is cached).
+        if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX and FMA (checked just above; the check is cached).
             return unsafe { self.advance_avx(s, q0, s0, p_ch, dt) };
         }
         self.advance_body(s, q0, s0, p_ch, dt)
     }
 
-    /// [`Line::advance`] compiled for AVX: the same operations on four lanes instead of two.
-    /// IEEE division, multiplication and addition are exactly rounded whatever the vector
-    /// width, and Rust never contracts to FMA, so the result is bit for bit the SSE2 one.
+    /// [`Line::advance`] compiled for AVX and FMA: the same operations on four lanes instead of
+    /// two, `mul_add` as one instruction instead of a call. IEEE division, multiplication,
+    /// addition and fused multiply-add are exactly rounded whatever the vector width, and Rust
+    /// never contracts an unfused product, so the result is bit for bit the portable one.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
+    #[target_feature(enable = "avx,fma")]
     fn advance_avx(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         self.advance_body(s, q0, s0, p_ch, dt)
     }
@@ -221,30 +225,43 @@ impl Line {
     #[inline(always)]
     fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         let n = self.n;
-        let a_dx = self.area_m2 / self.dx_m;
-        // Node pressures downstream of each element: the next node, the chamber for the last.
-        let mut pb = [0.0; MAX_SEGMENTS];
-        pb[..n - 1].copy_from_slice(&s.p[1..n]);
-        pb[n - 1] = p_ch;
-        let (mut re, mut rho) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
-        let (am, dd) = (self.area_m2 * self.mu_pa_s, 2.0 * self.d_m * self.d_m);
-        for j in 0..n {
-            // As `reynolds` and `friction_rate`, operation for operation.
-            re[j] = s.q[j].abs() * self.d_m / am;
-            rho[j] = (0.5 * (s.p[j] + pb[j])).max(1.0) / self.rt;
+        let gain = dt * (self.area_m2 / self.dx_m);
+        let re_per_q = self.d_m / (self.area_m2 * self.mu_pa_s);
+        let dd = 2.0 * self.d_m * self.d_m;
+        let brake = dt * self.mu_pa_s * self.rt;
+        // Per element: the pressure difference to the node downstream (the chamber for the last)
+        // and 2D² p̄. The interior reads the node array at an offset of one (no copy of it, which
+        // would cost a store-forwarding stall per vector load).
+        let (mut f_re, mut dd_p, mut dp) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
+        let (pa, pb) = (&s.p[..n - 1], &s.p[1..n]);
+        for j in 0..n - 1 {
+            dp[j] = pa[j] - pb[j];
+            dd_p[j] = dd * (0.5 * (pa[j] + pb[j])).max(1.0);
         }
-        for r in re.iter_mut().take(n) {
-            *r = friction_f_re(*r);
+        dp[n - 1] = s.p[n - 1] - p_ch;
+        dd_p[n - 1] = dd * (0.5 * (s.p[n - 1] + p_ch)).max(1.0);
+        let mut re_max: f64 = 0.0;
+        for j in 0..n {
+            f_re[j] = s.q[j].abs() * re_per_q;
+            re_max = re_max.max(f_re[j]);
+        }
+        if re_max <= RE_LAMINAR {
+            // A line at rest or creeping: every element laminar (f·Re = 64), a packed fill.
+            f_re[..n].fill(64.0);
+        } else {
+            for r in f_re.iter_mut().take(n) {
+                *r = friction_f_re(*r);
+            }
         }
         for j in 0..n {
-            let g = re[j] * self.mu_pa_s / (dd * rho[j]);
-            s.q[j] = (s.q[j] + dt * a_dx * (s.p[j] - pb[j])) / (1.0 + dt * g);
+            let drive = gain.mul_add(dp[j], s.q[j]);
+            s.q[j] = drive * dd_p[j] / brake.mul_add(f_re[j], dd_p[j]);
         }
         let c = dt * self.rt / self.v_seg_m3;
         let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
         s.p[0] += delta;
         for j in 1..n {
-            s.p[j] += c * (s.q[j - 1] - s.q[j]);
+            s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
         }
         (delta, s.q[n - 1])
     }
@@ -366,19 +383,32 @@ mod tests {
     fn the_vectorised_line_step_is_the_scalar_one_bit_for_bit() {
         fn one_pass(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
             let n = line.n;
-            let a_dx = line.area_m2 / line.dx_m;
+            let gain = dt * (line.area_m2 / line.dx_m);
+            let (dd, brake) = (2.0 * line.d_m * line.d_m, dt * line.mu_pa_s * line.rt);
             for j in 0..n {
                 let (pa, pb) = (s.p[j], if j + 1 < n { s.p[j + 1] } else { p_ch });
-                let g = line.friction_rate(s.q[j], 0.5 * (pa + pb));
-                s.q[j] = (s.q[j] + dt * a_dx * (pa - pb)) / (1.0 + dt * g);
+                let f_re = friction_f_re(s.q[j].abs() * (line.d_m / (line.area_m2 * line.mu_pa_s)));
+                let dd_p = dd * (0.5 * (pa + pb)).max(1.0);
+                s.q[j] = gain.mul_add(pa - pb, s.q[j]) * dd_p / brake.mul_add(f_re, dd_p);
             }
             let c = dt * line.rt / line.v_seg_m3;
             let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
             s.p[0] += delta;
             for j in 1..n {
-                s.p[j] += c * (s.q[j - 1] - s.q[j]);
+                s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
             }
             (delta, s.q[n - 1])
+        }
+        // The one-denominator flow is the textbook (q + dt (A/dx) Δp)/(1 + dt g) to rounding.
+        {
+            let line = Line::new(&TubeParams::default(), 293.15);
+            let mut a = LineState::at_rest(101_325.0);
+            a.p[0] = 250e3;
+            a.q[0] = 4e-4;
+            let (pa, pb, dt) = (a.p[0], a.p[1], line.max_dt_s());
+            let textbook = (a.q[0] + dt * line.area_m2 / line.dx_m * (pa - pb)) / (1.0 + dt * line.friction_rate(a.q[0], 0.5 * (pa + pb)));
+            line.advance(&mut a, 0.0, 0.0, 101_325.0, dt);
+            assert!((a.q[0] / textbook - 1.0).abs() < 1e-14, "{} vs {textbook}", a.q[0]);
         }
         let mut x = 0x9E37_79B9_7F4A_7C15u64;
         let mut uniform = || {

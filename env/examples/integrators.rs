@@ -119,7 +119,7 @@ fn main() -> Result<(), softpneu::Error> {
         };
         let reference =
             run(name, &with(if ref_set.is_empty() { vec!["sim.mechanics=\"heun\"".into()] } else { ref_set.clone() }), seconds)?;
-        let implicit = if !cand_set.is_empty() {
+        let compared = if !cand_set.is_empty() {
             run(name, &with(cand_set.clone()), seconds)?
         } else if against > 0.0 {
             run(name, &with(vec!["sim.mechanics=\"heun\"".into(), format!("sim.substep_s={against}")]), seconds)?
@@ -130,23 +130,23 @@ fn main() -> Result<(), softpneu::Error> {
             let mut text = String::from("k,ref_x,ref_y,ref_z,imp_x,imp_y,imp_z,ref_p0,imp_p0\n");
             let n = reference.p.len() / reference.tip.len();
             for k in 0..reference.tip.len() {
-                let (a, b) = (reference.tip[k], implicit.tip[k]);
+                let (a, b) = (reference.tip[k], compared.tip[k]);
                 text +=
-                    &format!("{k},{},{},{},{},{},{},{},{}\n", a[0], a[1], a[2], b[0], b[1], b[2], reference.p[k * n], implicit.p[k * n]);
+                    &format!("{k},{},{},{},{},{},{},{},{}\n", a[0], a[1], a[2], b[0], b[1], b[2], reference.p[k * n], compared.p[k * n]);
             }
             std::fs::write(format!("{path}_{name}.csv"), text).expect("writable");
         }
         let dtip = reference
             .tip
             .iter()
-            .zip(&implicit.tip)
+            .zip(&compared.tip)
             .map(|(a, b)| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f64::max))
             .fold(0.0, f64::max);
-        let dp = reference.p.iter().zip(&implicit.p).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let dp = reference.p.iter().zip(&compared.p).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let dm = reference
             .mount
             .iter()
-            .zip(&implicit.mount)
+            .zip(&compared.mount)
             .map(|(a, b)| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f64::max))
             .fold(0.0, f64::max);
         let pspan = reference.p.iter().fold(f64::MIN, |a, b| a.max(*b)) - reference.p.iter().fold(f64::MAX, |a, b| a.min(*b));
@@ -159,7 +159,7 @@ fn main() -> Result<(), softpneu::Error> {
             100.0 * dp / pspan,
             dm,
             reference.us,
-            implicit.us
+            compared.us
         );
     }
     Ok(())

@@ -240,18 +240,11 @@ impl Line {
         }
         dp[n - 1] = s.p[n - 1] - p_ch;
         dd_p[n - 1] = dd * (0.5 * (s.p[n - 1] + p_ch)).max(1.0);
-        let mut re_max: f64 = 0.0;
         for j in 0..n {
             f_re[j] = s.q[j].abs() * re_per_q;
-            re_max = re_max.max(f_re[j]);
         }
-        if re_max <= RE_LAMINAR {
-            // A line at rest or creeping: every element laminar (f·Re = 64), a packed fill.
-            f_re[..n].fill(64.0);
-        } else {
-            for r in f_re.iter_mut().take(n) {
-                *r = friction_f_re(*r);
-            }
+        for r in f_re.iter_mut().take(n) {
+            *r = friction_f_re(*r);
         }
         for j in 0..n {
             let drive = gain.mul_add(dp[j], s.q[j]);

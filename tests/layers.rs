@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 const LAYERS: &[(&str, usize)] = &[
     ("error", 0),
     ("consts", 0),
+    ("isa", 0),
+    ("lanes", 0),
     ("params", 0),
     ("resources", 0),
     ("physics", 1),

@@ -28,6 +28,8 @@ pub mod error;
 pub mod evaluate;
 pub mod experiments;
 pub mod fit;
+pub mod isa;
+pub mod lanes;
 pub mod output;
 pub mod paper_models;
 pub mod params;

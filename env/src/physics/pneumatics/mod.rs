@@ -31,7 +31,7 @@ use source::{PumpKind, Source};
 use tube::TubeParams;
 use tube::{Line, LineState, Tube, TubeModel};
 pub use valve::ValveKind;
-use valve::{OnOffValveParams, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory};
+use valve::{OnOffValveParams, OpenWindow, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory};
 
 /// Most chambers one plant may have (ExtenSA 6, BHA 9); fixed-size arrays keep stepping allocation-free.
 pub const MAX_CHAMBERS: usize = 12;
@@ -517,11 +517,17 @@ impl PneumaticModel {
         let z = [0.0; MAX_CHAMBERS];
         let mut d = Drive { open_in: z, open_out: z, p_reg: z, line_to_chamber: z, valve_from_supply: z, valve_to_exhaust: z };
         let h = t1 - t0;
+        // The on-off valves' open intervals in the substep, found once from their histories
+        // (the lines ask about parts of it).
+        let mut windows = [[OpenWindow::SHUT; 2]; MAX_CHAMBERS];
         match self.kind {
             ValveKind::OnOff => {
                 for i in 0..self.n {
-                    d.open_in[i] = self.timing.open_time(&st.valves[2 * i], t0, t1) / h;
-                    d.open_out[i] = self.timing.open_time(&st.valves[2 * i + 1], t0, t1) / h;
+                    for (k, w) in windows[i].iter_mut().enumerate() {
+                        *w = self.timing.window(&st.valves[2 * i + k], t0, t1);
+                    }
+                    d.open_in[i] = self.open_time(st, &windows, i, 0, t0, t1) / h;
+                    d.open_out[i] = self.open_time(st, &windows, i, 1, t0, t1) / h;
                 }
             }
             ValveKind::Proportional => {
@@ -539,9 +545,16 @@ impl PneumaticModel {
             }
         }
         if self.tube_model == TubeModel::Segmented {
-            self.advance_lines(st, t0, t1, &mut d);
+            self.advance_lines(st, t0, t1, &windows, &mut d);
         }
         d
+    }
+
+    /// Time during [ta, tb] within the substep of `windows` that valve `k` (0 inlet, 1 outlet)
+    /// of chamber i passes flow.
+    #[inline(always)]
+    fn open_time(&self, st: &PneumaticState, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], i: usize, k: usize, ta: f64, tb: f64) -> f64 {
+        windows[i][k].open_time(ta, tb).unwrap_or_else(|| self.timing.open_time(&st.valves[2 * i + k], ta, tb))
     }
 
     /// Opening of a shut poppet valve lifted by a reverse pressure `dp` (Pa), and its slope d/d(dp).
@@ -595,7 +608,34 @@ impl PneumaticModel {
     /// its valves' exact open fractions over that step, against the chamber pressures and the
     /// source pressures at t0 (the chamber is integrated by Heun with the resulting mean flow,
     /// so the air booked from the supply, through the line and into the chamber balances exactly).
-    fn advance_lines(&self, st: &mut PneumaticState, t0: f64, t1: f64, d: &mut Drive) {
+    fn advance_lines(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
+        match crate::isa::detected() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
+            crate::isa::Isa::Avx512 => unsafe { self.advance_lines_avx512(st, t0, t1, windows, d) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA (detected).
+            crate::isa::Isa::Avx2 => unsafe { self.advance_lines_avx2(st, t0, t1, windows, d) },
+            _ => self.advance_lines_body(st, t0, t1, windows, d),
+        }
+    }
+
+    /// [`PneumaticModel::advance_lines`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_lines_avx2(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
+        self.advance_lines_body(st, t0, t1, windows, d)
+    }
+
+    /// [`PneumaticModel::advance_lines`] compiled for AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn advance_lines_avx512(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
+        self.advance_lines_body(st, t0, t1, windows, d)
+    }
+
+    #[inline(always)]
+    fn advance_lines_body(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
         let k = self.line_substeps;
         let dt = (t1 - t0) / k as f64;
         let p_sup = st.gas.p_supply;
@@ -606,16 +646,13 @@ impl PneumaticModel {
             for j in 0..k {
                 let (ta, tb) = (t0 + j as f64 * dt, if j + 1 == k { t1 } else { t0 + (j + 1) as f64 * dt });
                 let (o_in, o_out) = if self.kind == ValveKind::OnOff {
-                    (
-                        self.timing.open_time(&st.valves[2 * i], ta, tb) / (tb - ta),
-                        self.timing.open_time(&st.valves[2 * i + 1], ta, tb) / (tb - ta),
-                    )
+                    (self.open_time(st, windows, i, 0, ta, tb) / (tb - ta), self.open_time(st, windows, i, 1, ta, tb) / (tb - ta))
                 } else {
                     (0.0, 0.0)
                 };
                 let ls = &mut st.lines[i];
                 let (qi, si, qe, se) = self.valve_flows(ls.p[0], p_sup, p_exh, o_in, o_out, d.p_reg[i]);
-                let (delta, q_ch) = self.line.advance(ls, qi + qe, si + se, p_ch, tb - ta);
+                let (delta, q_ch) = self.line.advance_body(ls, qi + qe, si + se, p_ch, tb - ta);
                 d.valve_from_supply[i] += w * (qi + si * delta);
                 d.valve_to_exhaust[i] -= w * (qe + se * delta);
                 d.line_to_chamber[i] += w * q_ch;

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::consts::{RHO0_ANR, R_AIR};
+use crate::lanes::{F64s, Real};
 
 /// Most segments a line may have; fixed-size arrays keep the per-substep path allocation-free.
 pub const MAX_SEGMENTS: usize = 32;
@@ -84,25 +85,53 @@ pub fn air_viscosity_pa_s(t_k: f64) -> f64 {
     mu0 * (t_k / t0).powf(1.5) * (t0 + s) / (t_k + s)
 }
 
-/// f·Re of the Darcy friction factor for a hydraulically smooth tube: 64 (Hagen–Poiseuille)
-/// for Re ≤ 2300; Haaland's explicit fit of Colebrook for a smooth wall,
-/// 1/√f = −1.8 log10(6.9/Re), for Re ≥ 4000; a C¹ smoothstep blend of the two in between.
+/// ln 6.9, for Haaland's smooth-wall law.
+const LN_6_9: f64 = 1.931_521_411_603_213_8;
+/// 1.8 / ln 10: Haaland's 1/√f = −1.8 log10(6.9/Re) = (ln Re − ln 6.9) · 1.8/ln 10.
+const HAALAND_PER_LN: f64 = 0.781_730_067_425_853_3;
+
+/// The natural logarithm of a finite, normal `x` ≥ 1, branch-free and without a libm call, so
+/// that the friction law vectorises with the rest of the line. x = 2^e · m with m ∈ [√½, √2):
+/// ln x = e ln 2 + 2 atanh(s), s = (m − 1)/(m + 1), |s| ≤ 0.1716, and atanh(s)/s =
+/// Σ s^{2k}/(2k + 1) summed to k = 10, whose next term is below 2·10⁻¹⁷ of the sum (Abramowitz
+/// & Stegun 4.1.28). Within a few ulp of libm (`ln_matches_libm_to_a_few_ulp`).
+#[inline(always)]
+fn ln_ge1<R: Real>(x: R) -> R {
+    let (e1, m1) = x.biased_exponent_and_mantissa();
+    let big = m1.gt(R::splat(std::f64::consts::SQRT_2));
+    let m = R::select(big, R::splat(0.5) * m1, m1);
+    let e = R::select(big, e1 - R::splat(1022.0), e1 - R::splat(1023.0));
+    let s = (m - R::splat(1.0)) / (m + R::splat(1.0));
+    let z = s * s;
+    let mut p = R::splat(1.0 / 21.0);
+    for c in [1.0 / 19.0, 1.0 / 17.0, 1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0, 1.0] {
+        p = p.mul_add(z, R::splat(c));
+    }
+    e.mul_add(R::splat(std::f64::consts::LN_2), R::splat(2.0) * s * p)
+}
+
+/// The Darcy friction factor of a hydraulically smooth tube as a fraction, f·Re = N / D²: 64
+/// (Hagen–Poiseuille) for Re ≤ 2300; Haaland's explicit fit of Colebrook for a smooth wall,
+/// 1/√f = D = −1.8 log10(6.9/Re), for Re ≥ 4000; a C¹ smoothstep blend w of the two in between,
+/// f·Re = (1 − w) 64 + w Re/D², so N = (1 − w) 64 D² + w Re. Branch-free: D is taken at
+/// max(Re, 2300), where it is finite and positive, and w = 0 gives N = 64 D² exactly. Returned
+/// as a fraction so that the line's update folds the division into its own.
+#[inline(always)]
+fn friction_fraction<R: Real>(re: R) -> (R, R) {
+    let d = (ln_ge1(re.max(R::splat(RE_LAMINAR))) - R::splat(LN_6_9)) * R::splat(HAALAND_PER_LN);
+    let d2 = d * d;
+    let s = ((re - R::splat(RE_LAMINAR)) * R::splat(1.0 / (RE_TURBULENT - RE_LAMINAR))).max(R::splat(0.0)).min(R::splat(1.0));
+    let w = s * s * (R::splat(3.0) - R::splat(2.0) * s);
+    (((R::splat(1.0) - w) * R::splat(64.0)).mul_add(d2, w * re), d2)
+}
+
+/// f·Re of the Darcy friction factor for a hydraulically smooth tube ([`friction_fraction`]):
+/// 64 for Re ≤ 2300, Haaland's smooth-wall law for Re ≥ 4000, a C¹ smoothstep blend between.
 /// Returned as f·Re so that the laminar limit Re → 0 stays finite.
 #[inline]
 pub fn friction_f_re(re: f64) -> f64 {
-    if re <= RE_LAMINAR {
-        return 64.0;
-    }
-    let turbulent = |re: f64| {
-        let inv_sqrt_f = -1.8 * (6.9 / re).log10();
-        re / (inv_sqrt_f * inv_sqrt_f)
-    };
-    if re >= RE_TURBULENT {
-        return turbulent(re);
-    }
-    let s = (re - RE_LAMINAR) / (RE_TURBULENT - RE_LAMINAR);
-    let w = s * s * (3.0 - 2.0 * s);
-    (1.0 - w) * 64.0 + w * turbulent(re)
+    let (num, d2) = friction_fraction(re);
+    num / d2
 }
 
 /// The segmented line in SI units: N isothermal nodes (segment volumes) joined by N elements
@@ -195,61 +224,46 @@ impl Line {
     /// Returns (δ of node 0, flow into the chamber over the step).
     ///
     /// The element update is q' = (q + dt (A/dx) Δp) / (1 + dt g) with g of
-    /// [`Line::friction_rate`] written over one denominator, g = (f·Re) μ R T / (2 D² p̄):
-    /// q' = (q + dt (A/dx) Δp) · 2D² p̄ / (2D² p̄ + dt μ R T (f·Re)), one division per element
-    /// (the line is bound by its divisions; the textbook form takes four), the products fused
-    /// (`mul_add`, exactly rounded, so every CPU gives the same bits). It runs in three passes
-    /// over the segments (Reynolds numbers and mean pressures; f·Re, the only branch; the flows)
-    /// so that the first and last compile to packed SIMD; an AVX + FMA build is chosen at run
-    /// time (a cached feature check). A test holds it to the scalar one-pass loop bit for bit.
+    /// [`Line::friction_rate`] written over one denominator, g = (f·Re) μ R T / (2 D² p̄), and
+    /// f·Re = N / D_H² of [`friction_fraction`] (D_H Haaland's 1/√f):
+    /// q' = (q + dt (A/dx) Δp) · 2D² p̄ D_H² / (2D² p̄ D_H² + dt μ R T N), one division per element
+    /// besides the logarithm's. Branch-free, so the element loop compiles to packed SIMD; the
+    /// products are fused (`mul_add`, exactly rounded), so every vector width and every CPU give
+    /// the same bits. The caller picks the instruction set once for all its lines
+    /// ([`Line::advance_body`] inlined into a `target_feature` function); this entry point
+    /// compiles for the baseline.
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX and FMA (checked just above; the check is cached).
-            return unsafe { self.advance_avx(s, q0, s0, p_ch, dt) };
-        }
         self.advance_body(s, q0, s0, p_ch, dt)
     }
 
-    /// [`Line::advance`] compiled for AVX and FMA: the same operations on four lanes instead of
-    /// two, `mul_add` as one instruction instead of a call. IEEE division, multiplication,
-    /// addition and fused multiply-add are exactly rounded whatever the vector width, and Rust
-    /// never contracts an unfused product, so the result is bit for bit the portable one.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,fma")]
-    fn advance_avx(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        self.advance_body(s, q0, s0, p_ch, dt)
-    }
-
+    /// [`Line::advance`], always inlined, for callers compiled with a wider instruction set.
     #[inline(always)]
-    fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+    pub(crate) fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         let n = self.n;
         let gain = dt * (self.area_m2 / self.dx_m);
         let re_per_q = self.d_m / (self.area_m2 * self.mu_pa_s);
         let dd = 2.0 * self.d_m * self.d_m;
         let brake = dt * self.mu_pa_s * self.rt;
-        // Per element: the pressure difference to the node downstream (the chamber for the last)
-        // and 2D² p̄. The interior reads the node array at an offset of one (no copy of it, which
-        // would cost a store-forwarding stall per vector load).
-        let (mut f_re, mut dd_p, mut dp) = ([0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS], [0.0; MAX_SEGMENTS]);
-        let (pa, pb) = (&s.p[..n - 1], &s.p[1..n]);
-        for j in 0..n - 1 {
-            dp[j] = pa[j] - pb[j];
-            dd_p[j] = dd * (0.5 * (pa[j] + pb[j])).max(1.0);
+        let k = ElementConsts { gain, re_per_q, dd, brake };
+        // Packs of LANES elements. Whole packs of the interior read the node array at an offset
+        // of one (no copy of it, which would cost a store-forwarding stall per vector load); the
+        // last pack gathers its lanes, the last element's downstream node being the chamber,
+        // and pads past the line with the chamber's pressure and no flow (lanes it then drops).
+        // A lane computes what the scalar does, so the packing changes no bit.
+        let mut j = 0;
+        while j + LANES < n {
+            let q = F64s::<LANES>::load(&s.q[j..]);
+            let (pa, pb) = (F64s::<LANES>::load(&s.p[j..]), F64s::<LANES>::load(&s.p[j + 1..]));
+            k.flow(q, pa, pb).store(&mut s.q[j..]);
+            j += LANES;
         }
-        dp[n - 1] = s.p[n - 1] - p_ch;
-        dd_p[n - 1] = dd * (0.5 * (s.p[n - 1] + p_ch)).max(1.0);
-        for j in 0..n {
-            f_re[j] = s.q[j].abs() * re_per_q;
-        }
-        for r in f_re.iter_mut().take(n) {
-            *r = friction_f_re(*r);
-        }
-        for j in 0..n {
-            let drive = gain.mul_add(dp[j], s.q[j]);
-            s.q[j] = drive * dd_p[j] / brake.mul_add(f_re[j], dd_p[j]);
-        }
+        let at = |x: &[f64; MAX_SEGMENTS], i: usize, past: f64| if i < n { x[i] } else { past };
+        let q = F64s::<LANES>(std::array::from_fn(|l| at(&s.q, j + l, 0.0)));
+        let pa = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l, p_ch)));
+        let pb = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l + 1, p_ch)));
+        let last = k.flow(q, pa, pb);
+        s.q[j..n].copy_from_slice(&last.0[..n - j]);
         let c = dt * self.rt / self.v_seg_m3;
         let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
         s.p[0] += delta;
@@ -257,6 +271,33 @@ impl Line {
             s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
         }
         (delta, s.q[n - 1])
+    }
+}
+
+/// Lanes of the line's element update (a pack spans 2 AVX2 or 1 AVX-512 register).
+const LANES: usize = 8;
+
+/// What an element's flow update needs besides its own state (see [`Line::advance`]).
+#[derive(Clone, Copy)]
+struct ElementConsts {
+    /// dt · A/dx, m·s.
+    gain: f64,
+    /// Re per unit mass flow, D/(A μ), s/kg.
+    re_per_q: f64,
+    /// 2 D², m².
+    dd: f64,
+    /// dt · μ R T.
+    brake: f64,
+}
+
+impl ElementConsts {
+    /// The element's new mass flow from its flow `q` and the pressures `pa` upstream and `pb`
+    /// downstream.
+    #[inline(always)]
+    fn flow<R: Real>(&self, q: R, pa: R, pb: R) -> R {
+        let (num, d2) = friction_fraction(q.abs() * R::splat(self.re_per_q));
+        let dd_p = R::splat(self.dd) * (R::splat(0.5) * (pa + pb)).max(R::splat(1.0)) * d2;
+        R::splat(self.gain).mul_add(pa - pb, q) * dd_p / R::splat(self.brake).mul_add(num, dd_p)
     }
 }
 
@@ -370,19 +411,61 @@ mod tests {
         assert!((m0 - m1 - delivered).abs() < 1e-15 * m0.max(1.0) + 1e-18, "{m0} − {m1} ≠ {delivered}");
     }
 
-    /// The three-pass (SIMD) element update is the one-pass loop bit for bit, in laminar,
-    /// transitional and turbulent elements, with the AVX build and without it.
+    /// The logarithm of the friction law is libm's to a few ulp over the range Re takes.
     #[test]
-    fn the_vectorised_line_step_is_the_scalar_one_bit_for_bit() {
-        fn one_pass(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+    fn ln_matches_libm_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut x = 1.0f64;
+        while x < 1e12 {
+            for y in [x, x * std::f64::consts::SQRT_2, x.next_up(), (x * 1.41421356).next_down()] {
+                let err = (ln_ge1(y) - y.ln()).abs() / y.ln().max(f64::EPSILON);
+                worst = worst.max(err);
+            }
+            x *= 1.013;
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "worst relative error {worst:.2e}");
+        assert_eq!(ln_ge1(1.0), 0.0);
+    }
+
+    /// The branch-free friction law is the libm form of the same law to rounding, laminar,
+    /// blended and turbulent.
+    #[test]
+    fn friction_law_is_the_libm_form_to_rounding() {
+        let libm_form = |re: f64| {
+            let turbulent = |re: f64| re / (-1.8 * (6.9 / re).log10()).powi(2);
+            if re <= RE_LAMINAR {
+                64.0
+            } else if re >= RE_TURBULENT {
+                turbulent(re)
+            } else {
+                let s = (re - RE_LAMINAR) / (RE_TURBULENT - RE_LAMINAR);
+                let w = s * s * (3.0 - 2.0 * s);
+                (1.0 - w) * 64.0 + w * turbulent(re)
+            }
+        };
+        let mut re = 0.0;
+        while re < 1e7 {
+            let (a, b) = (friction_f_re(re), libm_form(re));
+            assert!((a / b - 1.0).abs() < 1e-13, "Re = {re}: {a} vs {b}");
+            re = re * 1.01 + 1.0;
+        }
+    }
+
+    /// The packed element update is the scalar one bit for bit, in laminar, transitional and
+    /// turbulent elements, for every segment count, in the portable, AVX2 and AVX-512 builds.
+    #[test]
+    fn the_packed_line_step_is_the_scalar_one_bit_for_bit() {
+        fn one_by_one(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
             let n = line.n;
-            let gain = dt * (line.area_m2 / line.dx_m);
-            let (dd, brake) = (2.0 * line.d_m * line.d_m, dt * line.mu_pa_s * line.rt);
+            let k = ElementConsts {
+                gain: dt * (line.area_m2 / line.dx_m),
+                re_per_q: line.d_m / (line.area_m2 * line.mu_pa_s),
+                dd: 2.0 * line.d_m * line.d_m,
+                brake: dt * line.mu_pa_s * line.rt,
+            };
             for j in 0..n {
-                let (pa, pb) = (s.p[j], if j + 1 < n { s.p[j + 1] } else { p_ch });
-                let f_re = friction_f_re(s.q[j].abs() * (line.d_m / (line.area_m2 * line.mu_pa_s)));
-                let dd_p = dd * (0.5 * (pa + pb)).max(1.0);
-                s.q[j] = gain.mul_add(pa - pb, s.q[j]) * dd_p / brake.mul_add(f_re, dd_p);
+                let pb = if j + 1 < n { s.p[j + 1] } else { p_ch };
+                s.q[j] = k.flow(s.q[j], s.p[j], pb);
             }
             let c = dt * line.rt / line.v_seg_m3;
             let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
@@ -391,6 +474,16 @@ mod tests {
                 s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
             }
             (delta, s.q[n - 1])
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+            line.advance_body(s, q0, s0, p_ch, dt)
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn avx512(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+            line.advance_body(s, q0, s0, p_ch, dt)
         }
         // The one-denominator flow is the textbook (q + dt (A/dx) Δp)/(1 + dt g) to rounding.
         {
@@ -411,7 +504,7 @@ mod tests {
             (x >> 11) as f64 / (1u64 << 53) as f64
         };
         let (mut laminar, mut turbulent) = (0, 0);
-        for segments in [1, 3, 16, 17, 32] {
+        for segments in [1, 3, 7, 8, 9, 16, 17, 31, 32] {
             let line = Line::new(&TubeParams { segments, ..TubeParams::default() }, 293.15);
             let mut state = LineState::at_rest(101_325.0);
             for j in 0..segments {
@@ -425,14 +518,34 @@ mod tests {
                 }
             }
             let (q0, s0, p_ch, dt) = (1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s());
-            let (mut a, mut b, mut c) = (state, state, state);
-            let ra = one_pass(&line, &mut a, q0, s0, p_ch, dt);
-            let rb = line.advance(&mut b, q0, s0, p_ch, dt);
-            let rc = line.advance_body(&mut c, q0, s0, p_ch, dt);
-            for (r, st) in [(rb, &b), (rc, &c)] {
-                assert_eq!((ra.0.to_bits(), ra.1.to_bits()), (r.0.to_bits(), r.1.to_bits()));
+            let mut a = state;
+            let ra = one_by_one(&line, &mut a, q0, s0, p_ch, dt);
+            let mut builds: Vec<(&str, (f64, f64), LineState)> = Vec::new();
+            let mut b = state;
+            builds.push(("portable", line.advance(&mut b, q0, s0, p_ch, dt), b));
+            #[cfg(target_arch = "x86_64")]
+            for isa in [crate::isa::Isa::Avx2, crate::isa::Isa::Avx512] {
+                if crate::isa::supported() as u8 >= isa as u8 {
+                    let mut c = state;
+                    // SAFETY: the CPU supports the build (checked just above).
+                    let r = unsafe {
+                        if isa == crate::isa::Isa::Avx2 {
+                            avx2(&line, &mut c, q0, s0, p_ch, dt)
+                        } else {
+                            avx512(&line, &mut c, q0, s0, p_ch, dt)
+                        }
+                    };
+                    builds.push((if isa == crate::isa::Isa::Avx2 { "avx2" } else { "avx512" }, r, c));
+                }
+            }
+            for (name, r, st) in &builds {
+                assert_eq!((ra.0.to_bits(), ra.1.to_bits()), (r.0.to_bits(), r.1.to_bits()), "{name}");
                 for j in 0..segments {
-                    assert_eq!((a.p[j].to_bits(), a.q[j].to_bits()), (st.p[j].to_bits(), st.q[j].to_bits()), "N = {segments}, element {j}");
+                    assert_eq!(
+                        (a.p[j].to_bits(), a.q[j].to_bits()),
+                        (st.p[j].to_bits(), st.q[j].to_bits()),
+                        "{name}: N = {segments}, element {j}"
+                    );
                 }
             }
         }

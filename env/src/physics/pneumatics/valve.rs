@@ -100,14 +100,21 @@ impl PwmTiming {
     /// Each period j contributes the interval [jT + on_delay, jT + on_j + off_delay]; overlapping
     /// intervals (back-to-back pulses) merge, so a valve held at duty 1 stays open.
     pub fn open_time(&self, h: &ValveHistory, t0: f64, t1: f64) -> f64 {
-        // Fast path for a valve that has been shut long enough (most valves, most of the time,
-        // inside the controller's deadzone): its last pulse ended before this window.
+        let mut total = 0.0;
+        self.open_intervals(h, t0, |s, e| total += overlap(s, e, t0, t1));
+        total
+    }
+
+    /// Calls `f(start, end)` for each merged open interval of the history, in time order, that
+    /// can reach `t0` or later. Nothing when the valve has been shut long enough (most valves,
+    /// most of the time, inside the controller's deadzone: its last pulse ended before `t0`).
+    #[inline]
+    fn open_intervals(&self, h: &ValveHistory, t0: f64, mut f: impl FnMut(f64, f64)) {
         if h.last_period < 0 || h.last_open < 0 || (h.last_open + 1) as f64 * self.period_s + self.off_delay_s <= t0 {
-            return 0.0;
+            return;
         }
         let n = self.history_len as i64;
         let first = (h.last_period - n + 1).max(0);
-        let mut total = 0.0;
         let mut cur: Option<(f64, f64)> = None;
         let mut prev_full = false;
         for j in first..=h.last_period {
@@ -126,16 +133,62 @@ impl PwmTiming {
             cur = match cur {
                 Some((s, e)) if start <= e || continues => Some((s, e.max(end))),
                 Some((s, e)) => {
-                    total += overlap(s, e, t0, t1);
+                    f(s, e);
                     Some((start, end))
                 }
                 None => Some((start, end)),
             };
         }
         if let Some((s, e)) = cur {
-            total += overlap(s, e, t0, t1);
+            f(s, e);
         }
-        total
+    }
+
+    /// The valve's open intervals that overlap [t0, t1], computed once for a window that is
+    /// then asked about in parts ([`OpenWindow::open_time`]).
+    #[inline]
+    pub fn window(&self, h: &ValveHistory, t0: f64, t1: f64) -> OpenWindow {
+        let mut w = OpenWindow::SHUT;
+        self.open_intervals(h, t0, |s, e| {
+            if e > t0 && s < t1 {
+                if w.count < MAX_SPANS {
+                    w.spans[w.count] = (s, e);
+                }
+                w.count += 1;
+            }
+        });
+        w
+    }
+}
+
+/// Most open intervals an [`OpenWindow`] holds (a substep of up to three PWM periods).
+const MAX_SPANS: usize = 4;
+
+/// A valve's open intervals within one window (a substep), found once from its history.
+#[derive(Debug, Clone, Copy)]
+pub struct OpenWindow {
+    count: usize,
+    spans: [(f64, f64); MAX_SPANS],
+}
+
+impl OpenWindow {
+    /// A valve that stays shut through the window.
+    pub const SHUT: Self = OpenWindow { count: 0, spans: [(0.0, 0.0); MAX_SPANS] };
+
+    /// Time during [ta, tb], a part of the window, that the valve passes flow; `None` when the
+    /// window holds more intervals than it keeps (then ask [`PwmTiming::open_time`]). The same
+    /// bits as [`PwmTiming::open_time`]: the intervals left out overlap nothing of the window
+    /// and would add +0.
+    #[inline]
+    pub fn open_time(&self, ta: f64, tb: f64) -> Option<f64> {
+        if self.count > MAX_SPANS {
+            return None;
+        }
+        let mut total = 0.0;
+        for &(s, e) in &self.spans[..self.count] {
+            total += overlap(s, e, ta, tb);
+        }
+        Some(total)
     }
 }
 
@@ -289,5 +342,47 @@ mod tests {
         h.duty_register = 0.4; // 1.14 ms < 2 − 0.5 ms
         h.latch(&t, 0);
         assert_eq!(t.open_time(&h, 0.0, 0.01), 0.0);
+    }
+
+    /// The intervals found once per window give every part of the window the bits that
+    /// `open_time` gives it, over random duties, dead times and window splits.
+    #[test]
+    fn a_window_gives_the_bits_of_open_time_in_every_part() {
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut uniform = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut open = 0;
+        for case in 0..200 {
+            let h = 0.0005 * (1.0 + 3.0 * uniform());
+            let t = PwmTiming::new(1.0 / 350.0, 0.0003, 0.004 * uniform(), 0.004 * uniform(), 0.006 * uniform(), h);
+            let mut v = ValveHistory::new(&t);
+            let mut j = 0i64;
+            for step in 0..400 {
+                let (t0, t1) = (step as f64 * h, (step + 1) as f64 * h);
+                if step % 7 == 0 {
+                    v.duty_register = if uniform() < 0.3 { 0.0 } else { uniform() * 1.2 };
+                }
+                while (j as f64) * t.period_s < t1 {
+                    v.latch(&t, j);
+                    j += 1;
+                }
+                let w = t.window(&v, t0, t1);
+                let k = 1 + case % 4;
+                for part in 0..k {
+                    let ta = t0 + part as f64 * (h / k as f64);
+                    let tb = if part + 1 == k { t1 } else { t0 + (part + 1) as f64 * (h / k as f64) };
+                    let direct = t.open_time(&v, ta, tb);
+                    open += usize::from(direct > 0.0);
+                    if let Some(got) = w.open_time(ta, tb) {
+                        assert_eq!(got.to_bits(), direct.to_bits(), "case {case}, step {step}, part {part}");
+                    }
+                }
+            }
+        }
+        assert!(open > 1000, "valves were open in {open} parts");
     }
 }

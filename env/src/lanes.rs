@@ -1,0 +1,197 @@
+//! Numeric lane types: the kernels are written once over [`Real`], and the same source steps
+//! one value (`f64`) or a pack of values in structure-of-arrays layout ([`F64s`], N lanes).
+//!
+//! Every operation is elementwise and exactly rounded (IEEE add, subtract, multiply, divide,
+//! fused multiply-add), comparisons are masks and branches are selects, so a lane of a pack
+//! holds exactly the bits the `f64` instantiation computes for it, whatever N and whatever
+//! instruction set ([`crate::isa`]) the pack compiles to. `F64s` is a plain array: inside a
+//! `target_feature` function LLVM maps its loops onto 256- or 512-bit registers.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// A real number or a pack of them, with the operations the kernels use.
+pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+    /// A lane mask.
+    type Mask: Copy;
+    /// Every lane `x`.
+    fn splat(x: f64) -> Self;
+    /// `self · a + b`, rounded once.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    /// |self|.
+    fn abs(self) -> Self;
+    /// The larger of the two, lane by lane (IEEE maxNum: a NaN lane takes the other value).
+    fn max(self, o: Self) -> Self;
+    /// The smaller of the two, lane by lane.
+    fn min(self, o: Self) -> Self;
+    /// Lanes where `self > o`.
+    fn gt(self, o: Self) -> Self::Mask;
+    /// `a` where `m`, else `b`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// For a finite, normal, positive value 2^e · m with m ∈ [1, 2): (e + 1023, m), both exact.
+    fn biased_exponent_and_mantissa(self) -> (Self, Self);
+}
+
+#[inline(always)]
+fn exponent_and_mantissa(x: f64) -> (f64, f64) {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let bits = x.to_bits();
+    let m = f64::from_bits((bits & MANTISSA) | (1023 << 52));
+    // 2⁵² + the biased exponent, read back as a float, is exact; no integer-to-float instruction.
+    let e = f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - TWO_52;
+    (e, m)
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        f64::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn biased_exponent_and_mantissa(self) -> (Self, Self) {
+        exponent_and_mantissa(self)
+    }
+}
+
+/// N lanes of f64, structure-of-arrays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct F64s<const N: usize>(pub [f64; N]);
+
+impl<const N: usize> F64s<N> {
+    /// Lanes `a[0..N]`.
+    #[inline(always)]
+    pub fn load(a: &[f64]) -> Self {
+        Self(std::array::from_fn(|k| a[k]))
+    }
+    /// Writes the lanes to `a[0..N]`.
+    #[inline(always)]
+    pub fn store(self, a: &mut [f64]) {
+        a[..N].copy_from_slice(&self.0);
+    }
+    #[inline(always)]
+    fn map2(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Self(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for F64s<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                self.map2(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+impl<const N: usize> Neg for F64s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(self.0.map(|a| -a))
+    }
+}
+
+impl<const N: usize> Real for F64s<N> {
+    type Mask = [bool; N];
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self([x; N])
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Self(std::array::from_fn(|k| self.0[k].mul_add(a.0[k], b.0[k])))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Self(self.0.map(f64::abs))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.map2(o, f64::max)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.map2(o, f64::min)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; N] {
+        std::array::from_fn(|k| self.0[k] > o.0[k])
+    }
+    #[inline(always)]
+    fn select(m: [bool; N], a: Self, b: Self) -> Self {
+        Self(std::array::from_fn(|k| if m[k] { a.0[k] } else { b.0[k] }))
+    }
+    #[inline(always)]
+    fn biased_exponent_and_mantissa(self) -> (Self, Self) {
+        let mut e = [0.0; N];
+        let mut m = [0.0; N];
+        for k in 0..N {
+            (e[k], m[k]) = exponent_and_mantissa(self.0[k]);
+        }
+        (Self(e), Self(m))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exponent_and_mantissa_are_exact() {
+        for x in [1.0, 1.5, 2.0, 2300.0, 6.02e23, f64::MAX, f64::MIN_POSITIVE] {
+            let (e, m) = x.biased_exponent_and_mantissa();
+            assert!((1.0..2.0).contains(&m));
+            assert_eq!(m * 2f64.powi(e as i32 - 1023), x);
+        }
+    }
+
+    #[test]
+    fn a_pack_computes_each_lane_as_the_scalar_does() {
+        let a = F64s([1.0, -2.5, 3.0e10, 7.0]);
+        let b = F64s([0.3, 4.0, -1.0e-3, 7.0]);
+        let r = (a * b + a / b - b).mul_add(a, F64s::splat(0.1)).max(b.abs());
+        for k in 0..4 {
+            let (x, y) = (a.0[k], b.0[k]);
+            assert_eq!(r.0[k].to_bits(), (x * y + x / y - y).mul_add(x, 0.1).max(y.abs()).to_bits());
+        }
+        let m = a.gt(b);
+        assert_eq!(F64s::select(m, a, b).0, [1.0, 4.0, 3.0e10, 7.0]);
+    }
+}

@@ -417,7 +417,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         let mut x = 1.0f64;
         while x < 1e12 {
-            for y in [x, x * std::f64::consts::SQRT_2, x.next_up(), (x * 1.41421356).next_down()] {
+            for y in [x, x * std::f64::consts::SQRT_2, x.next_up(), (x * std::f64::consts::SQRT_2).next_down()] {
                 let err = (ln_ge1(y) - y.ln()).abs() / y.ln().max(f64::EPSILON);
                 worst = worst.max(err);
             }

@@ -27,6 +27,8 @@ pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
     fn gt(self, o: Self) -> Self::Mask;
     /// `a` where `m`, else `b`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether every lane of `m` is set (a branch taken by the whole pack or by none of it).
+    fn all(m: Self::Mask) -> bool;
     /// For a finite, normal, positive value 2^e · m with m ∈ [1, 2): (e + 1023, m), both exact.
     fn biased_exponent_and_mantissa(self) -> (Self, Self);
 }
@@ -75,6 +77,10 @@ impl Real for f64 {
         } else {
             b
         }
+    }
+    #[inline(always)]
+    fn all(m: bool) -> bool {
+        m
     }
     #[inline(always)]
     fn biased_exponent_and_mantissa(self) -> (Self, Self) {
@@ -157,6 +163,10 @@ impl<const N: usize> Real for F64s<N> {
     #[inline(always)]
     fn select(m: [bool; N], a: Self, b: Self) -> Self {
         Self(std::array::from_fn(|k| if m[k] { a.0[k] } else { b.0[k] }))
+    }
+    #[inline(always)]
+    fn all(m: [bool; N]) -> bool {
+        m.iter().all(|&b| b)
     }
     #[inline(always)]
     fn biased_exponent_and_mantissa(self) -> (Self, Self) {

@@ -111,18 +111,25 @@ fn ln_ge1<R: Real>(x: R) -> R {
 }
 
 /// The Darcy friction factor of a hydraulically smooth tube as a fraction, f·Re = N / D²: 64
-/// (Hagen–Poiseuille) for Re ≤ 2300; Haaland's explicit fit of Colebrook for a smooth wall,
-/// 1/√f = D = −1.8 log10(6.9/Re), for Re ≥ 4000; a C¹ smoothstep blend w of the two in between,
-/// f·Re = (1 − w) 64 + w Re/D², so N = (1 − w) 64 D² + w Re. Branch-free: D is taken at
-/// max(Re, 2300), where it is finite and positive, and w = 0 gives N = 64 D² exactly. Returned
-/// as a fraction so that the line's update folds the division into its own.
+/// (Hagen–Poiseuille) below Re = 2300, as (64, 1); Haaland's explicit fit of Colebrook for a
+/// smooth wall, 1/√f = D = −1.8 log10(6.9/Re), for Re ≥ 4000; a C¹ smoothstep blend w of the two
+/// in between, f·Re = (1 − w) 64 + w Re/D², so N = (1 − w) 64 D² + w Re. The laminar lanes are
+/// a select, and a pack whose lanes are all laminar (most of the line, most of the time) skips
+/// the logarithm: a lane gets the same bits whichever its pack. D is taken at max(Re, 2300),
+/// where it is finite and positive. Returned as a fraction so that the line's update folds the
+/// division into its own.
 #[inline(always)]
 fn friction_fraction<R: Real>(re: R) -> (R, R) {
+    let laminar = R::splat(RE_LAMINAR).gt(re);
+    if R::all(laminar) {
+        return (R::splat(64.0), R::splat(1.0));
+    }
     let d = (ln_ge1(re.max(R::splat(RE_LAMINAR))) - R::splat(LN_6_9)) * R::splat(HAALAND_PER_LN);
     let d2 = d * d;
     let s = ((re - R::splat(RE_LAMINAR)) * R::splat(1.0 / (RE_TURBULENT - RE_LAMINAR))).max(R::splat(0.0)).min(R::splat(1.0));
     let w = s * s * (R::splat(3.0) - R::splat(2.0) * s);
-    (((R::splat(1.0) - w) * R::splat(64.0)).mul_add(d2, w * re), d2)
+    let num = ((R::splat(1.0) - w) * R::splat(64.0)).mul_add(d2, w * re);
+    (R::select(laminar, R::splat(64.0), num), R::select(laminar, R::splat(1.0), d2))
 }
 
 /// f·Re of the Darcy friction factor for a hydraulically smooth tube ([`friction_fraction`]):

@@ -26,8 +26,9 @@ pub struct EnvSnapshot {
 #[derive(Debug, Clone)]
 pub struct Env {
     model: Arc<Model>,
-    task: Task,
-    action_space: BoxSpace,
+    /// Shared by the copies of this env (a batch's envs): derived from the model alone.
+    task: Arc<Task>,
+    action_space: Arc<BoxSpace>,
     obs_len: usize,
     episode_steps: u64,
     /// Resumable state.
@@ -39,24 +40,20 @@ impl Env {
     /// A new env over `model`; call [`Env::reset`] before stepping. `stream` selects the
     /// physics random stream (0 for gymnasium-style envs, which differ by seed).
     pub fn new(model: Arc<Model>, stream: u64) -> Result<Self> {
-        let task = Task::new(&model)?;
+        let task = Arc::new(Task::new(&model)?);
         let episode_steps = crate::envs::registry::episode_steps(task.params.episode_s, model.control_period_s());
         let sim = model.reset(0, stream)?;
         let snap = EnvSnapshot { sim, task: TaskState::new(ChaCha8Rng::seed_from_u64(0), (0.0, 0.0, 0.0)), ready: false };
-        let action_space = task.action_space(&model);
+        let action_space = Arc::new(task.action_space(&model));
         let obs_len = task.observation_space(&model).len();
         Ok(Self { model, task, action_space, obs_len, episode_steps, snap, stream })
     }
 
-    /// Bytes one more copy of this env takes (inline and on the heap; the model is shared), for
-    /// up-front memory estimates of batches. `tests/alloc.rs` checks it against a counting
-    /// allocator.
+    /// Bytes one more copy of this env takes (inline and on the heap; the model, the task and
+    /// the action space are shared), for up-front memory estimates of batches. `tests/alloc.rs`
+    /// checks it against a counting allocator.
     pub fn footprint_bytes(&self) -> usize {
-        let space = &self.action_space;
-        std::mem::size_of::<Self>()
-            + self.snap.sim.heap_bytes()
-            + 8 * (space.low.len() + space.high.len())
-            + space.names.iter().chain(&space.units).map(|n| std::mem::size_of::<String>() + n.len()).sum::<usize>()
+        std::mem::size_of::<Self>() + self.snap.sim.heap_bytes()
     }
 
     /// The model.
@@ -82,7 +79,7 @@ impl Env {
     /// The action space: pressure setpoints (kPa gauge) or valve duties, plus a mass estimate
     /// (kg) for Estimate tasks. Out-of-bounds, non-finite or wrongly sized actions are errors.
     pub fn action_space(&self) -> BoxSpace {
-        self.action_space.clone()
+        (*self.action_space).clone()
     }
 
     /// The observation space (float32 in Python); see [`Task::observation_space`].

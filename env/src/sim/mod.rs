@@ -325,7 +325,9 @@ impl Model {
     /// The plant of an episode that drew `sampled` for the randomised fields.
     fn episode_plant(&self, sampled: &[f64]) -> Result<Arc<Plant>> {
         let params = self.scenario.apply(sampled)?;
-        Ok(Arc::new(Plant::new(&params, &|p: &str| self.scenario.file_of(p))?))
+        let mut plant = Plant::new(&params, &|p: &str| self.scenario.file_of(p))?;
+        plant.share_with(&self.plant);
+        Ok(Arc::new(plant))
     }
 
     /// Rebuilds what a state's plain data determines (the episode's plant) after it was

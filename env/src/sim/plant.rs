@@ -9,6 +9,7 @@ use crate::physics::sensor::Sampler;
 use crate::scenario::{Robot, ScenarioParams};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
+use std::sync::Arc;
 
 /// The test bench: chamber i's swept volume V0 (1 + a (sin(ω t' + φ_i) − sin φ_i)), t' = t − t_start.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -75,8 +76,8 @@ pub enum Body {
 /// The derived plant: everything `step` needs, in SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Plant {
-    /// The pneumatic chain.
-    pub pneu: PneumaticModel,
+    /// The pneumatic chain (shared, like the arm's body, by plants built from equal values).
+    pub pneu: Arc<PneumaticModel>,
     /// What the chambers drive.
     pub body: Body,
     /// Physics substep, s.
@@ -120,8 +121,20 @@ impl Plant {
                 (Body::Arm(Box::new(plant)), v_min)
             }
         };
-        let pneu = PneumaticModel::new(&p.pneumatics(), v_min, file)?;
+        let pneu = Arc::new(PneumaticModel::new(&p.pneumatics(), v_min, file)?);
         Ok(Self { pneu, body, substep_s: p.sim.substep_s, substeps_per_control: (p.sim.control_period_s / p.sim.substep_s).round() as u32 })
+    }
+
+    /// Takes `nominal`'s pneumatic chain and arm body where they equal this plant's, so that the
+    /// plant of an episode that drew only a schedule (payload events, hand moves) holds no copy
+    /// of either: a batch of such envs keeps one.
+    pub fn share_with(&mut self, nominal: &Plant) {
+        if !Arc::ptr_eq(&self.pneu, &nominal.pneu) && self.pneu == nominal.pneu {
+            self.pneu = Arc::clone(&nominal.pneu);
+        }
+        if let (Body::Arm(a), Some(b)) = (&mut self.body, nominal.arm()) {
+            a.arm.share_body(&b.arm);
+        }
     }
 
     /// The arm, if the plant has one.

@@ -28,6 +28,7 @@ use nalgebra::SMatrix;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Most sections in a chain.
 pub const MAX_SECTIONS: usize = 4;
@@ -234,9 +235,27 @@ pub struct Segment {
     pub chamber: usize,
 }
 
-/// The derived arm model.
+/// The derived arm model: its structure and materials ([`ArmBody`], shared behind an `Arc` by
+/// the episodes of a scenario that randomises only the schedule below, so that a batch of such
+/// envs holds one body) and the schedule of what is done to it: payloads, pulses, the hand.
+/// The body's fields read through [`ArmModel`] (`Deref`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArmModel {
+    /// Structure and materials.
+    pub body: Arc<ArmBody>,
+    /// Payload at reset, kg.
+    pub payload0: f64,
+    /// Payload changes (t, mass).
+    pub payload_events: Vec<(f64, f64)>,
+    /// Force pulses (t0, duration, ramp time (0: half-sine), peak force, section end index).
+    pub pulses: Vec<(f64, f64, f64, V3, usize)>,
+    /// The hand that moves the arm (no moves: none).
+    pub hand: hand::Hand,
+}
+
+/// The arm's structure and materials: everything of [`ArmModel`] but its schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmBody {
     /// Sections.
     pub s: usize,
     /// Bellows per section.
@@ -267,20 +286,37 @@ pub struct ArmModel {
     pub creep_tau: [f64; 2],
     /// Relaxation time of the loss branch, 1/ω_1 (s; infinite without one).
     pub loss_tau: f64,
-    /// Payload at reset, kg.
-    pub payload0: f64,
-    /// Payload changes (t, mass).
-    pub payload_events: Vec<(f64, f64)>,
-    /// Force pulses (t0, duration, ramp time (0: half-sine), peak force, section end index).
-    pub pulses: Vec<(f64, f64, f64, V3, usize)>,
-    /// The hand that moves the arm (no moves: none).
-    pub hand: hand::Hand,
     /// Largest drift softening.
     pub drift_max: f64,
     /// Drift travel scale, m (per segment, section-scaled).
     pub drift_travel: f64,
     /// Drift recovery time, s.
     pub drift_recovery: f64,
+}
+
+impl std::ops::Deref for ArmModel {
+    type Target = ArmBody;
+    #[inline(always)]
+    fn deref(&self) -> &ArmBody {
+        &self.body
+    }
+}
+
+impl std::ops::DerefMut for ArmModel {
+    /// Copies the body first if another model shares it (only construction writes to it).
+    fn deref_mut(&mut self) -> &mut ArmBody {
+        Arc::make_mut(&mut self.body)
+    }
+}
+
+impl ArmModel {
+    /// This model with `other`'s body when the two bodies are equal, so that models built from
+    /// the same structure share one.
+    pub fn share_body(&mut self, other: &ArmModel) {
+        if !Arc::ptr_eq(&self.body, &other.body) && self.body == other.body {
+            self.body = Arc::clone(&other.body);
+        }
+    }
 }
 
 /// The arm's dynamic state.
@@ -560,36 +596,38 @@ impl ArmModel {
         }
         let points = Self::lumped_points(&m_end, &plates, s, a.plate_radius_m);
         let mut m = Self {
-            s,
-            nb,
-            nq: 3 * s,
-            n_chambers,
-            radius,
-            cos_t,
-            sin_t,
-            seg,
-            m_end,
-            points,
-            plate_inertia: Self::ring_inertia(&points, s),
-            hook: Hook {
-                offset: payload.offset_m,
-                length: payload.cable_length_m,
-                swing_damping_ratio: payload.swing_damping_ratio,
-                attach_s: payload.attach_s,
-            },
-            g: match a.mount {
-                Mount::Hanging => a.gravity_m_s2,
-                Mount::Upright => -a.gravity_m_s2,
-            },
-            creep_tau: [a.creep_fast_time_s, a.creep_slow_time_s],
-            loss_tau: f64::INFINITY,
+            body: Arc::new(ArmBody {
+                s,
+                nb,
+                nq: 3 * s,
+                n_chambers,
+                radius,
+                cos_t,
+                sin_t,
+                seg,
+                m_end,
+                points,
+                plate_inertia: Self::ring_inertia(&points, s),
+                hook: Hook {
+                    offset: payload.offset_m,
+                    length: payload.cable_length_m,
+                    swing_damping_ratio: payload.swing_damping_ratio,
+                    attach_s: payload.attach_s,
+                },
+                g: match a.mount {
+                    Mount::Hanging => a.gravity_m_s2,
+                    Mount::Upright => -a.gravity_m_s2,
+                },
+                creep_tau: [a.creep_fast_time_s, a.creep_slow_time_s],
+                loss_tau: f64::INFINITY,
+                drift_max: a.drift_softening,
+                drift_travel: a.drift_travel_m / scale,
+                drift_recovery: a.drift_recovery_s,
+            }),
             payload0: payload.mass_kg,
             payload_events: payload.events.iter().map(|e| (e.t_s, e.mass_kg)).collect(),
             pulses,
             hand: hand::Hand::new(hand, s, substep_s, &m_end, file)?,
-            drift_max: a.drift_softening,
-            drift_travel: a.drift_travel_m / scale,
-            drift_recovery: a.drift_recovery_s,
         };
         if a.loss_factor > 0.0 {
             m.tune_loss_branch(a.loss_factor);

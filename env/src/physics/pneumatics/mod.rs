@@ -278,6 +278,7 @@ impl PneumaticState {
             + std::mem::size_of_val(&*self.sensors)
             + self.sensors.iter().map(SamplerState::heap_bytes).sum::<usize>()
             + std::mem::size_of_val(&*self.lines)
+            + self.lines.iter().map(LineState::heap_bytes).sum::<usize>()
     }
 }
 
@@ -443,7 +444,7 @@ impl PneumaticModel {
             ref_changed_s: 0.0,
             sensors: (0..self.n).map(|_| self.sensor.init(g0)).collect(),
             lines: if self.tube_model == TubeModel::Segmented {
-                vec![LineState::at_rest(self.p_initial); self.n].into_boxed_slice()
+                vec![LineState::at_rest(self.line.n, self.p_initial); self.n].into_boxed_slice()
             } else {
                 Box::new([])
             },
@@ -458,6 +459,7 @@ impl PneumaticModel {
         if st.valves.len() != 2 * self.n
             || st.sensors.len() != self.n
             || st.lines.len() != lines
+            || st.lines.iter().any(|l| l.p.len() != self.line.n || l.q.len() != self.line.n)
             || st.valves.iter().any(|v| v.on_times.len() != self.timing.history_len)
             || st.sensors.iter().any(|s| s.ring.len() != self.sensor.capacity)
         {

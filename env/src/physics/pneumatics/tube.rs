@@ -164,19 +164,24 @@ pub struct Line {
     pub wave_speed_m_s: f64,
 }
 
-/// The state of one line: node pressures and element mass flows.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The state of one line: node pressures and element mass flows, one of each per segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LineState {
     /// Node absolute pressures, Pa (node 0 at the manifold).
-    pub p: [f64; MAX_SEGMENTS],
+    pub p: Box<[f64]>,
     /// Mass flow of element j from node j to node j + 1 (the last into the chamber), kg/s.
-    pub q: [f64; MAX_SEGMENTS],
+    pub q: Box<[f64]>,
 }
 
 impl LineState {
-    /// A line at rest at pressure `p`.
-    pub fn at_rest(p: f64) -> Self {
-        Self { p: [p; MAX_SEGMENTS], q: [0.0; MAX_SEGMENTS] }
+    /// A line of `n` segments at rest at pressure `p`.
+    pub fn at_rest(n: usize, p: f64) -> Self {
+        Self { p: vec![p; n].into_boxed_slice(), q: vec![0.0; n].into_boxed_slice() }
+    }
+
+    /// Bytes this state owns on the heap.
+    pub fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.p) + std::mem::size_of_val(&*self.q)
     }
 }
 
@@ -265,7 +270,7 @@ impl Line {
             k.flow(q, pa, pb).store(&mut s.q[j..]);
             j += LANES;
         }
-        let at = |x: &[f64; MAX_SEGMENTS], i: usize, past: f64| if i < n { x[i] } else { past };
+        let at = |x: &[f64], i: usize, past: f64| if i < n { x[i] } else { past };
         let q = F64s::<LANES>(std::array::from_fn(|l| at(&s.q, j + l, 0.0)));
         let pa = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l, p_ch)));
         let pb = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l + 1, p_ch)));
@@ -366,7 +371,7 @@ mod tests {
             let line = Line::new(&TubeParams { segments: 1, inner_diameter_mm: d_mm, ..Default::default() }, 293.15);
             let p_ch = 100e3;
             let dp0 = 50.0;
-            let mut s = LineState::at_rest(p_ch + dp0);
+            let mut s = LineState::at_rest(1, p_ch + dp0);
             s.q[0] = 0.0;
             let rho = p_ch / line.rt;
             let r = 32.0 * line.mu_pa_s * line.dx_m / (rho * line.d_m * line.d_m * line.area_m2);
@@ -405,7 +410,7 @@ mod tests {
     #[test]
     fn closed_line_conserves_mass_exactly_in_the_interior() {
         let line = Line::new(&TubeParams::default(), 293.15);
-        let mut s = LineState::at_rest(150e3);
+        let mut s = LineState::at_rest(line.n, 150e3);
         s.p[0] = 160e3;
         let mut delivered = 0.0;
         let m0 = line.mass_kg(&s);
@@ -495,7 +500,7 @@ mod tests {
         // The one-denominator flow is the textbook (q + dt (A/dx) Δp)/(1 + dt g) to rounding.
         {
             let line = Line::new(&TubeParams::default(), 293.15);
-            let mut a = LineState::at_rest(101_325.0);
+            let mut a = LineState::at_rest(line.n, 101_325.0);
             a.p[0] = 250e3;
             a.q[0] = 4e-4;
             let (pa, pb, dt) = (a.p[0], a.p[1], line.max_dt_s());
@@ -513,7 +518,7 @@ mod tests {
         let (mut laminar, mut turbulent) = (0, 0);
         for segments in [1, 3, 7, 8, 9, 16, 17, 31, 32] {
             let line = Line::new(&TubeParams { segments, ..TubeParams::default() }, 293.15);
-            let mut state = LineState::at_rest(101_325.0);
+            let mut state = LineState::at_rest(segments, 101_325.0);
             for j in 0..segments {
                 state.p[j] = 101_325.0 + 400e3 * uniform();
                 // Flows from creeping to well past Re = 4000 (≈ 1e-3 kg/s in the 4 mm bore).
@@ -525,15 +530,15 @@ mod tests {
                 }
             }
             let (q0, s0, p_ch, dt) = (1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s());
-            let mut a = state;
+            let mut a = state.clone();
             let ra = one_by_one(&line, &mut a, q0, s0, p_ch, dt);
             let mut builds: Vec<(&str, (f64, f64), LineState)> = Vec::new();
-            let mut b = state;
+            let mut b = state.clone();
             builds.push(("portable", line.advance(&mut b, q0, s0, p_ch, dt), b));
             #[cfg(target_arch = "x86_64")]
             for isa in [crate::isa::Isa::Avx2, crate::isa::Isa::Avx512] {
                 if crate::isa::supported() as u8 >= isa as u8 {
-                    let mut c = state;
+                    let mut c = state.clone();
                     // SAFETY: the CPU supports the build (checked just above).
                     let r = unsafe {
                         if isa == crate::isa::Isa::Avx2 {

@@ -1,12 +1,18 @@
 """softpneu against what its users would otherwise run: one table, every row measured in this run.
 
-Rows: softpneu's ExtenSA-Hold-v0 as a single gymnasium env, its raw native env and (when built)
+Rows: softpneu's ExtenSA-Reach-v0 as a single gymnasium env, its raw native env and (when built)
 the Rust step underneath; the pneumatic bench (the pneumatics without an arm: the cheap step,
 where the Python path's own cost shows) likewise through gymnasium.make and raw; the native vector env at N = 64 and 1024 (and 1024 on one thread);
 gymnasium's SyncVectorEnv over softpneu single envs; gymnasium's CartPole-v1, single and
-SyncVectorEnv (the floor of a Python env); EnvPool's Hopper-v4 and CartPole-v1 batched (skipped,
-saying so, where EnvPool is absent); the NumPy port of the same ExtenSA plant
-(benchmarks/numpy_extensa.py) at N = 1, 64 and 1024.
+SyncVectorEnv (the floor of a Python env); gymnasium's MuJoCo Hopper-v5 and HalfCheetah-v5,
+single and SyncVectorEnv (skipped, saying so, without the `mujoco` package); EnvPool's Hopper-v4,
+HalfCheetah-v4 and CartPole-v1 batched (skipped, saying so, where EnvPool is absent); the NumPy
+port of the same ExtenSA plant (benchmarks/numpy_extensa.py) at N = 1, 64 and 1024.
+
+softpneu's rows are timed in two phases of the episode: steady, after a warm-up of WARMUP_STEPS
+steps into it (the default), and its first second (FIRST_STEPS steps after a reset, where the
+lines' flows are turbulent and the step dearest); the latter rows say "first second". A reset's
+own cost is in neither.
 
 The ratio column is softpneu's env-steps/s over the row's: for single-env rows against softpneu's
 single env through gymnasium, for batched rows against softpneu's native vector env at the same N
@@ -39,7 +45,11 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import numpy_extensa  # noqa: E402
 
-ENV_ID = "softpneu/ExtenSA-Hold-v0"
+ENV_ID = "softpneu/ExtenSA-Reach-v0"
+#: Steps into an episode before the steady rows are timed (2 s: past the first second's transient).
+WARMUP_STEPS = 200
+#: The episode's first second, at the 10 ms control period.
+FIRST_STEPS = 100
 #: The pneumatics alone (rigid chambers, no arm), through the same env class: the cheap step.
 BENCH = "pneumatic_bench"
 # One fixed normalised action for every softpneu row (bends the arm: chambers in regulation).
@@ -110,25 +120,62 @@ def timed_single(env, seconds: float, repeats: int) -> tuple[float, float]:
     return timed(single, seconds, repeats)
 
 
+def timed_phase(
+    reset: Callable[[], None], step: Callable[[], None], skip: int, count: int, seconds: float, repeats: int
+):
+    """(steps/s, µs per step) of the best of `repeats` timings of ≥ `seconds` each, counting only
+    steps `skip` … `skip + count` of an episode: reset, `skip` steps untimed, `count` timed, again."""
+    best = 0.0
+    for _ in range(repeats):
+        n, spent = 0, 0.0
+        while spent < seconds or n == 0:
+            reset()
+            for _ in range(skip):
+                step()
+            t0 = time.perf_counter()
+            for _ in range(count):
+                step()
+            spent += time.perf_counter() - t0
+            n += count
+        best = max(best, n / spent)
+    return best, 1e6 / best
+
+
+def phase_rows(key: str, name: str, n: int, reset, step, episode_steps: int, args, rows: dict[str, Row]) -> None:
+    """The steady row (`key`) and the first-second row (`key` + "first") of one softpneu env."""
+    steady = max(1, min(episode_steps - WARMUP_STEPS - 1, 500 if n == 1 else 20))
+    rate, us = timed_phase(reset, step, WARMUP_STEPS, steady, args.seconds, args.repeats)
+    rows[key] = Row(name, n, rate * n, us, key)
+    rate, us = timed_phase(reset, step, 0, FIRST_STEPS, args.seconds, args.repeats)
+    rows[key + "first"] = Row(name + ", first second", n, rate * n, us, key + "first")
+
+
 def softpneu_rows(args, rows: dict[str, Row]) -> None:
     s, k = args.seconds, args.repeats
     env = gym.make(ENV_ID)
-    rate, us = timed_single(env, s, k)
-    rows["sp1"] = Row("softpneu ExtenSA-Hold-v0, single env via gymnasium.make", 1, rate, us, "sp1")
     native = env.unwrapped._native  # takes the normalised action, as the gymnasium env does
-    native.reset(0)
     steps = native.episode_steps
-
-    def raw():
-        native.step(ACTION)
-        raw.k += 1
-        if raw.k >= steps - 1:
-            native.reset(None)
-            raw.k = 0
-
-    raw.k = 0
-    rate, us = timed(raw, s, k)
-    rows["sp1raw"] = Row("softpneu, the native env's step (pyo3, no gymnasium wrappers)", 1, rate, us, "sp1")
+    phase_rows(
+        "sp1",
+        f"softpneu {ENV_ID.split('/')[1]}, single env via gymnasium.make",
+        1,
+        lambda: env.reset(seed=0),
+        lambda: env.step(ACTION),
+        steps,
+        args,
+        rows,
+    )
+    phase_rows(
+        "sp1raw",
+        "softpneu, the native env's step (pyo3, no gymnasium wrappers)",
+        1,
+        lambda: native.reset(0),
+        lambda: native.step(ACTION),
+        steps,
+        args,
+        rows,
+    )
+    rows["sp1raw"].ref, rows["sp1rawfirst"].ref = "sp1", "sp1first"
     env.close()
 
     # The cheapest plant: the same pneumatics on rigid chambers, no arm. What the Python path
@@ -149,7 +196,12 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
     exe = HERE.parent / "target" / "release" / "examples" / ("step_timing.exe" if os.name == "nt" else "step_timing")
     if exe.exists():
         out = json.loads(
-            subprocess.run([str(exe), "--seconds", str(s)], capture_output=True, text=True, check=True).stdout
+            subprocess.run(
+                [str(exe), "--seconds", str(s), "--scenario", "extensa_reach.toml"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
         )
         rows["rust"] = Row("softpneu, the Rust `Env::step_into` (no Python)", 1, 1e6 / out["us"], out["us"], "sp1")
     else:
@@ -164,19 +216,33 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
 
     for n in args.sizes:
         envs = gym.make_vec(ENV_ID, num_envs=n)
-        envs.reset(seed=0)
         acts = np.tile(ACTION, (n, 1))
-        rate, us = timed(lambda envs=envs, acts=acts: envs.step(acts), s, k)
-        rows[f"vec{n}"] = Row(
-            f"softpneu native vector env (gym.make_vec), {os.cpu_count()} threads", n, rate * n, us, f"vec{n}"
+        name = f"softpneu native vector env (gym.make_vec), {os.cpu_count()} threads"
+        phase_rows(
+            f"vec{n}",
+            name,
+            n,
+            lambda envs=envs: envs.reset(seed=0),
+            lambda envs=envs, acts=acts: envs.step(acts),
+            steps,
+            args,
+            rows,
         )
         envs.close()
     n = args.sizes[-1]
     envs = gym.make_vec(ENV_ID, num_envs=n, num_threads=1)
-    envs.reset(seed=0)
     acts = np.tile(ACTION, (n, 1))
-    rate, us = timed(lambda: envs.step(acts), s, k)
-    rows[f"vec{n}t1"] = Row("softpneu native vector env, 1 thread", n, rate * n, us, f"vec{n}")
+    phase_rows(
+        f"vec{n}t1",
+        "softpneu native vector env, 1 thread",
+        n,
+        lambda: envs.reset(seed=0),
+        lambda: envs.step(acts),
+        steps,
+        args,
+        rows,
+    )
+    rows[f"vec{n}t1"].ref, rows[f"vec{n}t1first"].ref = f"vec{n}", f"vec{n}first"
     envs.close()
 
     n = args.sizes[0]
@@ -211,12 +277,47 @@ def cartpole_rows(args, rows: dict[str, Row]) -> None:
     sync.close()
 
 
+def mujoco_rows(args, rows: dict[str, Row]) -> None:
+    """gymnasium's MuJoCo Hopper-v5 and HalfCheetah-v5 (the `mujoco` package), zero action."""
+    s, k = args.seconds, args.repeats
+    for task in ("Hopper-v5", "HalfCheetah-v5"):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                env = gym.make(task)
+        except Exception as e:  # noqa: BLE001  (no mujoco: say so in the row)
+            rows[f"mj{task}"] = Row(
+                f"gymnasium {task}, single env", 1, None, None, "sp1", f"skipped: {type(e).__name__}: {e}"
+            )
+            continue
+        env.reset(seed=0)
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+
+        def single(env=env, zero=zero):
+            _, _, te, tr, _ = env.step(zero)
+            if te or tr:
+                env.reset()
+
+        rate, us = timed(single, s, k)
+        rows[f"mj{task}"] = Row(f"gymnasium {task} (MuJoCo), single env, zero action", 1, rate, us, "sp1")
+        env.close()
+        n = args.sizes[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sync = gym.vector.SyncVectorEnv([lambda task=task: gym.make(task) for _ in range(n)])
+        sync.reset(seed=0)
+        acts = np.zeros((n,) + sync.single_action_space.shape, dtype=sync.single_action_space.dtype)
+        rate, us = timed(lambda sync=sync, acts=acts: sync.step(acts), s, k)
+        rows[f"mjsync{task}{n}"] = Row(f"gymnasium {task} (MuJoCo), SyncVectorEnv", n, rate * n, us, f"vec{n}")
+        sync.close()
+
+
 def envpool_rows(args, rows: dict[str, Row]) -> None:
     s, k = args.seconds, args.repeats
     try:
         import envpool
     except Exception as e:  # noqa: BLE001  (any import failure means: no EnvPool rows)
-        for task in ("Hopper-v4", "CartPole-v1"):
+        for task in ("Hopper-v4", "HalfCheetah-v4", "CartPole-v1"):
             for n in args.sizes:
                 rows[f"ep{task}{n}"] = Row(
                     f"EnvPool {task}, batched",
@@ -228,7 +329,7 @@ def envpool_rows(args, rows: dict[str, Row]) -> None:
                 )
         return
     threads = os.cpu_count() or 1
-    for task in ("Hopper-v4", "CartPole-v1"):
+    for task in ("Hopper-v4", "HalfCheetah-v4", "CartPole-v1"):
         for n in args.sizes:
             with warnings.catch_warnings():
                 # EnvPool's spaces are float64 Boxes that gymnasium warns about casting.
@@ -293,6 +394,7 @@ def main(argv: list[str] | None = None) -> None:
     rows: dict[str, Row] = {}
     softpneu_rows(args, rows)
     cartpole_rows(args, rows)
+    mujoco_rows(args, rows)
     envpool_rows(args, rows)
     numpy_rows(args, rows)
     print(table(rows, args.markdown))
@@ -300,9 +402,25 @@ def main(argv: list[str] | None = None) -> None:
     cp = rows["cp1"].rate
     print(
         "Single env via gymnasium.make ÷ gymnasium CartPole-v1 (same wrappers): "
-        + ", ".join(f"{label} {rows[k].rate / cp:.2f}×" for label, k in (("ExtenSA-Hold-v0", "sp1"), (BENCH, "spb1")))
+        + ", ".join(
+            f"{label} {rows[k].rate / cp:.2f}×" for label, k in ((ENV_ID.split("/")[1], "sp1"), (BENCH, "spb1"))
+        )
         + "."
     )
+    for task in ("Hopper-v5", "HalfCheetah-v5"):
+        mj = rows.get(f"mj{task}")
+        if mj and mj.rate:
+            print(
+                f"Single env via gymnasium.make ÷ gymnasium {task}: steady {rows['sp1'].rate / mj.rate:.2f}×, first second {rows['sp1first'].rate / mj.rate:.2f}×."
+            )
+    n = args.sizes[-1]
+    for task in ("Hopper-v4", "HalfCheetah-v4"):
+        ep = rows.get(f"ep{task}{n}")
+        if ep and ep.rate:
+            print(
+                f"Native vector env ÷ EnvPool {task} at N = {n}: steady {rows[f'vec{n}'].rate / ep.rate:.2f}×, "
+                f"first second {rows[f'vec{n}first'].rate / ep.rate:.2f}×."
+            )
     cpu = platform.processor() or platform.machine()
     try:
         for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():

@@ -21,6 +21,12 @@ echo "== determinism: a debug and a release build give bit-identical rollouts"
 cargo run -q --locked -p softpneu --example digest > target/digest-debug.txt
 cargo run -q --locked --release -p softpneu --example digest > target/digest-release.txt
 diff target/digest-debug.txt target/digest-release.txt && echo "debug and release digests agree"
+echo "== determinism: the portable, AVX2 and AVX-512 builds of the kernels give the same bits (those this CPU has)"
+for isa in portable avx2; do
+  SOFTPNEU_ISA=$isa cargo run -q --locked --release -p softpneu --example digest > "target/digest-$isa.txt"
+  diff "target/digest-$isa.txt" target/digest-release.txt
+done
+echo "the portable and AVX2 kernels agree with the widest this CPU has"
 
 echo "== Python: venv, package built from source, linters, tests"
 PY=${PYTHON:-python3}

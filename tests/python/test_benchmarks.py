@@ -54,9 +54,12 @@ def test_peers_quick_run_prints_every_row(capsys):
     out = capsys.readouterr().out
     for name in (
         "single env via gymnasium.make",
+        "first second",
         "native vector env",
         "SyncVectorEnv over softpneu",
         "CartPole-v1",
+        "Hopper-v5",
+        "HalfCheetah-v5",
         "EnvPool",
         "NumPy port",
     ):

@@ -1,7 +1,9 @@
 //! Criterion benches of the pneumatic layer: one control step (10 ms, 20 substeps of 0.5 ms)
-//! of the six-chamber bench, scenario loading, and reset.
+//! of the six-chamber bench, scenario loading, reset, and one step of a 16-segment line with
+//! every element laminar and with every element turbulent (the roofline in benchmarks/README.md).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use softpneu::physics::pneumatics::tube::{Line, LineState, TubeModel, TubeParams, RE_LAMINAR, RE_TURBULENT};
 use softpneu::{step, Action, Model, Scenario};
 use std::hint::black_box;
 use std::path::Path;
@@ -39,6 +41,23 @@ fn bench(c: &mut Criterion) {
         b.iter(|| Scenario::from_file(black_box(scenario_path("pneumatic_demo.toml"))).unwrap())
     });
     g.bench_function("reset", |b| b.iter(|| model.reset(black_box(7), 0).unwrap()));
+    g.finish();
+
+    // One line step as the substep runs it (the widest instruction set here), under a steady
+    // inflow: 1e-5 kg/s (Re ≈ 180 in the 4 mm bore) and 8e-4 kg/s (Re ≈ 14 000).
+    let tube = TubeParams { model: TubeModel::Segmented, ..TubeParams::default() };
+    let line = Line::new(&tube, 293.15);
+    let dt = line.max_dt_s();
+    let mut g = c.benchmark_group("line");
+    for (name, q0) in [("advance_16_laminar", 1e-5), ("advance_16_turbulent", 8e-4)] {
+        let mut s = LineState::at_rest(line.n, 150e3);
+        for _ in 0..20_000 {
+            line.advance_detected(&mut s, q0, 0.0, 150e3, dt);
+        }
+        let re = line.reynolds(s.q[0]);
+        assert!(if q0 < 1e-4 { re < RE_LAMINAR } else { re > RE_TURBULENT }, "{name}: Re = {re}");
+        g.bench_function(name, |b| b.iter(|| line.advance_detected(black_box(&mut s), q0, 0.0, 150e3, dt)));
+    }
     g.finish();
 }
 

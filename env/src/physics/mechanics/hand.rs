@@ -144,8 +144,14 @@ impl Hand {
         let mut prev_end = f64::NEG_INFINITY;
         for (k, m) in p.moves.iter().enumerate() {
             let field = |name: &str| format!("hand.moves.{k}.{name}");
-            let (d, end) =
-                super::vector_at_section(&format!("hand.moves.{k}"), "displacement_m", &m.displacement_m, m.section, sections, file)?;
+            let (d, end) = super::build::vector_at_section(
+                &format!("hand.moves.{k}"),
+                "displacement_m",
+                &m.displacement_m,
+                m.section,
+                sections,
+                file,
+            )?;
             if m.t_s < prev_end {
                 let f = field("t_s");
                 return Err(Error::Scenario(ScenarioError::Inconsistent {

@@ -23,8 +23,9 @@
 //! mechanics; the pneumatics then integrate along the step's cubic Hermite dense output at their
 //! own substep, and the next step starts from the pressures they reached.
 
-use super::inertia::{solve_spd, solve_spd_twice, Assembly, Coords, InternalAdvance, MAX_Z};
+use super::inertia::{Assembly, Coords, InternalAdvance, MAX_Z};
 use super::kinematics::V3;
+use super::linalg::{solve_spd, solve_spd_twice};
 use super::{ArmModel, ArmState, MAX_BELLOWS, MAX_Q, MAX_SECTIONS};
 
 /// γ of ROS2, 1 − 1/√2 (module docs).

@@ -132,7 +132,7 @@ fn friction_fraction<R: Real>(re: R) -> (R, R) {
     (R::select(laminar, R::splat(64.0), num), R::select(laminar, R::splat(1.0), d2))
 }
 
-/// f·Re of the Darcy friction factor for a hydraulically smooth tube ([`friction_fraction`]):
+/// f·Re of the Darcy friction factor for a hydraulically smooth tube (`friction_fraction`):
 /// 64 for Re ≤ 2300, Haaland's smooth-wall law for Re ≥ 4000, a C¹ smoothstep blend between.
 /// Returned as f·Re so that the laminar limit Re → 0 stays finite.
 #[inline]
@@ -237,12 +237,12 @@ impl Line {
     ///
     /// The element update is q' = (q + dt (A/dx) Δp) / (1 + dt g) with g of
     /// [`Line::friction_rate`] written over one denominator, g = (f·Re) μ R T / (2 D² p̄), and
-    /// f·Re = N / D_H² of [`friction_fraction`] (D_H Haaland's 1/√f):
+    /// f·Re = N / D_H² of `friction_fraction` (D_H Haaland's 1/√f):
     /// q' = (q + dt (A/dx) Δp) · 2D² p̄ D_H² / (2D² p̄ D_H² + dt μ R T N), one division per element
     /// besides the logarithm's. Branch-free, so the element loop compiles to packed SIMD; the
     /// products are fused (`mul_add`, exactly rounded), so every vector width and every CPU give
     /// the same bits. The caller picks the instruction set once for all its lines
-    /// ([`Line::advance_body`] inlined into a `target_feature` function); this entry point
+    /// (`Line::advance_body` inlined into a `target_feature` function); this entry point
     /// compiles for the baseline.
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {

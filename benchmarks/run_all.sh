@@ -2,7 +2,8 @@
 # Reproduces every figure in benchmarks/README.md on this machine: waits for a quiet machine
 # (1-min load < ${QUIET_LOAD:-0.5}, at most 10 min), builds the timing and memory examples,
 # runs the criterion benches, then the peer table and the memory table (Markdown on stdout).
-# Needs .venv built by tests/run_all.sh (EnvPool optional: `.venv/bin/pip install envpool`).
+# Needs .venv built by tests/run_all.sh (EnvPool and gymnasium's MuJoCo envs optional:
+# `.venv/bin/pip install envpool mujoco imageio`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 limit=${QUIET_LOAD:-0.5}

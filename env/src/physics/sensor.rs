@@ -117,6 +117,21 @@ impl Sampler {
         }
     }
 
+    /// Checks a restored sampler state against this sampler at time `t`: its ring has this
+    /// sampler's length, and it has taken every sample due by `t` and none later (one fewer at
+    /// reset, before the first substep). A ring or a count that no step could have left would
+    /// index out of the ring or make the next step catch up on samples without end.
+    pub fn check(&self, s: &SamplerState, t: f64) -> Result<(), String> {
+        if s.ring.len() != self.capacity {
+            return Err(format!("a sensor ring holds {} readings where this sensor keeps {}", s.ring.len(), self.capacity));
+        }
+        let due = (t * self.rate_hz + 1e-9).floor() as u64 + 1;
+        if s.next_sample > due || s.next_sample + 1 < due {
+            return Err(format!("a sensor has taken {} samples at t = {t} s, where {due} are due", s.next_sample));
+        }
+        Ok(())
+    }
+
     /// Whether a sample is due at or before `t` (so the caller can skip computing the truth).
     #[inline]
     pub fn due(&self, s: &SamplerState, t: f64) -> bool {

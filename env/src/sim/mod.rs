@@ -354,10 +354,18 @@ impl Model {
         // absolute pressure, a huge coordinate): refused here rather than diverging later.
         integrate::check_substep(&state.pneu.gas, state.arm.as_ref(), plant.pneu.n, state.substep, plant.substep_s)
             .map_err(|e| Error::State(StateError::Corrupt { reason: e.to_string() }))?;
+        let t = state.substep as f64 * plant.substep_s;
+        let corrupt = |reason: String| Error::State(StateError::Corrupt { reason });
+        plant.pneu.check_clock(&state.pneu, t).map_err(corrupt)?;
         match (&plant.body, &state.arm) {
             (Body::Arm(ap), Some(st)) => {
                 if state.arm_sensors.len() != 6 + plant.pneu.n || !st.fits(&ap.arm) {
                     return Err(Error::State(StateError::Mismatch { reason: "arm state made for another arm".into() }));
+                }
+                let samplers =
+                    [&ap.imu, &ap.imu, &ap.wire, &ap.force, &ap.force, &ap.force].into_iter().chain(std::iter::repeat(&ap.cable));
+                for (sampler, s) in samplers.zip(state.arm_sensors.iter()) {
+                    sampler.check(s, t).map_err(corrupt)?;
                 }
             }
             (Body::Bench(_), None) => {}

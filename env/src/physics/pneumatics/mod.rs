@@ -470,6 +470,29 @@ impl PneumaticModel {
         Ok(())
     }
 
+    /// Checks a restored state's clocks against its time `t` (s): the controller ticks and PWM
+    /// periods done are those due by `t` (within rounding), every valve's latched periods lie
+    /// within them, and the pressure sensors have taken the samples due. A count that no step
+    /// could have left would make the next step process events (or samples) without end.
+    pub fn check_clock(&self, st: &PneumaticState, t: f64) -> std::result::Result<(), String> {
+        let near = |count: i128, period: f64| (count as f64 - t / period).abs() <= 2.0;
+        let on_off = self.kind == ValveKind::OnOff;
+        let ticking = on_off && self.action_mode == ActionMode::Pressure;
+        if (ticking && !near(st.ticks as i128, self.controller.period_s)) || (!ticking && st.ticks != 0) {
+            return Err(format!("{} controller ticks at t = {t} s (period {} s)", st.ticks, self.controller.period_s));
+        }
+        if (on_off && !near(st.periods as i128, self.timing.period_s)) || (!on_off && st.periods != 0) || st.periods < 0 {
+            return Err(format!("{} PWM periods at t = {t} s (period {} s)", st.periods, self.timing.period_s));
+        }
+        if let Some(v) = st.valves.iter().find(|v| v.last_period >= st.periods.max(0) || v.last_open > v.last_period || v.last_open < -1) {
+            return Err(format!("a valve latched period {} (last open {}) of the {} periods done", v.last_period, v.last_open, st.periods));
+        }
+        for s in st.sensors.iter() {
+            self.sensor.check(s, t)?;
+        }
+        Ok(())
+    }
+
     /// The exhaust pressure outlets vent to, absolute Pa.
     #[inline]
     fn p_exhaust(&self, y: &GasState) -> f64 {

@@ -365,6 +365,32 @@ fn cli_writes_fit_json_fitted_toml_report_and_overlays_with_the_librarys_numbers
     assert!(err.contains("bad.csv") && err.contains("time_s") && err.contains("row 3"), "{err}");
 }
 
+/// A weight so large that the squared residuals overflow gives no fit: a non-zero exit that
+/// says what is not finite, and no fit.json (it used to exit 0 with a null cost and σ², an
+/// interval of [−inf, inf] and the start value as the answer).
+#[test]
+fn a_non_finite_fit_is_an_error_not_a_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("rig");
+    let st = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", example().to_str().unwrap(), "--quiet", "--seed", "2", "--out", run_dir.to_str().unwrap()])
+        .args(["--set", "program.duration_s=0.5"])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let out = dir.path().join("fit");
+    let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["fit", example().to_str().unwrap(), "--log", run_dir.join("extensa_valves.csv").to_str().unwrap()])
+        .args(["--param", "tube.length_m=0.5..5", "--weight", "pressure_meas_0_kpa=1e300"])
+        .args(["--set", "program.duration_s=0.5", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "exit 0: {err}");
+    assert!(err.contains("overflow") && (err.contains("cost") || err.contains("σ²") || err.contains("CI")), "{err}");
+    assert!(!out.join("fit.json").exists());
+}
+
 /// The replay's expected reading of a noisy quantised sensor equals the mean of many simulated
 /// readings Q(x + n) (the sampler's own rounding), and its limits are the quantiser (σ = 0) and
 /// the identity (q = 0).

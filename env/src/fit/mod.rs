@@ -23,7 +23,7 @@ pub mod log;
 
 pub use log::{input_columns, Log, Signal};
 
-use crate::error::{ArgumentError, Result};
+use crate::error::{ArgumentError, Error, Result};
 use crate::params::TomlField;
 use crate::scenario::{parse_override, Scenario};
 use crate::sim::{step, Action, Model};
@@ -660,6 +660,25 @@ pub fn fit(
             ));
         }
         fitted.push(FittedParam { field: p.field.clone(), value: best.x[i], initial: initial[i], lo: p.lo, hi: p.hi, std, ci95 });
+    }
+    // A result that is not a number is no result: refused, never written as the fit.
+    let non_finite =
+        [("the cost after the fit", best.cost), ("σ²", cov.sigma2)]
+            .into_iter()
+            .map(|(what, v)| (what.to_string(), v))
+            .chain(fitted.iter().flat_map(|p| {
+                [(format!("{}'s fitted value", p.field), p.value), (format!("{}'s 95 % CI", p.field), p.ci95[0] + p.ci95[1])]
+            }))
+            .find(|(_, v)| !v.is_finite());
+    if let Some((what, value)) = non_finite {
+        return Err(Error::Argument(ArgumentError::Invalid {
+            function: "fit".into(),
+            argument: "logs".into(),
+            reason: format!(
+                "{what} is {value}: the weighted squared residuals overflow (a logged value or a --weight too large for them) \
+                 or the replay diverged"
+            ),
+        }));
     }
     if cov.condition > lm::SINGULAR_CONDITION {
         let weak: Vec<String> = cov.weakest.iter().map(|&i| params[i].field.clone()).collect();

@@ -69,6 +69,25 @@ def test_a_vector_env_too_large_for_memory_is_refused_up_front():
         gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=10**12)
 
 
+def test_baseline_sizes_are_checked_against_memory_not_allocated_blindly():
+    # Each aborted the interpreter on a failed allocation (SIGABRT); now each size a user passes
+    # goes through the memory estimate, and the counts and parameters through their ranges.
+    model = baselines.PaperModel()
+    with pytest.raises(ex.ResourceError, match=r"`window` = 1000000000 needs"):
+        baselines.LoadEstimator(model, window=10**9)
+    with pytest.raises(ex.ResourceError, match=r"`bellows` = 1000000000000 needs"):
+        baselines.PaperModel(bellows=10**12)
+    with pytest.raises(ex.ResourceError, match=r"`hidden` = 10000000000 needs"):
+        baselines.InverseEquilibriumModel.fit("celm", *_bha_data(), hidden=10**10)
+    with pytest.raises(ex.InvalidArgumentError, match="bellows"):
+        baselines.PaperModel(bellows=0)
+    with pytest.raises(ex.ArgumentOutOfRangeError, match="stiffness_n_m"):
+        baselines.PaperModel(stiffness_n_m=float("nan"))
+    with pytest.raises(ex.ArgumentOutOfRangeError, match="`g`"):
+        baselines.LoadEstimator(model, window=3, g=-9.81)
+    assert baselines.LoadEstimator(model, window=50) is not None
+
+
 def test_set_state_refuses_foreign_and_tampered_states():
     extensa = softpneu.envs.ExtenSAReach()
     bha = softpneu.envs.BHAReach()

@@ -61,11 +61,14 @@ impl PaperModel {
             radius_m: radius_m.unwrap_or(d.radius_m),
             free_length_m: free_length_m.unwrap_or(d.free_length_m),
         };
-        let n = match bellows {
-            Some(n) => n,
-            None => guard::run(py, "PaperModel", |_| extensa_bellows())?,
-        };
-        Ok(Self { inner: RustPaperModel::new(&p, n) })
+        let inner = guard::run(py, "PaperModel", |_| {
+            let n = match bellows {
+                Some(n) => n,
+                None => extensa_bellows()?,
+            };
+            RustPaperModel::checked("PaperModel", &p, n)
+        })?;
+        Ok(Self { inner })
     }
 
     /// Eq. 5: (α rad, β rad, L m) for gauge pressures in kPa.
@@ -119,8 +122,9 @@ impl LoadEstimator {
     /// A moving window of `window` measurements (1: none); `g` defaults to standard gravity.
     #[new]
     #[pyo3(signature = (model, window = 1, g = None))]
-    fn new(model: &PaperModel, window: usize, g: Option<f64>) -> Self {
-        Self { inner: RustEstimator::new(model.inner, g.unwrap_or(G), window) }
+    fn new(py: Python<'_>, model: &PaperModel, window: usize, g: Option<f64>) -> PyResult<Self> {
+        let m = model.inner;
+        Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g.unwrap_or(G), window))? })
     }
 
     /// Adds a measurement: α (rad), L (m), gauge pressures (kPa).

@@ -170,6 +170,15 @@ impl Celm {
             }
         }
         let scale = [0, 1, 2].map(|k| 1.0 / (hi[k] - lo[k]).max(1e-6));
+        // Every size a caller passes is checked against the memory before it is allocated: the
+        // hidden layer's weights and activations for every sample, and the readout's normal matrix.
+        crate::resources::check_fits(
+            "hidden",
+            p.hidden as f64,
+            "hidden units",
+            p.hidden as u64,
+            8 * (p.hidden as u64 + samples.len() as u64 + 8),
+        )?;
         let w_inp: Vec<[f64; 3]> = (0..p.hidden).map(|_| [0, 1, 2].map(|_| rng.random_range(-3.0..3.0))).collect();
         let bias: Vec<f64> = (0..p.hidden).map(|_| rng.random_range(-2.0..2.0)).collect();
         let mut model = Self { w_inp, bias, w_out: [vec![0.0; p.hidden], vec![0.0; p.hidden], vec![0.0; p.hidden]], lo, scale };

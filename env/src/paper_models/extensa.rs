@@ -1,5 +1,6 @@
 //! The ExtenSA paper's simplified static model (Eq. 1–8) as the baselines use it.
 
+use crate::error::{ArgumentError, Error, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -39,6 +40,35 @@ impl PaperModel {
     /// From parameters, for `n` bellows.
     pub fn new(p: &PaperModelParams, n: usize) -> Self {
         Self { area: p.area_cm2 * 1e-4, k: p.stiffness_n_m, radius: p.radius_m, l0: p.free_length_m, n }
+    }
+
+    /// [`PaperModel::new`] for parameters and a bellows count from a caller: every parameter
+    /// finite and within its table's range, at least one bellows and no more than the memory of
+    /// the per-call pressure vectors (`n` values) allows. `function` names the caller in the error.
+    pub fn checked(function: &str, p: &PaperModelParams, n: usize) -> Result<Self> {
+        let values = [p.area_cm2, p.stiffness_n_m, p.radius_m, p.free_length_m];
+        for (meta, v) in PaperModelParams::FIELDS.iter().zip(values) {
+            let (min, max) = (meta.min.unwrap_or(f64::MIN), meta.max.unwrap_or(f64::MAX));
+            if !(v >= min && v <= max) {
+                return Err(Error::Argument(ArgumentError::OutOfRange {
+                    function: function.into(),
+                    argument: meta.name.into(),
+                    value: v,
+                    min,
+                    max,
+                    unit: meta.unit.into(),
+                }));
+            }
+        }
+        if n == 0 {
+            return Err(Error::Argument(ArgumentError::Invalid {
+                function: function.into(),
+                argument: "bellows".into(),
+                reason: "needs at least one bellows".into(),
+            }));
+        }
+        crate::resources::check_fits("bellows", n as f64, "bellows", n as u64, 4 * 8)?;
+        Ok(Self::new(p, n))
     }
 
     /// C1 = N k R / (2 A).
@@ -173,6 +203,30 @@ impl LoadEstimator {
     pub fn new(model: PaperModel, g: f64, window: usize) -> Self {
         let window = window.max(1);
         Self { model, g, window, ring: vec![[0.0; 4]; window], next: 0, filled: 0, free: None }
+    }
+
+    /// [`LoadEstimator::new`] for a window and gravity from a caller: a window of at least one
+    /// sample whose ring fits in memory, and a finite, positive `g`. `function` names the caller.
+    pub fn checked(function: &str, model: PaperModel, g: f64, window: usize) -> Result<Self> {
+        if window == 0 {
+            return Err(Error::Argument(ArgumentError::Invalid {
+                function: function.into(),
+                argument: "window".into(),
+                reason: "needs at least one sample".into(),
+            }));
+        }
+        if !(g.is_finite() && g > 0.0) {
+            return Err(Error::Argument(ArgumentError::OutOfRange {
+                function: function.into(),
+                argument: "g".into(),
+                value: g,
+                min: f64::MIN_POSITIVE,
+                max: f64::MAX,
+                unit: "m/s²".into(),
+            }));
+        }
+        crate::resources::check_fits("window", window as f64, "samples", window as u64, std::mem::size_of::<[f64; 4]>() as u64)?;
+        Ok(Self::new(model, g, window))
     }
 
     /// Whether its window's bookkeeping fits together (a deserialised estimator is checked with

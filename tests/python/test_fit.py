@@ -80,3 +80,46 @@ def test_an_npz_log_written_by_numpy_fits_as_its_csv(rig_log, tmp_path):
     from_csv = softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT)
     from_npz = softpneu.fit(EXAMPLE, [npz], PARAMS, overrides=SHORT)
     assert from_npz["params"] == from_csv["params"]
+
+
+# A fit that would take minutes (20 starts on the full 3 s log), interrupted a second in.
+FIT_CHILD = """
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)  # never inherited as ignored
+import softpneu
+
+print("started", flush=True)
+try:
+    softpneu.fit(sys.argv[1], [sys.argv[2]], ["tube.length_m=0.5..5", "arm.damping_n_s_m=0.1..20"], starts=20)
+    print("finished", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", time.time(), flush=True)
+"""
+
+
+def test_ctrl_c_stops_a_fit_within_a_second(tmp_path):
+    import signal
+    import sys
+    import time
+
+    out = tmp_path / "rig"
+    cli("run", EXAMPLE, "--quiet", "--seed", 2, "--out", out)
+    child = subprocess.Popen(
+        [sys.executable, "-c", FIT_CHILD, str(EXAMPLE), str(out / "extensa_valves.csv")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == "started"
+        time.sleep(1.5)
+        sent = time.time()
+        child.send_signal(signal.SIGINT)
+        stdout, stderr = child.communicate(timeout=60)
+    finally:
+        child.kill()
+    assert child.returncode == 0, stderr
+    line = stdout.splitlines()[0]
+    assert line.startswith("interrupted"), stdout + stderr
+    latency = float(line.split()[1]) - sent
+    assert latency < 1.0, f"KeyboardInterrupt {latency:.2f} s after SIGINT"

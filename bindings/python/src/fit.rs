@@ -25,7 +25,7 @@ pub fn fit_json(
     weights: Vec<(String, f64)>,
     signals: Option<Vec<String>>,
 ) -> PyResult<String> {
-    guard::run(py, "fit", move |_| {
+    guard::run(py, "fit", move |progress| {
         let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
         let path = Path::new(&scenario);
         let s = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(&scenario, &ov)? };
@@ -33,7 +33,7 @@ pub fn fit_json(
         let specs = params.iter().map(|p| ParamSpec::parse(p)).collect::<softpneu::Result<Vec<_>>>()?;
         let logs = logs.iter().map(|l| Log::read(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;
         let opts = FitOptions { starts, seed, loss: Loss::parse(&loss)?, weights, signals: None, ..Default::default() };
-        let r = fit::fit(&s, &ov, &logs, &specs, &opts)?;
+        let r = fit::fit_with(&s, &ov, &logs, &specs, &opts, progress)?;
         let mut json = r.to_json();
         json["fitted_toml"] = serde_json::Value::String(r.to_toml(&format!("softpneu.fit {scenario}")));
         Ok(json.to_string())

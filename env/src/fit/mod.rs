@@ -325,6 +325,8 @@ pub struct Problem<'a> {
     weights: Vec<Vec<f64>>,
     seed: u64,
     rollouts: AtomicU64,
+    /// Told of each rollout, and polled within it; an `Err` stops the fit.
+    progress: crate::error::Progress<'a>,
     /// The rig's pressure quantum and noise (kPa) when the replay predicts the expected reading
     /// ([`expected_reading`]; valve-mode logs), else None (the quantised noise-free reading).
     pressure_expect: Option<(f64, f64)>,
@@ -350,7 +352,9 @@ impl<'a> Problem<'a> {
     pub fn simulate(&self, values: &[f64]) -> Result<Vec<Vec<Vec<f64>>>> {
         let model = self.model(values)?;
         self.rollouts.fetch_add(self.logs.len() as u64, Ordering::Relaxed);
-        let sims: Vec<Vec<Vec<f64>>> = self.logs.par_iter().map(|log| replay(&model, log, self.seed)).collect::<Result<_>>()?;
+        (self.progress)(self.logs.len() as u64)?;
+        let sims: Vec<Vec<Vec<f64>>> =
+            self.logs.par_iter().map(|log| replay_with(&model, log, self.seed, self.progress)).collect::<Result<_>>()?;
         Ok(match self.pressure_expect {
             None => sims,
             Some((q, sigma)) => sims
@@ -381,11 +385,22 @@ impl<'a> Problem<'a> {
     }
 }
 
+/// Steps of a replay between two polls of the fit's progress (1 s of a 10 ms log).
+pub const POLL_STEPS: usize = 100;
+
 /// Replays one log's inputs through `model` from a reset with `seed`: each signal per row.
 pub fn replay(model: &Model, log: &Log, seed: u64) -> Result<Vec<Vec<f64>>> {
+    replay_with(model, log, seed, &crate::error::no_progress)
+}
+
+/// [`replay`], polling `progress` (with 0 units) every [`POLL_STEPS`] steps.
+pub fn replay_with(model: &Model, log: &Log, seed: u64, progress: crate::error::Progress<'_>) -> Result<Vec<Vec<f64>>> {
     let mut state = model.reset(seed, 0)?;
     let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
-    for input in &log.inputs {
+    for (k, input) in log.inputs.iter().enumerate() {
+        if k % POLL_STEPS == POLL_STEPS - 1 {
+            progress(0)?;
+        }
         let action = match log.mode {
             crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
             crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
@@ -482,6 +497,47 @@ pub fn fit(
     params: &[ParamSpec],
     opts: &FitOptions,
 ) -> Result<FitResult> {
+    fit_inner(scenario, overrides, logs, params, opts, &crate::error::no_progress)
+}
+
+/// [`fit`] that the caller can stop: the fit runs on a thread of its own (its rollouts on the
+/// rayon pool, as in [`fit`]) while the calling thread calls `progress` every 20 ms; an `Err`
+/// from it stops every rollout within [`POLL_STEPS`] replay steps and is returned. `progress`
+/// is only ever called on the calling thread (the Python binding's Ctrl-C check must run there).
+pub fn fit_with(
+    scenario: &Scenario,
+    overrides: &[(String, toml::Value)],
+    logs: &[Log],
+    params: &[ParamSpec],
+    opts: &FitOptions,
+    progress: crate::error::Progress<'_>,
+) -> Result<FitResult> {
+    use std::sync::atomic::AtomicBool;
+    let stop = AtomicBool::new(false);
+    let stopped = |_: u64| if stop.load(Ordering::Relaxed) { Err(Error::Interrupted { during: "fit".into() }) } else { Ok(()) };
+    std::thread::scope(|s| {
+        let work = s.spawn(|| fit_inner(scenario, overrides, logs, params, opts, &stopped));
+        while !work.is_finished() {
+            if let Err(e) = progress(0) {
+                stop.store(true, Ordering::Relaxed);
+                let _ = work.join();
+                return Err(e);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        work.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
+}
+
+/// The fit itself; `progress` is told of each rollout and polled every [`POLL_STEPS`] steps.
+fn fit_inner(
+    scenario: &Scenario,
+    overrides: &[(String, toml::Value)],
+    logs: &[Log],
+    params: &[ParamSpec],
+    opts: &FitOptions,
+    progress: crate::error::Progress<'_>,
+) -> Result<FitResult> {
     if params.is_empty() {
         return Err(ArgumentError::invalid("fit", "params", "no parameter to fit").into());
     }
@@ -575,6 +631,7 @@ pub fn fit(
         weights,
         seed: opts.seed,
         rollouts: AtomicU64::new(0),
+        progress,
     };
     let rates: Vec<Option<f64>> = params.iter().map(|p| delay_rate(p, scenario)).collect();
     let delays: Vec<(usize, f64)> = rates.iter().enumerate().filter_map(|(i, r)| r.map(|r| (i, r))).collect();

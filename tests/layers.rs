@@ -30,6 +30,7 @@ const LAYERS: &[(&str, usize)] = &[
     ("Error", 0),
     ("param_table", 0),
     ("param_enum", 0),
+    ("isa_dispatch", 0),
     ("Result", 0),
     ("Scenario", 3),
     ("Model", 4),

@@ -61,3 +61,37 @@ pub fn supported() -> Isa {
     }
     Isa::Portable
 }
+
+/// Defines, inside an `impl` block, a method `$name` that runs the `#[inline(always)]` method
+/// `$body` (same arguments) compiled for the level [`detected`] returns, and the two
+/// `target_feature` instantiations it dispatches to (`$avx2`, `$avx512`). The one source of the
+/// kernels' per-instruction-set entry points.
+#[macro_export]
+macro_rules! isa_dispatch {
+    ($(#[$doc:meta])* $vis:vis fn $name:ident / $avx2:ident / $avx512:ident = $body:ident(&self $(, $arg:ident: $ty:ty)*) $(-> $ret:ty)?) => {
+        $(#[$doc])*
+        $vis fn $name(&self $(, $arg: $ty)*) $(-> $ret)? {
+            match $crate::isa::detected() {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
+                $crate::isa::Isa::Avx512 => unsafe { self.$avx512($($arg),*) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the CPU has AVX2 and FMA (detected).
+                $crate::isa::Isa::Avx2 => unsafe { self.$avx2($($arg),*) },
+                _ => self.$body($($arg),*),
+            }
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn $avx2(&self $(, $arg: $ty)*) $(-> $ret)? {
+            self.$body($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn $avx512(&self $(, $arg: $ty)*) $(-> $ret)? {
+            self.$body($($arg),*)
+        }
+    };
+}

@@ -629,34 +629,12 @@ impl PneumaticModel {
         }
     }
 
-    /// Advances every segmented line through [t0, t1] in `line_substeps` equal steps, each with
-    /// its valves' exact open fractions over that step, against the chamber pressures and the
-    /// source pressures at t0 (the chamber is integrated by Heun with the resulting mean flow,
-    /// so the air booked from the supply, through the line and into the chamber balances exactly).
-    fn advance_lines(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
-        match crate::isa::detected() {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
-            crate::isa::Isa::Avx512 => unsafe { self.advance_lines_avx512(st, t0, t1, windows, d) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU has AVX2 and FMA (detected).
-            crate::isa::Isa::Avx2 => unsafe { self.advance_lines_avx2(st, t0, t1, windows, d) },
-            _ => self.advance_lines_body(st, t0, t1, windows, d),
-        }
-    }
-
-    /// [`PneumaticModel::advance_lines`] compiled for AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_lines_avx2(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
-        self.advance_lines_body(st, t0, t1, windows, d)
-    }
-
-    /// [`PneumaticModel::advance_lines`] compiled for AVX-512F.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    fn advance_lines_avx512(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
-        self.advance_lines_body(st, t0, t1, windows, d)
+    crate::isa_dispatch! {
+        /// Advances every segmented line through [t0, t1] in `line_substeps` equal steps, each with
+        /// its valves' exact open fractions over that step, against the chamber pressures and the
+        /// source pressures at t0 (the chamber is integrated by Heun with the resulting mean flow,
+        /// so the air booked from the supply, through the line and into the chamber balances exactly).
+        fn advance_lines / advance_lines_avx2 / advance_lines_avx512 = advance_lines_body(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive)
     }
 
     #[inline(always)]

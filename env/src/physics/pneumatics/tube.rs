@@ -249,32 +249,10 @@ impl Line {
         self.advance_body(s, q0, s0, p_ch, dt)
     }
 
-    /// [`Line::advance`] on the widest instruction set this CPU has ([`crate::isa::detected`]),
-    /// as the plant's substep runs it (the same bits as [`Line::advance`]).
-    pub fn advance_detected(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        match crate::isa::detected() {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
-            crate::isa::Isa::Avx512 => unsafe { self.advance_avx512(s, q0, s0, p_ch, dt) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU has AVX2 and FMA (detected).
-            crate::isa::Isa::Avx2 => unsafe { self.advance_avx2(s, q0, s0, p_ch, dt) },
-            _ => self.advance_body(s, q0, s0, p_ch, dt),
-        }
-    }
-
-    /// [`Line::advance`] compiled for AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_avx2(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        self.advance_body(s, q0, s0, p_ch, dt)
-    }
-
-    /// [`Line::advance`] compiled for AVX-512F.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    fn advance_avx512(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-        self.advance_body(s, q0, s0, p_ch, dt)
+    crate::isa_dispatch! {
+        /// [`Line::advance`] on the widest instruction set this CPU has ([`crate::isa::detected`]),
+        /// as the plant's substep runs it (the same bits as [`Line::advance`]).
+        pub fn advance_detected / advance_avx2 / advance_avx512 = advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64)
     }
 
     /// [`Line::advance`], always inlined, for callers compiled with a wider instruction set.

@@ -1,6 +1,6 @@
 """Issue 20 from Python: public functions validate their inputs with typed errors, states are
 checked when restored, the vector env matches single envs in episode length and can be stepped
-from several threads (docs/reliability.md, "Round two")."""
+from several threads (docs/reliability.md, "Every accepted input simulates or is refused")."""
 
 import json
 import threading

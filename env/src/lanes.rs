@@ -7,12 +7,12 @@
 //! instruction set ([`crate::isa`]) the pack compiles to. `F64s` is a plain array: inside a
 //! `target_feature` function LLVM maps its loops onto 256- or 512-bit registers.
 
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 /// A real number or a pack of them, with the operations the kernels use.
 pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
     /// A lane mask.
-    type Mask: Copy;
+    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
     /// Every lane `x`.
     fn splat(x: f64) -> Self;
     /// `self · a + b`, rounded once.
@@ -23,14 +23,59 @@ pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
     fn max(self, o: Self) -> Self;
     /// The smaller of the two, lane by lane.
     fn min(self, o: Self) -> Self;
+    /// √self, exactly rounded.
+    fn sqrt(self) -> Self;
     /// Lanes where `self > o`.
     fn gt(self, o: Self) -> Self::Mask;
+    /// Lanes where `self >= o`.
+    fn ge(self, o: Self) -> Self::Mask;
+    /// Lanes where `self < o`.
+    fn lt(self, o: Self) -> Self::Mask;
+    /// Lanes where `self <= o`.
+    fn le(self, o: Self) -> Self::Mask;
+    /// Lanes holding a finite value.
+    fn finite(self) -> Self::Mask;
     /// `a` where `m`, else `b`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Whether every lane of `m` is set (a branch taken by the whole pack or by none of it).
     fn all(m: Self::Mask) -> bool;
+    /// Whether any lane of `m` is set.
+    fn any(m: Self::Mask) -> bool;
     /// For a finite, normal, positive value 2^e · m with m ∈ [1, 2): (e + 1023, m), both exact.
     fn biased_exponent_and_mantissa(self) -> (Self, Self);
+}
+
+/// `a()` where `m`, else `b()`: a branch when the whole pack (or the one `f64`) goes one way, a
+/// select of both otherwise. Either way each lane gets the bits its own branch computes.
+#[inline(always)]
+pub fn when<R: Real>(m: R::Mask, a: impl FnOnce() -> R, b: impl FnOnce() -> R) -> R {
+    if R::all(m) {
+        a()
+    } else if !R::any(m) {
+        b()
+    } else {
+        R::select(m, a(), b())
+    }
+}
+
+/// `x` clamped to [lo, hi] as `f64::clamp` does it (a NaN stays NaN, −0 stays −0).
+#[inline(always)]
+pub fn clamp<R: Real>(x: R, lo: f64, hi: f64) -> R {
+    let x = R::select(x.lt(R::splat(lo)), R::splat(lo), x);
+    R::select(x.gt(R::splat(hi)), R::splat(hi), x)
+}
+
+/// [`when`] for a pair of values.
+#[inline(always)]
+pub fn when2<R: Real>(m: R::Mask, a: impl FnOnce() -> (R, R), b: impl FnOnce() -> (R, R)) -> (R, R) {
+    if R::all(m) {
+        a()
+    } else if !R::any(m) {
+        b()
+    } else {
+        let ((a0, a1), (b0, b1)) = (a(), b());
+        (R::select(m, a0, b0), R::select(m, a1, b1))
+    }
 }
 
 #[inline(always)]
@@ -67,8 +112,28 @@ impl Real for f64 {
         f64::min(self, o)
     }
     #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
     fn gt(self, o: Self) -> bool {
         self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn finite(self) -> bool {
+        self.is_finite()
     }
     #[inline(always)]
     fn select(m: bool, a: Self, b: Self) -> Self {
@@ -80,6 +145,10 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn all(m: bool) -> bool {
+        m
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
         m
     }
     #[inline(always)]
@@ -134,8 +203,43 @@ impl<const N: usize> Neg for F64s<N> {
     }
 }
 
+/// A mask of N lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lanes<const N: usize>(pub [bool; N]);
+
+impl<const N: usize> BitAnd for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn bitand(self, o: Self) -> Self {
+        Self(std::array::from_fn(|k| self.0[k] & o.0[k]))
+    }
+}
+
+impl<const N: usize> BitOr for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn bitor(self, o: Self) -> Self {
+        Self(std::array::from_fn(|k| self.0[k] | o.0[k]))
+    }
+}
+
+impl<const N: usize> Not for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        Self(self.0.map(|b| !b))
+    }
+}
+
+impl<const N: usize> F64s<N> {
+    #[inline(always)]
+    fn cmp(self, o: Self, f: impl Fn(f64, f64) -> bool) -> Lanes<N> {
+        Lanes(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+    }
+}
+
 impl<const N: usize> Real for F64s<N> {
-    type Mask = [bool; N];
+    type Mask = Lanes<N>;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Self([x; N])
@@ -157,16 +261,40 @@ impl<const N: usize> Real for F64s<N> {
         self.map2(o, f64::min)
     }
     #[inline(always)]
-    fn gt(self, o: Self) -> [bool; N] {
-        std::array::from_fn(|k| self.0[k] > o.0[k])
+    fn sqrt(self) -> Self {
+        Self(self.0.map(f64::sqrt))
     }
     #[inline(always)]
-    fn select(m: [bool; N], a: Self, b: Self) -> Self {
-        Self(std::array::from_fn(|k| if m[k] { a.0[k] } else { b.0[k] }))
+    fn gt(self, o: Self) -> Lanes<N> {
+        self.cmp(o, |a, b| a > b)
     }
     #[inline(always)]
-    fn all(m: [bool; N]) -> bool {
-        m.iter().all(|&b| b)
+    fn ge(self, o: Self) -> Lanes<N> {
+        self.cmp(o, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Lanes<N> {
+        self.cmp(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Lanes<N> {
+        self.cmp(o, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn finite(self) -> Lanes<N> {
+        Lanes(self.0.map(f64::is_finite))
+    }
+    #[inline(always)]
+    fn select(m: Lanes<N>, a: Self, b: Self) -> Self {
+        Self(std::array::from_fn(|k| if m.0[k] { a.0[k] } else { b.0[k] }))
+    }
+    #[inline(always)]
+    fn all(m: Lanes<N>) -> bool {
+        m.0.iter().all(|&b| b)
+    }
+    #[inline(always)]
+    fn any(m: Lanes<N>) -> bool {
+        m.0.iter().any(|&b| b)
     }
     #[inline(always)]
     fn biased_exponent_and_mantissa(self) -> (Self, Self) {
@@ -203,5 +331,12 @@ mod tests {
         }
         let m = a.gt(b);
         assert_eq!(F64s::select(m, a, b).0, [1.0, 4.0, 3.0e10, 7.0]);
+        assert_eq!((a.le(b) | a.ge(b)).0, [true; 4]);
+        assert_eq!((a.lt(b) & !a.gt(b)).0, [false, true, false, false]);
+        let s = F64s([2.0, f64::NAN, 1e-300, f64::INFINITY]);
+        assert_eq!(s.finite().0, [true, false, true, false]);
+        for k in 0..4 {
+            assert_eq!(s.sqrt().0[k].to_bits(), s.0[k].sqrt().to_bits());
+        }
     }
 }

@@ -4,7 +4,8 @@
 
 use super::single::{Env, EnvSnapshot};
 use crate::error::{ActionError, ArgumentError, Error, Result, StateError};
-use crate::sim::Model;
+use crate::sim::pack::{advance_pack, PackScratch, PACK};
+use crate::sim::{Action, Model, State};
 use crate::task::Info;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -84,6 +85,8 @@ pub struct BatchEnv {
     obs_len: usize,
     act_len: usize,
     threads: Threads,
+    /// One scratch per pack of envs (`sim::pack`).
+    scratch: Vec<PackScratch>,
 }
 
 impl BatchEnv {
@@ -111,7 +114,7 @@ impl BatchEnv {
         };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
-        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads })
+        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads, scratch: Vec::new() })
     }
 
     /// The threads it steps on.
@@ -258,49 +261,89 @@ impl BatchEnv {
                 env.validate(&actions[i * al..(i + 1) * al]).map_err(|e| in_env(i, e))?;
             }
         }
-        let one = |i: usize,
-                   env: &mut Env,
-                   flag: &mut bool,
-                   a: &[f64],
-                   o: &mut [f32],
-                   r: &mut f64,
-                   te: &mut bool,
-                   tr: &mut bool,
-                   info: &mut Info|
-         -> Result<()> {
-            if *flag {
-                *flag = false;
-                *r = 0.0;
-                *te = false;
-                *tr = false;
-                return env.reset_into(None, o, info).map_err(|e| in_env(i, e));
-            }
-            let (rew, term, trunc) = env.step_into(a, o, info).map_err(|e| in_env(i, e))?;
-            *r = rew;
-            *te = term;
-            *tr = trunc;
-            *flag = term || trunc;
-            Ok(())
+        let model = match self.envs.first() {
+            Some(e) => e.model().clone(),
+            None => return Ok(()),
         };
-        let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
+        // Envs step in packs of PACK consecutive ones (`sim::pack`): the same bits as one by one.
+        let chunk = |c: usize,
+                     envs: &mut [Env],
+                     flags: &mut [bool],
+                     a: &[f64],
+                     o: &mut [f32],
+                     r: &mut [f64],
+                     te: &mut [bool],
+                     tr: &mut [bool],
+                     info: &mut [Info],
+                     scratch: &mut PackScratch|
+         -> std::result::Result<(), (usize, Error)> {
+            let base = c * PACK;
+            let mut stepping = [false; PACK];
+            let mut mass = [0.0; PACK];
+            let mut lanes: [Option<(&mut State, Action<'_>)>; PACK] = Default::default();
+            let mut first: std::result::Result<(), (usize, Error)> = Ok(());
+            for (k, env) in envs.iter_mut().enumerate() {
+                let i = base + k;
+                if flags[k] {
+                    flags[k] = false;
+                    (r[k], te[k], tr[k]) = (0.0, false, false);
+                    if let Err(e) = env.reset_into(None, &mut o[k * ol..(k + 1) * ol], &mut info[k]) {
+                        first = first_error(first, Err((i, in_env(i, e))));
+                    }
+                    continue;
+                }
+                match env.begin_step(&a[k * al..(k + 1) * al]) {
+                    Ok((action, m)) => {
+                        stepping[k] = true;
+                        mass[k] = m;
+                        lanes[k] = Some((&mut env.snap.sim, action));
+                    }
+                    Err(e) => first = first_error(first, Err((i, in_env(i, e)))),
+                }
+            }
+            let mut results: [Result<()>; PACK] = std::array::from_fn(|_| Ok(()));
+            advance_pack(&model, &mut lanes, &mut results, scratch);
+            for (k, (env, advanced)) in envs.iter_mut().zip(results).enumerate() {
+                if !stepping[k] {
+                    continue;
+                }
+                let i = base + k;
+                match env.end_step(advanced, mass[k], &mut o[k * ol..(k + 1) * ol], &mut info[k]) {
+                    Ok((rew, term, trunc)) => {
+                        (r[k], te[k], tr[k]) = (rew, term, trunc);
+                        flags[k] = term || trunc;
+                    }
+                    Err(e) => first = first_error(first, Err((i, in_env(i, e)))),
+                }
+            }
+            first
+        };
+        let packs = n.div_ceil(PACK);
+        if self.scratch.len() < packs {
+            self.scratch.resize_with(packs, PackScratch::default);
+        }
+        let (envs, flags, scratch) = (&mut self.envs, &mut self.needs_reset, &mut self.scratch[..packs]);
+        let (ac, oc) = (PACK * al, PACK * ol);
         if matches!(self.threads, Threads::One) {
             // One thread: step in the caller's thread (no hand-off to a pool).
-            let it = envs.iter_mut().zip(flags.iter_mut()).zip(actions.chunks(al.max(1))).zip(obs.chunks_mut(ol.max(1)));
-            let it = it.zip(rewards.iter_mut().zip(terminated.iter_mut()).zip(truncated.iter_mut())).zip(infos.iter_mut());
-            for (i, (((((env, flag), a), o), ((r, te), tr)), info)) in it.enumerate() {
-                one(i, env, flag, a, o, r, te, tr, info)?;
+            let it = envs.chunks_mut(PACK).zip(flags.chunks_mut(PACK)).zip(actions.chunks(ac.max(1))).zip(obs.chunks_mut(oc.max(1)));
+            let it = it.zip(rewards.chunks_mut(PACK).zip(terminated.chunks_mut(PACK)).zip(truncated.chunks_mut(PACK)));
+            let it = it.zip(infos.chunks_mut(PACK)).zip(scratch.iter_mut());
+            for (c, ((((((e, f), a), o), ((r, te), tr)), info), sc)) in it.enumerate() {
+                chunk(c, e, f, a, o, r, te, tr, info, sc).map_err(|(_, e)| e)?;
             }
             return Ok(());
         }
         let mut work = || {
-            envs.par_iter_mut()
-                .zip(flags.par_iter_mut())
-                .zip(actions.par_chunks(al.max(1)))
-                .zip(obs.par_chunks_mut(ol.max(1)))
-                .zip(rewards.par_iter_mut().zip(terminated.par_iter_mut()).zip(truncated.par_iter_mut()))
-                .zip(infos.par_iter_mut())
+            envs.par_chunks_mut(PACK)
+                .zip(flags.par_chunks_mut(PACK))
+                .zip(actions.par_chunks(ac.max(1)))
+                .zip(obs.par_chunks_mut(oc.max(1)))
+                .zip(rewards.par_chunks_mut(PACK).zip(terminated.par_chunks_mut(PACK)).zip(truncated.par_chunks_mut(PACK)))
+                .zip(infos.par_chunks_mut(PACK))
+                .zip(scratch.par_iter_mut())
                 .enumerate()
-                .map(|(i, (((((env, flag), a), o), ((r, te), tr)), info))| one(i, env, flag, a, o, r, te, tr, info).map_err(|e| (i, e)))
+                .map(|(c, ((((((e, f), a), o), ((r, te), tr)), info), sc))| chunk(c, e, f, a, o, r, te, tr, info, sc))
                 .reduce(|| Ok(()), first_error)
         };
         let result = match &self.threads {

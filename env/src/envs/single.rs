@@ -184,6 +184,14 @@ impl Env {
     /// Rewards are the sum of the info's reward terms; episodes never terminate (the arm has no
     /// failure states) and are truncated after `task.episode_s`.
     pub fn step_into(&mut self, action: &[f64], obs: &mut [f32], info: &mut Info) -> Result<(f64, bool, bool)> {
+        let (a, mass_estimate) = self.begin_step(action)?;
+        let advanced = advance(&self.model, &mut self.snap.sim, &a);
+        self.end_step(advanced, mass_estimate, obs, info)
+    }
+
+    /// A step's action, checked, as the physics takes it, and the mass estimate it carries
+    /// (Estimate tasks; 0 otherwise).
+    pub(crate) fn begin_step<'a>(&self, action: &'a [f64]) -> Result<(Action<'a>, f64)> {
         self.validate(action)?;
         let n_phys = match self.model.action_mode() {
             ActionMode::Pressure => self.model.chambers(),
@@ -195,7 +203,19 @@ impl Env {
             ActionMode::Valve => Action::Valve(phys),
         };
         let mass_estimate = if self.task.params.kind == crate::task::TaskKind::Estimate { action[n_phys] } else { 0.0 };
-        if let Err(e) = advance(&self.model, &mut self.snap.sim, &a) {
+        Ok((a, mass_estimate))
+    }
+
+    /// What a step ends with once its physics `advanced`: the observation, info, reward and
+    /// the episode's end, or the error (after which the env asks for a reset).
+    pub(crate) fn end_step(
+        &mut self,
+        advanced: Result<()>,
+        mass_estimate: f64,
+        obs: &mut [f32],
+        info: &mut Info,
+    ) -> Result<(f64, bool, bool)> {
+        if let Err(e) = advanced {
             // A diverged state is not stepped again: the next step asks for a reset.
             self.snap.ready = false;
             return Err(e);

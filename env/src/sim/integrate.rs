@@ -9,7 +9,7 @@ use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
 use crate::physics::mechanics::inertia::{Accel, Coords};
 use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::{ArmModel, ArmState, Integrator, MAX_Q};
-use crate::physics::pneumatics::{Chambers, Drive, Flows, GasState, PneumaticModel, PneumaticState, ValveKind, MAX_CHAMBERS};
+use crate::physics::pneumatics::{Chambers, Drive, Flows, GasStages, GasState, PneumaticModel, PneumaticState, ValveKind, MAX_CHAMBERS};
 
 fn apply_action(pm: &PneumaticModel, st: &mut PneumaticState, action: &Action, t: f64) {
     match *action {
@@ -30,27 +30,33 @@ fn apply_action(pm: &PneumaticModel, st: &mut PneumaticState, action: &Action, t
 
 /// Advances `state` one control period on `plant` (its episode's or the nominal one).
 pub(crate) fn step_plant(plant: &Plant, state: &mut State, action: &Action) -> Result<()> {
+    prepare(plant, state, action)?;
+    match &plant.body {
+        Body::Bench(b) => step_bench(plant, b, state),
+        Body::Arm(a) => match a.integrator {
+            Integrator::Heun => step_arm(plant, a, state),
+            Integrator::Rosenbrock => step_arm_implicit(plant, a, state),
+        },
+    }
+}
+
+/// What a control period begins with: the state checked against the plant, the action applied.
+pub(super) fn prepare(plant: &Plant, state: &mut State, action: &Action) -> Result<()> {
     let pm = &plant.pneu;
     pm.check_state(&state.pneu)?;
     apply_action(pm, &mut state.pneu, action, state.substep as f64 * plant.substep_s);
-    match &plant.body {
-        Body::Bench(b) => step_bench(plant, b, state),
-        Body::Arm(a) => {
-            if state.arm.is_none() || state.arm_sensors.len() != 6 + plant.pneu.n {
-                return Err(Error::State(StateError::Mismatch { reason: "arm state missing or made for another arm".into() }));
-            }
-            match a.integrator {
-                Integrator::Heun => step_arm(plant, a, state),
-                Integrator::Rosenbrock => step_arm_implicit(plant, a, state),
-            }
+    if let Body::Arm(_) = &plant.body {
+        if state.arm.is_none() || state.arm_sensors.len() != 6 + plant.pneu.n {
+            return Err(Error::State(StateError::Mismatch { reason: "arm state missing or made for another arm".into() }));
         }
     }
+    Ok(())
 }
 
 /// Checks the Euler predictor of a substep before the second stage evaluates at it: a
 /// non-finite prediction would reach the valve models' clamps (which panic on NaN bounds).
 #[inline]
-fn check_predictor(gas: &GasState, q: &[f64], n: usize, substep: u64, h: f64) -> Result<()> {
+pub(super) fn check_predictor(gas: &GasState, q: &[f64], n: usize, substep: u64, h: f64) -> Result<()> {
     let bad = (0..n).map(|i| gas.p[i]).chain([gas.p_supply, gas.p_vacuum]).chain(q.iter().copied()).find(|x| !x.is_finite());
     match bad {
         None => Ok(()),
@@ -111,7 +117,7 @@ fn step_bench(plant: &Plant, bench: &BenchPlant, state: &mut State) -> Result<()
     let n = plant.pneu.n;
     let h = plant.substep_s;
     let (mut v0, mut dv0, mut v1, mut dv1) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
-    let mut ws = GasWork::default();
+    let mut ws = GasStages::zero();
     for _ in 0..plant.substeps_per_control {
         let t0 = state.substep as f64 * h;
         let t1 = (state.substep + 1) as f64 * h;
@@ -122,36 +128,28 @@ fn step_bench(plant: &Plant, bench: &BenchPlant, state: &mut State) -> Result<()
     Ok(())
 }
 
-/// Scratch of [`gas_substep`]: the two Heun stages' rates and flows, and the predictor.
-#[derive(Default)]
-struct GasWork {
-    k: [GasState; 2],
-    f: [Flows; 2],
-    predicted: GasState,
-}
-
 /// One substep of the pneumatics alone, the chambers' variable volumes and rates given at its
 /// start and end (`at0`, `at1`): the controller's ticks and PWM latches in [t0, t1), the valves'
 /// drive (and the lines), Heun on the gas with the checks of the predictor and of the result,
 /// then the pressure sensors' samples at t1. `ws` keeps the stages (the second's rates and the
 /// predictor are read after it).
 #[inline]
-fn gas_substep(plant: &Plant, state: &mut State, at0: (&Chambers, &Chambers), at1: (&Chambers, &Chambers), ws: &mut GasWork) -> Result<()> {
+fn gas_substep(
+    plant: &Plant,
+    state: &mut State,
+    at0: (&Chambers, &Chambers),
+    at1: (&Chambers, &Chambers),
+    ws: &mut GasStages,
+) -> Result<()> {
     let pm = &plant.pneu;
     let (n, h) = (pm.n, plant.substep_s);
     let t0 = state.substep as f64 * h;
     let t1 = (state.substep + 1) as f64 * h;
     pm.events(&mut state.pneu, t0, t1);
     let drive = pm.drive(&mut state.pneu, t0, t1);
-    let y = state.pneu.gas;
-    let [k1, k2] = &mut ws.k;
-    let [f1, f2] = &mut ws.f;
-    pm.deriv(&y, at0.0, at0.1, &drive, k1, f1);
-    ws.predicted = y.predict(h, k1, n);
+    pm.stages(&state.pneu.gas, &drive, at0, at1, h, ws);
     check_predictor(&ws.predicted, &[], n, state.substep + 1, h)?;
-    pm.deriv(&ws.predicted, at1.0, at1.1, &drive, k2, f2);
-    state.pneu.gas = y.heun(h, k1, k2, n);
-    pm.anti_vacuum(&mut state.pneu.gas, at1.0);
+    state.pneu.gas = ws.next;
     check_substep(&state.pneu.gas, None, n, state.substep + 1, h)?;
     state.substep += 1;
     pm.sense(&mut state.pneu, t1, &mut state.rng);
@@ -188,7 +186,7 @@ fn arm_stage(
 /// What an arm's step begins with at `t0`: the payload events due by then (a hand-over begins at
 /// each) and the hand's grip.
 #[inline]
-fn begin_step(arm: &ArmModel, ast: &mut ArmState, t0: f64) {
+pub(super) fn begin_step(arm: &ArmModel, ast: &mut ArmState, t0: f64) {
     arm.advance_payload(ast, t0);
     if !arm.hand.is_empty() {
         let q = ast.q;
@@ -249,7 +247,7 @@ fn step_arm(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<()> {
 /// 1 kHz force sensor needs only the mount force; the IMU needs the chain's rotations). A
 /// sampler that is not due draws no noise, so skipping it leaves the random stream as it was.
 #[inline]
-fn sample_arm(
+pub(super) fn sample_arm(
     ap: &ArmPlant,
     n: usize,
     s: &mut [crate::physics::sensor::SamplerState],
@@ -298,7 +296,7 @@ fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<
     let m = ap.mech_substeps;
     let hm = h * m as f64;
     let (mut v0, mut dv0, mut v1, mut dv1) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
-    let mut ws = GasWork::default();
+    let mut ws = GasStages::zero();
     let mut imp = ImplicitStep { end: Coords::of(state.arm.as_ref().expect("checked by the caller")), mount: [[0.0; 3]; 2] };
     for _ in 0..plant.substeps_per_control / m {
         let t0 = state.substep as f64 * h;

@@ -3,6 +3,7 @@
 //! fields, when an episode's plant is derived from its drawn values).
 
 mod integrate;
+pub mod pack;
 pub mod plant;
 
 pub use plant::{ArmPlant, BenchPlant, Body, Plant};

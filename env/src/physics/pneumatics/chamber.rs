@@ -1,6 +1,7 @@
 //! Chamber gas dynamics with a variable volume: an energy balance with heat transfer to the wall,
 //! or the fixed polytropic exponents of Richer & Hurmuzlu (2000) as its limit cases.
 
+use crate::lanes::Real;
 use serde::{Deserialize, Serialize};
 
 /// Ratio of specific heats of air, c_p/c_v.
@@ -100,14 +101,15 @@ impl ChamberGas {
     /// Q̇ = m c_v (T_w − T)/τ, gives dP/dt = (γ R/V)(T_w ṁ_in − T ṁ_out) − γ P/V dV/dt
     /// + (m R T_w/V − P)/τ: a closed rigid chamber relaxes exponentially to its isothermal pressure.
     #[inline]
-    pub fn dp_dt_energy(&self, p: f64, v: f64, dv_dt: f64, m: f64, inflow: f64, outflow: f64) -> f64 {
+    pub fn dp_dt_energy<R: Real>(&self, p: R, v: R, dv_dt: R, m: R, inflow: R, outflow: R) -> R {
         match self.thermal {
             ThermalModel::Polytropic => self.dp_dt(p, v, dv_dt, inflow, outflow),
             ThermalModel::HeatTransfer => {
                 let r = crate::consts::R_AIR;
-                let t_gas = p * v / (m * r);
-                let p_iso = m * self.rt / v;
-                (GAMMA_AIR * r * (self.t_wall * inflow - t_gas * outflow) - GAMMA_AIR * p * dv_dt) / v + (p_iso - p) * self.inv_tau
+                let t_gas = p * v / (m * R::splat(r));
+                let p_iso = m * R::splat(self.rt) / v;
+                (R::splat(GAMMA_AIR * r) * (R::splat(self.t_wall) * inflow - t_gas * outflow) - R::splat(GAMMA_AIR) * p * dv_dt) / v
+                    + (p_iso - p) * R::splat(self.inv_tau)
             }
         }
     }
@@ -126,8 +128,8 @@ impl ChamberGas {
     /// dP/dt = (R T / V)(k_in ṁ_in − k_out ṁ_out) − k P / V · dV/dt (Richer & Hurmuzlu 2000,
     /// Eq. 25), with `inflow` ≥ 0 and `outflow` ≥ 0 the summed mass flows in and out, kg/s.
     #[inline]
-    pub fn dp_dt(&self, p: f64, v: f64, dv_dt: f64, inflow: f64, outflow: f64) -> f64 {
-        (self.rt * (self.k_in * inflow - self.k_out * outflow) - self.k_volume * p * dv_dt) / v
+    pub fn dp_dt<R: Real>(&self, p: R, v: R, dv_dt: R, inflow: R, outflow: R) -> R {
+        (R::splat(self.rt) * (R::splat(self.k_in) * inflow - R::splat(self.k_out) * outflow) - R::splat(self.k_volume) * p * dv_dt) / v
     }
 }
 

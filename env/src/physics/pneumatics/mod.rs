@@ -11,12 +11,14 @@
 pub mod chamber;
 pub mod controller;
 pub mod flow;
+pub mod pack;
 pub mod source;
 pub mod tube;
 pub mod valve;
 
 use crate::error::{Error, Result};
 use crate::error::{ScenarioError, StateError};
+use crate::lanes::{clamp, when, when2, Real};
 use crate::physics::sensor::PressureSensorParams;
 use crate::physics::sensor::{Sampler, SamplerState, SensorLocation};
 use chamber::ChamberParams;
@@ -42,74 +44,81 @@ pub const REVERSE_LIFT_PA: f64 = 5e3;
 /// Per-chamber array.
 pub type Chambers = [f64; MAX_CHAMBERS];
 
-/// The continuous pneumatic state, integrated by Heun's method.
+/// The continuous pneumatic state, integrated by Heun's method: of one plant (`R = f64`) or of
+/// a pack of plants, one per lane ([`crate::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GasState {
+pub struct GasState<R = f64> {
     /// Chamber absolute pressures, Pa.
-    pub p: Chambers,
+    pub p: [R; MAX_CHAMBERS],
     /// Chamber air masses, kg.
-    pub m: Chambers,
+    pub m: [R; MAX_CHAMBERS],
     /// Supply reservoir absolute pressure, Pa (the setpoint when ideal).
-    pub p_supply: f64,
+    pub p_supply: R,
     /// Vacuum reservoir absolute pressure, Pa (the setpoint when ideal).
-    pub p_vacuum: f64,
+    pub p_vacuum: R,
     /// Air drawn from the supply by the valves so far, kg.
-    pub supplied_kg: f64,
+    pub supplied_kg: R,
     /// Air vented by the outlet valves so far, kg.
-    pub exhausted_kg: f64,
+    pub exhausted_kg: R,
     /// Air delivered into the supply reservoir by its pump so far, kg.
-    pub pumped_in_kg: f64,
+    pub pumped_in_kg: R,
     /// Air removed from the vacuum reservoir by its pump so far, kg.
-    pub pumped_out_kg: f64,
+    pub pumped_out_kg: R,
 }
 
-impl GasState {
-    fn axpy(&self, a: f64, d: &GasState, n: usize) -> GasState {
+impl<R: Real> GasState<R> {
+    #[inline(always)]
+    fn axpy(&self, a: f64, d: &GasState<R>, n: usize) -> GasState<R> {
+        let a = R::splat(a);
         let mut out = *self;
         for i in 0..n {
-            out.p[i] += a * d.p[i];
-            out.m[i] += a * d.m[i];
+            out.p[i] = out.p[i] + a * d.p[i];
+            out.m[i] = out.m[i] + a * d.m[i];
         }
-        out.p_supply += a * d.p_supply;
-        out.p_vacuum += a * d.p_vacuum;
-        out.supplied_kg += a * d.supplied_kg;
-        out.exhausted_kg += a * d.exhausted_kg;
-        out.pumped_in_kg += a * d.pumped_in_kg;
-        out.pumped_out_kg += a * d.pumped_out_kg;
+        out.p_supply = out.p_supply + a * d.p_supply;
+        out.p_vacuum = out.p_vacuum + a * d.p_vacuum;
+        out.supplied_kg = out.supplied_kg + a * d.supplied_kg;
+        out.exhausted_kg = out.exhausted_kg + a * d.exhausted_kg;
+        out.pumped_in_kg = out.pumped_in_kg + a * d.pumped_in_kg;
+        out.pumped_out_kg = out.pumped_out_kg + a * d.pumped_out_kg;
         out
     }
 
     /// Heun's update y + h/2 (k1 + k2).
-    pub fn heun(&self, h: f64, k1: &GasState, k2: &GasState, n: usize) -> GasState {
+    #[inline(always)]
+    pub fn heun(&self, h: f64, k1: &GasState<R>, k2: &GasState<R>, n: usize) -> GasState<R> {
         let mut s = *k1;
-        s.p_supply += k2.p_supply;
-        s.p_vacuum += k2.p_vacuum;
-        s.supplied_kg += k2.supplied_kg;
-        s.exhausted_kg += k2.exhausted_kg;
-        s.pumped_in_kg += k2.pumped_in_kg;
-        s.pumped_out_kg += k2.pumped_out_kg;
+        s.p_supply = s.p_supply + k2.p_supply;
+        s.p_vacuum = s.p_vacuum + k2.p_vacuum;
+        s.supplied_kg = s.supplied_kg + k2.supplied_kg;
+        s.exhausted_kg = s.exhausted_kg + k2.exhausted_kg;
+        s.pumped_in_kg = s.pumped_in_kg + k2.pumped_in_kg;
+        s.pumped_out_kg = s.pumped_out_kg + k2.pumped_out_kg;
         for i in 0..n {
-            s.p[i] += k2.p[i];
-            s.m[i] += k2.m[i];
+            s.p[i] = s.p[i] + k2.p[i];
+            s.m[i] = s.m[i] + k2.m[i];
         }
         self.axpy(0.5 * h, &s, n)
     }
 
     /// The Euler predictor y + h k.
-    pub fn predict(&self, h: f64, k: &GasState, n: usize) -> GasState {
+    #[inline(always)]
+    pub fn predict(&self, h: f64, k: &GasState<R>, n: usize) -> GasState<R> {
         self.axpy(h, k, n)
     }
 
-    fn zero() -> Self {
+    /// Every value 0.
+    pub fn zero() -> Self {
+        let z = R::splat(0.0);
         GasState {
-            p: [0.0; MAX_CHAMBERS],
-            m: [0.0; MAX_CHAMBERS],
-            p_supply: 0.0,
-            p_vacuum: 0.0,
-            supplied_kg: 0.0,
-            exhausted_kg: 0.0,
-            pumped_in_kg: 0.0,
-            pumped_out_kg: 0.0,
+            p: [z; MAX_CHAMBERS],
+            m: [z; MAX_CHAMBERS],
+            p_supply: z,
+            p_vacuum: z,
+            supplied_kg: z,
+            exhausted_kg: z,
+            pumped_in_kg: z,
+            pumped_out_kg: z,
         }
     }
 }
@@ -117,28 +126,36 @@ impl GasState {
 /// How the valves act during one substep: open fractions of on-off valves, or the regulated
 /// setpoints of proportional valves.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Drive {
+pub struct Drive<R = f64> {
     /// Inlet valve open fraction over the substep.
-    pub open_in: Chambers,
+    pub open_in: [R; MAX_CHAMBERS],
     /// Outlet valve open fraction over the substep.
-    pub open_out: Chambers,
+    pub open_out: [R; MAX_CHAMBERS],
     /// Proportional valve regulated setpoint, absolute Pa.
-    pub p_reg: Chambers,
+    pub p_reg: [R; MAX_CHAMBERS],
     /// Segmented line: mean mass flow from the line into the chamber over the substep, kg/s.
-    pub line_to_chamber: Chambers,
+    pub line_to_chamber: [R; MAX_CHAMBERS],
     /// Segmented line: mean flow from the supply through the inlet valve, kg/s.
-    pub valve_from_supply: Chambers,
+    pub valve_from_supply: [R; MAX_CHAMBERS],
     /// Segmented line: mean flow through the outlet valve to the exhaust, kg/s.
-    pub valve_to_exhaust: Chambers,
+    pub valve_to_exhaust: [R; MAX_CHAMBERS],
+}
+
+impl<R: Real> Drive<R> {
+    /// Valves shut, no flow.
+    pub fn shut() -> Self {
+        let z = [R::splat(0.0); MAX_CHAMBERS];
+        Drive { open_in: z, open_out: z, p_reg: z, line_to_chamber: z, valve_from_supply: z, valve_to_exhaust: z }
+    }
 }
 
 /// Per-chamber flows of one derivative evaluation, kg/s (for traces and costs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Flows {
+pub struct Flows<R = f64> {
     /// Flow from the supply into the chamber (negative: back into the supply).
-    pub from_supply: Chambers,
+    pub from_supply: [R; MAX_CHAMBERS],
     /// Flow from the chamber to the exhaust (negative: from the exhaust into the chamber).
-    pub to_exhaust: Chambers,
+    pub to_exhaust: [R; MAX_CHAMBERS],
 }
 
 /// Everything the pneumatic chain is built from: the parameter tables of its components and
@@ -495,10 +512,10 @@ impl PneumaticModel {
 
     /// The exhaust pressure outlets vent to, absolute Pa.
     #[inline]
-    fn p_exhaust(&self, y: &GasState) -> f64 {
+    fn p_exhaust<R: Real>(&self, y: &GasState<R>) -> R {
         match self.exhaust {
             Exhaust::Vacuum => y.p_vacuum,
-            Exhaust::Atmosphere => self.p_atm,
+            Exhaust::Atmosphere => R::splat(self.p_atm),
         }
     }
 
@@ -539,11 +556,20 @@ impl PneumaticModel {
     /// setpoint after the first-order lag (proportional; advanced here by t1 − t0).
     #[inline]
     pub fn drive(&self, st: &mut PneumaticState, t0: f64, t1: f64) -> Drive {
-        let z = [0.0; MAX_CHAMBERS];
-        let mut d = Drive { open_in: z, open_out: z, p_reg: z, line_to_chamber: z, valve_from_supply: z, valve_to_exhaust: z };
+        let mut d = Drive::shut();
+        let windows = self.valve_drive(st, t0, t1, &mut d);
+        if self.tube_model == TubeModel::Segmented {
+            self.advance_lines(st, t0, t1, &windows, &mut d);
+        }
+        d
+    }
+
+    /// The part of [`PneumaticModel::drive`] that is one plant's own logic: the on-off valves'
+    /// open intervals in the substep (returned: the lines ask about parts of it) and open
+    /// fractions, or the proportional valves' lagged setpoints, written into `d`.
+    #[inline]
+    pub fn valve_drive(&self, st: &mut PneumaticState, t0: f64, t1: f64, d: &mut Drive) -> [[OpenWindow; 2]; MAX_CHAMBERS] {
         let h = t1 - t0;
-        // The on-off valves' open intervals in the substep, found once from their histories
-        // (the lines ask about parts of it).
         let mut windows = [[OpenWindow::SHUT; 2]; MAX_CHAMBERS];
         match self.kind {
             ValveKind::OnOff => {
@@ -551,8 +577,8 @@ impl PneumaticModel {
                     for (k, w) in windows[i].iter_mut().enumerate() {
                         *w = self.timing.window(&st.valves[2 * i + k], t0, t1);
                     }
-                    d.open_in[i] = self.open_time(st, &windows, i, 0, t0, t1) / h;
-                    d.open_out[i] = self.open_time(st, &windows, i, 1, t0, t1) / h;
+                    d.open_in[i] = self.open_time(&st.valves, &windows, i, 0, t0, t1) / h;
+                    d.open_out[i] = self.open_time(&st.valves, &windows, i, 1, t0, t1) / h;
                 }
             }
             ValveKind::Proportional => {
@@ -569,62 +595,65 @@ impl PneumaticModel {
                 }
             }
         }
-        if self.tube_model == TubeModel::Segmented {
-            self.advance_lines(st, t0, t1, &windows, &mut d);
-        }
-        d
+        windows
     }
 
     /// Time during [ta, tb] within the substep of `windows` that valve `k` (0 inlet, 1 outlet)
     /// of chamber i passes flow.
     #[inline(always)]
-    fn open_time(&self, st: &PneumaticState, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], i: usize, k: usize, ta: f64, tb: f64) -> f64 {
-        windows[i][k].open_time(ta, tb).unwrap_or_else(|| self.timing.open_time(&st.valves[2 * i + k], ta, tb))
+    pub fn open_time(
+        &self,
+        valves: &[ValveHistory],
+        windows: &[[OpenWindow; 2]; MAX_CHAMBERS],
+        i: usize,
+        k: usize,
+        ta: f64,
+        tb: f64,
+    ) -> f64 {
+        windows[i][k].open_time(ta, tb).unwrap_or_else(|| self.timing.open_time(&valves[2 * i + k], ta, tb))
     }
 
     /// Opening of a shut poppet valve lifted by a reverse pressure `dp` (Pa), and its slope d/d(dp).
-    #[inline]
-    fn lift(&self, dp: f64) -> (f64, f64) {
-        let x = (dp - self.reverse_crack_pa) / REVERSE_LIFT_PA;
-        if x <= 0.0 {
-            (0.0, 0.0)
-        } else if x >= 1.0 {
-            (1.0, 0.0)
-        } else {
-            (x, 1.0 / REVERSE_LIFT_PA)
-        }
+    #[inline(always)]
+    fn lift<R: Real>(&self, dp: R) -> (R, R) {
+        let x = (dp - R::splat(self.reverse_crack_pa)) / R::splat(REVERSE_LIFT_PA);
+        let (shut, full) = (x.le(R::splat(0.0)), x.ge(R::splat(1.0)));
+        let opening = R::select(shut, R::splat(0.0), R::select(full, R::splat(1.0), x));
+        (opening, R::select(shut | full, R::splat(0.0), R::splat(1.0 / REVERSE_LIFT_PA)))
     }
 
     /// The valves' flows into node 0 of chamber i's line at node pressure `p0`, linearised in p0:
     /// (from supply, its slope, from exhaust, its slope), kg/s and kg/(s·Pa). `o_in`, `o_out`
     /// are the on-off valves' open fractions, `p_reg` the proportional valve's setpoint.
-    #[inline]
-    fn valve_flows(&self, p0: f64, p_sup: f64, p_exh: f64, o_in: f64, o_out: f64, p_reg: f64) -> (f64, f64, f64, f64) {
+    #[inline(always)]
+    fn valve_flows<R: Real>(&self, p0: R, p_sup: R, p_exh: R, o_in: R, o_out: R, p_reg: R) -> (R, R, R, R) {
         let t = self.t_gas;
+        let zero = R::splat(0.0);
         match self.kind {
             ValveKind::OnOff => {
                 // A shut poppet lifted by reverse pressure relieves backward (see `deriv`).
                 let (li, dli) = self.lift(p0 - p_sup);
                 let (lo, dlo) = self.lift(p_exh - p0);
-                let (oi, doi) = if li > o_in { (li, dli) } else { (o_in, 0.0) };
-                let (oo, doo) = if lo > o_out { (lo, -dlo) } else { (o_out, 0.0) };
-                let (qi, si) = if oi > 0.0 { self.flow.mass_flow_and_slope(p_sup, t, p0, t) } else { (0.0, 0.0) };
-                let (qe, se) = if oo > 0.0 { self.flow_out.mass_flow_and_slope(p_exh, t, p0, t) } else { (0.0, 0.0) };
+                let (lifted_in, lifted_out) = (li.gt(o_in), lo.gt(o_out));
+                let (oi, doi) = (R::select(lifted_in, li, o_in), R::select(lifted_in, dli, zero));
+                let (oo, doo) = (R::select(lifted_out, lo, o_out), R::select(lifted_out, -dlo, zero));
+                let (qi, si) = when2(oi.gt(zero), || self.flow.mass_flow_and_slope(p_sup, t, p0, t), || (zero, zero));
+                let (qe, se) = when2(oo.gt(zero), || self.flow_out.mass_flow_and_slope(p_exh, t, p0, t), || (zero, zero));
                 (oi * qi, oi * si + qi * doi, oo * qe, oo * se + qe * doo)
             }
             ValveKind::Proportional => {
                 let e = self.prop.full_open_error_pa;
                 let x = self.prop.opening(p_reg, p0);
-                let dx = if x.abs() < 1.0 { -1.0 / e } else { 0.0 };
-                if x > 0.0 {
-                    let (qi, si) = self.prop.flow.mass_flow_and_slope(p_sup, t, p0, t);
-                    (x * qi, x * si + qi * dx, 0.0, 0.0)
-                } else if x < 0.0 {
-                    let (qe, se) = self.prop.flow.mass_flow_and_slope(p_exh, t, p0, t);
-                    (0.0, 0.0, -x * qe, -x * se - qe * dx)
-                } else {
-                    (0.0, 0.0, 0.0, 0.0)
-                }
+                let dx = R::select(x.abs().lt(R::splat(1.0)), R::splat(-1.0 / e), zero);
+                let (filling, venting) = (x.gt(zero), x.lt(zero));
+                let (qi, si) = when2(filling, || self.prop.flow.mass_flow_and_slope(p_sup, t, p0, t), || (zero, zero));
+                let (qe, se) = when2(venting, || self.prop.flow.mass_flow_and_slope(p_exh, t, p0, t), || (zero, zero));
+                (
+                    R::select(filling, x * qi, zero),
+                    R::select(filling, x * si + qi * dx, zero),
+                    R::select(venting, -x * qe, zero),
+                    R::select(venting, -x * se - qe * dx, zero),
+                )
             }
         }
     }
@@ -639,55 +668,82 @@ impl PneumaticModel {
 
     #[inline(always)]
     fn advance_lines_body(&self, st: &mut PneumaticState, t0: f64, t1: f64, windows: &[[OpenWindow; 2]; MAX_CHAMBERS], d: &mut Drive) {
+        let PneumaticState { gas, valves, lines, .. } = st;
+        let open = |i: usize, _j: usize, ta: f64, tb: f64| {
+            (self.open_time(valves, windows, i, 0, ta, tb) / (tb - ta), self.open_time(valves, windows, i, 1, ta, tb) / (tb - ta))
+        };
+        self.lines_kernel(&mut PlantLines(lines), gas, t0, t1, open, d);
+    }
+
+    /// The segmented lines' sub-cycled steps through [t0, t1] of one plant or of a pack of plants,
+    /// one per lane ([`PneumaticModel::advance_lines`]); `open(i, j, ta, tb)` gives chamber i's
+    /// on-off valves' open fractions over its line's step j, [ta, tb].
+    #[inline(always)]
+    pub(crate) fn lines_kernel<R: Real, L: LineStore<R>>(
+        &self,
+        lines: &mut L,
+        gas: &GasState<R>,
+        t0: R,
+        t1: R,
+        mut open: impl FnMut(usize, usize, R, R) -> (R, R),
+        d: &mut Drive<R>,
+    ) {
         let k = self.line_substeps;
-        let dt = (t1 - t0) / k as f64;
-        let p_sup = st.gas.p_supply;
-        let p_exh = self.p_exhaust(&st.gas);
-        let w = 1.0 / k as f64;
+        let dt = (t1 - t0) / R::splat(k as f64);
+        let p_sup = gas.p_supply;
+        let p_exh = self.p_exhaust(gas);
+        let w = R::splat(1.0 / k as f64);
+        let zero = R::splat(0.0);
         for i in 0..self.n {
-            let p_ch = st.gas.p[i];
+            let p_ch = gas.p[i];
             for j in 0..k {
-                let (ta, tb) = (t0 + j as f64 * dt, if j + 1 == k { t1 } else { t0 + (j + 1) as f64 * dt });
-                let (o_in, o_out) = if self.kind == ValveKind::OnOff {
-                    (self.open_time(st, windows, i, 0, ta, tb) / (tb - ta), self.open_time(st, windows, i, 1, ta, tb) / (tb - ta))
-                } else {
-                    (0.0, 0.0)
-                };
-                let ls = &mut st.lines[i];
-                let (qi, si, qe, se) = self.valve_flows(ls.p[0], p_sup, p_exh, o_in, o_out, d.p_reg[i]);
-                let (delta, q_ch) = self.line.advance_body(ls, qi + qe, si + se, p_ch, tb - ta);
-                d.valve_from_supply[i] += w * (qi + si * delta);
-                d.valve_to_exhaust[i] -= w * (qe + se * delta);
-                d.line_to_chamber[i] += w * q_ch;
+                let ta = t0 + R::splat(j as f64) * dt;
+                let tb = if j + 1 == k { t1 } else { t0 + R::splat((j + 1) as f64) * dt };
+                let (o_in, o_out) = if self.kind == ValveKind::OnOff { open(i, j, ta, tb) } else { (zero, zero) };
+                let (qi, si, qe, se) = self.valve_flows(lines.node0(i), p_sup, p_exh, o_in, o_out, d.p_reg[i]);
+                let (delta, q_ch) = lines.step(&self.line, i, qi + qe, si + se, p_ch, tb - ta);
+                d.valve_from_supply[i] = d.valve_from_supply[i] + w * (qi + si * delta);
+                d.valve_to_exhaust[i] = d.valve_to_exhaust[i] - w * (qe + se * delta);
+                d.line_to_chamber[i] = d.line_to_chamber[i] + w * q_ch;
             }
         }
     }
 
     /// Time derivative of the gas state for chamber volumes `vol` (m³, excluding dead volume)
-    /// and their rates `dvol` (m³/s), with the valves acting as `drive`.
+    /// and their rates `dvol` (m³/s), with the valves acting as `drive`: of one plant or of a
+    /// pack of plants, one per lane.
     #[inline]
-    pub fn deriv(&self, y: &GasState, vol: &Chambers, dvol: &Chambers, drive: &Drive, out: &mut GasState, flows: &mut Flows) {
+    pub fn deriv<R: Real>(
+        &self,
+        y: &GasState<R>,
+        vol: &[R; MAX_CHAMBERS],
+        dvol: &[R; MAX_CHAMBERS],
+        drive: &Drive<R>,
+        out: &mut GasState<R>,
+        flows: &mut Flows<R>,
+    ) {
         let t = self.t_gas;
+        let zero = R::splat(0.0);
         let p_exh = self.p_exhaust(y);
-        let (mut demand, mut vented, mut leaked) = (0.0, 0.0, 0.0);
+        let (mut demand, mut vented, mut leaked) = (zero, zero, zero);
         let segmented = self.tube_model == TubeModel::Segmented;
         for i in 0..self.n {
             let p = y.p[i];
-            let v = self.v_dead_m3 + vol[i];
+            let v = R::splat(self.v_dead_m3) + vol[i];
             let leak = &self.leak[i];
-            let q_leak = if leak.c_m3_s_pa > 0.0 { leak.mass_flow(p, t, self.p_atm, t) } else { 0.0 };
+            let q_leak = if leak.c_m3_s_pa > 0.0 { leak.mass_flow(p, t, R::splat(self.p_atm), t) } else { zero };
             if segmented {
                 // The valves feed the line (advanced in `drive`); the chamber receives its mean flow.
                 let q = drive.line_to_chamber[i];
-                let inflow = q.max(0.0) + (-q_leak).max(0.0);
-                let outflow = (-q).max(0.0) + q_leak.max(0.0);
+                let inflow = q.max(zero) + (-q_leak).max(zero);
+                let outflow = (-q).max(zero) + q_leak.max(zero);
                 out.p[i] = self.gas.dp_dt_energy(p, v, dvol[i], y.m[i], inflow, outflow);
                 out.m[i] = q - q_leak;
                 flows.from_supply[i] = drive.valve_from_supply[i];
                 flows.to_exhaust[i] = drive.valve_to_exhaust[i];
-                demand += drive.valve_from_supply[i];
-                vented += drive.valve_to_exhaust[i];
-                leaked += q_leak;
+                demand = demand + drive.valve_from_supply[i];
+                vented = vented + drive.valve_to_exhaust[i];
+                leaked = leaked + q_leak;
                 continue;
             }
             let (q_in, q_out) = match self.kind {
@@ -695,36 +751,36 @@ impl PneumaticModel {
                     // A shut poppet valve whose outlet side exceeds its inlet side by the crack
                     // pressure lifts off its seat and relieves backward: a chamber compressed
                     // above the supply (or expanded below the vacuum) vents into that source.
-                    let lift = |dp: f64| ((dp - self.reverse_crack_pa) / REVERSE_LIFT_PA).clamp(0.0, 1.0);
+                    let lift = |dp: R| clamp((dp - R::splat(self.reverse_crack_pa)) / R::splat(REVERSE_LIFT_PA), 0.0, 1.0);
                     let o_in = drive.open_in[i].max(lift(p - y.p_supply));
                     let o_out = drive.open_out[i].max(lift(p_exh - p));
-                    let q_in = if o_in > 0.0 { o_in * self.flow.mass_flow(y.p_supply, t, p, t) } else { 0.0 };
-                    let q_out = if o_out > 0.0 { o_out * self.flow_out.mass_flow(p, t, p_exh, t) } else { 0.0 };
+                    let q_in = when(o_in.gt(zero), || o_in * self.flow.mass_flow(y.p_supply, t, p, t), || zero);
+                    let q_out = when(o_out.gt(zero), || o_out * self.flow_out.mass_flow(p, t, p_exh, t), || zero);
                     (q_in, q_out)
                 }
                 ValveKind::Proportional => {
                     let x = self.prop.opening(drive.p_reg[i], p);
-                    if x > 0.0 {
-                        (x * self.prop.flow.mass_flow(y.p_supply, t, p, t), 0.0)
-                    } else {
-                        (0.0, -x * self.prop.flow.mass_flow(p, t, p_exh, t))
-                    }
+                    let filling = x.gt(zero);
+                    (
+                        when(filling, || x * self.prop.flow.mass_flow(y.p_supply, t, p, t), || zero),
+                        when(filling, || zero, || -x * self.prop.flow.mass_flow(p, t, p_exh, t)),
+                    )
                 }
             };
-            let inflow = q_in.max(0.0) + (-q_out).max(0.0) + (-q_leak).max(0.0);
-            let outflow = (-q_in).max(0.0) + q_out.max(0.0) + q_leak.max(0.0);
+            let inflow = q_in.max(zero) + (-q_out).max(zero) + (-q_leak).max(zero);
+            let outflow = (-q_in).max(zero) + q_out.max(zero) + q_leak.max(zero);
             out.p[i] = self.gas.dp_dt_energy(p, v, dvol[i], y.m[i], inflow, outflow);
             out.m[i] = q_in - q_out - q_leak;
             flows.from_supply[i] = q_in;
             flows.to_exhaust[i] = q_out;
-            demand += q_in;
-            vented += q_out;
-            leaked += q_leak;
+            demand = demand + q_in;
+            vented = vented + q_out;
+            leaked = leaked + q_leak;
         }
-        let pump_in = if self.supply.is_ideal() { 0.0 } else { self.supply.pump_mass_flow(y.p_supply, self.p_atm, self.rt) };
-        let pump_out = if self.vacuum.is_ideal() { 0.0 } else { -self.vacuum.pump_mass_flow(y.p_vacuum, self.p_atm, self.rt) };
+        let pump_in = if self.supply.is_ideal() { zero } else { self.supply.pump_mass_flow(y.p_supply, self.p_atm, self.rt) };
+        let pump_out = if self.vacuum.is_ideal() { zero } else { -self.vacuum.pump_mass_flow(y.p_vacuum, self.p_atm, self.rt) };
         out.p_supply = self.supply.dp_dt(y.p_supply, demand, self.p_atm, self.rt);
-        let vac_demand = if self.exhaust == Exhaust::Vacuum { -vented } else { 0.0 };
+        let vac_demand = if self.exhaust == Exhaust::Vacuum { -vented } else { zero };
         out.p_vacuum = self.vacuum.dp_dt(y.p_vacuum, vac_demand, self.p_atm, self.rt);
         out.supplied_kg = demand;
         // Leaks vent to atmosphere: air lost from the system like the exhaust's.
@@ -736,8 +792,8 @@ impl PneumaticModel {
     /// The gas spring of a chamber at absolute pressure `p` and variable volume `vol` (m³):
     /// −∂P/∂V = κ P/V at fixed mass and fast compression, Pa/m³ (κ: [`ChamberGas::volume_exponent`]).
     #[inline]
-    pub fn gas_spring(&self, p: f64, vol: f64) -> f64 {
-        self.gas.volume_exponent() * p / (self.v_dead_m3 + vol)
+    pub fn gas_spring<R: Real>(&self, p: R, vol: R) -> R {
+        R::splat(self.gas.volume_exponent()) * p / (R::splat(self.v_dead_m3) + vol)
     }
 
     /// Proportional valves vent through an exhaust with an ideal anti-vacuum check: a chamber
@@ -745,16 +801,18 @@ impl PneumaticModel {
     /// each substep to chambers of volume `vol` (variable part); the air drawn in is booked as
     /// negative exhaust, so the mass balance still closes.
     #[inline]
-    pub fn anti_vacuum(&self, gas: &mut GasState, vol: &Chambers) {
+    pub fn anti_vacuum<R: Real>(&self, gas: &mut GasState<R>, vol: &[R; MAX_CHAMBERS]) {
         if self.kind != ValveKind::Proportional {
             return;
         }
+        let p_atm = R::splat(self.p_atm);
         for i in 0..self.n {
-            if gas.p[i] < self.p_atm {
-                let dm = (self.p_atm - gas.p[i]) * (self.v_dead_m3 + vol[i]) / (self.gas.k_in * self.rt);
-                gas.p[i] = self.p_atm;
-                gas.m[i] += dm;
-                gas.exhausted_kg -= dm;
+            let below = gas.p[i].lt(p_atm);
+            if R::any(below) {
+                let dm = (p_atm - gas.p[i]) * (R::splat(self.v_dead_m3) + vol[i]) / R::splat(self.gas.k_in * self.rt);
+                gas.p[i] = R::select(below, p_atm, gas.p[i]);
+                gas.m[i] = R::select(below, gas.m[i] + dm, gas.m[i]);
+                gas.exhausted_kg = R::select(below, gas.exhausted_kg - dm, gas.exhausted_kg);
             }
         }
     }
@@ -762,11 +820,51 @@ impl PneumaticModel {
     /// Takes the pressure sensors' samples due by `t` from the true pressures.
     #[inline]
     pub fn sense<R: Rng + ?Sized>(&self, st: &mut PneumaticState, t: f64, rng: &mut R) {
-        let manifold = self.sensor_location == SensorLocation::Manifold && self.tube_model == TubeModel::Segmented;
-        for i in 0..self.n {
-            let p = if manifold { st.lines[i].p[0] } else { st.gas.p[i] };
-            self.sensor.update(&mut st.sensors[i], t, p - self.p_atm, rng);
+        let manifold = self.senses_manifold();
+        let mut p = [0.0; MAX_CHAMBERS];
+        for (i, p) in p.iter_mut().enumerate().take(self.n) {
+            *p = if manifold { st.lines[i].p[0] } else { st.gas.p[i] };
         }
+        self.sense_at(st, t, &p, rng);
+    }
+
+    /// Whether the pressure sensors tap the manifold end of a segmented line (else the chamber).
+    #[inline]
+    pub fn senses_manifold(&self) -> bool {
+        self.sensor_location == SensorLocation::Manifold && self.tube_model == TubeModel::Segmented
+    }
+
+    /// [`PneumaticModel::sense`] of the absolute pressures `p` at the sensors' taps.
+    #[inline]
+    pub fn sense_at<R: Rng + ?Sized>(&self, st: &mut PneumaticState, t: f64, p: &Chambers, rng: &mut R) {
+        for i in 0..self.n {
+            self.sensor.update(&mut st.sensors[i], t, p[i] - self.p_atm, rng);
+        }
+    }
+
+    /// Heun's two stages of one substep's gas, of one plant or of a pack of plants, one per
+    /// lane: with the valves acting as `drive` (whose lines have been advanced) and the
+    /// chambers' variable volumes and rates `at0` at the substep's start and `at1` at its end,
+    /// into `ws` (the result in `ws.next`, after the anti-vacuum check). Checks nothing: the
+    /// caller checks the predictor and the result, plant by plant.
+    #[allow(clippy::type_complexity)]
+    #[inline(always)]
+    pub fn stages<R: Real>(
+        &self,
+        y: &GasState<R>,
+        drive: &Drive<R>,
+        at0: (&[R; MAX_CHAMBERS], &[R; MAX_CHAMBERS]),
+        at1: (&[R; MAX_CHAMBERS], &[R; MAX_CHAMBERS]),
+        h: f64,
+        ws: &mut GasStages<R>,
+    ) {
+        let [k1, k2] = &mut ws.k;
+        let [f1, f2] = &mut ws.f;
+        self.deriv(y, at0.0, at0.1, drive, k1, f1);
+        ws.predicted = y.predict(h, k1, self.n);
+        self.deriv(&ws.predicted, at1.0, at1.1, drive, k2, f2);
+        ws.next = y.heun(h, k1, k2, self.n);
+        self.anti_vacuum(&mut ws.next, at1.0);
     }
 
     /// Air held in the lines of a state, kg (0 with the delay model, whose tube air is counted
@@ -788,16 +886,60 @@ impl PneumaticModel {
     }
 }
 
+/// What [`PneumaticModel::stages`] computes: both stages' rates and flows, the Euler predictor
+/// and the result.
+#[derive(Debug, Clone, Copy)]
+pub struct GasStages<R = f64> {
+    /// The two stages' rates.
+    pub k: [GasState<R>; 2],
+    /// The two stages' flows.
+    pub f: [Flows<R>; 2],
+    /// The Euler predictor, where the second stage is evaluated.
+    pub predicted: GasState<R>,
+    /// The substep's result.
+    pub next: GasState<R>,
+}
+
+impl<R: Real> GasStages<R> {
+    /// All zero.
+    pub fn zero() -> Self {
+        Self { k: [GasState::zero(); 2], f: [Flows::zero(); 2], predicted: GasState::zero(), next: GasState::zero() }
+    }
+}
+
+/// Where a kernel finds its segmented lines: one plant's ([`PlantLines`]), or a pack's, each
+/// node and element a lane per plant.
+pub(crate) trait LineStore<R: Real> {
+    /// Chamber i's line's node 0 (manifold) pressure, Pa.
+    fn node0(&self, i: usize) -> R;
+    /// Chamber i's line advanced by `dt` ([`Line::advance`]): (δ of node 0, flow into the chamber).
+    fn step(&mut self, line: &Line, i: usize, q0: R, s0: R, p_ch: R, dt: R) -> (R, R);
+}
+
+/// One plant's lines, each stepped in packs of its own elements ([`Line::advance`]).
+pub(crate) struct PlantLines<'a>(pub &'a mut [LineState]);
+
+impl LineStore<f64> for PlantLines<'_> {
+    #[inline(always)]
+    fn node0(&self, i: usize) -> f64 {
+        self.0[i].p[0]
+    }
+    #[inline(always)]
+    fn step(&mut self, line: &Line, i: usize, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+        line.advance_body(&mut self.0[i], q0, s0, p_ch, dt)
+    }
+}
+
 impl Default for Flows {
     fn default() -> Self {
         Flows::zero()
     }
 }
 
-impl Flows {
+impl<R: Real> Flows<R> {
     /// No flow.
     pub fn zero() -> Self {
-        Flows { from_supply: [0.0; MAX_CHAMBERS], to_exhaust: [0.0; MAX_CHAMBERS] }
+        Flows { from_supply: [R::splat(0.0); MAX_CHAMBERS], to_exhaust: [R::splat(0.0); MAX_CHAMBERS] }
     }
 }
 

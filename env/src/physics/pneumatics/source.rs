@@ -1,6 +1,7 @@
 //! Pressure sources: atmosphere, the supply pump and the vacuum pump, ideal or with a finite reservoir.
 
 use crate::consts::kpa;
+use crate::lanes::{clamp, Real};
 use serde::{Deserialize, Serialize};
 
 crate::param_table! {
@@ -88,26 +89,27 @@ impl Source {
     /// the vacuum pump draws reservoir air (density p / RT). Both taper linearly to zero across
     /// the switch band below their setpoint, the continuous stand-in for a pressure switch.
     #[inline]
-    pub fn pump_mass_flow(&self, p: f64, p_atm: f64, rt: f64) -> f64 {
+    pub fn pump_mass_flow<R: Real>(&self, p: R, p_atm: f64, rt: f64) -> R {
+        let unit = |x: R| clamp(x, 0.0, 1.0);
         match self.kind {
             PumpKind::Supply => {
-                let on = ((self.p_set - p) / self.band_pa).clamp(0.0, 1.0);
-                on * self.displacement_m3_s * p_atm / rt
+                let on = unit((R::splat(self.p_set) - p) / R::splat(self.band_pa));
+                on * R::splat(self.displacement_m3_s) * R::splat(p_atm) / R::splat(rt)
             }
             PumpKind::Vacuum => {
-                let on = ((p - self.p_set) / self.band_pa).clamp(0.0, 1.0);
-                -on * self.displacement_m3_s * p / rt
+                let on = unit((p - R::splat(self.p_set)) / R::splat(self.band_pa));
+                -on * R::splat(self.displacement_m3_s) * p / R::splat(rt)
             }
         }
     }
 
     /// dp/dt of the (isothermal) reservoir with `demand` kg/s drawn by the valves.
     #[inline]
-    pub fn dp_dt(&self, p: f64, demand: f64, p_atm: f64, rt: f64) -> f64 {
+    pub fn dp_dt<R: Real>(&self, p: R, demand: R, p_atm: f64, rt: f64) -> R {
         if self.is_ideal() {
-            0.0
+            R::splat(0.0)
         } else {
-            rt / self.volume_m3 * (self.pump_mass_flow(p, p_atm, rt) - demand)
+            R::splat(rt / self.volume_m3) * (self.pump_mass_flow(p, p_atm, rt) - demand)
         }
     }
 }

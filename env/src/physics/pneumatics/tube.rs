@@ -259,11 +259,8 @@ impl Line {
     #[inline(always)]
     pub(crate) fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         let n = self.n;
-        let gain = dt * (self.area_m2 / self.dx_m);
-        let re_per_q = self.d_m / (self.area_m2 * self.mu_pa_s);
-        let dd = 2.0 * self.d_m * self.d_m;
-        let brake = dt * self.mu_pa_s * self.rt;
-        let k = ElementConsts { gain, re_per_q, dd, brake };
+        let (k, gain, brake, c) = self.step_consts(dt);
+        let (gain, brake) = (F64s::<LANES>::splat(gain), F64s::<LANES>::splat(brake));
         // Packs of LANES elements. Whole packs of the interior read the node array at an offset
         // of one (no copy of it, which would cost a store-forwarding stall per vector load); the
         // last pack gathers its lanes, the last element's downstream node being the chamber,
@@ -273,49 +270,86 @@ impl Line {
         while j + LANES < n {
             let q = F64s::<LANES>::load(&s.q[j..]);
             let (pa, pb) = (F64s::<LANES>::load(&s.p[j..]), F64s::<LANES>::load(&s.p[j + 1..]));
-            k.flow(q, pa, pb).store(&mut s.q[j..]);
+            k.flow(q, pa, pb, gain, brake).store(&mut s.q[j..]);
             j += LANES;
         }
         let at = |x: &[f64], i: usize, past: f64| if i < n { x[i] } else { past };
         let q = F64s::<LANES>(std::array::from_fn(|l| at(&s.q, j + l, 0.0)));
         let pa = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l, p_ch)));
         let pb = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l + 1, p_ch)));
-        let last = k.flow(q, pa, pb);
+        let last = k.flow(q, pa, pb, gain, brake);
         s.q[j..n].copy_from_slice(&last.0[..n - j]);
-        let c = dt * self.rt / self.v_seg_m3;
-        let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
+        let delta = manifold(c, q0, s0, s.q[0]);
         s.p[0] += delta;
         for j in 1..n {
-            s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
+            s.p[j] = node(c, s.q[j - 1], s.q[j], s.p[j]);
         }
         (delta, s.q[n - 1])
     }
+
+    /// [`Line::advance`] of a pack of lines of equal geometry, one per lane (a plant each):
+    /// `p` and `q` hold the nodes and elements, each a pack. Element by element, so each lane
+    /// computes what [`Line::advance`] computes for its plant, bit for bit.
+    #[inline(always)]
+    pub(crate) fn advance_lanes<R: Real>(&self, p: &mut [R], q: &mut [R], q0: R, s0: R, p_ch: R, dt: R) -> (R, R) {
+        let n = self.n;
+        let (k, gain, brake, c) = self.step_consts(dt);
+        for j in 0..n {
+            let pb = if j + 1 < n { p[j + 1] } else { p_ch };
+            q[j] = k.flow(q[j], p[j], pb, gain, brake);
+        }
+        let delta = manifold(c, q0, s0, q[0]);
+        p[0] = p[0] + delta;
+        for j in 1..n {
+            p[j] = node(c, q[j - 1], q[j], p[j]);
+        }
+        (delta, q[n - 1])
+    }
+
+    /// What a step of `dt` needs besides the state: the elements' constants, dt · A/dx,
+    /// dt · μ R T, and the nodes' dt R T / V.
+    #[inline(always)]
+    fn step_consts<R: Real>(&self, dt: R) -> (ElementConsts, R, R, R) {
+        let k = ElementConsts { re_per_q: self.d_m / (self.area_m2 * self.mu_pa_s), dd: 2.0 * self.d_m * self.d_m };
+        let gain = dt * R::splat(self.area_m2 / self.dx_m);
+        let brake = dt * R::splat(self.mu_pa_s) * R::splat(self.rt);
+        let c = dt * R::splat(self.rt) / R::splat(self.v_seg_m3);
+        (k, gain, brake, c)
+    }
+}
+
+/// Node 0's implicit update: δ = c (q0 − q_out) / (1 − c s0) for the valves' flow q0 + s0 δ.
+#[inline(always)]
+fn manifold<R: Real>(c: R, q0: R, s0: R, q_out: R) -> R {
+    c * (q0 - q_out) / (R::splat(1.0) - c * s0)
+}
+
+/// An interior node's update from the flows in and out of it.
+#[inline(always)]
+fn node<R: Real>(c: R, q_in: R, q_out: R, p: R) -> R {
+    c.mul_add(q_in - q_out, p)
 }
 
 /// Lanes of the line's element update (a pack spans 2 AVX2 or 1 AVX-512 register).
 const LANES: usize = 8;
 
-/// What an element's flow update needs besides its own state (see [`Line::advance`]).
+/// What an element's flow update needs besides its state and the step (see [`Line::advance`]).
 #[derive(Clone, Copy)]
 struct ElementConsts {
-    /// dt · A/dx, m·s.
-    gain: f64,
     /// Re per unit mass flow, D/(A μ), s/kg.
     re_per_q: f64,
     /// 2 D², m².
     dd: f64,
-    /// dt · μ R T.
-    brake: f64,
 }
 
 impl ElementConsts {
     /// The element's new mass flow from its flow `q` and the pressures `pa` upstream and `pb`
-    /// downstream.
+    /// downstream, over a step whose dt · A/dx is `gain` and dt · μ R T is `brake`.
     #[inline(always)]
-    fn flow<R: Real>(&self, q: R, pa: R, pb: R) -> R {
+    fn flow<R: Real>(&self, q: R, pa: R, pb: R, gain: R, brake: R) -> R {
         let (num, d2) = friction_fraction(q.abs() * R::splat(self.re_per_q));
         let dd_p = R::splat(self.dd) * (R::splat(0.5) * (pa + pb)).max(R::splat(1.0)) * d2;
-        R::splat(self.gain).mul_add(pa - pb, q) * dd_p / R::splat(self.brake).mul_add(num, dd_p)
+        gain.mul_add(pa - pb, q) * dd_p / brake.mul_add(num, dd_p)
     }
 }
 
@@ -473,25 +507,9 @@ mod tests {
     /// turbulent elements, for every segment count, in the portable, AVX2 and AVX-512 builds.
     #[test]
     fn the_packed_line_step_is_the_scalar_one_bit_for_bit() {
+        // Element by element (the layout of a pack of plants, here one plant).
         fn one_by_one(line: &Line, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
-            let n = line.n;
-            let k = ElementConsts {
-                gain: dt * (line.area_m2 / line.dx_m),
-                re_per_q: line.d_m / (line.area_m2 * line.mu_pa_s),
-                dd: 2.0 * line.d_m * line.d_m,
-                brake: dt * line.mu_pa_s * line.rt,
-            };
-            for j in 0..n {
-                let pb = if j + 1 < n { s.p[j + 1] } else { p_ch };
-                s.q[j] = k.flow(s.q[j], s.p[j], pb);
-            }
-            let c = dt * line.rt / line.v_seg_m3;
-            let delta = c * (q0 - s.q[0]) / (1.0 - c * s0);
-            s.p[0] += delta;
-            for j in 1..n {
-                s.p[j] = c.mul_add(s.q[j - 1] - s.q[j], s.p[j]);
-            }
-            (delta, s.q[n - 1])
+            line.advance_lanes(&mut s.p, &mut s.q, q0, s0, p_ch, dt)
         }
         // The one-denominator flow is the textbook (q + dt (A/dx) Δp)/(1 + dt g) to rounding.
         {

@@ -1,6 +1,7 @@
 //! Valves: 2/2 on-off solenoid valves driven by PWM, and proportional pressure regulators.
 
 use super::flow::Iso6358;
+use crate::lanes::{clamp, Real};
 use serde::{Deserialize, Serialize};
 
 crate::param_enum! {
@@ -261,8 +262,8 @@ impl ProportionalValve {
     /// Spool opening in [−1, 1] for a regulated setpoint and the valve's outlet pressure:
     /// positive connects supply → chamber, negative chamber → exhaust.
     #[inline]
-    pub fn opening(&self, p_reg: f64, p_out: f64) -> f64 {
-        ((p_reg - p_out) / self.full_open_error_pa).clamp(-1.0, 1.0)
+    pub fn opening<R: Real>(&self, p_reg: R, p_out: R) -> R {
+        clamp((p_reg - p_out) / R::splat(self.full_open_error_pa), -1.0, 1.0)
     }
 
     /// Exact first-order lag update over `h` seconds: the factor 1 − exp(−h/τ).

@@ -1,0 +1,407 @@
+//! Plants stepped together as the lanes of a pack ([`crate::physics::pneumatics::pack`]).
+//!
+//! Up to [`PACK`] states advance one control period each, as [`super::advance`] advances them
+//! one by one and with the same bits: the gas of the plants that share one pneumatic chain (the
+//! batch's nominal plant, or an episode's that drew only a schedule) runs as lanes of one pack,
+//! each lane on its own clock, through the same kernels a single plant runs. Each plant's own
+//! logic runs plant by plant between the packed kernels and enters them as lanes: the
+//! controller's ticks and the PWM windows, the sensors with their random streams, the checks,
+//! and (for now) the arm's mechanics step and its sensors. A state whose plant shares nothing
+//! with the others, or whose body the pack does not cover (the explicit Heun mechanics),
+//! steps alone. A lane that fails stops where the single plant would have stopped, with the
+//! same error and the same state; the others go on.
+
+use super::integrate::{begin_step, check_predictor, check_substep, prepare, sample_arm, step_plant};
+use super::plant::{Body, Plant};
+use super::{Action, Model, State};
+use crate::error::Result;
+use crate::lanes::Real;
+use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
+use crate::physics::mechanics::inertia::Coords;
+use crate::physics::mechanics::kinematics::V3;
+use crate::physics::mechanics::{Integrator, MAX_Q};
+use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
+use crate::physics::pneumatics::tube::TubeModel;
+use crate::physics::pneumatics::{Chambers, Drive, GasStages, GasState, PneumaticModel, MAX_CHAMBERS};
+use std::sync::Arc;
+
+pub use crate::physics::pneumatics::pack::PACK;
+
+/// A pack's reusable scratch: its lines and its valves' open fractions, sized at first use.
+#[derive(Debug, Default, Clone)]
+pub struct PackScratch {
+    p: Vec<Pack>,
+    q: Vec<Pack>,
+    open: Vec<[Pack; 2]>,
+}
+
+/// One lane of a pack stepping: its state, while it is alive.
+type Lanes<'s> = [Option<&'s mut State>; PACK];
+
+/// Advances each state of `lanes` (a lane may be empty) one control period under its action,
+/// as [`super::advance`] would, bit for bit; `results[l]` receives lane l's outcome. Returns how
+/// many lanes stepped as a pack (the others stepped alone).
+pub fn advance_pack(
+    model: &Model,
+    lanes: &mut [Option<(&mut State, Action<'_>)>; PACK],
+    results: &mut [Result<()>; PACK],
+    scratch: &mut PackScratch,
+) -> usize {
+    // Each lane's episode plant (None: the nominal one).
+    let mut episode: [Option<Arc<Plant>>; PACK] = Default::default();
+    for l in 0..PACK {
+        if let Some((state, _)) = &mut lanes[l] {
+            if !state.derived.ready {
+                if let Err(e) = model.restore(state) {
+                    results[l] = Err(e);
+                    lanes[l] = None;
+                    continue;
+                }
+            }
+            episode[l] = state.derived.plant.get().cloned();
+        }
+    }
+    let plant_of = |l: usize| episode[l].as_deref().unwrap_or(&model.plant);
+    let Some(lead) = (0..PACK).find(|&l| lanes[l].is_some()).map(plant_of) else { return 0 };
+    let packs = match &lead.body {
+        Body::Bench(_) => true,
+        Body::Arm(a) => a.integrator == Integrator::Rosenbrock,
+    };
+    let fits = |p: &Plant| {
+        Arc::ptr_eq(&p.pneu, &lead.pneu)
+            && p.substep_s == lead.substep_s
+            && p.substeps_per_control == lead.substeps_per_control
+            && match (&p.body, &lead.body) {
+                (Body::Bench(_), Body::Bench(_)) => true,
+                (Body::Arm(a), Body::Arm(b)) => a.mech_substeps == b.mech_substeps && a.integrator == b.integrator,
+                _ => false,
+            }
+    };
+    let together = packs && (0..PACK).filter(|&l| lanes[l].is_some() && fits(plant_of(l))).count() >= 2;
+    let mut states: Lanes<'_> = Default::default();
+    for (l, lane) in lanes.iter_mut().enumerate() {
+        let Some((state, action)) = lane.take() else { continue };
+        let plant = plant_of(l);
+        if !(together && fits(plant)) {
+            results[l] = step_plant(plant, state, &action);
+            continue;
+        }
+        match prepare(plant, state, &action) {
+            Ok(()) => states[l] = Some(state),
+            Err(e) => results[l] = Err(e),
+        }
+    }
+    let packed = states.iter().flatten().count();
+    if packed == 0 {
+        return 0;
+    }
+    let mut pack = Packed::gather(lead, &states, scratch);
+    match &lead.body {
+        Body::Bench(_) => pack.step_bench(&plant_of, &mut states, results),
+        Body::Arm(_) => pack.step_arm(&plant_of, &mut states, results),
+    }
+    pack.scatter(&mut states);
+    packed
+}
+
+/// The packed part of a pack's state while it steps.
+struct Packed<'w> {
+    pm: &'w PneumaticModel,
+    h: f64,
+    substeps: u32,
+    gas: GasState<Pack>,
+    p: &'w mut [Pack],
+    q: &'w mut [Pack],
+    open: &'w mut [[Pack; 2]],
+    segments: usize,
+    ws: GasStages<Pack>,
+}
+
+impl<'w> Packed<'w> {
+    /// The pack of the live lanes of `states` (an empty lane repeats the first live one, so that
+    /// its arithmetic stays finite; nothing is read back from it).
+    fn gather(lead: &'w Plant, states: &Lanes<'_>, scratch: &'w mut PackScratch) -> Self {
+        let pm = &*lead.pneu;
+        let first = states.iter().flatten().next().expect("a live lane");
+        let segmented = pm.tube_model == TubeModel::Segmented;
+        let segments = if segmented { pm.line.n } else { 0 };
+        let cells = pm.n * segments;
+        scratch.p.resize(cells, Pack::splat(0.0));
+        scratch.q.resize(cells, Pack::splat(0.0));
+        scratch.open.resize(pm.n * pm.line_substeps.max(1), [Pack::splat(0.0); 2]);
+        let mut gas = GasState::<Pack>::zero();
+        for l in 0..PACK {
+            let st = states[l].as_deref().unwrap_or(first);
+            gas.set_lane(l, &st.pneu.gas);
+            for i in 0..pm.n.min(st.pneu.lines.len()) {
+                let line = &st.pneu.lines[i];
+                for j in 0..segments {
+                    scratch.p[i * segments + j].0[l] = line.p[j];
+                    scratch.q[i * segments + j].0[l] = line.q[j];
+                }
+            }
+        }
+        Packed {
+            h: lead.substep_s,
+            substeps: lead.substeps_per_control,
+            pm,
+            gas,
+            p: &mut scratch.p[..cells],
+            q: &mut scratch.q[..cells],
+            open: &mut scratch.open[..],
+            segments,
+            ws: GasStages::zero(),
+        }
+    }
+
+    /// Writes lane l's gas (`gas`) and lines back into its state.
+    fn write_lane(&self, l: usize, gas: &GasState, st: &mut State) {
+        st.pneu.gas = *gas;
+        for (i, line) in st.pneu.lines.iter_mut().enumerate() {
+            for j in 0..self.segments {
+                line.p[j] = self.p[i * self.segments + j].0[l];
+                line.q[j] = self.q[i * self.segments + j].0[l];
+            }
+        }
+    }
+
+    /// Writes the live lanes back into their states.
+    fn scatter(&self, states: &mut Lanes<'_>) {
+        for (l, st) in states.iter_mut().enumerate() {
+            if let Some(st) = st {
+                self.write_lane(l, &self.gas.lane(l), st);
+            }
+        }
+    }
+
+    /// Stops lane l with `e`, its state as the single plant would have left it with gas `gas`.
+    fn fail(&self, l: usize, gas: &GasState, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK], e: crate::error::Error) {
+        if let Some(st) = states[l].take() {
+            self.write_lane(l, gas, st);
+        }
+        results[l] = Err(e);
+    }
+
+    /// One substep of the pack's gas, the chambers' volumes and rates given lane by lane at the
+    /// substep's start and end: the [`super::integrate`] `gas_substep` of each lane, the
+    /// per-plant parts plant by plant and the numeric kernels packed.
+    fn gas_substep(
+        &mut self,
+        states: &mut Lanes<'_>,
+        results: &mut [Result<()>; PACK],
+        at0: &[(Chambers, Chambers); PACK],
+        at1: &[(Chambers, Chambers); PACK],
+    ) {
+        let pm = self.pm;
+        let (n, h) = (pm.n, self.h);
+        let k = pm.line_substeps.max(1);
+        let mut drive = Drive::<Pack>::shut();
+        let (mut t0, mut t1) = (Pack::splat(0.0), Pack::splat(h));
+        let (mut v0, mut dv0, mut v1, mut dv1) = (
+            [Pack::splat(0.0); MAX_CHAMBERS],
+            [Pack::splat(0.0); MAX_CHAMBERS],
+            [Pack::splat(0.0); MAX_CHAMBERS],
+            [Pack::splat(0.0); MAX_CHAMBERS],
+        );
+        let lead = states.iter().position(Option::is_some).expect("a live lane");
+        for l in 0..PACK {
+            // An empty lane repeats the lead's inputs.
+            let src = if states[l].is_some() { l } else { lead };
+            for i in 0..n {
+                v0[i].0[l] = at0[src].0[i];
+                dv0[i].0[l] = at0[src].1[i];
+                v1[i].0[l] = at1[src].0[i];
+                dv1[i].0[l] = at1[src].1[i];
+            }
+            let Some(st) = states[l].as_deref_mut() else { continue };
+            let (a, b) = (st.substep as f64 * h, (st.substep + 1) as f64 * h);
+            (t0.0[l], t1.0[l]) = (a, b);
+            pm.events(&mut st.pneu, a, b);
+            let mut d = Drive::shut();
+            let windows = pm.valve_drive(&mut st.pneu, a, b, &mut d);
+            for i in 0..n {
+                drive.open_in[i].0[l] = d.open_in[i];
+                drive.open_out[i].0[l] = d.open_out[i];
+                drive.p_reg[i].0[l] = d.p_reg[i];
+            }
+            if self.segments > 0 && pm.kind == crate::physics::pneumatics::ValveKind::OnOff {
+                // The line steps' times as the kernel computes them, lane by lane.
+                let dt = (b - a) / k as f64;
+                for i in 0..n {
+                    for j in 0..k {
+                        let ta = a + j as f64 * dt;
+                        let tb = if j + 1 == k { b } else { a + (j + 1) as f64 * dt };
+                        let o = &mut self.open[i * k + j];
+                        o[0].0[l] = pm.open_time(&st.pneu.valves, &windows, i, 0, ta, tb) / (tb - ta);
+                        o[1].0[l] = pm.open_time(&st.pneu.valves, &windows, i, 1, ta, tb) / (tb - ta);
+                    }
+                }
+            }
+        }
+        if states.iter().any(|s| s.is_none()) {
+            for l in (0..PACK).filter(|&l| states[l].is_none()) {
+                (t0.0[l], t1.0[l]) = (t0.0[lead], t1.0[lead]);
+                for o in self.open.iter_mut() {
+                    o[0].0[l] = o[0].0[lead];
+                    o[1].0[l] = o[1].0[lead];
+                }
+                for i in 0..n {
+                    drive.open_in[i].0[l] = drive.open_in[i].0[lead];
+                    drive.open_out[i].0[l] = drive.open_out[i].0[lead];
+                    drive.p_reg[i].0[l] = drive.p_reg[i].0[lead];
+                }
+            }
+        }
+        let mut lines = PackLines { p: self.p, q: self.q, segments: self.segments };
+        let inputs = SubstepInputs { t: (t0, t1), open: self.open, at0: (&v0, &dv0), at1: (&v1, &dv1), h };
+        pm.pack_substep(&mut lines, &self.gas, &inputs, &mut drive, &mut self.ws);
+        let (pred_ok, next_ok) = (self.ws.predicted.sound(n), self.ws.next.sound(n));
+        let manifold = pm.senses_manifold();
+        for l in 0..PACK {
+            let Some(st) = states[l].as_deref_mut() else { continue };
+            if !pred_ok.0[l] {
+                if let Err(e) = check_predictor(&self.ws.predicted.lane(l), &[], n, st.substep + 1, h) {
+                    let gas = self.gas.lane(l);
+                    self.fail(l, &gas, states, results, e);
+                    continue;
+                }
+            }
+            if !next_ok.0[l] {
+                if let Err(e) = check_substep(&self.ws.next.lane(l), None, n, st.substep + 1, h) {
+                    let gas = self.ws.next.lane(l);
+                    self.fail(l, &gas, states, results, e);
+                    continue;
+                }
+            }
+            st.substep += 1;
+            let mut p = [0.0; MAX_CHAMBERS];
+            for i in 0..n {
+                p[i] = if manifold { self.p[i * self.segments].0[l] } else { self.ws.next.p[i].0[l] };
+            }
+            pm.sense_at(&mut st.pneu, st.substep as f64 * h, &p, &mut st.rng);
+        }
+        self.gas = self.ws.next;
+    }
+
+    /// [`super::integrate`]'s `step_bench`, packed.
+    fn step_bench<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
+        let n = self.pm.n;
+        let h = self.h;
+        let mut at0 = [([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]); PACK];
+        let mut at1 = at0;
+        for _ in 0..self.substeps {
+            for l in 0..PACK {
+                let Some(st) = states[l].as_deref() else { continue };
+                let Body::Bench(b) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                b.volumes(st.substep as f64 * h, n, &mut at0[l].0, &mut at0[l].1);
+                b.volumes((st.substep + 1) as f64 * h, n, &mut at1[l].0, &mut at1[l].1);
+            }
+            self.gas_substep(states, results, &at0, &at1);
+            if states.iter().all(Option::is_none) {
+                return;
+            }
+        }
+    }
+
+    /// [`super::integrate`]'s `step_arm_implicit`, packed: each lane's mechanics step, then
+    /// the pack's gas substeps along each lane's dense output.
+    fn step_arm<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
+        let pm = self.pm;
+        let n = pm.n;
+        let h = self.h;
+        let m = match &plant_of(states.iter().position(Option::is_some).expect("a live lane")).body {
+            Body::Arm(a) => a.mech_substeps,
+            Body::Bench(_) => unreachable!("a pack holds one body kind"),
+        };
+        let hm = h * m as f64;
+        let zero = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+        let mut at0 = [zero; PACK];
+        let mut at1 = at0;
+        let rest = Coords { q: [0.0; MAX_Q], qd: [0.0; MAX_Q], th: [0.0; 2], thd: [0.0; 2] };
+        let mut imp = [ImplicitStep { end: rest, mount: [[0.0; 3]; 2] }; PACK];
+        let mut start = [rest; PACK];
+        let mut qs = [[0.0; MAX_Q]; PACK];
+        let mut rate = [[0.0; MAX_CHAMBERS]; PACK];
+        for _ in 0..self.substeps / m {
+            for l in 0..PACK {
+                let Some(st) = states[l].as_deref_mut() else { continue };
+                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                let arm = &ap.arm;
+                let t0 = st.substep as f64 * h;
+                let ast = st.arm.as_mut().expect("checked by prepare");
+                begin_step(arm, ast, t0);
+                arm.volumes(&ast.q, &ast.qd, &mut at0[l].0, &mut at0[l].1);
+                let gas = self.gas.lane(l);
+                let (mut pg, mut stiff) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+                for i in 0..n {
+                    pg[i] = gas.p[i] - pm.p_atm;
+                    stiff[i] = pm.gas_spring(gas.p[i], at0[l].0[i]);
+                }
+                let spring =
+                    GasSpring { p_gauge: &pg[..n], rate: &ast.chamber_rate_pa_s[..n], stiffness: &stiff[..n], volume: &at0[l].0[..n] };
+                arm.implicit_step(ast, &spring, t0, hm, &ap.creep_decay, &mut imp[l]);
+                start[l] = Coords::of(ast);
+                let e = imp[l].end;
+                let at = st.substep + m as u64;
+                let checked = check_predictor(&gas, &e.q[..arm.nq], n, at, h)
+                    .and_then(|_| check_predictor(&gas, &e.qd[..arm.nq], n, at, h))
+                    .and_then(|_| check_predictor(&gas, &[e.th[0], e.th[1], e.thd[0], e.thd[1]], n, at, h));
+                if let Err(e) = checked {
+                    self.fail(l, &gas, states, results, e);
+                }
+            }
+            for j in 0..m {
+                for l in 0..PACK {
+                    if states[l].is_none() {
+                        continue;
+                    }
+                    let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                    let (e, s) = (&imp[l].end, &start[l]);
+                    let mut vs = [0.0; MAX_Q];
+                    hermite(&s.q, &s.qd, &e.q, &e.qd, hm, (j + 1) as f64 / m as f64, &mut qs[l], &mut vs);
+                    ap.arm.volumes(&qs[l], &vs, &mut at1[l].0, &mut at1[l].1);
+                }
+                self.gas_substep(states, results, &at0, &at1);
+                for l in 0..PACK {
+                    let Some(st) = states[l].as_deref_mut() else { continue };
+                    let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                    // The flows' share of the rate at tb: the second stage's less its volume term.
+                    for i in 0..n {
+                        rate[l][i] = self.ws.k[1].p[i].0[l] + pm.gas_spring(self.ws.predicted.p[i].0[l], at1[l].0[i]) * at1[l].1[i];
+                    }
+                    let mount = mount_at(&imp[l], (j as f64 + 0.5) / m as f64);
+                    sample_arm(ap, n, &mut st.arm_sensors, &mut st.rng, st.substep as f64 * h, &qs[l], &mount);
+                    at0[l] = at1[l];
+                }
+                if states.iter().all(Option::is_none) {
+                    return;
+                }
+            }
+            for l in 0..PACK {
+                let Some(st) = states[l].as_deref_mut() else { continue };
+                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                let ast = st.arm.as_mut().expect("checked by prepare");
+                let e = imp[l].end;
+                let q0 = ast.q;
+                ast.q = e.q;
+                ast.qd = e.qd;
+                ast.load.th = e.th;
+                ast.load.thd = e.thd;
+                ast.load.mount = mount_at(&imp[l], (m as f64 - 0.5) / m as f64);
+                ast.chamber_rate_pa_s[..n].copy_from_slice(&rate[l][..n]);
+                ap.arm.rechart(ast);
+                ap.arm.update_internal(ast, &q0, hm, &ap.creep_decay);
+                let gas = self.gas.lane(l);
+                if let Err(e) = check_substep(&gas, Some(ast), n, st.substep, h) {
+                    self.fail(l, &gas, states, results, e);
+                }
+            }
+        }
+    }
+}
+
+/// The hook force of a mechanics step at the fraction `x` of it, linear between its ends.
+#[inline]
+fn mount_at(imp: &ImplicitStep, x: f64) -> V3 {
+    [0, 1, 2].map(|d| imp.mount[0][d] + x * (imp.mount[1][d] - imp.mount[0][d]))
+}

@@ -22,6 +22,7 @@ use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::{Integrator, MAX_Q};
 use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
 use crate::physics::pneumatics::tube::TubeModel;
+use crate::physics::pneumatics::valve::{open_time_lanes, OpenWindow, WINDOW_SPANS};
 use crate::physics::pneumatics::{Chambers, Drive, GasStages, GasState, PneumaticModel, MAX_CHAMBERS};
 use std::sync::Arc;
 
@@ -204,6 +205,9 @@ impl<'w> Packed<'w> {
             [Pack::splat(0.0); MAX_CHAMBERS],
         );
         let lead = states.iter().position(Option::is_some).expect("a live lane");
+        let lines_open = self.segments > 0 && pm.kind == crate::physics::pneumatics::ValveKind::OnOff;
+        let mut spans = [[[(Pack::splat(0.0), Pack::splat(0.0)); WINDOW_SPANS]; 2]; MAX_CHAMBERS];
+        let (mut most, mut overflow) = (0, [false; PACK]);
         for l in 0..PACK {
             // An empty lane repeats the lead's inputs.
             let src = if states[l].is_some() { l } else { lead };
@@ -224,8 +228,42 @@ impl<'w> Packed<'w> {
                 drive.open_out[i].0[l] = d.open_out[i];
                 drive.p_reg[i].0[l] = d.p_reg[i];
             }
-            if self.segments > 0 && pm.kind == crate::physics::pneumatics::ValveKind::OnOff {
-                // The line steps' times as the kernel computes them, lane by lane.
+            if lines_open {
+                for i in 0..n {
+                    for (k2, w) in windows[i].iter().enumerate() {
+                        match w.spans() {
+                            Some(sp) => {
+                                for (x, &(a0, a1)) in spans[i][k2].iter_mut().zip(sp) {
+                                    (x.0 .0[l], x.1 .0[l]) = (a0, a1);
+                                }
+                                most = most.max(sp.len());
+                            }
+                            None => overflow[l] = true,
+                        }
+                    }
+                }
+            }
+        }
+        if lines_open {
+            // The line steps' times as the kernel computes them, and each valve's open fraction
+            // over each, lane by lane in one pack.
+            let dt = (t1 - t0) / Pack::splat(k as f64);
+            for j in 0..k {
+                let ta = t0 + Pack::splat(j as f64) * dt;
+                let tb = if j + 1 == k { t1 } else { t0 + Pack::splat((j + 1) as f64) * dt };
+                for i in 0..n {
+                    let o = &mut self.open[i * k + j];
+                    o[0] = open_time_lanes(&spans[i][0], most, ta, tb) / (tb - ta);
+                    o[1] = open_time_lanes(&spans[i][1], most, ta, tb) / (tb - ta);
+                }
+            }
+            // A window with more intervals than it keeps: that lane from the valve's history.
+            for l in (0..PACK).filter(|&l| overflow[l]) {
+                let Some(st) = states[l].as_deref() else { continue };
+                let (a, b) = (t0.0[l], t1.0[l]);
+                let windows: [[OpenWindow; 2]; MAX_CHAMBERS] = std::array::from_fn(|i| {
+                    std::array::from_fn(|v| if i < n { pm.timing.window(&st.pneu.valves[2 * i + v], a, b) } else { OpenWindow::SHUT })
+                });
                 let dt = (b - a) / k as f64;
                 for i in 0..n {
                     for j in 0..k {
@@ -240,11 +278,6 @@ impl<'w> Packed<'w> {
         }
         if states.iter().any(|s| s.is_none()) {
             for l in (0..PACK).filter(|&l| states[l].is_none()) {
-                (t0.0[l], t1.0[l]) = (t0.0[lead], t1.0[lead]);
-                for o in self.open.iter_mut() {
-                    o[0].0[l] = o[0].0[lead];
-                    o[1].0[l] = o[1].0[lead];
-                }
                 for i in 0..n {
                     drive.open_in[i].0[l] = drive.open_in[i].0[lead];
                     drive.open_out[i].0[l] = drive.open_out[i].0[lead];

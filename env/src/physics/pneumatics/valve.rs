@@ -191,11 +191,31 @@ impl OpenWindow {
         }
         Some(total)
     }
+
+    /// The window's open intervals, or `None` when it holds more than it keeps.
+    #[inline]
+    pub fn spans(&self) -> Option<&[(f64, f64)]> {
+        (self.count <= MAX_SPANS).then(|| &self.spans[..self.count])
+    }
 }
 
-#[inline]
-fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
-    (a1.min(b1) - a0.max(b0)).max(0.0)
+/// Most open intervals [`OpenWindow::spans`] returns.
+pub const WINDOW_SPANS: usize = MAX_SPANS;
+
+/// [`OpenWindow::open_time`] of windows of a pack of plants, one per lane, the open intervals
+/// padded with empty ones at 0 (each overlaps nothing of a window after t = 0 and adds +0).
+#[inline(always)]
+pub fn open_time_lanes<R: Real>(spans: &[(R, R); MAX_SPANS], count: usize, ta: R, tb: R) -> R {
+    let mut total = R::splat(0.0);
+    for &(s, e) in &spans[..count] {
+        total = total + overlap(s, e, ta, tb);
+    }
+    total
+}
+
+#[inline(always)]
+fn overlap<R: Real>(a0: R, a1: R, b0: R, b1: R) -> R {
+    (a1.min(b1) - a0.max(b0)).max(R::splat(0.0))
 }
 
 /// The dynamic state of one on-off valve: its duty register, the on-times latched in the last

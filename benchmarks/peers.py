@@ -180,9 +180,16 @@ def softpneu_rows(args, rows: dict[str, Row]) -> None:
 
     # The cheapest plant: the same pneumatics on rigid chambers, no arm. What the Python path
     # costs shows here (the ExtenSA's rows are mostly its Rust step).
-    bench = gym.make(ENV_ID, scenario=BENCH)
+    # Registered here under an id of its own (a registered id keeps its robot and task), with the
+    # same wrappers gymnasium.make gives every id.
+    bench_id = "softpneu-benchmarks/PneumaticBench-v0"
+    if bench_id not in gym.registry:
+        gym.register(
+            bench_id, entry_point="softpneu.envs:SoftpneuEnv", kwargs={"scenario": BENCH}, max_episode_steps=2000
+        )
+    bench = gym.make(bench_id)
     rate, us = timed_single(bench, s, k)
-    rows["spb1"] = Row(f"softpneu {BENCH} (scenario=), single env via gymnasium.make", 1, rate, us, "spb1")
+    rows["spb1"] = Row(f"softpneu {BENCH}, single env via gymnasium.make", 1, rate, us, "spb1")
     bench_native = bench.unwrapped._native
 
     def bench_raw():

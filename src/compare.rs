@@ -88,8 +88,7 @@ pub struct Args {
 /// Loads an env by id, built-in name or path.
 pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
     let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
-    let source = evaluate::env_source(label)?;
-    Ok(Arc::new(Model::new(evaluate::load_scenario(&source, &ov)?)?))
+    Ok(Arc::new(Model::new(evaluate::load_env(label, &ov)?)?))
 }
 
 /// Runs the comparison, prints the Markdown table and writes the files.

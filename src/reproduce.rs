@@ -366,6 +366,16 @@ pub fn run(opts: &Options) -> Result<()> {
     if let Some(doc) = &opts.doc {
         doc_markers(doc)?; // a page without blocks fails before the run, not after it
     }
+    // Each experiment runs the robot and task of its paper's protocol: an override of either
+    // would be ignored, so it is refused rather than recorded as applied.
+    for (flag, sets) in [("--extensa-set", &opts.extensa_set), ("--bha-set", &opts.bha_set)] {
+        for o in sets.iter() {
+            let (path, _) = softpneu::scenario::parse_override(o)?;
+            if ["scenario.robot", "task.kind", "scenario", "task"].contains(&path.as_str()) {
+                bail!("{flag} {o}: each experiment runs its own robot and task (of its paper's protocol); `{path}` cannot be overridden");
+            }
+        }
+    }
     let plan = Plan::new(opts.quick);
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     let started = Instant::now();

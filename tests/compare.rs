@@ -274,3 +274,39 @@ fn compare_cli_metric_options_change_the_metrics() {
     assert_eq!(run(&[]), 0.0, "1 s is too short to converge into the default 2°/5 mm tube");
     assert_eq!(run(&["--tube-angle-deg", "180", "--tube-length-mm", "1000"]), 1.0);
 }
+
+/// An env id's robot and task are its own: an override that would change either is refused by
+/// name in compare and sweep (whose rows carry the id), and in reproduce (whose experiments run
+/// their own protocols' robots and tasks), never run under the id or recorded as applied.
+#[test]
+fn overrides_cannot_change_an_ids_robot_or_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let run = |args: &[&str]| {
+        let res = Command::new(env!("CARGO_BIN_EXE_softpneu")).args(args).output().unwrap();
+        (res.status.code(), String::from_utf8_lossy(&res.stderr).into_owned())
+    };
+    for set in ["scenario.robot=\"bha\"", "task.kind=\"none\""] {
+        let (code, err) =
+            run(&["compare", "ExtenSA-Reach-v0", "--policy", "model-ff", "--episodes", "1", "--set", set, "--no-figures", "--out", out]);
+        assert_eq!(code, Some(2), "{set}: {err}");
+        assert!(err.contains("ExtenSA-Reach-v0 is robot extensa, task reach") && err.contains("task.kind"), "{set}: {err}");
+    }
+    let (code, err) = run(&[
+        "sweep",
+        "ExtenSA-Reach-v0",
+        "--policy",
+        "model-ff",
+        "--episodes",
+        "1",
+        "--grid",
+        "task.kind=\"none\",\"reach\"",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("is robot extensa, task reach"), "{err}");
+    let (code, err) = run(&["reproduce", "--quick", "--extensa-set", "task.kind=\"none\"", "--out", out]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("`task.kind` cannot be overridden"), "{err}");
+}

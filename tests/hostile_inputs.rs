@@ -238,3 +238,30 @@ fn a_batch_too_large_for_memory_is_refused_up_front() {
         Ok(_) => panic!("2^40 envs accepted"),
     }
 }
+
+/// Under an address-space limit (`prlimit --as`, what a batch system sets) a run too large for
+/// it is refused by name with the limit's memory, not aborted at the allocation: the estimate
+/// reads RLIMIT_AS (and the memory cgroups), not only the machine's free memory.
+#[test]
+fn an_address_space_limit_bounds_what_a_run_may_take() {
+    let Ok(probe) = Command::new("prlimit").arg("--version").output() else { return };
+    if !probe.status.success() {
+        return;
+    }
+    let out = std::env::temp_dir().join(format!("softpneu-prlimit-{}", std::process::id()));
+    let o = Command::new("prlimit")
+        .args(["--as=1500000000", "--"])
+        .arg(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", "--quiet", "--set", "program.duration_s=200000", "--out"])
+        .arg(&out)
+        .arg(common::scenarios_dir().join("pneumatic_demo.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("`program.duration_s` = 200000") && err.contains("is available"), "{err}");
+    let avail: f64 =
+        err.split(" GB is available").next().and_then(|s| s.rsplit(' ').next()).and_then(|x| x.parse().ok()).unwrap_or(f64::NAN);
+    assert!(avail <= 1.5, "the limit, not the machine's memory: {err}");
+    let _ = std::fs::remove_dir_all(&out);
+}

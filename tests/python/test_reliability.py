@@ -163,3 +163,53 @@ def test_a_pickle_carries_the_resolved_scenario(tmp_path):
         assert np.array_equal(got[0], want[0]) and got[1] == want[1]
     # A fresh episode of the copy draws from the same distribution as the original.
     assert np.array_equal(copy_b.reset(seed=11)[0], env.reset(seed=11)[0])
+
+
+@pytest.mark.parametrize(
+    "value",
+    [np.float64(1.5), np.float32(1.5), np.array(1.5), np.array([1.5])[0]],
+    ids=["float64", "float32", "0-d array", "array item"],
+)
+def test_numpy_scalars_in_a_scenario_dict_count_as_their_values(value):
+    """A NumPy scalar in ``scenario=`` is the number it holds (not its repr), in every entry
+    point that takes a scenario dict."""
+    plain = gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzone_kpa": 1.5})
+    numpy = gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzone_kpa": value})
+    a, _ = plain.reset(seed=3)
+    b, _ = numpy.reset(seed=3)
+    act = plain.action_space.sample() * 0 + 0.3
+    for _ in range(5):
+        a = plain.step(act)[0]
+        b = numpy.step(act)[0]
+    np.testing.assert_array_equal(a, b)
+    vec = gym.make_vec(
+        "softpneu/ExtenSA-Reach-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        scenario={"controller.deadzone_kpa": value, "sim.substep_s": np.float64(0.0005), "tube.segments": np.int64(16)},
+    )
+    vec.reset(seed=1)
+    vec.close()
+    scenario = {"controller.deadzone_kpa": value, "task.episode_s": np.float32(0.5)}
+    result = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=scenario)
+    assert len(result.records) == 1
+
+
+@pytest.mark.parametrize(
+    "override",
+    [{"scenario.robot": "bha"}, {"task.kind": "none"}, {"task": {"kind": "track"}}],
+    ids=["robot", "task", "task table"],
+)
+def test_an_ids_robot_and_task_cannot_be_overridden(override):
+    """An override that would make ExtenSA-Reach-v0 another robot or task is refused by name in
+    every entry point, never run (and reported) under the id."""
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
+        gym.make("softpneu/ExtenSA-Reach-v0", scenario=override)
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
+        gym.make_vec(
+            "softpneu/ExtenSA-Reach-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario=override
+        )
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
+        softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=override)
+    # Overrides that keep the robot and task are the point of scenario=.
+    gym.make("softpneu/ExtenSA-Reach-v0", scenario={"task.kind": "reach", "tube.length_m": 1.5}).reset(seed=0)

@@ -74,11 +74,12 @@ fn corrupt(e: serde_json::Error) -> Error {
 
 #[pymethods]
 impl NativeEnv {
-    /// `source`: a TOML file or a built-in scenario name; `overrides`: `field.path=value` strings.
+    /// `source`: a TOML file or a built-in scenario name; `overrides`: `field.path=value` strings;
+    /// `env`: the (id, built-in scenario) of the env class, whose robot and task the result keeps.
     #[new]
-    #[pyo3(signature = (source, overrides = Vec::new()))]
-    fn new(py: Python<'_>, source: &str, overrides: Vec<String>) -> PyResult<Self> {
-        let env = guard::run(py, "NativeEnv", |_| Env::new(registry::load_model(source, &overrides)?, 0))?;
+    #[pyo3(signature = (source, overrides = Vec::new(), env = None))]
+    fn new(py: Python<'_>, source: &str, overrides: Vec<String>, env: Option<(String, String)>) -> PyResult<Self> {
+        let env = guard::run(py, "NativeEnv", |_| Env::new(registry::load_model(source, &overrides, env.as_ref())?, 0))?;
         Ok(Self::of(py, env))
     }
 

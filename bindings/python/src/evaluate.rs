@@ -82,11 +82,8 @@ impl NativeEvaluation {
             spec.validate()?;
             let model = match &resolved {
                 Some(text) => registry::load_resolved(text)?,
-                None => registry::load_model(source, &overrides)?,
+                None => registry::load_model(source, &overrides, env.as_ref())?,
             };
-            if let Some((label, own)) = env.filter(|(_, own)| own != source && resolved.is_none()) {
-                evaluate::check_same_task(&label, &evaluate::load_scenario(&own, &[])?, &model.scenario, source)?;
-            }
             let act_len = Env::new(model.clone(), 0)?.action_space().len();
             Ok((Evaluation::new(model, spec)?, act_len))
         })?;

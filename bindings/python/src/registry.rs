@@ -13,11 +13,16 @@ use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
 /// Loads a scenario: a path to a TOML file if it exists, else a built-in name; `overrides` are
-/// `field.path=value` strings (values in TOML syntax).
-pub fn load_model(source: &str, overrides: &[String]) -> softpneu::Result<Arc<Model>> {
+/// `field.path=value` strings (values in TOML syntax). `env`, the (id, built-in scenario) of the
+/// env class it is loaded for: the result must be that env's robot and task
+/// ([`evaluate::check_same_task`]).
+pub fn load_model(source: &str, overrides: &[String], env: Option<&(String, String)>) -> softpneu::Result<Arc<Model>> {
     let ov = overrides.iter().map(|o| parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
     let path = Path::new(source);
     let scenario = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(source, &ov)? };
+    if let Some((label, own)) = env {
+        evaluate::check_same_task(label, &evaluate::load_scenario(own, &[])?, &scenario, source)?;
+    }
     Ok(Arc::new(Model::new(scenario)?))
 }
 

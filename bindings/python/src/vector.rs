@@ -51,11 +51,19 @@ type StepArrays<'py> =
 #[pymethods]
 impl NativeBatch {
     /// `num_envs` envs of `source` with `overrides`; `num_threads` None: rayon's global pool,
-    /// 1: the caller's thread, k: a pool of k threads of its own.
+    /// 1: the caller's thread, k: a pool of k threads of its own; `env`: the (id, built-in
+    /// scenario) of the env class, whose robot and task the result keeps.
     #[new]
-    #[pyo3(signature = (source, num_envs, overrides = Vec::new(), num_threads = None))]
-    fn new(py: Python<'_>, source: &str, num_envs: usize, overrides: Vec<String>, num_threads: Option<usize>) -> PyResult<Self> {
-        let model = guard::run(py, "NativeBatch", |_| registry::load_model(source, &overrides))?;
+    #[pyo3(signature = (source, num_envs, overrides = Vec::new(), num_threads = None, env = None))]
+    fn new(
+        py: Python<'_>,
+        source: &str,
+        num_envs: usize,
+        overrides: Vec<String>,
+        num_threads: Option<usize>,
+        env: Option<(String, String)>,
+    ) -> PyResult<Self> {
+        let model = guard::run(py, "NativeBatch", |_| registry::load_model(source, &overrides, env.as_ref()))?;
         Self::of(py, model, num_envs, num_threads)
     }
 

@@ -85,8 +85,12 @@ pub struct BatchEnv {
     obs_len: usize,
     act_len: usize,
     threads: Threads,
-    /// One scratch per pack of envs (`sim::pack`).
-    scratch: Vec<PackScratch>,
+}
+
+thread_local! {
+    /// The scratch of the packs this thread steps (`sim::pack`): one per thread, not per pack,
+    /// so that a batch's memory does not grow with it.
+    static SCRATCH: std::cell::RefCell<PackScratch> = std::cell::RefCell::new(PackScratch::default());
 }
 
 impl BatchEnv {
@@ -114,7 +118,7 @@ impl BatchEnv {
         };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
-        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads, scratch: Vec::new() })
+        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads })
     }
 
     /// The threads it steps on.
@@ -274,8 +278,7 @@ impl BatchEnv {
                      r: &mut [f64],
                      te: &mut [bool],
                      tr: &mut [bool],
-                     info: &mut [Info],
-                     scratch: &mut PackScratch|
+                     info: &mut [Info]|
          -> std::result::Result<(), (usize, Error)> {
             let base = c * PACK;
             let mut stepping = [false; PACK];
@@ -302,7 +305,7 @@ impl BatchEnv {
                 }
             }
             let mut results: [Result<()>; PACK] = std::array::from_fn(|_| Ok(()));
-            advance_pack(&model, &mut lanes, &mut results, scratch);
+            SCRATCH.with(|s| advance_pack(&model, &mut lanes, &mut results, &mut s.borrow_mut()));
             for (k, (env, advanced)) in envs.iter_mut().zip(results).enumerate() {
                 if !stepping[k] {
                     continue;
@@ -318,19 +321,15 @@ impl BatchEnv {
             }
             first
         };
-        let packs = n.div_ceil(PACK);
-        if self.scratch.len() < packs {
-            self.scratch.resize_with(packs, PackScratch::default);
-        }
-        let (envs, flags, scratch) = (&mut self.envs, &mut self.needs_reset, &mut self.scratch[..packs]);
+        let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
         let (ac, oc) = (PACK * al, PACK * ol);
         if matches!(self.threads, Threads::One) {
             // One thread: step in the caller's thread (no hand-off to a pool).
             let it = envs.chunks_mut(PACK).zip(flags.chunks_mut(PACK)).zip(actions.chunks(ac.max(1))).zip(obs.chunks_mut(oc.max(1)));
             let it = it.zip(rewards.chunks_mut(PACK).zip(terminated.chunks_mut(PACK)).zip(truncated.chunks_mut(PACK)));
-            let it = it.zip(infos.chunks_mut(PACK)).zip(scratch.iter_mut());
-            for (c, ((((((e, f), a), o), ((r, te), tr)), info), sc)) in it.enumerate() {
-                chunk(c, e, f, a, o, r, te, tr, info, sc).map_err(|(_, e)| e)?;
+            let it = it.zip(infos.chunks_mut(PACK));
+            for (c, (((((e, f), a), o), ((r, te), tr)), info)) in it.enumerate() {
+                chunk(c, e, f, a, o, r, te, tr, info).map_err(|(_, e)| e)?;
             }
             return Ok(());
         }
@@ -341,9 +340,8 @@ impl BatchEnv {
                 .zip(obs.par_chunks_mut(oc.max(1)))
                 .zip(rewards.par_chunks_mut(PACK).zip(terminated.par_chunks_mut(PACK)).zip(truncated.par_chunks_mut(PACK)))
                 .zip(infos.par_chunks_mut(PACK))
-                .zip(scratch.par_iter_mut())
                 .enumerate()
-                .map(|(c, ((((((e, f), a), o), ((r, te), tr)), info), sc))| chunk(c, e, f, a, o, r, te, tr, info, sc))
+                .map(|(c, (((((e, f), a), o), ((r, te), tr)), info))| chunk(c, e, f, a, o, r, te, tr, info))
                 .reduce(|| Ok(()), first_error)
         };
         let result = match &self.threads {

@@ -29,7 +29,7 @@ pub mod sweep;
 pub use metrics::{metric_named, metrics_for, Accumulator, Better, Conditions, EpisodeRecord, EvalParams, MetricDef, Stat};
 pub use results::Evaluated;
 pub use runner::{evaluate_baseline, EvalSpec, Evaluation, MAX_EPISODES, MAX_NUM_ENVS};
-pub use source::{check_same_task, env_source, load_scenario};
+pub use source::{check_same_task, env_source, load_env, load_scenario};
 pub use stats::{summarise, t975, wilson95, Summary};
 
 use crate::error::{ArgumentError, Error};

@@ -34,9 +34,10 @@ pub fn load_scenario(source: &str, overrides: &[(String, toml::Value)]) -> Resul
     }
 }
 
-/// Checks that `scenario` (loaded from `file`, given as the scenario of env `label`) is the
-/// same robot and task as the env's own scenario `expected`: a scenario file for another robot
-/// or task under an env's label would put that env's name on another task's numbers.
+/// Checks that `scenario` (loaded from `file`, given as the scenario of env `label`, with any
+/// overrides) is the same robot and task as the env's own scenario `expected`: a scenario file or
+/// an override (`scenario.robot`, `task.kind`) that made an env another robot or task would put
+/// that env's name on another task's numbers.
 pub fn check_same_task(label: &str, expected: &Scenario, scenario: &Scenario, file: &str) -> Result<()> {
     let (e, g) = (&expected.params, &scenario.params);
     if (e.scenario.robot, e.task.kind) == (g.scenario.robot, g.task.kind) {
@@ -46,11 +47,24 @@ pub fn check_same_task(label: &str, expected: &Scenario, scenario: &Scenario, fi
         file: file.into(),
         fields: vec!["scenario.robot".into(), "task.kind".into()],
         message: format!(
-            "{label} is robot {}, task {}, but the scenario is robot {}, task {}; give a scenario file of the same robot and task",
+            "{label} is robot {}, task {}, but its scenario with these overrides is robot {}, task {}; an env's robot and task \
+             are its id's: give a scenario (or overrides) of the same robot and task, or load the other scenario by its own name",
             e.scenario.robot.as_str(),
             e.task.kind.as_str(),
             g.scenario.robot.as_str(),
             g.task.kind.as_str()
         ),
     }))
+}
+
+/// Loads the scenario of an env label ([`env_source`]) with `overrides`, checked to be the
+/// label's own robot and task ([`check_same_task`]).
+pub fn load_env(label: &str, overrides: &[(String, toml::Value)]) -> Result<Scenario> {
+    let source = env_source(label)?;
+    let scenario = load_scenario(&source, overrides)?;
+    if !overrides.is_empty() {
+        let name = EnvSpec::find(label).map_or(label, |s| s.id);
+        check_same_task(name, &load_scenario(&source, &[])?, &scenario, &source)?;
+    }
+    Ok(scenario)
 }

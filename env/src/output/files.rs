@@ -29,31 +29,49 @@ pub fn file_name(s: &str) -> String {
 
 /// A file being written: a temporary sibling of its final path (same directory, so the rename
 /// is atomic; same extension, for writers that choose the format from it), removed on drop
-/// unless [`Staged::commit`] renamed it into place.
+/// unless [`Staged::commit`] renamed it into place. The temporary is created exclusively
+/// (`O_CREAT | O_EXCL`, which never follows a link: a symlink planted under its name makes the
+/// creation fail, and another name is drawn) under a name with 64 random bits, so nothing can be
+/// planted under it beforehand.
 pub struct Staged {
     tmp: PathBuf,
     path: PathBuf,
+    file: Option<std::fs::File>,
     done: bool,
 }
 
 impl Staged {
-    /// Stages a write of `path`.
-    pub fn new(path: &Path) -> Self {
+    /// Stages a write of `path`: creates its temporary sibling.
+    pub fn new(path: &Path) -> Result<Self> {
         static COUNTER: AtomicU64 = AtomicU64::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-        let tmp = path.with_file_name(format!(".{name}.{}-{n}.tmp{ext}", std::process::id()));
-        Self { tmp, path: path.to_path_buf(), done: false }
+        let mut last = None;
+        for _ in 0..16 {
+            let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+            let tmp = path.with_file_name(format!(".{name}.{:016x}{n}.tmp{ext}", rand::random::<u64>()));
+            match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+                Ok(file) => return Ok(Self { tmp, path: path.to_path_buf(), file: Some(file), done: false }),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => last = Some(e),
+                Err(e) => return Err(Error::Output(OutputError::write(path.display(), e))),
+            }
+        }
+        Err(Error::Output(OutputError::write(path.display(), last.expect("a creation failed"))))
     }
 
-    /// Where to write.
+    /// Where to write (for writers that open the file by its path themselves).
     pub fn temp_path(&self) -> &Path {
         &self.tmp
     }
 
+    /// The temporary, opened for writing (once; `None` after).
+    pub fn take_file(&mut self) -> Option<std::fs::File> {
+        self.file.take()
+    }
+
     /// Renames the written file into place.
     pub fn commit(mut self) -> Result<()> {
+        drop(self.file.take());
         std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::Output(OutputError::write(self.path.display(), e)))?;
         self.done = true;
         Ok(())
@@ -71,9 +89,9 @@ impl Drop for Staged {
 
 /// Writes `path` atomically with `fill` (buffered); on any error the earlier file is intact.
 pub fn write_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let staged = Staged::new(path);
+    let mut staged = Staged::new(path)?;
     let err = |e: std::io::Error| Error::Output(OutputError::write(path.display(), e));
-    let file = std::fs::File::create(staged.temp_path()).map_err(err)?;
+    let file = staged.take_file().expect("a new stage holds its file");
     let mut w = std::io::BufWriter::new(file);
     fill(&mut w).map_err(err)?;
     let file = w.into_inner().map_err(|e| err(e.into_error()))?;
@@ -119,5 +137,37 @@ mod tests {
         let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left.len(), 1, "{left:?}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A symlink planted in the output folder under a temporary's name is never followed: the
+    /// temporaries are created exclusively under names no one can predict (the planted links
+    /// here cover the names the process id and a counter would give).
+    #[cfg(unix)]
+    #[test]
+    fn a_planted_symlink_is_never_written_through() {
+        let dir = std::env::temp_dir().join(format!("softpneu-links-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let outside = dir.with_extension("victim");
+        std::fs::write(&outside, b"precious").unwrap();
+        for n in 0..64 {
+            let planted = dir.join(format!(".trace.csv.{}-{n}.tmp.csv", std::process::id()));
+            std::os::unix::fs::symlink(&outside, planted).unwrap();
+        }
+        let path = dir.join("trace.csv");
+        for _ in 0..8 {
+            write(&path, b"fresh\n").unwrap();
+        }
+        assert_eq!(std::fs::read(&outside).unwrap(), b"precious");
+        assert_eq!(std::fs::read(&path).unwrap(), b"fresh\n");
+        let (a, b) = (Staged::new(&path).unwrap(), Staged::new(&path).unwrap());
+        assert_ne!(a.temp_path(), b.temp_path());
+        let meta = std::fs::symlink_metadata(a.temp_path()).unwrap();
+        assert!(meta.file_type().is_file(), "the temporary is a plain file, created at once");
+        drop((a, b));
+        let left = std::fs::read_dir(&dir).unwrap().count();
+        assert_eq!(left, 65, "only the planted links and the result remain");
+        std::fs::remove_dir_all(&dir).unwrap();
+        std::fs::remove_file(&outside).unwrap();
     }
 }

@@ -37,8 +37,8 @@ pub fn npy_bytes(shape: &[usize], data: &[f64]) -> Vec<u8> {
 /// Writes arrays to an `.npz` file.
 pub fn write_npz(path: &Path, arrays: &[Array]) -> Result<()> {
     let io = |e: &dyn std::fmt::Display| Error::Output(OutputError::write(path.display(), e));
-    let staged = crate::output::files::Staged::new(path);
-    let file = std::fs::File::create(staged.temp_path()).map_err(|e| io(&e))?;
+    let mut staged = crate::output::files::Staged::new(path)?;
+    let file = staged.take_file().expect("a new stage holds its file");
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     for a in arrays {

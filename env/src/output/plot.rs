@@ -191,7 +191,7 @@ fn legend(panel: &Panel, labels: &[String]) -> Vec<LegendEntry> {
 pub fn lines(path: &Path, panels: &[Panel]) -> Result<()> {
     register_fonts();
     let err = failed(path);
-    let staged = crate::output::files::Staged::new(path);
+    let staged = crate::output::files::Staged::new(path)?;
     let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT * panels.len().max(1) as u32)).into_drawing_area();
     draw_lines(&root, panels).map_err(&err)?;
     root.present().map_err(&err)?;
@@ -400,7 +400,7 @@ pub fn bars(
 ) -> Result<()> {
     register_fonts();
     let err = failed(path);
-    let staged = crate::output::files::Staged::new(path);
+    let staged = crate::output::files::Staged::new(path)?;
     let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT + 80)).into_drawing_area();
     root.fill(&WHITE).map_err(&err)?;
     let mut all: Vec<f64> = Vec::new();
@@ -516,7 +516,7 @@ fn is_binary(groups: &[(String, Vec<f64>)]) -> bool {
 pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String, Vec<f64>)]) -> Result<()> {
     register_fonts();
     let err = failed(path);
-    let staged = crate::output::files::Staged::new(path);
+    let staged = crate::output::files::Staged::new(path)?;
     let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT + 80)).into_drawing_area();
     root.fill(&WHITE).map_err(&err)?;
     let binary = is_binary(groups);

@@ -26,7 +26,10 @@ ACTION_MODES = tuple(action_modes())
 
 
 def toml_literal(value: Any) -> str:
-    """A Python value as a TOML literal (for dotted overrides)."""
+    """A Python value as a TOML literal (for dotted overrides). NumPy scalars (``np.float64``,
+    ``np.int32``, ``np.bool_``, …) and arrays count as the Python values they hold."""
+    if hasattr(value, "dtype") and hasattr(value, "tolist"):
+        return toml_literal(value.tolist())
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -36,7 +39,7 @@ def toml_literal(value: Any) -> str:
             return "nan"
         if math.isinf(value):
             return "inf" if value > 0 else "-inf"
-        return repr(value)
+        return repr(float(value))
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, Mapping):

@@ -85,6 +85,8 @@ class SoftpneuEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
     #: The built-in scenario; set on each registered class from the Rust registry (below).
     _SCENARIO: str | None = None
+    #: The registered id (set with ``_SCENARIO``).
+    _ID: str | None = None
 
     def __init__(
         self,
@@ -100,7 +102,14 @@ class SoftpneuEnv(gym.Env):
         source, overrides = _config.resolve(
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )
-        self._setup((scenario, action_mode, render_mode, normalize_actions), NativeEnv(source, overrides))
+        native = NativeEnv(source, overrides, self._env())
+        self._setup((scenario, action_mode, render_mode, normalize_actions), native)
+
+    @classmethod
+    def _env(cls) -> tuple[str, str] | None:
+        """(id, built-in scenario) of a registered class: a scenario file or overrides given to it
+        must keep its robot and task (a ``ScenarioError`` otherwise)."""
+        return (cls._ID, cls._SCENARIO) if cls._ID is not None and cls._SCENARIO is not None else None
 
     def _setup(self, args: tuple[Any, ...], native: NativeEnv) -> None:
         """The part of construction after the scenario is loaded (shared with unpickling)."""
@@ -464,6 +473,7 @@ def _bind_registry() -> None:
     for spec in env_specs():
         cls = globals()[spec["class"]]
         cls._SCENARIO = spec["scenario"]
+        cls._ID = spec["id"]
         cls.__doc__ = (cls.__doc__ or "").replace("{max_episode_steps}", str(spec["max_episode_steps"]))
         cls.__doc__ = cls.__doc__.replace("{episode_s}", f"{spec['episode_s']:g}")
 

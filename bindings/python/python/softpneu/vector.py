@@ -46,6 +46,8 @@ class SoftpneuVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
     #: The built-in scenario; set on each registered env's vector class (below).
     _SCENARIO: str | None = None
+    #: The registered id (a scenario file or overrides must keep its robot and task).
+    _ID: str | None = None
 
     def __init__(
         self,
@@ -68,7 +70,8 @@ class SoftpneuVectorEnv(VectorEnv):
         source, overrides = _config.resolve(
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )
-        self._native = NativeBatch(source, num_envs, overrides, num_threads)
+        env = (self._ID, self._SCENARIO) if self._ID is not None and self._SCENARIO is not None else None
+        self._native = NativeBatch(source, num_envs, overrides, num_threads, env)
         if max_episode_steps is not None:
             # make_vec passes the registered time limit. Like gym.make's TimeLimit over a single
             # env, it can only shorten the episode: a scenario whose `task.episode_s` is shorter
@@ -77,7 +80,7 @@ class SoftpneuVectorEnv(VectorEnv):
             dt = self._native.control_period_s
             if steps < round(self._episode_s(source, overrides) / dt):
                 overrides = overrides + [f"task.episode_s={steps * dt!r}"]
-                self._native = NativeBatch(source, num_envs, overrides, num_threads)
+                self._native = NativeBatch(source, num_envs, overrides, num_threads, env)
         self.num_envs = num_envs
         self._normalize_actions = normalize_actions
         self._setup()
@@ -173,13 +176,15 @@ class SoftpneuVectorEnv(VectorEnv):
             raise StateError("the vector env is closed")
 
 
-def _vector(name: str, scenario: str) -> type[SoftpneuVectorEnv]:
+def _vector(name: str, scenario: str, env_id: str) -> type[SoftpneuVectorEnv]:
     return type(
-        name, (SoftpneuVectorEnv,), {"_SCENARIO": scenario, "__doc__": f"Native vector env of {scenario}.toml."}
+        name,
+        (SoftpneuVectorEnv,),
+        {"_SCENARIO": scenario, "_ID": env_id, "__doc__": f"Native vector env of {scenario}.toml."},
     )
 
 
 # One vector class per registered env (``{class}Vector``, the registry's vector entry point).
 for _spec in env_specs():
     _name = f"{_spec['class']}Vector"
-    globals()[_name] = _vector(_name, _spec["scenario"])
+    globals()[_name] = _vector(_name, _spec["scenario"], _spec["id"])

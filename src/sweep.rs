@@ -99,8 +99,9 @@ pub fn run(args: &Args) -> Result<()> {
     let figures = if args.no_figures { vec![] } else { softpneu::output::sweep::figures(&grid.axes, &rows, &args.out)? };
     print!("{md}");
     println!(
-        "\n{} grid points × {} (policy, env) rows, {} episodes each, in {:.1} s; seeds {}…{}",
+        "\n{} grid points × {} (policy, env) pairs = {} rows, {} episodes each, in {:.1} s; seeds {}…{}",
         points.len(),
+        rows.len() / points.len().max(1),
         rows.len(),
         args.eval.episodes,
         started.elapsed().as_secs_f64(),

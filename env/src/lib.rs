@@ -4,11 +4,16 @@
 //! [`Scenario`], a plain-data [`State`] (Clone + serde, complete for a bit-identical replay) and
 //! one physics entry point, [`step`], which allocates nothing (its temporaries live on the
 //! stack). The plant is a chain of components, each a module with tests against its physical
-//! law: [`pneumatics`] (sources, valves, tubes, chambers, embedded controller), [`mechanics`]
-//! (constant-curvature section chains driven by bellows: the ExtenSA and the BHA) and
-//! [`sensor`]. On top: [`mod@env`] (tasks, spaces, rewards, the batched env), [`program`] (scripted
-//! runs and the BHA data collection), [`baselines`] (the papers' models, controllers and
-//! estimators) and [`scenario`] (TOML files with includes, overrides and domain randomisation).
+//! law: [`physics::pneumatics`] (sources, valves, tubes, chambers, embedded controller),
+//! [`physics::mechanics`] (constant-curvature section chains driven by bellows: the ExtenSA and
+//! the BHA) and [`physics::sensor`]; [`sim`] integrates them, one plant or a pack of plants in
+//! SIMD lanes ([`lanes`], [`sim::pack`]). On top: [`task`] (spaces, references, rewards),
+//! [`envs`] (the gymnasium-style env, the batched env, the registry of ids), [`protocol`]
+//! (scripted runs and the BHA data collection), [`paper_models`] and [`policy`] (the papers'
+//! models, controllers and estimators, and the baselines built from them), [`experiments`] and
+//! [`evaluate`] (the papers' experiments, the evaluation harness), [`fit`] (system
+//! identification), [`output`] (figures, archives, tables) and [`scenario`] (TOML files with
+//! includes, overrides and domain randomisation). docs/architecture.md draws the layers.
 //!
 //! ```
 //! use softpneu::{Action, Model, Scenario};

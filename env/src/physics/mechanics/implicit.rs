@@ -1,4 +1,4 @@
-//! The linearly implicit mechanics step (issue 18): ROS2, the two-stage Rosenbrock W-method of
+//! The linearly implicit mechanics step: ROS2, the two-stage Rosenbrock W-method of
 //! Verwer, Spee, Blom & Hundsdorfer (1999, SIAM J. Sci. Comput. 20(4):1456), for the first-order
 //! form y = (z, ż), f = (ż, M(z)⁻¹ Q):
 //!

@@ -2,7 +2,7 @@
 //! enums): units, defaults and ranges, from which [`super::ArmModel::new`] derives the model.
 
 crate::param_enum! {
-    /// How the mechanics are integrated (issue 18).
+    /// How the mechanics are integrated.
     pub enum Integrator {
         /// Heun (explicit trapezoidal) on the coupled gas–arm state at the physics substep: the
         /// reference. Its step is pinned by the stiffest mode (the hard limits on the light plates).

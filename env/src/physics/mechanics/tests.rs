@@ -582,7 +582,7 @@ fn a_looping_payload_changes_charts_and_conserves_energy() {
 }
 
 /// The velocity products from the forward pass through the chain agree with the second
-/// difference of the points' positions along ż (session 5's method, relative error ≈ 10⁻⁸), on
+/// difference of the points' positions along ż (the independent check, relative error ≈ 10⁻⁸), on
 /// a bent, moving arm with a swinging payload in either chart, and at rest (both zero).
 #[test]
 fn velocity_products_match_second_differences() {

@@ -12,6 +12,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy -D warnings (core, CLI, bindings)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo doc -D warnings (core, bindings: every intra-doc link resolves)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --lib --locked --quiet
 echo "== cargo test"
 # Property tests draw from a fixed seed here, so that a run is reproducible and CI cannot turn red
 # by chance; set PROPTEST_RNG_SEED to explore others (the opt-in soaks draw fresh cases).

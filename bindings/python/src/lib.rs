@@ -1,7 +1,7 @@
 //! Python bindings of softpneu (`softpneu._softpneu`): the native single env, batched env,
 //! evaluation harness and baselines over the Rust core. Every call into the core goes through
-//! [`guard::run`] (GIL released, Ctrl-C honoured, no panic crossing over) and every Rust error
-//! becomes its own `softpneu.exceptions` class ([`errors`]).
+//! `guard::run` (GIL released, Ctrl-C honoured, no panic crossing over) and every Rust error
+//! becomes its own `softpneu.exceptions` class (`errors`).
 
 mod baselines;
 mod env;

@@ -17,7 +17,8 @@
 //! - [`stats`]: t intervals and Wilson intervals;
 //! - [`runner`]: the spec, the waves of episodes, the baselines by name;
 //! - [`sweep`]: grids of scenario overrides and a sweep's rows;
-//! - [`report`]: Markdown, CSV and figures.
+//! - [`results`]: what an evaluation returns (records, summaries, their concatenation); its
+//!   Markdown, CSV and figures are `crate::output`'s.
 
 pub mod metrics;
 pub mod results;

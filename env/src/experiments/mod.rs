@@ -8,7 +8,7 @@
 //!   Fig. 5, the threshold T from resting postures (§VI-A) and the interaction of Fig. 8.
 //!
 //! Every function is deterministic in its seed. Long runs report progress through a
-//! [`Progress`] callback (the number of control periods simulated since the last call, at least
+//! [`crate::error::Progress`] callback (the number of control periods simulated since the last call, at least
 //! every [`REPORT_EVERY`] of them), which may be called from several threads; an `Err` from it
 //! (Ctrl-C: [`Error::Interrupted`](crate::Error::Interrupted)) stops the run and is returned.
 

@@ -11,7 +11,7 @@
 //! the one to take: |R(iy)| ≈ 1 − c y⁴ with c = 0.0037 against 4.25, so a mode at 200 rad/s loses
 //! 0.05 /s to the method at 2 ms instead of 54 /s (its physical decay is ≈ 10 /s), while the
 //! plate modes still decay (|R| ≈ 0.85 per step at 2 ms). J = [[0, I], [−M⁻¹K, −M⁻¹C]] carries what makes the
-//! system stiff, analytically ([`ArmModel::tangent`]): each bellows segment's tangent stiffness
+//! system stiff, analytically (`ArmModel::tangent`): each bellows segment's tangent stiffness
 //! and damping and the chambers' gas springs; geometric stiffness (gravity on the bent chain)
 //! and M's own derivatives are soft and left out. With that J a stage is one n × n solve:
 //! (M + γhC + γ²h²K) k_ż = M r_ż − γhK r_z, then k_z = r_z + γh k_ż, where (r_z, r_ż) is the

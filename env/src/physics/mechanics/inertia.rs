@@ -18,7 +18,7 @@
 //! equations for point masses; e.g. Siciliano et al., *Robotics*, 2009, §7.2). J_i is analytic
 //! (the chain rule through [`SectionKin`]); J̇_i ż, the acceleration point i would have with
 //! z̈ = 0, comes from one forward pass through the chain with each section's first and second
-//! rates along ż ([`ArmModel::chain_and_bias`]; analytic, checked in the tests against the second
+//! rates along ż (`ArmModel::chain_and_bias`; analytic, checked in the tests against the second
 //! central difference of three position evaluations). M, the velocity products and the forces are
 //! evaluated at every stage of every substep, and M z̈ = Q is solved by Cholesky.
 

@@ -1,5 +1,5 @@
 //! The pneumatic chain of a pack of plants, one per lane of [`Pack`]: the same kernels as one
-//! plant's ([`PneumaticModel::lines_kernel`], [`PneumaticModel::stages`]) instantiated over
+//! plant's (`PneumaticModel::lines_kernel`, [`PneumaticModel::stages`]) instantiated over
 //! lanes, with the lines held node by node and element by element, each a pack (structure of
 //! arrays). The plants of a pack share one [`PneumaticModel`] (one structure and one set of
 //! values); each lane has its own state and its own clock. What is each plant's own logic (the

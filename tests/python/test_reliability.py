@@ -213,3 +213,15 @@ def test_an_ids_robot_and_task_cannot_be_overridden(override):
         softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=override)
     # Overrides that keep the robot and task are the point of scenario=.
     gym.make("softpneu/ExtenSA-Reach-v0", scenario={"task.kind": "reach", "tube.length_m": 1.5}).reset(seed=0)
+
+
+def test_a_vector_seed_that_would_wrap_and_a_fractional_fit_start_are_refused():
+    """Env i of a vector env resets with seed + i: a seed within num_envs of 2**64 would wrap to
+    another episode's seed (it gave env 2 the seed 0); ``starts=2.7`` was truncated to 2."""
+    vec = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    with pytest.raises(ex.ArgumentOutOfRangeError, match="seed"):
+        vec.reset(seed=2**64 - 2)
+    vec.reset(seed=2**64 - 3)
+    vec.close()
+    with pytest.raises(ex.InvalidArgumentError, match="starts"):
+        softpneu.fit("extensa_reach", [], ["tube.length_m=0.5..5"], starts=2.7)

@@ -184,6 +184,12 @@ impl BatchEnv {
         if let Some(m) = mask {
             check_len("reset_mask", m.len(), n)?;
         }
+        // Env i resets with seed + i: a seed that would wrap past 2^64 − 1 would give env i the
+        // seed of another episode (2^64 − 2 + 2 = 0).
+        if let Some(s) = seed.filter(|&s| n > 0 && s.checked_add(n as u64 - 1).is_none()) {
+            let most = u64::MAX - (n as u64 - 1);
+            return Err(Error::Argument(ArgumentError::out_of_range("BatchEnv::reset", "seed", s as f64, 0.0, most as f64, "")));
+        }
         let ol = self.obs_len;
         let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
         if matches!(self.threads, Threads::One) {

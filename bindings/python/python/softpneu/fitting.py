@@ -10,6 +10,7 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from . import _config
 from ._softpneu import fit_json
 
 
@@ -81,8 +82,8 @@ def fit(
         [os.fspath(p) for p in logs],
         list(params),
         list(overrides),
-        int(starts),
-        int(seed),
+        _config.integer("fit", "starts", starts, 1, 1000),
+        _config.seed("fit", seed),
         str(loss),
         [(str(k), float(v)) for k, v in (weights or {}).items()],
         None if signals is None else list(signals),

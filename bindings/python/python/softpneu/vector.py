@@ -122,7 +122,9 @@ class SoftpneuVectorEnv(VectorEnv):
                 obs, infos = self._native.reset(seeds=seeds, mask=mask)
         else:
             if seed is None and not self._seeded:
-                seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+                # Env i takes seed + i, which must not pass 2**64 - 1.
+                drawn = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+                seed = drawn % (_config.MAX_SEED - self.num_envs + 2)
             seed = None if seed is None else _config.seed("reset", seed)
             with self._lock:
                 obs, infos = self._native.reset(seed=seed, mask=mask)

@@ -118,11 +118,17 @@ pub fn run(args: &Args) -> Result<()> {
                 continue;
             }
             used[k] = true;
+            // Built once first, so that identifying its models on the twin (the BHA's data
+            // collection and fit, once per process) is reported apart from the episodes.
+            let b = Instant::now();
+            drop(policy::baseline(name, &model)?);
+            let build = b.elapsed().as_secs_f64();
             let t = Instant::now();
             let records = with_bar(&format!("{label}: {name}"), &model, &spec, |progress| {
                 Ok(evaluate::evaluate_baseline(&model, name, &spec, progress)?)
             })?;
-            eprintln!("{label}: {name}: {} episodes in {:.1} s", records.len(), t.elapsed().as_secs_f64());
+            let identified = if build >= 0.05 { format!(", after {build:.1} s identifying its models") } else { String::new() };
+            eprintln!("{label}: {name}: {} episodes in {:.1} s{identified}", records.len(), t.elapsed().as_secs_f64());
             results.push(Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(&model), records });
         }
     }

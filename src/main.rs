@@ -230,6 +230,14 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     let bar = if quiet || steps < 500 { ProgressBar::hidden() } else { ProgressBar::new(steps) };
     bar.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})").expect("valid template"));
     bar.set_message(name.clone());
+    // A baseline is built (its models identified on the twin: the BHA's data collection and
+    // fit) before the run is timed, and that time reported on its own.
+    let prepared = Instant::now();
+    let mut built = match &policy {
+        Some(name) => Some(softpneu::policy::baseline(name, &model)?),
+        None => None,
+    };
+    let prepare_s = prepared.elapsed().as_secs_f64();
     let started = Instant::now();
     if protocol::driver_for(&model) == protocol::Driver::Collect {
         bar.set_length(protocol::collection_steps(&model));
@@ -240,7 +248,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
         bar.finish_and_clear();
         return write_collection(&model, &samples, out_dir, &name, &file_stem, seed, started.elapsed().as_secs_f64());
     }
-    let trace = match &policy {
+    let trace = match built.take() {
         Some(policy) => run_policy(model.clone(), policy, seed, &|k| bar.inc(k))?,
         None => protocol::run(model.clone(), seed, &|k| {
             bar.inc(k);
@@ -253,7 +261,8 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let csv_path = out_dir.join(format!("{file_stem}.csv"));
     write_csv(&csv_path, &trace)?;
-    let summary = summarise(&model, &trace, policy.as_deref(), seed, wall);
+    let mut summary = summarise(&model, &trace, policy.as_deref(), seed, wall);
+    summary.policy_build_s = policy.is_some().then_some(prepare_s);
     let json_path = out_dir.join(format!("{file_stem}.summary.json"));
     softpneu::output::files::write(&json_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
     print_summary(&model, &summary);
@@ -264,8 +273,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
 /// One episode of a task scenario under the baseline `name`, recorded as a trace: the
 /// commanded, true and measured pressures, the true and target chamber lengths (BHA), the push,
 /// reward and convergence, valve openings and air, one row per control period.
-fn run_policy(model: Arc<Model>, name: &str, seed: u64, progress: &dyn Fn(u64)) -> Result<Trace> {
-    let mut policy = softpneu::policy::baseline(name, &model)?;
+fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, seed: u64, progress: &dyn Fn(u64)) -> Result<Trace> {
     let mut env = Env::new(model.clone(), 0)?;
     let n = model.chambers();
     let bha = model.scenario.params.scenario.robot == Robot::Bha;
@@ -454,6 +462,10 @@ struct Summary {
     chambers: Option<ChamberSummary>,
     #[serde(skip_serializing_if = "Option::is_none")]
     episode: Option<EpisodeSummary>,
+    /// Wall time building the baseline before the run (identifying its models), s; not in
+    /// `wall_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy_build_s: Option<f64>,
 }
 
 /// BHA headline numbers: the chamber lengths the cable potentiometers measure.
@@ -588,6 +600,7 @@ fn summarise(model: &Model, trace: &Trace, policy: Option<&str>, seed: u64, wall
         arm,
         chambers,
         episode,
+        policy_build_s: None,
     }
 }
 
@@ -598,6 +611,9 @@ fn print_summary(model: &Model, s: &Summary) {
         "{} ({}): {:.1} s simulated in {:.2} s ({:.0}× real time), seed {}",
         s.scenario, s.driver, s.simulated_s, s.wall_s, s.realtime_factor, s.seed
     );
+    if let Some(b) = s.policy_build_s {
+        let _ = writeln!(out, "  before it, {b:.2} s building the baseline (identifying its models on the twin; once per process)");
+    }
     let _ = write!(out, "{:>8} {:>12} {:>12} {:>10}", "chamber", "final kPa", "error kPa", "settle s");
     let _ = writeln!(out, "{}", if s.chambers.is_some() { format!(" {:>10} {:>10}", "L mm", "target mm") } else { String::new() });
     for i in 0..model.chambers() {

@@ -123,6 +123,11 @@ fn run_bha_task_drives_its_baseline_for_one_episode() {
     assert!(summary["air_supplied_l_anr"].as_f64().unwrap() > 0.0);
     assert!(summary["chambers"]["rmse_length_mm"].as_f64().unwrap() < 50.0, "{summary}");
     assert_eq!(summary["episode"]["policy"], "ff+pid-celm");
+    // Identifying the baseline's models (seconds) is reported apart from the episode's wall
+    // time (which was 24 s "at 1× real time" with the fit in it).
+    let (build, wall) = (summary["policy_build_s"].as_f64().unwrap(), summary["wall_s"].as_f64().unwrap());
+    assert!(build > wall, "the fit dominates and is not in wall_s: build {build} s, run {wall} s");
+    assert!(stdout.contains("building the baseline (identifying its models"), "{stdout}");
 }
 
 #[test]

@@ -90,3 +90,54 @@ def test_an_interrupted_baseline_run_refuses_to_go_on_rather_than_skip_its_wave(
     out = subprocess.run([sys.executable, "-c", STOPPED], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines() == ["interrupted"] + ["refused: True"] * 3, out.stdout + out.stderr
+
+
+# One vector step that takes seconds (2048 envs at a 10 µs substep: 1 000 substeps per env per
+# step, about 3 s on two cores), interrupted in the middle of it.
+VECTOR_CHILD = """
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
+import gymnasium as gym
+import numpy as np
+import softpneu
+from softpneu import exceptions as ex
+
+vec = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=2048, vectorization_mode="vector_entry_point",
+                   scenario={"sim.substep_s": 1e-5, "sim.mechanics": "heun"})
+vec.reset(seed=0)
+actions = np.zeros((2048, 6))
+print("started", flush=True)
+try:
+    for _ in range(1000):
+        vec.step(actions)
+    print("finished", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", time.time(), flush=True)
+try:
+    vec.step(actions)
+    print("stepped after the interruption", flush=True)
+except ex.StateError as e:
+    print("needs a reset:", type(e).__name__, flush=True)
+obs, _ = vec.reset(seed=0)
+print("after" if obs.shape == (2048, vec.single_observation_space.shape[0]) else "bad reset", flush=True)
+"""
+
+
+def test_ctrl_c_stops_one_long_vector_step_and_the_vector_env_asks_for_a_reset():
+    child = subprocess.Popen(
+        [sys.executable, "-c", VECTOR_CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert child.stdout.readline().strip() == "started"
+        time.sleep(1.0)
+        sent = time.time()
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=120)
+    finally:
+        child.kill()
+    assert child.returncode == 0, err
+    lines = out.splitlines()
+    assert lines[0].startswith("interrupted"), out + err
+    assert float(lines[0].split()[1]) - sent < 1.0, f"stopped {float(lines[0].split()[1]) - sent:.2f} s after Ctrl-C"
+    assert lines[1].startswith("needs a reset"), out
+    assert lines[2] == "after", out

@@ -150,7 +150,7 @@ impl NativeBatch {
         let a = crate::vector::action_rows(py, &actions, n, al)?;
         let (batch, obs, r, te, tr, infos) =
             (&mut self.batch, &mut self.obs, &mut self.rewards, &mut self.terminated, &mut self.truncated, &mut self.infos);
-        guard::run(py, "step", |_| batch.step(&a, obs, r, te, tr, infos))?;
+        guard::run(py, "step", |progress| batch.step_with(&a, obs, r, te, tr, infos, Some(progress)))?;
         Ok((
             info::matrix(py, n, self.batch.obs_len(), self.obs.clone())?,
             self.rewards.clone().into_pyarray(py),

@@ -258,6 +258,24 @@ impl BatchEnv {
         truncated: &mut [bool],
         infos: &mut [Info],
     ) -> Result<()> {
+        self.step_with(actions, obs, rewards, terminated, truncated, infos, None)
+    }
+
+    /// [`BatchEnv::step`] that calls `progress` with the envs stepped, between waves of about
+    /// 10-40 ms, so that a long step can be stopped: an `Err` from it stops the step there and is
+    /// returned, and every env then needs a reset (the envs stepped and those not are at
+    /// different times). The same bits as [`BatchEnv::step`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with(
+        &mut self,
+        actions: &[f64],
+        obs: &mut [f32],
+        rewards: &mut [f64],
+        terminated: &mut [bool],
+        truncated: &mut [bool],
+        infos: &mut [Info],
+        progress: Option<crate::error::Progress<'_>>,
+    ) -> Result<()> {
         let n = self.envs.len();
         let (ol, al) = (self.obs_len, self.act_len);
         check_len("actions", actions.len(), n * al)?;
@@ -327,34 +345,88 @@ impl BatchEnv {
             }
             first
         };
-        let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
         let (ac, oc) = (PACK * al, PACK * ol);
-        if matches!(self.threads, Threads::One) {
-            // One thread: step in the caller's thread (no hand-off to a pool).
-            let it = envs.chunks_mut(PACK).zip(flags.chunks_mut(PACK)).zip(actions.chunks(ac.max(1))).zip(obs.chunks_mut(oc.max(1)));
-            let it = it.zip(rewards.chunks_mut(PACK).zip(terminated.chunks_mut(PACK)).zip(truncated.chunks_mut(PACK)));
-            let it = it.zip(infos.chunks_mut(PACK));
-            for (c, (((((e, f), a), o), ((r, te), tr)), info)) in it.enumerate() {
-                chunk(c, e, f, a, o, r, te, tr, info).map_err(|(_, e)| e)?;
+        let threads = &self.threads;
+        // The chunks c0..c1 of the batch (`base` is c0's first env), in the caller's thread or
+        // on the pool.
+        let wave = |c0: usize,
+                    envs: &mut [Env],
+                    flags: &mut [bool],
+                    actions: &[f64],
+                    obs: &mut [f32],
+                    rewards: &mut [f64],
+                    terminated: &mut [bool],
+                    truncated: &mut [bool],
+                    infos: &mut [Info]|
+         -> Result<()> {
+            if matches!(threads, Threads::One) {
+                // One thread: step in the caller's thread (no hand-off to a pool).
+                let it = envs.chunks_mut(PACK).zip(flags.chunks_mut(PACK)).zip(actions.chunks(ac.max(1))).zip(obs.chunks_mut(oc.max(1)));
+                let it = it.zip(rewards.chunks_mut(PACK).zip(terminated.chunks_mut(PACK)).zip(truncated.chunks_mut(PACK)));
+                let it = it.zip(infos.chunks_mut(PACK));
+                for (c, (((((e, f), a), o), ((r, te), tr)), info)) in it.enumerate() {
+                    chunk(c0 + c, e, f, a, o, r, te, tr, info).map_err(|(_, e)| e)?;
+                }
+                return Ok(());
             }
-            return Ok(());
+            let mut work = || {
+                envs.par_chunks_mut(PACK)
+                    .zip(flags.par_chunks_mut(PACK))
+                    .zip(actions.par_chunks(ac.max(1)))
+                    .zip(obs.par_chunks_mut(oc.max(1)))
+                    .zip(rewards.par_chunks_mut(PACK).zip(terminated.par_chunks_mut(PACK)).zip(truncated.par_chunks_mut(PACK)))
+                    .zip(infos.par_chunks_mut(PACK))
+                    .enumerate()
+                    .map(|(c, (((((e, f), a), o), ((r, te), tr)), info))| chunk(c0 + c, e, f, a, o, r, te, tr, info))
+                    .reduce(|| Ok(()), first_error)
+            };
+            let result = match threads {
+                Threads::Pool(p) => p.install(work),
+                _ => work(),
+            };
+            result.map_err(|(_, e)| e)
+        };
+        let packs = n.div_ceil(PACK);
+        let Some(progress) = progress else {
+            return wave(0, &mut self.envs, &mut self.needs_reset, actions, obs, rewards, terminated, truncated, infos);
+        };
+        // With a progress callback: waves of chunks, the callback asked between them (on the
+        // caller's thread, where Python runs its signal handlers). A wave is sized to take
+        // about 10-40 ms; the envs are independent, so the waves change no bit.
+        let mut size = self.threads.count().max(1) * 4;
+        let mut c0 = 0;
+        while c0 < packs {
+            let c1 = (c0 + size).min(packs);
+            let (e0, e1) = (c0 * PACK, (c1 * PACK).min(n));
+            let started = std::time::Instant::now();
+            wave(
+                c0,
+                &mut self.envs[e0..e1],
+                &mut self.needs_reset[e0..e1],
+                &actions[e0 * al..e1 * al],
+                &mut obs[e0 * ol..e1 * ol],
+                &mut rewards[e0..e1],
+                &mut terminated[e0..e1],
+                &mut truncated[e0..e1],
+                &mut infos[e0..e1],
+            )?;
+            if let Err(e) = progress((e1 - e0) as u64) {
+                // Stopped between waves: the envs are at different times, so none is stepped
+                // again before a reset (the next step is a `StateError::NotReset`).
+                for env in &mut self.envs {
+                    env.snap.ready = false;
+                }
+                return Err(e);
+            }
+            let ms = started.elapsed().as_secs_f64() * 1e3;
+            if ms < 10.0 {
+                size *= 2;
+            } else if ms > 40.0 && size > 1 {
+                size /= 2;
+            }
+            c0 = c1;
         }
-        let mut work = || {
-            envs.par_chunks_mut(PACK)
-                .zip(flags.par_chunks_mut(PACK))
-                .zip(actions.par_chunks(ac.max(1)))
-                .zip(obs.par_chunks_mut(oc.max(1)))
-                .zip(rewards.par_chunks_mut(PACK).zip(terminated.par_chunks_mut(PACK)).zip(truncated.par_chunks_mut(PACK)))
-                .zip(infos.par_chunks_mut(PACK))
-                .enumerate()
-                .map(|(c, (((((e, f), a), o), ((r, te), tr)), info))| chunk(c, e, f, a, o, r, te, tr, info))
-                .reduce(|| Ok(()), first_error)
-        };
-        let result = match &self.threads {
-            Threads::Pool(p) => p.install(work),
-            _ => work(),
-        };
-        result.map_err(|(_, e)| e)
+        Ok(())
     }
 }
 

@@ -85,6 +85,8 @@ pub struct BatchEnv {
     obs_len: usize,
     act_len: usize,
     threads: Threads,
+    /// Packs per wave of [`BatchEnv::step_with`] (adapted to take 10-40 ms; 0: not yet set).
+    wave_packs: usize,
 }
 
 thread_local! {
@@ -118,7 +120,7 @@ impl BatchEnv {
         };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
-        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads })
+        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads, wave_packs: 0 })
     }
 
     /// The threads it steps on.
@@ -393,7 +395,7 @@ impl BatchEnv {
         // With a progress callback: waves of chunks, the callback asked between them (on the
         // caller's thread, where Python runs its signal handlers). A wave is sized to take
         // about 10-40 ms; the envs are independent, so the waves change no bit.
-        let mut size = self.threads.count().max(1) * 4;
+        let mut size = if self.wave_packs > 0 { self.wave_packs } else { self.threads.count().max(1) * 4 };
         let mut c0 = 0;
         while c0 < packs {
             let c1 = (c0 + size).min(packs);
@@ -419,11 +421,12 @@ impl BatchEnv {
                 return Err(e);
             }
             let ms = started.elapsed().as_secs_f64() * 1e3;
-            if ms < 10.0 {
+            if ms < 10.0 && c1 - c0 == size {
                 size *= 2;
             } else if ms > 40.0 && size > 1 {
                 size /= 2;
             }
+            self.wave_packs = size;
             c0 = c1;
         }
         Ok(())

@@ -225,3 +225,26 @@ def test_a_vector_seed_that_would_wrap_and_a_fractional_fit_start_are_refused():
     vec.close()
     with pytest.raises(ex.InvalidArgumentError, match="starts"):
         softpneu.fit("extensa_reach", [], ["tube.length_m=0.5..5"], starts=2.7)
+
+
+def test_a_numerical_error_carries_its_fields_and_in_a_vector_env_its_env():
+    """``NumericalError`` has the documented ``time_s``, ``what`` and ``value`` (for a pressure
+    that is not physically possible too), and from a vector env ``what`` names the env."""
+    # A supply reservoir of 0.1 mL empties in a few ms under the valves.
+    scenario = {"supply.reservoir_volume_l": 1e-4}
+    env = gym.make("softpneu/ExtenSA-Reach-v0", scenario=scenario)
+    env.reset(seed=0)
+    with pytest.raises(ex.NumericalError) as single:
+        for _ in range(50):
+            env.step(np.ones(6))
+    e = single.value
+    assert e.time_s > 0 and isinstance(e.what, str) and e.what and isinstance(e.value, float), vars(e)
+    vec = gym.make_vec(
+        "softpneu/ExtenSA-Reach-v0", num_envs=3, vectorization_mode="vector_entry_point", scenario=scenario
+    )
+    vec.reset(seed=0)
+    with pytest.raises(ex.NumericalError) as batched:
+        for _ in range(50):
+            vec.step(np.ones((3, 6)))
+    assert batched.value.what.startswith("env 0: "), batched.value.what
+    assert batched.value.time_s == e.time_s

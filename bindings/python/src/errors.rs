@@ -276,7 +276,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
             _ => Class::StateError,
         },
         Error::Numerical(n) => {
-            if let NumericalError::NonFinite { time_s, what, value } = n {
+            if let NumericalError::NonFinite { time_s, what, value } | NumericalError::Unphysical { time_s, what, value } = n {
                 f.put("time_s", time_s).put("what", what).put("value", value);
             }
             Class::NumericalError

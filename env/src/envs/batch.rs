@@ -3,7 +3,7 @@
 //! on how envs are batched: every env owns its random streams and is stepped independently.
 
 use super::single::{Env, EnvSnapshot};
-use crate::error::{ActionError, ArgumentError, Error, Result, StateError};
+use crate::error::{ActionError, ArgumentError, Error, NumericalError, Result, StateError};
 use crate::sim::pack::{advance_pack, PackScratch, PACK};
 use crate::sim::{Action, Model, State};
 use crate::task::Info;
@@ -463,6 +463,12 @@ fn in_env(i: usize, e: Error) -> Error {
         }
         Error::Action(ActionError::Shape { expected, got, layout }) => {
             Error::Action(ActionError::Shape { expected, got, layout: format!("env {i}: {layout}") })
+        }
+        Error::Numerical(NumericalError::NonFinite { time_s, what, value }) => {
+            Error::Numerical(NumericalError::NonFinite { time_s, what: format!("env {i}: {what}"), value })
+        }
+        Error::Numerical(NumericalError::Unphysical { time_s, what, value }) => {
+            Error::Numerical(NumericalError::Unphysical { time_s, what: format!("env {i}: {what}"), value })
         }
         other => other,
     }

@@ -404,7 +404,7 @@ pub fn run(opts: &Options) -> Result<()> {
         } else {
             None
         };
-        update_doc(doc, opts, &sections, sens.as_deref())?;
+        update_doc(doc, opts, &sections, &checks, sens.as_deref())?;
         writeln!(out, "Regenerated the numbers of {} and its figures/.", doc.display())?;
     }
     Ok(())
@@ -563,9 +563,12 @@ fn doc_markers(doc: &Path) -> Result<(String, Vec<DocBlock>)> {
         if text[line_end..end].contains(DOC_BEGIN) {
             bail!("--doc {}: the generated block {name:?} has no {DOC_END:?} before the next block", doc.display());
         }
-        let known = name == "sensitivity" || LABELS.iter().any(|(p, _)| p.strip_suffix(".*") == Some(name.as_str()));
+        let known = name == "sensitivity" || name == "checks" || LABELS.iter().any(|(p, _)| p.strip_suffix(".*") == Some(name.as_str()));
         if !known {
-            bail!("--doc {}: unknown generated block {name:?} (a section such as extensa.static_load, or sensitivity)", doc.display());
+            bail!(
+                "--doc {}: unknown generated block {name:?} (a section such as extensa.static_load, sensitivity or checks)",
+                doc.display()
+            );
         }
         blocks.push(DocBlock { name, start: line_end, end });
         at = end + DOC_END.len();
@@ -581,16 +584,28 @@ fn doc_wants_sensitivity(doc: &Path) -> Result<bool> {
     Ok(doc_markers(doc)?.1.iter().any(|b| b.name == "sensitivity"))
 }
 
+/// The checked claims as a Markdown table (key, claim), in the run's order.
+fn checks_table(checks: &[Check]) -> String {
+    let mut s = String::from("| key | claim |\n|---|---|\n");
+    for c in checks {
+        s += &format!("| `{}` | {} |\n", c.key, c.claim);
+    }
+    s
+}
+
 /// Rewrites each generated block of `doc` from this run (a section's table; `sensitivity`: the
-/// study's table) and copies the run's figures into the `figures/` folder beside it. A block
-/// of a section this run left out (`--only`) keeps its content; an unknown name is an error.
-fn update_doc(doc: &Path, opts: &Options, sections: &[Section], sensitivity: Option<&str>) -> Result<()> {
+/// study's table; `checks`: the claims the run checks) and copies the run's figures into the
+/// `figures/` folder beside it. A block of a section this run left out (`--only`) keeps its
+/// content, as does `checks` after a partial run; an unknown name is an error.
+fn update_doc(doc: &Path, opts: &Options, sections: &[Section], checks: &[Check], sensitivity: Option<&str>) -> Result<()> {
     let (text, blocks) = doc_markers(doc)?;
     let mut new = String::with_capacity(text.len());
     let mut at = 0;
     for b in &blocks {
         let content = if b.name == "sensitivity" {
             sensitivity.map(str::to_string)
+        } else if b.name == "checks" {
+            opts.only.is_empty().then(|| checks_table(checks))
         } else {
             sections.iter().find(|s| format!("{}.{}", s.robot, s.name) == b.name).map(doc_table)
         };

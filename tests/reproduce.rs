@@ -394,6 +394,19 @@ fn docs_document_every_summary_key() {
             );
         }
     }
+    // The claims the page lists are the ones the run checks (a generated block).
+    let block = doc.split("<!-- begin generated: checks -->\n").nth(1).expect("the checks block");
+    let listed: Vec<&str> = block
+        .split("<!-- end generated -->")
+        .next()
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `").and_then(|r| r.split('`').next()))
+        .collect();
+    let run: Vec<&str> = s["checks"].as_object().unwrap().keys().map(String::as_str).collect();
+    let mut sorted = listed.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, run, "docs/reproduction.md's claims against the run's");
     let sens = doc.split("<!-- begin generated: sensitivity -->\n").nth(1).expect("the sensitivity block");
     let rows =
         sens.split("<!-- end generated -->").next().unwrap().lines().filter(|l| l.starts_with("| ") && !l.starts_with("| value")).count();

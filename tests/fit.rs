@@ -216,6 +216,17 @@ fn bad_logs_name_the_file_the_column_and_the_row() {
     };
     let file_of = |name: &str| dir.path().join(name).display().to_string();
 
+    // A column named twice (the second was ignored).
+    let path = dir.path().join("twice.csv");
+    write(&path, &good.replacen("inlet_duty_2", "inlet_duty_1", 1));
+    match Log::read_csv(&path, &model, None).unwrap_err() {
+        Error::Log(LogError::Read { file, reason }) => {
+            assert_eq!(file, file_of("twice.csv"));
+            assert!(reason.contains("column `inlet_duty_1` appears twice"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+
     // A misnamed input column.
     let path = dir.path().join("misnamed.csv");
     write(&path, &good.replacen("inlet_duty_2", "inlet_duty_two", 1));

@@ -171,6 +171,25 @@ fn a_chamber_maximum_above_the_supply_is_refused_not_capped() {
     }
 }
 
+/// A program step's values for the other action mode (`duty` in pressure mode, `pressure_kpa`
+/// in valve mode) were ignored: they are refused, naming the step's field and the mode.
+#[test]
+fn a_program_steps_values_for_the_other_action_mode_are_refused() {
+    let o = softpneu::scenario::parse_override("controller.action_mode=\"valve\"").unwrap();
+    match scenario_error(Scenario::builtin("pneumatic_demo", &[o])) {
+        ScenarioError::Inconsistent { fields, message, .. } => {
+            assert_eq!(fields, vec!["program.steps.0.pressure_kpa".to_string(), "controller.action_mode".into()]);
+            assert!(message.contains("valve mode `duty`"), "{message}");
+        }
+        other => panic!("{other}"),
+    }
+    let text = "include = \"pneumatic_demo.toml\"\n[[program.steps]]\nt_s = 19.0\npressure_kpa = [10.0]\nduty = [0.5]\n";
+    match scenario_error(common::scenario(text)) {
+        ScenarioError::Inconsistent { fields, .. } => assert_eq!(fields[0], "program.steps.0.duty"),
+        other => panic!("{other}"),
+    }
+}
+
 /// A consistency check of the plant (a mode too stiff for the substep, an undamped mode, a
 /// chamber that relaxes too fast) names the field
 /// that was changed first, whichever it is, not `sim.substep_s` whenever the substep appears in

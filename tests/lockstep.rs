@@ -107,7 +107,7 @@ fn packs_step_the_bench_and_the_other_valve_and_tube_models() {
     for (what, name, ov) in [
         ("bench", "pneumatic_demo", &[][..]),
         ("bench, segmented line, heat transfer", "pneumatic_demo", common::FIDELITY),
-        ("bench, valve mode", "pneumatic_demo", &["controller.action_mode=\"valve\"", "tube.model=\"segmented\""][..]),
+        ("bench, valve mode", "pneumatic_bench", &["controller.action_mode=\"valve\"", "tube.model=\"segmented\""][..]),
         ("bench, proportional valves", "pneumatic_bench", &["valve_kind=\"proportional\"", "controller.exhaust=\"atmosphere\""][..]),
         ("ExtenSA, delay tube", "extensa_reach", &["tube.model=\"delay\""][..]),
         ("ExtenSA, manifold sensor", "extensa_hold", &["pressure_sensor.location=\"manifold\""][..]),

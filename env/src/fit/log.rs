@@ -239,6 +239,13 @@ impl Log {
         if t.rows.is_empty() {
             return Err(LogError::Read { file, reason: "no data rows".into() }.into());
         }
+        // A column named twice would be read from its first occurrence only, silently.
+        for (k, c) in t.columns.iter().enumerate() {
+            if let Some(j) = t.columns[..k].iter().position(|d| d == c) {
+                let reason = format!("column `{c}` appears twice (columns {} and {}); which one to replay is ambiguous", j + 1, k + 1);
+                return Err(LogError::Read { file, reason }.into());
+            }
+        }
         let dt = model.control_period_s();
         let time_s = t.column("time_s", "the time of each row")?;
         let tol = 2e-6 + 1e-6 * dt;

@@ -414,6 +414,22 @@ impl ScenarioParams {
                 }));
             }
             prev_t = step.t_s;
+            // A step's values for the other action mode would be ignored: refused by name.
+            let (unused, mode) = match self.controller.action_mode {
+                ActionMode::Pressure => ("duty", "pressure"),
+                ActionMode::Valve => ("pressure_kpa", "valve"),
+            };
+            let given = if unused == "duty" { !step.duty.is_empty() } else { !step.pressure_kpa.is_empty() };
+            if given {
+                let f = format!("{base}.{unused}");
+                return Err(Error::Scenario(ScenarioError::Inconsistent {
+                    file: file(&f),
+                    fields: vec![f, "controller.action_mode".into()],
+                    message: format!(
+                        "`{unused}` is not used with controller.action_mode = \"{mode}\" (pressure mode takes `pressure_kpa`, valve mode `duty`)"
+                    ),
+                }));
+            }
             for (field, values, want) in [("pressure_kpa", &step.pressure_kpa, n), ("duty", &step.duty, 2 * n)] {
                 let f = format!("{base}.{field}");
                 if !values.is_empty() && values.len() != 1 && values.len() != want {

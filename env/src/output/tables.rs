@@ -193,15 +193,22 @@ pub(crate) fn file_safe(s: &str) -> String {
 }
 
 /// Box-and-strip figures of the per-episode metric distributions, one PNG per env and metric
-/// (every policy side by side), written into `dir` as `<env>_<metric>.png`.
+/// (every policy side by side), written into `dir` as `<env>_<metric>.png`. Two env labels
+/// that make the same file name (`c_d/x.toml` and `c/d/x.toml`) get `__2`, `__3`, … after the
+/// later ones' names, so that no figure overwrites another.
 pub fn figures(results: &[Evaluated], dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| Error::Output(OutputError::write(dir.display(), e)))?;
     let mut out = Vec::new();
+    let mut stems: Vec<String> = Vec::new();
     for env in envs_in_order(results) {
+        let base = file_safe(env);
+        let taken = stems.iter().filter(|s| **s == base || s.strip_prefix(&base).is_some_and(|r| r.starts_with("__"))).count();
+        let stem = if taken == 0 { base.clone() } else { format!("{base}__{}", taken + 1) };
+        stems.push(stem.clone());
         let rows: Vec<&Evaluated> = results.iter().filter(|r| r.env == env).collect();
         for (k, d) in rows[0].metrics.iter().enumerate() {
             let groups: Vec<(String, Vec<f64>)> = rows.iter().map(|r| (r.policy.clone(), r.values(k))).collect();
-            let path = dir.join(format!("{}_{}.png", file_safe(env), d.name));
+            let path = dir.join(format!("{stem}_{}.png", d.name));
             crate::output::plot::distributions(&path, &format!("{env}: {}", d.name), &axis_label(d), &groups)?;
             out.push(path);
         }
@@ -261,6 +268,20 @@ mod tests {
             })
             .collect();
         Evaluated { env: env.into(), policy: policy.into(), metrics, records }
+    }
+
+    /// Env labels that make the same file name each get figures of their own (they overwrote
+    /// each other: 22 figures reported, 11 written).
+    #[test]
+    fn figures_of_env_labels_with_the_same_file_name_do_not_collide() {
+        let dir = std::env::temp_dir().join(format!("softpneu-figures-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let results = [evaluated("c_d/x.toml", "p", &[1.0, 0.0]), evaluated("c/d/x.toml", "p", &[1.0, 1.0])];
+        let paths = figures(&results, &dir).unwrap();
+        let unique: std::collections::HashSet<_> = paths.iter().collect();
+        assert_eq!(unique.len(), paths.len(), "{paths:?}");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), paths.len());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// Episodes that end outside the tube are counted at the episode length: the summary, the

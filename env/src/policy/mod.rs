@@ -39,7 +39,7 @@ pub const BASELINES: &[(&str, &str, &str)] = &[
     ("pid", "BHA", "the BHA paper's low-gain PID on the chamber lengths alone (kp = 3000 mbar/m, ki = 1500 mbar/(m·s))"),
     ("ff+pid-lm", "BHA", "feed-forward from the linear inverse equilibrium model (Eq. 5) plus the low-gain PID (Fig. 2)"),
     ("ff+pid-celm", "BHA", "feed-forward from the constrained ELM (Eq. 3–4) plus the low-gain PID (Fig. 2)"),
-    ("compliant-celm", "BHA", "the active compliant mode (Fig. 6) over ff+pid-celm, threshold T = 60 mbar"),
+    ("compliant-celm", "BHA", "the active compliant mode (Fig. 6) over ff+pid-celm, its threshold T identified on the twin by the paper's procedure (mean + 2σ of the resting errors)"),
 ];
 
 fn unknown_policy(name: &str) -> Error {

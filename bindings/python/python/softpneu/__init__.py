@@ -37,7 +37,7 @@ from .vector import SoftpneuVectorEnv
 
 #: The registered ids (``"softpneu/ExtenSA-Reach-v0"``, ...) → (env class name in
 #: ``softpneu.envs``, ``max_episode_steps`` at the scenario's control period), from the Rust
-#: registry (``softpneu::registry::ENVS``).
+#: registry (``softpneu::envs::registry::ENVS``).
 ENVS: dict[str, tuple[str, int]] = {s["full_id"]: (s["class"], s["max_episode_steps"]) for s in env_specs()}
 
 for _id, (_cls, _steps) in ENVS.items():

@@ -469,7 +469,7 @@ class BHACompliant(SoftpneuEnv):
 
 def _bind_registry() -> None:
     """Gives every registered env class its built-in scenario and its docstring the episode
-    length, from the Rust registry (``softpneu::registry::ENVS``): written down once, there."""
+    length, from the Rust registry (``softpneu::envs::registry::ENVS``): written down once, there."""
     for spec in env_specs():
         cls = globals()[spec["class"]]
         cls._SCENARIO = spec["scenario"]

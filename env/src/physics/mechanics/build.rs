@@ -177,7 +177,7 @@ impl ArmModel {
                     message: format!("the ramps (2 × {} s) must fit in the duration ({} s)", p.ramp_s, p.duration_s),
                 }));
             }
-            pulses.push((p.t_s, p.duration_s, p.ramp_s, force, end));
+            pulses.push(Pulse { t0_s: p.t_s, duration_s: p.duration_s, ramp_s: p.ramp_s, peak_n: force, end });
         }
         let mut prev = 0.0;
         for (k, e) in payload.events.iter().enumerate() {

@@ -11,7 +11,7 @@ impl ArmModel {
     pub fn end_forces(&self, t: f64) -> [V3; MAX_SECTIONS] {
         use std::f64::consts::PI;
         let mut f = [[0.0; 3]; MAX_SECTIONS];
-        for &(t0, d, ramp, peak, end) in &self.pulses {
+        for &Pulse { t0_s: t0, duration_s: d, ramp_s: ramp, peak_n: peak, end } in &self.pulses {
             if t > t0 && t < t0 + d {
                 let w = if ramp > 0.0 {
                     // Raised-cosine ramps around a plateau.
@@ -97,25 +97,25 @@ impl ArmModel {
         f_ends: &[V3; MAX_SECTIONS],
         out: &mut [f64; MAX_Q],
     ) {
-        self.add_bellows_forces(q, qd, p_gauge, st, out);
+        self.write_bellows_forces(q, qd, p_gauge, st, out);
         self.add_field_forces(q, st.payload_kg, f_ends, out);
     }
 
     /// The bellows' generalised forces (elastic, damping, creep, slip, pressure) into `out`
     /// (overwritten).
     #[inline]
-    pub fn add_bellows_forces(&self, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], p_gauge: &[f64], st: &ArmState, out: &mut [f64; MAX_Q]) {
+    pub fn write_bellows_forces(&self, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], p_gauge: &[f64], st: &ArmState, out: &mut [f64; MAX_Q]) {
         self.bellows_forces(q, qd, p_gauge, st, None, out);
     }
 
-    /// [`ArmModel::add_bellows_forces`] at a stage of a step whose start `adv` describes: the
+    /// [`ArmModel::write_bellows_forces`] at a stage of a step whose start `adv` describes: the
     /// creep and loss branches relaxed from their values at the step's start to the stage, with
     /// each segment's length moving linearly from its start value to its value at `q` (the
     /// exact update [`ArmModel::update_internal`] applies at the step's end), so the branch
     /// forces are those of the state the step is heading to. The slip elements need nothing:
     /// a clamped force of a stale anchor is the projected anchor's force.
     #[inline]
-    pub fn add_bellows_forces_advanced(
+    pub fn write_bellows_forces_advanced(
         &self,
         q: &[f64; MAX_Q],
         qd: &[f64; MAX_Q],

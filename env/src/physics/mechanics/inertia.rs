@@ -521,7 +521,7 @@ impl ArmModel {
     /// The equations of motion at `z` as [`ArmModel::accelerations`] solves them: M(z) (upper
     /// and lower triangles) and the right-hand side Q − Σ m_i J_iᵀ J̇_i ż, with what the payload's
     /// momentum balance needs. `internal`, when given, advances the creep and loss branches
-    /// from the step's start to `z` first ([`ArmModel::add_bellows_forces_advanced`]).
+    /// from the step's start to `z` first ([`ArmModel::write_bellows_forces_advanced`]).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(crate) fn assemble(
@@ -548,8 +548,8 @@ impl ArmModel {
         *rhs = [0.0; MAX_Z];
         let mut qb = [0.0; MAX_Q];
         match internal {
-            None => self.add_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb),
-            Some(adv) => self.add_bellows_forces_advanced(&z.q, &z.qd, p_gauge, st, adv, &mut qb),
+            None => self.write_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb),
+            Some(adv) => self.write_bellows_forces_advanced(&z.q, &z.qd, p_gauge, st, adv, &mut qb),
         }
         rhs[..nq].copy_from_slice(&qb[..nq]);
         let g = self.g;

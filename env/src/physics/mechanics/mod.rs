@@ -77,6 +77,21 @@ pub struct Segment {
     pub chamber: usize,
 }
 
+/// A force pulse at a section end, from the scenario's `tip_force.pulses`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pulse {
+    /// Start, s.
+    pub t0_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Raised-cosine ramp time at each end (0: a half-sine over the duration), s.
+    pub ramp_s: f64,
+    /// Peak force, base frame, N.
+    pub peak_n: V3,
+    /// The section end it acts at (0-based).
+    pub end: usize,
+}
+
 /// The derived arm model: its structure and materials ([`ArmBody`], shared behind an `Arc` by
 /// the episodes of a scenario that randomises only the schedule below, so that a batch of such
 /// envs holds one body) and the schedule of what is done to it: payloads, pulses, the hand.
@@ -89,8 +104,8 @@ pub struct ArmModel {
     pub payload0: f64,
     /// Payload changes (t, mass).
     pub payload_events: Vec<(f64, f64)>,
-    /// Force pulses (t0, duration, ramp time (0: half-sine), peak force, section end index).
-    pub pulses: Vec<(f64, f64, f64, V3, usize)>,
+    /// Force pulses at section ends.
+    pub pulses: Vec<Pulse>,
     /// The hand that moves the arm (no moves: none).
     pub hand: hand::Hand,
 }

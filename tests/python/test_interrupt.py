@@ -42,17 +42,19 @@ def _fresh_mean() -> str:
     return repr(r.summary["rmse_alpha_deg"]["mean"])
 
 
-@pytest.mark.parametrize("policy", ["model-ff", "python"])
-def test_ctrl_c_stops_a_long_evaluation_quickly_and_softpneu_stays_usable(policy):
+def _interrupted(code: str, *args: str, timeout: float = 120) -> list[str]:
+    """Runs ``code`` in a child process, sends SIGINT a second after it prints "started", and
+    returns its output lines after checking that the first says "interrupted" within a second
+    of the signal."""
     child = subprocess.Popen(
-        [sys.executable, "-c", CHILD, policy], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", code, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
         assert child.stdout.readline().strip() == "started"
-        time.sleep(1.0)  # well into the run (it would take hours)
+        time.sleep(1.0)
         sent = time.time()
         child.send_signal(signal.SIGINT)
-        out, err = child.communicate(timeout=60)
+        out, err = child.communicate(timeout=timeout)
     finally:
         child.kill()
     assert child.returncode == 0, err
@@ -60,6 +62,12 @@ def test_ctrl_c_stops_a_long_evaluation_quickly_and_softpneu_stays_usable(policy
     assert lines[0].startswith("interrupted"), out + err
     latency = float(lines[0].split()[1]) - sent
     assert latency < 1.0, f"KeyboardInterrupt {latency:.2f} s after SIGINT"
+    return lines
+
+
+@pytest.mark.parametrize("policy", ["model-ff", "python"])
+def test_ctrl_c_stops_a_long_evaluation_quickly_and_softpneu_stays_usable(policy):
+    lines = _interrupted(CHILD, policy)  # well into the run (it would take hours)
     assert lines[1] == f"after {_fresh_mean()}", "the same numbers after an interruption"
 
 
@@ -124,20 +132,6 @@ print("after" if obs.shape == (2048, vec.single_observation_space.shape[0]) else
 
 
 def test_ctrl_c_stops_one_long_vector_step_and_the_vector_env_asks_for_a_reset():
-    child = subprocess.Popen(
-        [sys.executable, "-c", VECTOR_CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    try:
-        assert child.stdout.readline().strip() == "started"
-        time.sleep(1.0)
-        sent = time.time()
-        child.send_signal(signal.SIGINT)
-        out, err = child.communicate(timeout=120)
-    finally:
-        child.kill()
-    assert child.returncode == 0, err
-    lines = out.splitlines()
-    assert lines[0].startswith("interrupted"), out + err
-    assert float(lines[0].split()[1]) - sent < 1.0, f"stopped {float(lines[0].split()[1]) - sent:.2f} s after Ctrl-C"
-    assert lines[1].startswith("needs a reset"), out
-    assert lines[2] == "after", out
+    lines = _interrupted(VECTOR_CHILD)
+    assert lines[1].startswith("needs a reset"), lines
+    assert lines[2] == "after", lines

@@ -23,7 +23,7 @@ use crate::physics::mechanics::{Integrator, MAX_Q};
 use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
 use crate::physics::pneumatics::tube::TubeModel;
 use crate::physics::pneumatics::valve::{open_time_lanes, OpenWindow, WINDOW_SPANS};
-use crate::physics::pneumatics::{Chambers, Drive, GasStages, GasState, PneumaticModel, MAX_CHAMBERS};
+use crate::physics::pneumatics::{Chambers, Drive, GasStages, GasState, LineSteps, PneumaticModel, MAX_CHAMBERS};
 use std::sync::Arc;
 
 pub use crate::physics::pneumatics::pack::PACK;
@@ -247,10 +247,9 @@ impl<'w> Packed<'w> {
         if lines_open {
             // The line steps' times as the kernel computes them, and each valve's open fraction
             // over each, lane by lane in one pack.
-            let dt = (t1 - t0) / Pack::splat(k as f64);
+            let steps = LineSteps::new(t0, t1, k);
             for j in 0..k {
-                let ta = t0 + Pack::splat(j as f64) * dt;
-                let tb = if j + 1 == k { t1 } else { t0 + Pack::splat((j + 1) as f64) * dt };
+                let (ta, tb) = steps.at(j);
                 for i in 0..n {
                     let o = &mut self.open[i * k + j];
                     o[0] = open_time_lanes(&spans[i][0], most, ta, tb) / (tb - ta);
@@ -264,11 +263,10 @@ impl<'w> Packed<'w> {
                 let windows: [[OpenWindow; 2]; MAX_CHAMBERS] = std::array::from_fn(|i| {
                     std::array::from_fn(|v| if i < n { pm.timing.window(&st.pneu.valves[2 * i + v], a, b) } else { OpenWindow::SHUT })
                 });
-                let dt = (b - a) / k as f64;
+                let steps = LineSteps::new(a, b, k);
                 for i in 0..n {
                     for j in 0..k {
-                        let ta = a + j as f64 * dt;
-                        let tb = if j + 1 == k { b } else { a + (j + 1) as f64 * dt };
+                        let (ta, tb) = steps.at(j);
                         let o = &mut self.open[i * k + j];
                         o[0].0[l] = pm.open_time(&st.pneu.valves, &windows, i, 0, ta, tb) / (tb - ta);
                         o[1].0[l] = pm.open_time(&st.pneu.valves, &windows, i, 1, ta, tb) / (tb - ta);

@@ -689,7 +689,7 @@ impl PneumaticModel {
         d: &mut Drive<R>,
     ) {
         let k = self.line_substeps;
-        let dt = (t1 - t0) / R::splat(k as f64);
+        let steps = LineSteps::new(t0, t1, k);
         let p_sup = gas.p_supply;
         let p_exh = self.p_exhaust(gas);
         let w = R::splat(1.0 / k as f64);
@@ -697,8 +697,7 @@ impl PneumaticModel {
         for i in 0..self.n {
             let p_ch = gas.p[i];
             for j in 0..k {
-                let ta = t0 + R::splat(j as f64) * dt;
-                let tb = if j + 1 == k { t1 } else { t0 + R::splat((j + 1) as f64) * dt };
+                let (ta, tb) = steps.at(j);
                 let (o_in, o_out) = if self.kind == ValveKind::OnOff { open(i, j, ta, tb) } else { (zero, zero) };
                 let (qi, si, qe, se) = self.valve_flows(lines.node0(i), p_sup, p_exh, o_in, o_out, d.p_reg[i]);
                 let (delta, q_ch) = lines.step(&self.line, i, qi + qe, si + se, p_ch, tb - ta);
@@ -904,6 +903,34 @@ impl<R: Real> GasStages<R> {
     /// All zero.
     pub fn zero() -> Self {
         Self { k: [GasState::zero(); 2], f: [Flows::zero(); 2], predicted: GasState::zero(), next: GasState::zero() }
+    }
+}
+
+/// The lines' sub-cycled steps over a substep [t0, t1], of one plant or of a pack (each lane
+/// its own clock): step j of k spans [t0 + j dt, t0 + (j + 1) dt], the last ending at t1
+/// exactly. The one formula of the steps' times, which the valves' open fractions over them
+/// must match bit for bit.
+#[derive(Clone, Copy)]
+pub struct LineSteps<R> {
+    t0: R,
+    t1: R,
+    dt: R,
+    k: usize,
+}
+
+impl<R: Real> LineSteps<R> {
+    /// The `k` steps of [t0, t1].
+    #[inline(always)]
+    pub fn new(t0: R, t1: R, k: usize) -> Self {
+        Self { t0, t1, dt: (t1 - t0) / R::splat(k as f64), k }
+    }
+
+    /// Step j's [ta, tb].
+    #[inline(always)]
+    pub fn at(&self, j: usize) -> (R, R) {
+        let ta = self.t0 + R::splat(j as f64) * self.dt;
+        let tb = if j + 1 == self.k { self.t1 } else { self.t0 + R::splat((j + 1) as f64) * self.dt };
+        (ta, tb)
     }
 }
 

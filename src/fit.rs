@@ -30,9 +30,11 @@ pub struct Args {
     /// Seed of the extra starts and of the replay's reset.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Starts: the first at the scenario's values, the others drawn in the box.
-    #[arg(long, default_value_t = 1)]
-    pub starts: usize,
+    /// Starts: the first at the scenario's values, the others drawn in the box. Without it,
+    /// one start, and 5 more drawn when its end looks like a local minimum (σ² > 2, residuals
+    /// correlated, a value on its bound).
+    #[arg(long)]
+    pub starts: Option<usize>,
     /// Loss on the weighted residuals: linear (least squares) or huber (robust to outliers).
     #[arg(long, default_value = "linear")]
     pub loss: String,
@@ -43,6 +45,10 @@ pub struct Args {
     /// Fit only these signals (repeatable; default: every signal the logs have).
     #[arg(long = "signal", value_name = "NAME")]
     pub signals: Vec<String>,
+    /// Noise realisations each replay averages over (docs/fitting.md "Closed-loop logs"): 0 is
+    /// the noise-free replay; default 8 for closed-loop logs, 0 for open-loop ones.
+    #[arg(long = "noise-samples", value_name = "M")]
+    pub noise_samples: Option<usize>,
     /// Override a field of the twin in every replay (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
@@ -61,8 +67,16 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let wanted = (!args.signals.is_empty()).then_some(args.signals.as_slice());
     let logs = args.logs.iter().map(|p| Log::read(p, &model, wanted)).collect::<softpneu::Result<Vec<_>>>()?;
-    let opts =
-        FitOptions { starts: args.starts, seed: args.seed, loss: Loss::parse(&args.loss)?, weights, signals: None, ..Default::default() };
+    let opts = FitOptions {
+        starts: args.starts.unwrap_or(1),
+        auto_starts: args.starts.is_none(),
+        seed: args.seed,
+        loss: Loss::parse(&args.loss)?,
+        weights,
+        signals: None,
+        noise_samples: args.noise_samples,
+        ..Default::default()
+    };
     let started = Instant::now();
     let result = fit::fit(&scenario, &ov, &logs, &params, &opts)?;
     let wall = started.elapsed().as_secs_f64();
@@ -115,6 +129,7 @@ pub fn run(args: &Args) -> Result<()> {
     for w in &result.warnings {
         println!("warning: {w}");
     }
+    println!("replay: {}", result.replay_description());
     println!(
         "{} rollouts in {wall:.1} s; wrote {}/fit.json, fitted.toml, report.md and {} overlay(s)",
         result.rollouts,

@@ -261,12 +261,24 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let csv_path = out_dir.join(format!("{file_stem}.csv"));
     write_csv(&csv_path, &trace)?;
+    let valves_path = match &trace.valves {
+        Some(v) => {
+            let path = softpneu::protocol::ValveLog::path_beside(&csv_path);
+            write_valve_log(&path, v, model.chambers())?;
+            Some(path)
+        }
+        None => None,
+    };
     let mut summary = summarise(&model, &trace, policy.as_deref(), seed, wall);
     summary.policy_build_s = policy.is_some().then_some(prepare_s);
     let json_path = out_dir.join(format!("{file_stem}.summary.json"));
     softpneu::output::files::write(&json_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
     print_summary(&model, &summary);
-    println!("trace:   {}\nsummary: {}", csv_path.display(), json_path.display());
+    println!("trace:   {}", csv_path.display());
+    if let Some(p) = valves_path {
+        println!("valves:  {} (the controller's latched valve commands)", p.display());
+    }
+    println!("summary: {}", json_path.display());
     Ok(())
 }
 
@@ -297,7 +309,7 @@ fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, 
     }
     columns.extend(["payload_kg", "push_force_n", "reward", "converged", "valve_switches", "supplied_g", "exhausted_g"].map(String::from));
     let steps = env.episode_steps();
-    let mut trace = Trace { columns, rows: Vec::with_capacity(steps as usize) };
+    let mut trace = Trace { columns, rows: Vec::with_capacity(steps as usize), valves: None };
     let (mut obs, mut info) = env.reset(Some(seed))?;
     policy.reset(&obs);
     let mut action = vec![0.0; env.action_space().len()];
@@ -433,6 +445,26 @@ pub(crate) fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
                 } else {
                     let _ = write!(line, "{x:.6}");
                 }
+            }
+            writeln!(f, "{line}")?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// A run's valve log (`<name>.valves.csv`, docs/fitting.md): one row per PWM period, its
+/// index and start time, then every valve's on-time in seconds, written exactly (the shortest
+/// decimal that reads back as the same number), so a replay latches what the run latched.
+fn write_valve_log(path: &Path, log: &softpneu::protocol::ValveLog, chambers: usize) -> Result<()> {
+    softpneu::output::files::write_with(path, |f| {
+        writeln!(f, "{}", softpneu::protocol::ValveLog::columns(chambers).join(","))?;
+        let mut line = String::new();
+        for (j, row) in log.on_times.chunks(log.valves.max(1)).enumerate() {
+            line.clear();
+            let _ = write!(line, "{j},{}", j as f64 * log.period_s);
+            for x in row {
+                let _ = write!(line, ",{x}");
             }
             writeln!(f, "{line}")?;
         }

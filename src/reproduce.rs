@@ -819,7 +819,7 @@ fn identification_section(id: &Identification, dir: &Path) -> Result<Section> {
             ]
         })
         .collect();
-    let trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows };
+    let trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows, valves: None };
     write_csv(&dir.join("extensa_identification.csv"), &trace)?;
     let branch = |unloading: bool| -> (Vec<f64>, Vec<f64>) {
         id.holds.iter().filter(|h| h.unloading == unloading).map(|h| (h.phi_pa / 1e3, h.alpha_rad.to_degrees())).unzip()
@@ -1218,6 +1218,7 @@ fn sweep_section(sweep: &SweepSpec, xs: &[f64], res: &[Vec<ex::EstimateResult>],
     let trace = Trace {
         columns: vec![xkey.into(), "delta_a_error_pct".into(), "delta_e_error_pct".into(), "delta_a_kg".into(), "delta_e_kg".into()],
         rows: (0..xs.len()).map(|k| vec![xs[k], a[k], e[k], akg[k], ekg[k]]).collect(),
+        valves: None,
     };
     write_csv(&dir.join(format!("{file}.csv")), &trace)?;
     plot::lines(
@@ -1411,7 +1412,7 @@ fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path
             r
         })
         .collect();
-    write_csv(&dir.join("extensa_deadzone_tradeoff.csv"), &Trace { columns, rows })?;
+    write_csv(&dir.join("extensa_deadzone_tradeoff.csv"), &Trace { columns, rows, valves: None })?;
     let x_label = "deadzone (kPa)".to_string();
     let mut kpa = Vec::new();
     let mut activity = Vec::new();
@@ -1581,7 +1582,8 @@ fn collection_section(samples: &[Sample], reference: &softpneu::Model) -> Sectio
 /// Table II: the cross-validated errors, their CSV and the check that CELM beats LM.
 fn table2_section(cv: &[bx::CvRow], samples: &[Sample], dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
     let mut s = Section::new("bha", "table2", "BHA: 5-fold cross-validated inverse-equilibrium errors, Eq. 6 (Table II)");
-    let mut t2 = Trace { columns: std::iter::once("segment").chain(TABLE2_COLUMNS).map(String::from).collect(), rows: vec![] };
+    let mut t2 =
+        Trace { columns: std::iter::once("segment").chain(TABLE2_COLUMNS).map(String::from).collect(), rows: vec![], valves: None };
     for r in cv {
         let p = TABLE2_PAPER.get(r.segment - 1);
         let g = r.segment;
@@ -1685,7 +1687,7 @@ fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, ch
         s.arrays.push((format!("{name}_mean_s"), (0..conv.eps_m.len()).map(|e| conv.mean_s(k, e)).collect()));
     }
     s.note = "Runs that never settle count as t_end. The paper gives Fig. 5 as a plot; its percentages are quoted.".into();
-    let mut runs = Trace { columns: vec!["controller".into(), "eps_m".into(), "run".into(), "time_s".into()], rows: vec![] };
+    let mut runs = Trace { columns: vec!["controller".into(), "eps_m".into(), "run".into(), "time_s".into()], rows: vec![], valves: None };
     for k in 0..3 {
         for (e, eps) in conv.eps_m.iter().enumerate() {
             for (r, t) in conv.times_s[k][e].iter().enumerate() {
@@ -1778,6 +1780,7 @@ fn threshold_section(rest: &bx::RestingResult, plan: &Plan, dir: &Path) -> Resul
         &Trace {
             columns: vec!["posture".into(), "error_mbar".into()],
             rows: rest.errors_mbar.iter().enumerate().map(|(k, e)| vec![k as f64, *e]).collect(),
+            valves: None,
         },
     )?;
     resting_figure(rest, dir)?;

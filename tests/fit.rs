@@ -55,8 +55,7 @@ fn recovers_tube_length_damping_and_pressure_sensor_delay_within_their_cis() {
         .collect();
     let truth = [("tube.length_m", 3.0), ("arm.damping_n_s_m", 3.0), ("pressure_sensor.delay_s", 0.0037)];
     // On the segmented line a longer tube and a later reading both delay the chamber's response,
-    // so the cost has a second basin (≈ 2.2 m with a 9–10 ms delay) that one start from the
-    // nominal values falls into: the worked example uses six starts.
+    // so the two trade against each other: the worked example uses six starts.
     let opts = FitOptions { starts: 6, ..FitOptions::default() };
     // Three rigs (noise seeds 1–3): a 95 % interval misses now and then, so each truth must lie
     // in at least two of the three intervals and every estimate within four standard errors.
@@ -430,4 +429,216 @@ fn expected_reading_is_the_mean_of_noisy_quantised_readings() {
     assert_eq!(expected_reading(0.73, 0.0, 0.3), 0.73);
     // Wide noise dithers the quantiser away: E[Q(x + n)] → x.
     assert!((expected_reading(0.3, 1.0, 2.0) - 0.3).abs() < 1e-6);
+}
+
+fn bench_demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pneumatic_demo.toml")
+}
+
+/// A closed-loop log without its valve log (the bench's embedded controller holding setpoints
+/// on noisy readings): the default, averaged replay recovers a hidden tube and valve within their intervals and
+/// within 1 %, with white residuals; the noise-free replay is biased (its controller does not
+/// act as the rig's did in the deadzone) and says so: σ² and correlated residuals.
+#[test]
+fn a_closed_loop_log_is_fitted_without_the_noise_free_bias_and_a_biased_fit_warns() {
+    let truth = [("tube.length_m", 3.2), ("valve.sonic_conductance_dm3_s_bar", 0.24)];
+    let sets: Vec<String> = truth.iter().map(|(f, v)| format!("{f}={v}")).collect();
+    let sets: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
+    let scenario = Scenario::from_file(bench_demo()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let rig = Arc::new(Model::new(Scenario::load(Some(&bench_demo()), &overrides(&sets)).unwrap()).unwrap());
+    let mut trace = softpneu::protocol::run(rig, 11, &softpneu::error::no_progress).unwrap();
+    // A rig that logs only its setpoints and readings, not its valve commands.
+    trace.valves = None;
+    let log = Log::from_trace("rig", &trace, &nominal, None).unwrap();
+    let params: Vec<ParamSpec> =
+        ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"].iter().map(|s| ParamSpec::parse(s).unwrap()).collect();
+    let logs = [log];
+    assert_eq!(fit::noise_samples_for(&nominal, &logs), fit::DEFAULT_NOISE_SAMPLES);
+    let r = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
+    assert_eq!((r.replay_mode(), r.noise_samples), ("averaged", fit::DEFAULT_NOISE_SAMPLES));
+    assert_recovered(&r, &truth);
+    for ((field, value), p) in truth.iter().zip(&r.params) {
+        assert!((p.value / value - 1.0).abs() < 0.01, "{field}: {} for {value}", p.value);
+    }
+    assert!(r.sigma2 < fit::judge::SIGMA2_LIMIT, "σ² = {}", r.sigma2);
+    assert!(r.lag1.iter().all(|(_, rho)| *rho < fit::judge::WHITE_LIMIT), "{:?}", r.lag1);
+    assert!(!r.warnings.iter().any(|w| w.contains("correlated from row to row") || w.contains("σ²")), "{:?}", r.warnings);
+
+    let free = fit::fit(&scenario, &[], &logs, &params, &FitOptions { noise_samples: Some(0), ..FitOptions::default() }).unwrap();
+    assert_eq!(free.replay_mode(), "noise-free");
+    let tube = &free.params[0];
+    assert!(tube.ci95[0] > 3.2 && tube.value > 3.25, "the noise-free replay's tube {} {:?}", tube.value, tube.ci95);
+    for needle in ["σ² = ", "correlated from row to row"] {
+        assert!(free.warnings.iter().any(|w| w.contains(needle)), "no warning with `{needle}`: {:?}", free.warnings);
+    }
+}
+
+/// The averaged replay is the mean of single replays from the fit's noise seed, bit for bit,
+/// over a full pack and a part of one.
+#[test]
+fn the_averaged_replay_is_the_mean_of_single_replays() {
+    let ov = overrides(&["program.duration_s=1.5"]);
+    let model = Model::new(Scenario::load(Some(&bench_demo()), &ov).unwrap()).unwrap();
+    let mut trace = softpneu::protocol::run(Arc::new(model.clone()), 4, &softpneu::error::no_progress).unwrap();
+    trace.valves = None;
+    let log = Log::from_trace("rig", &trace, &model, None).unwrap();
+    let m = 10;
+    let avg = fit::replay_averaged(&model, &log, 5, m, &softpneu::error::no_progress).unwrap();
+    let mut sum: Vec<Vec<f64>> = log.signals.iter().map(|_| vec![0.0; log.len()]).collect();
+    for j in 0..m {
+        let mut st = model.reset(fit::noise_seed(5), j as u64).unwrap();
+        for (k, input) in log.inputs.iter().enumerate() {
+            let o = softpneu::sim::step(&model, &mut st, &softpneu::sim::Action::Pressure(input)).unwrap();
+            for ((s, _), v) in log.signals.iter().zip(sum.iter_mut()) {
+                v[k] += s.of(&o);
+            }
+        }
+    }
+    for (a, s) in avg.iter().zip(&sum) {
+        for (x, y) in a.iter().zip(s) {
+            assert_eq!(x.to_bits(), (y * (1.0 / m as f64)).to_bits());
+        }
+    }
+    // The realisations differ (the noise is on), and none is the run's own (seed 4 vs 5).
+    assert!(avg.iter().zip(&log.signals).any(|(a, (_, meas))| a.iter().zip(meas).any(|(x, y)| x != y)));
+}
+
+/// The bench's closed-loop rig with a hidden tube and valve, seed 11, and its trace.
+fn bench_rig_trace(seed: u64) -> (Scenario, Model, softpneu::protocol::Trace) {
+    let sets = overrides(&["tube.length_m=3.2", "valve.sonic_conductance_dm3_s_bar=0.24"]);
+    let scenario = Scenario::from_file(bench_demo()).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let rig = Arc::new(Model::new(Scenario::load(Some(&bench_demo()), &sets).unwrap()).unwrap());
+    let trace = softpneu::protocol::run(rig, seed, &softpneu::error::no_progress).unwrap();
+    (scenario, nominal, trace)
+}
+
+/// A closed-loop run records what its controller latched, and replaying those on-times drives
+/// the valves exactly as the run did: the rig's true pressures come back bit for bit from
+/// another seed (whose sensor noise, and so whose controller, differ).
+#[test]
+fn a_runs_valve_log_replays_its_valves_bit_for_bit() {
+    use softpneu::physics::pneumatics::valve::ValveScript;
+    let sets = overrides(&["tube.length_m=3.2", "valve.sonic_conductance_dm3_s_bar=0.24", "program.duration_s=4"]);
+    let rig = Model::new(Scenario::load(Some(&bench_demo()), &sets).unwrap()).unwrap();
+    let trace = softpneu::protocol::run(Arc::new(rig.clone()), 11, &softpneu::error::no_progress).unwrap();
+    let v = trace.valves.as_ref().expect("a closed-loop program records its valves");
+    assert_eq!((v.valves, v.period_s), (12, rig.plant.pneu.timing.period_s));
+    assert_eq!(v.periods(), (4.0 / v.period_s).ceil() as usize);
+    assert!(v.on_times.iter().any(|&x| x > 0.0 && x < v.period_s), "some pulse is partial");
+    let log = Log::from_trace("rig", &trace, &rig, None).unwrap();
+    let n = rig.chambers();
+    let true_p: Vec<Vec<f64>> = (0..n).map(|i| trace.column(&format!("pressure_{i}_kpa")).unwrap()).collect();
+    for replayed in [true, false] {
+        let mut st = rig.reset(99, 0).unwrap();
+        if replayed {
+            st.pneu.script = Some(Box::new(ValveScript::Replay(log.valves.clone().unwrap())));
+        }
+        let mut same = true;
+        for (k, input) in log.inputs.iter().enumerate() {
+            let o = softpneu::sim::step(&rig, &mut st, &softpneu::sim::Action::Pressure(input)).unwrap();
+            same &= (0..n).all(|i| o.pressure_kpa[i].to_bits() == true_p[i][k].to_bits());
+        }
+        // Without the script, seed 99's noise makes its controller act otherwise.
+        assert_eq!(same, replayed, "replayed: {replayed}");
+    }
+}
+
+/// With its valve log a closed-loop log is fitted open loop: the cost is smooth (a parabola at
+/// the interval's scale), the residuals white, σ² ≈ 1, and the truth inside tight intervals.
+#[test]
+fn a_closed_loop_log_with_its_valve_log_is_fitted_open_loop() {
+    let (scenario, nominal, trace) = bench_rig_trace(11);
+    let logs = [Log::from_trace("rig", &trace, &nominal, None).unwrap()];
+    assert!(logs[0].valves.is_some());
+    assert_eq!(fit::noise_samples_for(&nominal, &logs), 0);
+    let params: Vec<ParamSpec> =
+        ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"].iter().map(|s| ParamSpec::parse(s).unwrap()).collect();
+    let r = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
+    assert_eq!((r.replay_mode(), r.commanded), ("commanded", 1));
+    let truth = [("tube.length_m", 3.2), ("valve.sonic_conductance_dm3_s_bar", 0.24)];
+    assert_recovered(&r, &truth);
+    for ((field, value), p) in truth.iter().zip(&r.params) {
+        assert!((p.value / value - 1.0).abs() < 0.003, "{field}: {} for {value}", p.value);
+    }
+    assert!((0.8..1.3).contains(&r.sigma2), "σ² = {}", r.sigma2);
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    for (field, ratio) in &r.curvature {
+        assert!(ratio.iter().all(|x| (0.5..2.0).contains(x)), "{field}: {ratio:?}");
+    }
+}
+
+/// `softpneu run` writes the valve log beside the trace, `softpneu fit` reads it back (exact
+/// decimals: the replay is the run's), and a tampered valve log is refused naming file, column
+/// and row.
+#[test]
+fn the_cli_writes_and_reads_the_valve_log_and_refuses_a_bad_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig");
+    let o = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", bench_demo().to_str().unwrap(), "--quiet", "--seed", "3", "--out", rig.to_str().unwrap()])
+        .args(["--set", "program.duration_s=1", "--set", "tube.length_m=3.2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("pneumatic_demo.valves.csv"));
+    let valves = rig.join("pneumatic_demo.valves.csv");
+    let good = std::fs::read_to_string(&valves).unwrap();
+    assert!(good.starts_with("period,time_s,inlet_on_s_0,outlet_on_s_0,"));
+    let model = Model::new(Scenario::load(Some(&bench_demo()), &overrides(&["program.duration_s=1"])).unwrap()).unwrap();
+    let csv = rig.join("pneumatic_demo.csv");
+    let log = Log::read(&csv, &model, None).unwrap();
+    let sets = overrides(&["program.duration_s=1", "tube.length_m=3.2"]);
+    let m = Arc::new(Model::new(Scenario::load(Some(&bench_demo()), &sets).unwrap()).unwrap());
+    let trace = softpneu::protocol::run(m, 3, &softpneu::error::no_progress).unwrap();
+    let exact: Vec<u64> = trace.valves.unwrap().on_times.iter().map(|x| x.to_bits()).collect();
+    assert_eq!(log.valves.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>(), exact);
+    let lines: Vec<&str> = good.lines().collect();
+    let tampered = |edit: &dyn Fn(&mut Vec<String>)| {
+        let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+        edit(&mut l);
+        std::fs::write(&valves, l.join("\n") + "\n").unwrap();
+        match Log::read(&csv, &model, None) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("accepted"),
+        }
+    };
+    let e = tampered(&|l| l[0] = l[0].replace("inlet_on_s_0", "inlet_0"));
+    assert!(e.contains("pneumatic_demo.valves.csv") && e.contains("header"), "{e}");
+    let e = tampered(&|l| {
+        l.remove(5);
+    });
+    assert!(e.contains("column `period`, row 5"), "{e}");
+    let e = tampered(&|l| {
+        let mut c: Vec<String> = l[3].split(',').map(String::from).collect();
+        c[4] = "0.5".into();
+        l[3] = c.join(",");
+    });
+    assert!(e.contains("column `inlet_on_s_1`, row 3") && e.contains("not in [0,"), "{e}");
+    let e = tampered(&|l| l.truncate(100));
+    assert!(e.contains("99 PWM periods logged"), "{e}");
+    std::fs::write(&valves, good).unwrap();
+    assert!(Log::read(&csv, &model, None).unwrap().valves.is_some());
+}
+
+/// One start whose end looks like a local minimum (here: on its bound, the truth outside the
+/// box) is followed by drawn ones and says so; an explicit number of starts is kept.
+#[test]
+fn a_single_start_that_ends_in_trouble_gets_more_starts() {
+    let sets = overrides(&["tube.length_m=3.2", "program.duration_s=2"]);
+    let short = overrides(&["program.duration_s=2"]);
+    let scenario = Scenario::load(Some(&bench_demo()), &short).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let rig = Arc::new(Model::new(Scenario::load(Some(&bench_demo()), &sets).unwrap()).unwrap());
+    let trace = softpneu::protocol::run(rig, 2, &softpneu::error::no_progress).unwrap();
+    let logs = [Log::from_trace("rig", &trace, &nominal, None).unwrap()];
+    let params = [ParamSpec::parse("tube.length_m=0.5..2.5").unwrap()];
+    let r = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
+    assert_eq!(r.starts.len(), 1 + fit::AUTO_STARTS);
+    assert!(r.warnings.iter().any(|w| w.contains("a value on its bound") && w.contains("5 more starts were drawn")), "{:?}", r.warnings);
+    let one = fit::fit(&scenario, &[], &logs, &params, &FitOptions { auto_starts: false, ..FitOptions::default() }).unwrap();
+    assert_eq!(one.starts.len(), 1);
+    let fine = fit::fit(&scenario, &[], &logs, &[ParamSpec::parse("tube.length_m=0.5..6").unwrap()], &FitOptions::default()).unwrap();
+    assert_eq!(fine.starts.len(), 1, "{:?}", fine.warnings);
 }

@@ -157,7 +157,8 @@ fn output_names_from_the_scenario_stay_inside_out() {
     }
     let inside: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(inside.iter().all(|n| !n.starts_with('.')), "no temporary left behind: {inside:?}");
-    assert_eq!(inside.len(), 4, "{inside:?}");
+    // Per run: the trace, its valve log and the summary.
+    assert_eq!(inside.len(), 6, "{inside:?}");
 }
 
 #[test]

@@ -71,13 +71,17 @@ fn the_loops_hysteresis_band_follows_the_slip_forces() {
 /// (docs/fitting.md, "The hysteresis from a loop"); this test records the pressures noise-free.
 /// It runs on the earlier, cheaper pneumatic chain (the loop is 120 s of slow steps, and the
 /// slip forces are mechanics).
+/// The bellows' slip forces from a recorded loading–unloading loop through the embedded
+/// controller, its sensors' noise on: with the run's valve log the loop replays open loop, so
+/// both forces come back within 3 % and inside their intervals (on the cheaper chain: the
+/// delay tube and the polytropic chamber).
 #[test]
 fn the_slip_forces_are_recovered_from_a_recorded_loop() {
     use softpneu::fit::{self, FitOptions, Log, ParamSpec};
     use softpneu::{Model, Scenario};
     use std::sync::Arc;
     let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/extensa_loop.toml");
-    let setup: Vec<_> = ["tube.model=\"delay\"", "chamber.thermal_model=\"polytropic\"", "pressure_sensor.noise_std_kpa=0.0"]
+    let setup: Vec<_> = ["tube.model=\"delay\"", "chamber.thermal_model=\"polytropic\""]
         .iter()
         .map(|s| softpneu::scenario::parse_override(s).unwrap())
         .collect();
@@ -90,21 +94,16 @@ fn the_slip_forces_are_recovered_from_a_recorded_loop() {
     let rig = Arc::new(Model::new(Scenario::load(Some(&example), &[setup.clone(), truth].concat()).unwrap()).unwrap());
     let trace = softpneu::protocol::run(rig, 1, &no_progress).unwrap();
     let log = Log::from_trace("rig loop", &trace, &nominal, None).unwrap();
+    assert!(log.valves.is_some());
     let params: Vec<ParamSpec> =
         ["arm.slip_force_small_n=0.05..5", "arm.slip_force_large_n=0.05..10"].iter().map(|s| ParamSpec::parse(s).unwrap()).collect();
-    // The pressure readings are noise-free, so their default weight (1 / noise) is set by hand.
-    let opts = FitOptions { weights: (0..6).map(|i| (format!("pressure_meas_{i}_kpa"), 1.0 / 0.3)).collect(), ..FitOptions::default() };
-    let r = fit::fit(&scenario, &[], &[log], &params, &opts).unwrap();
-    for p in &r.params {
+    let r = fit::fit(&scenario, &[], &[log], &params, &FitOptions::default()).unwrap();
+    assert_eq!(r.replay_mode(), "commanded");
+    for (p, truth) in r.params.iter().zip([1.0, 3.0]) {
         eprintln!("{}: {} → {} (ci95 {:?})", p.field, p.initial, p.value, p.ci95);
+        assert!((p.value / truth - 1.0).abs() < 0.03, "{}: fitted {}, truth {truth}", p.field, p.value);
+        assert!(p.ci95[0] <= truth && truth <= p.ci95[1], "{}: truth {truth} outside {:?}", p.field, p.ci95);
     }
-    // The large element is pinned (within 5 %, as before the rig's on-off law). The small one,
-    // which slips on nearly every step of this loop, trades against it: it is only checked to
-    // have moved from its start toward the truth (0.93 N for 1 N at this seed).
-    let large = r.params.iter().find(|p| p.field == "arm.slip_force_large_n").unwrap();
-    assert!((large.value - 3.0).abs() < 0.15, "large slip force: fitted {} N, truth 3 N (start 2 N)", large.value);
-    let small = r.params.iter().find(|p| p.field == "arm.slip_force_small_n").unwrap();
-    assert!(small.value > small.initial && small.value < 1.2, "small slip force: fitted {} N, truth 1 N (start 0.7 N)", small.value);
     let imu = r.signals.iter().find(|s| s.name == "imu_u_deg").unwrap();
     assert!(imu.rms_after < 0.7 * imu.rms_before, "imu_u: {} → {}", imu.rms_before, imu.rms_after);
 }

@@ -123,3 +123,42 @@ def test_ctrl_c_stops_a_fit_within_a_second(tmp_path):
     assert line.startswith("interrupted"), stdout + stderr
     latency = float(line.split()[1]) - sent
     assert latency < 1.0, f"KeyboardInterrupt {latency:.2f} s after SIGINT"
+
+
+BENCH = ROOT / "scenarios" / "pneumatic_demo.toml"
+
+
+def test_a_closed_loop_log_replays_on_its_valve_log_or_averaged_without_it(tmp_path):
+    out = tmp_path / "rig"
+    cli(
+        "run",
+        BENCH,
+        "--quiet",
+        "--seed",
+        5,
+        "--out",
+        out,
+        "--set",
+        "program.duration_s=2",
+        "--set",
+        "tube.length_m=3.0",
+    )
+    log = out / "pneumatic_demo.csv"
+    assert (out / "pneumatic_demo.valves.csv").exists()
+    r = softpneu.fit(BENCH, [log], ["tube.length_m=0.5..6"])
+    assert r["replay"] == {"mode": "commanded", "noise_samples": 0, "commanded_logs": 1}
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "pneumatic_demo.csv").write_text(log.read_text())
+    r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=2)
+    assert r["replay"] == {"mode": "averaged", "noise_samples": 2, "commanded_logs": 0}
+    assert set(r["diagnostics"]) == {"lag1_autocorrelation", "basins", "curvature_ratio"}
+    r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=0)
+    assert r["replay"]["mode"] == "noise-free"
+    assert any("replayed noise-free" in w for w in r["warnings"]), r["warnings"]
+
+
+@pytest.mark.parametrize("bad", [-1, 2.5, 1025, True])
+def test_noise_samples_must_be_an_integer_in_range(rig_log, bad):
+    with pytest.raises(softpneu.exceptions.SoftpneuError, match="noise_samples"):
+        softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT, noise_samples=bad)

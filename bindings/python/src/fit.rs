@@ -11,7 +11,7 @@ use std::path::Path;
 /// Fits `params` (`FIELD` or `FIELD=LO..HI`) of the scenario (a TOML file, or a built-in name)
 /// to the CSV `logs`; the result as `fit.json`'s text, with `fitted_toml` added.
 #[pyfunction]
-#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals))]
+#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals, noise_samples))]
 #[allow(clippy::too_many_arguments)]
 pub fn fit_json(
     py: Python<'_>,
@@ -19,11 +19,12 @@ pub fn fit_json(
     logs: Vec<String>,
     params: Vec<String>,
     overrides: Vec<String>,
-    starts: usize,
+    starts: Option<usize>,
     seed: u64,
     loss: String,
     weights: Vec<(String, f64)>,
     signals: Option<Vec<String>>,
+    noise_samples: Option<usize>,
 ) -> PyResult<String> {
     guard::run(py, "fit", move |progress| {
         let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
@@ -32,7 +33,16 @@ pub fn fit_json(
         let model = Model::new(s.clone())?;
         let specs = params.iter().map(|p| ParamSpec::parse(p)).collect::<softpneu::Result<Vec<_>>>()?;
         let logs = logs.iter().map(|l| Log::read(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;
-        let opts = FitOptions { starts, seed, loss: Loss::parse(&loss)?, weights, signals: None, ..Default::default() };
+        let opts = FitOptions {
+            starts: starts.unwrap_or(1),
+            auto_starts: starts.is_none(),
+            seed,
+            loss: Loss::parse(&loss)?,
+            weights,
+            signals: None,
+            noise_samples,
+            ..Default::default()
+        };
         let r = fit::fit_with(&s, &ov, &logs, &specs, &opts, progress)?;
         let mut json = r.to_json();
         json["fitted_toml"] = serde_json::Value::String(r.to_toml(&format!("softpneu.fit {scenario}")));

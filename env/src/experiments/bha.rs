@@ -177,8 +177,11 @@ pub fn convergence(
     let celm_faster_pct = (0..spec.eps_m.len())
         .map(|e| 100.0 * (0..per).filter(|&r| times_s[2][e][r] < times_s[1][e][r]).count() as f64 / per.max(1) as f64)
         .collect();
-    let mut trace =
-        Trace { columns: vec!["time_s".into(), "error_none_m".into(), "error_lm_m".into(), "error_celm_m".into()], rows: Vec::new() };
+    let mut trace = Trace {
+        columns: vec!["time_s".into(), "error_none_m".into(), "error_lm_m".into(), "error_celm_m".into()],
+        rows: Vec::new(),
+        valves: None,
+    };
     let firsts: Vec<&Vec<f64>> = (0..3).map(|c| &outcomes[c * per].1).collect();
     for k in 0..firsts[0].len() {
         trace.rows.push(vec![(k + 1) as f64 * 10.0 * dt, firsts[0][k], firsts[1][k], firsts[2][k]]);
@@ -256,7 +259,7 @@ pub fn interaction(
     // Bumpless: the controller takes over the open-loop setpoints rather than jumping to its own.
     ctl.control.take_over(&sp);
     let columns = ["time_s", "tip_x_m", "tip_y_m", "tip_z_m", "push_force_n", "model_error_mbar", "threshold_mbar", "adapting"];
-    let mut trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new() };
+    let mut trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new(), valves: None };
     let mut seg = [0.0; MAX_CHAMBERS / 3];
     let mut adapting = 0usize;
     let mut samples: Vec<(f64, [f64; 3], f64)> = Vec::with_capacity(steps);

@@ -110,7 +110,7 @@ fn estimation_trace() -> Trace {
         "delta_a_kg",
         "delta_e_kg",
     ];
-    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new() }
+    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new(), valves: None }
 }
 
 fn record(
@@ -356,7 +356,7 @@ pub fn tracking(duration_s: f64, seed: u64, overrides: &[String], progress: Prog
     .map(|c| c.to_string())
     .collect();
     columns.extend((0..n).map(|i| format!("setpoint_{i}_kpa")));
-    let mut trace = Trace { columns, rows: Vec::with_capacity(steps / RECORD_EVERY + 1) };
+    let mut trace = Trace { columns, rows: Vec::with_capacity(steps / RECORD_EVERY + 1), valves: None };
     let (mut ea, mut eb, mut el) = (Vec::with_capacity(steps), Vec::with_capacity(steps), Vec::with_capacity(steps));
     let mut saturated = 0usize;
     let wrap = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;

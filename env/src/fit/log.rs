@@ -4,7 +4,7 @@
 
 use crate::error::{LogError, Result};
 use crate::physics::pneumatics::controller::ActionMode;
-use crate::protocol::Trace;
+use crate::protocol::{Trace, ValveLog};
 use crate::sim::Model;
 use std::path::Path;
 
@@ -90,6 +90,10 @@ pub struct Log {
     pub signals: Vec<(Signal, Vec<f64>)>,
     /// The action interface of the inputs.
     pub mode: ActionMode,
+    /// The rig's latched valve commands (its valve log: every on-off valve's on-time per PWM
+    /// period, period-major), when the log carries them; the replay then latches these
+    /// instead of what its controller would (docs/fitting.md, "The valve log").
+    pub valves: Option<std::sync::Arc<[f64]>>,
 }
 
 /// A table of named columns (a CSV file's or a trace's) before it is checked.
@@ -132,58 +136,142 @@ impl Table<'_> {
 }
 
 impl Log {
-    /// A log from a trace in memory (`protocol::run`'s), labelled `file` in errors.
+    /// A log from a trace in memory (`protocol::run`'s, with its valve log if it recorded
+    /// one), labelled `file` in errors.
     pub fn from_trace(file: &str, trace: &Trace, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
-        Self::check(Table { file, columns: &trace.columns, rows: &trace.rows }, model, wanted)
+        let mut log = Self::check(Table { file, columns: &trace.columns, rows: &trace.rows }, model, wanted)?;
+        if let Some(v) = &trace.valves {
+            let columns = ValveLog::columns(model.chambers());
+            let rows: Vec<Vec<f64>> = v
+                .on_times
+                .chunks(v.valves.max(1))
+                .enumerate()
+                .map(|(j, on)| [j as f64, j as f64 * v.period_s].into_iter().chain(on.iter().copied()).collect())
+                .collect();
+            log.valves = Some(check_valves(Table { file, columns: &columns, rows: &rows }, model, &log)?);
+        }
+        Ok(log)
     }
 
     /// Reads a CSV log (a header of column names, then one row of numbers per control period;
     /// `NaN` cells are allowed in columns the replay does not use).
     pub fn read_csv(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
         let file = path.display().to_string();
-        let read = |reason: String| LogError::Read { file: file.clone(), reason };
-        let meta = std::fs::metadata(path).map_err(|e| read(format!("cannot read log: {e}")))?;
-        if !meta.is_file() {
-            return Err(read("not a regular file (a log is a CSV file)".into()).into());
-        }
-        if meta.len() > MAX_LOG_BYTES {
-            return Err(read(format!("{} bytes exceeds the limit of {MAX_LOG_BYTES} bytes", meta.len())).into());
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| read(format!("cannot read log: {e}")))?;
-        let mut lines = text.lines();
-        let header = lines.next().filter(|h| !h.trim().is_empty()).ok_or_else(|| read("empty file: no header row".into()))?;
-        let columns: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
-        let mut rows = Vec::new();
-        for (r, line) in lines.enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != columns.len() {
-                return Err(LogError::BadValue {
-                    file: file.clone(),
-                    column: columns.last().cloned().unwrap_or_default(),
-                    row: r + 1,
-                    reason: format!("{} cells, the header has {} columns", cells.len(), columns.len()),
-                }
-                .into());
-            }
-            let mut row = Vec::with_capacity(cells.len());
-            for (c, cell) in cells.iter().enumerate() {
-                let cell = cell.trim();
-                let x = cell.parse::<f64>().map_err(|_| LogError::BadValue {
-                    file: file.clone(),
-                    column: columns[c].clone(),
-                    row: r + 1,
-                    reason: format!("\"{cell}\" is not a number"),
-                })?;
-                row.push(x);
-            }
-            rows.push(row);
-        }
+        let (columns, rows) = read_table(path)?;
         Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
     }
 
+    /// Reads the valve log beside a log read from `path` (`<stem>.valves.csv`), if there is
+    /// one, and checks it against the model and the log.
+    fn read_valves_beside(mut self, path: &Path, model: &Model) -> Result<Self> {
+        let vpath = ValveLog::path_beside(path);
+        if vpath.exists() {
+            let file = vpath.display().to_string();
+            let (columns, rows) = read_table(&vpath)?;
+            self.valves = Some(check_valves(Table { file: &file, columns: &columns, rows: &rows }, model, &self)?);
+        }
+        Ok(self)
+    }
+}
+
+/// A CSV table: its header's names and its rows of numbers.
+fn read_table(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let file = path.display().to_string();
+    let read = |reason: String| LogError::Read { file: file.clone(), reason };
+    let meta = std::fs::metadata(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+    if !meta.is_file() {
+        return Err(read("not a regular file (a log is a CSV file)".into()).into());
+    }
+    if meta.len() > MAX_LOG_BYTES {
+        return Err(read(format!("{} bytes exceeds the limit of {MAX_LOG_BYTES} bytes", meta.len())).into());
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| read(format!("cannot read log: {e}")))?;
+    let mut lines = text.lines();
+    let header = lines.next().filter(|h| !h.trim().is_empty()).ok_or_else(|| read("empty file: no header row".into()))?;
+    let columns: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
+    let mut rows = Vec::new();
+    for (r, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != columns.len() {
+            return Err(LogError::BadValue {
+                file: file.clone(),
+                column: columns.last().cloned().unwrap_or_default(),
+                row: r + 1,
+                reason: format!("{} cells, the header has {} columns", cells.len(), columns.len()),
+            }
+            .into());
+        }
+        let mut row = Vec::with_capacity(cells.len());
+        for (c, cell) in cells.iter().enumerate() {
+            let cell = cell.trim();
+            let x = cell.parse::<f64>().map_err(|_| LogError::BadValue {
+                file: file.clone(),
+                column: columns[c].clone(),
+                row: r + 1,
+                reason: format!("\"{cell}\" is not a number"),
+            })?;
+            row.push(x);
+        }
+        rows.push(row);
+    }
+    Ok((columns, rows))
+}
+
+/// Checks a valve log against the model and its trace's log: the columns
+/// [`ValveLog::columns`], period j in row j starting at j T (T the model's PWM period), every
+/// on-time finite in [0, T], and every period the log's duration latches present. Returns the
+/// on-times, period-major.
+fn check_valves(t: Table, model: &Model, log: &Log) -> Result<std::sync::Arc<[f64]>> {
+    let file = t.file.to_string();
+    let pm = &model.plant.pneu;
+    let refuse = |reason: String| -> crate::Error { LogError::Read { file: file.clone(), reason }.into() };
+    if pm.kind != crate::physics::pneumatics::valve::ValveKind::OnOff || log.mode != ActionMode::Pressure {
+        return Err(refuse(
+            "a valve log replays an on-off embedded controller's commands: the scenario must have on-off valves in pressure mode".into(),
+        ));
+    }
+    let expected = ValveLog::columns(model.chambers());
+    if t.columns != expected.as_slice() {
+        return Err(refuse(format!("the header is {}, a valve log's is {}", t.columns.join(","), expected.join(","))));
+    }
+    let period = pm.timing.period_s;
+    let nv = 2 * model.chambers();
+    let mut on = Vec::with_capacity(t.rows.len() * nv);
+    for (r, row) in t.rows.iter().enumerate() {
+        let bad = |column: &str, reason: String| -> crate::Error {
+            LogError::BadValue { file: file.clone(), column: column.into(), row: r + 1, reason }.into()
+        };
+        if row[0] != r as f64 {
+            return Err(bad("period", format!("period {} where {r} is next (one row per PWM period, from 0)", row[0])));
+        }
+        let start = r as f64 * period;
+        let off = (row[1] - start).abs();
+        if off.is_nan() || off > 1e-9 * start.max(1.0) {
+            return Err(bad("time_s", format!("{} s is not period {r}'s start {start} s (the PWM period is {period} s)", row[1])));
+        }
+        for (k, &x) in row[2..].iter().enumerate() {
+            if !(x.is_finite() && (0.0..=period * (1.0 + 1e-12)).contains(&x)) {
+                return Err(bad(&expected[k + 2], format!("on-time {x} s is not in [0, {period}] s (the PWM period)")));
+            }
+            on.push(x);
+        }
+    }
+    // Period j latches at j T, so a log of duration D latches every j with j T < D.
+    let duration = log.time_s.last().copied().unwrap_or(0.0);
+    let needed = (0..).take_while(|&j| (j as f64) * period < duration).count();
+    if t.rows.len() < needed {
+        return Err(refuse(format!(
+            "{} PWM periods logged, the log's {duration} s latch {needed} (one row per period of {period} s)",
+            t.rows.len()
+        )));
+    }
+    Ok(on.into())
+}
+
+impl Log {
     /// Reads an NPZ log: one 1-D float64 array per column (`time_s.npy`, …), all of one length,
     /// as numpy's `np.savez(path, time_s=…, …)` writes them (stored; `np.savez_compressed`'s
     /// deflated entries are refused as unreadable).
@@ -227,11 +315,12 @@ impl Log {
 
     /// Reads a log by its extension: `.npz` as NPZ, anything else as CSV.
     pub fn read(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
-            Self::read_npz(path, model, wanted)
+        let log = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
+            Self::read_npz(path, model, wanted)?
         } else {
-            Self::read_csv(path, model, wanted)
-        }
+            Self::read_csv(path, model, wanted)?
+        };
+        log.read_valves_beside(path, model)
     }
 
     fn check(t: Table, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
@@ -342,7 +431,7 @@ impl Log {
             };
             signals.push((s, values));
         }
-        Ok(Self { file, time_s, inputs, signals, mode: model.action_mode() })
+        Ok(Self { file, time_s, inputs, signals, mode: model.action_mode(), valves: None })
     }
 
     /// Number of rows.

@@ -11,13 +11,27 @@
 //!   residual RMS per signal before and after, warnings for what the logs cannot identify.
 //!
 //! The replay runs the scenario with every candidate value as a dotted override
-//! ([`crate::scenario::parse_override`]) and every sensor's noise set to zero, so the residuals
-//! are a deterministic function of the parameters; delays and biases are kept (and can be
-//! fitted like any other field). Quantisation is kept too, except on a pressure reading that
-//! does not feed back (valve-mode logs, where no controller reads it): there the replay predicts
-//! the expected reading of the rig's noisy quantised sensor, E[Q(x + n)] ([`expected_reading`]),
-//! which is smooth in the parameters where the quantised noise-free reading is a staircase.
+//! ([`crate::scenario::parse_override`]); delays, biases and quantisation are kept (and can be
+//! fitted like any other field). What it predicts is the mean reading of the rig's sensors, so
+//! the residuals are the rig's noise about that mean:
+//!
+//! - **open loop** (valve-mode logs: no controller reads a sensor), the replay is noise-free and
+//!   a pressure reading is the expected reading of the rig's noisy quantised sensor,
+//!   E[Q(x + n)] ([`expected_reading`]), smooth in the parameters where the quantised
+//!   noise-free reading is a staircase;
+//! - **commanded** (pressure-mode logs with the rig's valve log, [`Log::valves`]): the replay
+//!   latches the on-times the rig's controller commanded ([`ValveScript::Replay`]), so it is
+//!   open loop as above;
+//! - **closed loop** (pressure-mode logs with on-off valves and no valve log: the embedded
+//!   controller acts on the noisy readings), the noise-free twin is not the rig's mean: in and around the
+//!   deadzone the controller's valve commands depend on the noise, so a noise-free replay
+//!   fills, holds and limit-cycles differently and the fit moves the parameters to make up for
+//!   it. The replay is then the mean over [`DEFAULT_NOISE_SAMPLES`] noise realisations of the
+//!   pressure sensor the controller reads ([`replay_averaged`], one pack of the packed kernel),
+//!   with the same realisations for every candidate (common random numbers), so the cost is a
+//!   deterministic function of the parameters. Sensors no controller reads stay noise-free.
 
+pub mod judge;
 pub mod lm;
 pub mod log;
 
@@ -25,21 +39,23 @@ pub use log::{input_columns, Log, Signal};
 
 use crate::error::{ArgumentError, Error, Result};
 use crate::params::TomlField;
+use crate::physics::pneumatics::valve::ValveScript;
 use crate::scenario::{parse_override, Scenario};
-use crate::sim::{step, Action, Model};
+use crate::sim::pack::{advance_pack, PackScratch, PACK};
+use crate::sim::{step, Action, Model, State};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The noise fields the replay sets to zero (the replay is the noise-free twin).
-pub const NOISE_FIELDS: &[&str] = &[
-    "pressure_sensor.noise_std_kpa",
-    "imu.noise_std_deg",
-    "wire_sensor.noise_std_mm",
-    "force_sensor.noise_std_n",
-    "cable_sensor.noise_std_mm",
-];
+/// The noise field of the sensor the embedded pressure controller reads: kept in an averaged
+/// replay, zeroed in a noise-free one.
+pub const FEEDBACK_NOISE_FIELD: &str = "pressure_sensor.noise_std_kpa";
+
+/// The noise fields of the sensors no controller reads, zeroed in every replay (their noise
+/// does not change the trajectory, so the noise-free reading is their mean).
+pub const NOISE_FIELDS: &[&str] =
+    &["imu.noise_std_deg", "wire_sensor.noise_std_mm", "force_sensor.noise_std_n", "cable_sensor.noise_std_mm"];
 
 /// The expected reading E[Q(x + n)] of a sensor that adds Gaussian noise n ~ N(0, σ²) to `x`
 /// and rounds to multiples of `q` (the sampler's quantiser): Σ_k k q P((k − ½) q ≤ x + n <
@@ -202,11 +218,56 @@ pub struct FitOptions {
     pub signals: Option<Vec<String>>,
     /// Iterations per start at most.
     pub max_iterations: usize,
+    /// Whether a single start (`starts` = 1) whose end looks like a local minimum
+    /// ([`judge::trouble`]) is followed by [`AUTO_STARTS`] drawn ones.
+    pub auto_starts: bool,
+    /// Noise realisations the replay averages over (module docs): `None` chooses
+    /// ([`noise_samples_for`]: [`DEFAULT_NOISE_SAMPLES`] for closed-loop logs, 0 for open-loop
+    /// ones); `Some(0)` is the noise-free replay; at most [`MAX_NOISE_SAMPLES`].
+    pub noise_samples: Option<usize>,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self { starts: 1, seed: 0, loss: Loss::Linear, weights: Vec::new(), signals: None, max_iterations: 30 }
+        Self {
+            starts: 1,
+            seed: 0,
+            loss: Loss::Linear,
+            weights: Vec::new(),
+            signals: None,
+            max_iterations: 30,
+            auto_starts: true,
+            noise_samples: None,
+        }
+    }
+}
+
+/// Starts drawn after a single start that ended in what looks like a local minimum.
+pub const AUTO_STARTS: usize = 5;
+
+/// Noise realisations of a closed-loop replay by default: one pack of the packed kernel, so
+/// they cost about as much as two or three single replays.
+pub const DEFAULT_NOISE_SAMPLES: usize = PACK;
+
+/// Most noise realisations a replay may average over.
+pub const MAX_NOISE_SAMPLES: usize = 1024;
+
+/// Whether a log replays open loop: valve mode, or pressure mode with the rig's valve log.
+fn open_loop(log: &Log) -> bool {
+    log.mode == crate::physics::pneumatics::controller::ActionMode::Valve || log.valves.is_some()
+}
+
+/// The noise realisations [`fit`] averages over for `logs` on `model` when the options leave
+/// it open: [`DEFAULT_NOISE_SAMPLES`] when some log is closed loop (pressure mode with on-off
+/// valves, whose embedded controller reads a noisy pressure sensor, and no valve log), else 0.
+pub fn noise_samples_for(model: &Model, logs: &[Log]) -> usize {
+    let p = &model.scenario.params;
+    let on_off = p.valve_kind == crate::physics::pneumatics::valve::ValveKind::OnOff;
+    let closed = logs.iter().any(|l| !open_loop(l));
+    if on_off && closed && p.pressure_sensor.noise_std_kpa > 0.0 {
+        DEFAULT_NOISE_SAMPLES
+    } else {
+        0
     }
 }
 
@@ -305,8 +366,21 @@ pub struct FitResult {
     pub condition: f64,
     /// Number of residuals N.
     pub residuals: usize,
-    /// Rollouts of the twin (one per log and parameter vector).
+    /// Rollouts of the twin (one per log, parameter vector and noise realisation).
     pub rollouts: u64,
+    /// Noise realisations each replay averaged over (0: noise-free; module docs).
+    pub noise_samples: usize,
+    /// Logs replayed on their valve logs (the rig's latched valve commands).
+    pub commanded: usize,
+    /// Closed-loop logs replayed through the twin's own controller (pressure mode, no valve log).
+    pub closed: usize,
+    /// Lag-1 autocorrelation of each signal's residuals at the fit ([`judge`]).
+    pub lag1: Vec<(String, f64)>,
+    /// Distinct minima the starts ended in.
+    pub basins: usize,
+    /// Per parameter checked, the cost's rise 2 standard errors below and above the fit over
+    /// the rise the linearised interval predicts (1 for a parabola; [`judge::curvature_warning`]).
+    pub curvature: Vec<(String, [f64; 2])>,
     /// Every start's outcome.
     pub starts: Vec<StartResult>,
     /// Parameters the logs cannot identify, and why.
@@ -330,13 +404,16 @@ pub struct Problem<'a> {
     /// The rig's pressure quantum and noise (kPa) when the replay predicts the expected reading
     /// ([`expected_reading`]; valve-mode logs), else None (the quantised noise-free reading).
     pressure_expect: Option<(f64, f64)>,
+    /// Noise realisations averaged over (0: the noise-free replay).
+    samples: usize,
 }
 
 impl<'a> Problem<'a> {
-    /// The twin with `values` for the parameters (noise off), as a model.
+    /// The twin with `values` for the parameters (the noise of sensors that do not feed back
+    /// off, and the controller's too in a noise-free replay), as a model.
     pub fn model(&self, values: &[f64]) -> Result<Model> {
         let mut ov = self.extra.clone();
-        for f in NOISE_FIELDS {
+        for f in NOISE_FIELDS.iter().chain((self.samples == 0).then_some(&FEEDBACK_NOISE_FIELD)) {
             ov.push(parse_override(&format!("{f}=0.0"))?);
         }
         if self.pressure_expect.is_some() {
@@ -351,10 +428,17 @@ impl<'a> Problem<'a> {
     /// The simulated signals of every log at `values`.
     pub fn simulate(&self, values: &[f64]) -> Result<Vec<Vec<Vec<f64>>>> {
         let model = self.model(values)?;
-        self.rollouts.fetch_add(self.logs.len() as u64, Ordering::Relaxed);
-        (self.progress)(self.logs.len() as u64)?;
-        let sims: Vec<Vec<Vec<f64>>> =
-            self.logs.par_iter().map(|log| replay_with(&model, log, self.seed, self.progress)).collect::<Result<_>>()?;
+        let n = (self.logs.len() * self.samples.max(1)) as u64;
+        self.rollouts.fetch_add(n, Ordering::Relaxed);
+        (self.progress)(n)?;
+        let sims: Vec<Vec<Vec<f64>>> = self
+            .logs
+            .par_iter()
+            .map(|log| match self.samples {
+                0 => replay_with(&model, log, self.seed, self.progress),
+                m => replay_averaged(&model, log, self.seed, m, self.progress),
+            })
+            .collect::<Result<_>>()?;
         Ok(match self.pressure_expect {
             None => sims,
             Some((q, sigma)) => sims
@@ -395,7 +479,7 @@ pub fn replay(model: &Model, log: &Log, seed: u64) -> Result<Vec<Vec<f64>>> {
 
 /// [`replay`], polling `progress` (with 0 units) every [`POLL_STEPS`] steps.
 pub fn replay_with(model: &Model, log: &Log, seed: u64, progress: crate::error::Progress<'_>) -> Result<Vec<Vec<f64>>> {
-    let mut state = model.reset(seed, 0)?;
+    let mut state = start(model, log, seed, 0)?;
     let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
     for (k, input) in log.inputs.iter().enumerate() {
         if k % POLL_STEPS == POLL_STEPS - 1 {
@@ -408,6 +492,66 @@ pub fn replay_with(model: &Model, log: &Log, seed: u64, progress: crate::error::
         let o = step(model, &mut state, &action)?;
         for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
             v.push(s.of(&o));
+        }
+    }
+    Ok(out)
+}
+
+/// A replay's state at rest: a reset, latching the log's valve commands if it has them.
+fn start(model: &Model, log: &Log, seed: u64, env_index: u64) -> Result<State> {
+    let mut state = model.reset(seed, env_index)?;
+    if let Some(on) = &log.valves {
+        state.pneu.script = Some(Box::new(ValveScript::Replay(on.clone())));
+    }
+    Ok(state)
+}
+
+/// The reset seed of an averaged replay's noise realisations for the fit's `seed`: apart from
+/// the streams of `softpneu run --seed` with the same number, so a twin's log is not replayed
+/// with its own noise.
+pub fn noise_seed(seed: u64) -> u64 {
+    seed ^ 0x6a09_e667_f3bc_c909
+}
+
+/// [`replay_with`] averaged over `samples` noise realisations (module docs): realisation j
+/// starts from a reset with the fit's noise seed and env index j, and the realisations step as
+/// the lanes of packs ([`advance_pack`]), bit for bit as each would alone. The same `seed`
+/// gives the same realisations for every model, so the mean is a deterministic function of
+/// the model's parameters.
+pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, progress: crate::error::Progress<'_>) -> Result<Vec<Vec<f64>>> {
+    let mut states: Vec<State> = (0..samples).map(|j| start(model, log, noise_seed(seed), j as u64)).collect::<Result<_>>()?;
+    let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
+    let mut scratch = PackScratch::default();
+    let scale = 1.0 / samples as f64;
+    for (k, input) in log.inputs.iter().enumerate() {
+        if k % POLL_STEPS == POLL_STEPS - 1 {
+            progress(0)?;
+        }
+        let action = match log.mode {
+            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
+            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
+        };
+        model.validate_action(&action)?;
+        for chunk in states.chunks_mut(PACK) {
+            let mut lanes: [Option<(&mut State, Action<'_>)>; PACK] = Default::default();
+            for (lane, st) in lanes.iter_mut().zip(chunk.iter_mut()) {
+                *lane = Some((st, action));
+            }
+            let mut results: [Result<()>; PACK] = std::array::from_fn(|_| Ok(()));
+            advance_pack(model, &mut lanes, &mut results, &mut scratch);
+            results.into_iter().collect::<Result<Vec<()>>>()?;
+        }
+        for v in out.iter_mut() {
+            v.push(0.0);
+        }
+        for st in &states {
+            let o = model.observe(st);
+            for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
+                *v.last_mut().expect("pushed") += s.of(&o);
+            }
+        }
+        for v in out.iter_mut() {
+            *v.last_mut().expect("pushed") *= scale;
         }
     }
     Ok(out)
@@ -619,10 +763,14 @@ fn fit_inner(
         }
     }
     let ps = &nominal.scenario.params.pressure_sensor;
-    let valve_logs = logs.iter().all(|l| l.mode == crate::physics::pneumatics::controller::ActionMode::Valve);
-    let pressure_expect = (valve_logs && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
+    let pressure_expect = (logs.iter().all(open_loop) && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
+    let samples = opts.noise_samples.unwrap_or_else(|| noise_samples_for(&nominal, logs));
+    if samples > MAX_NOISE_SAMPLES {
+        return Err(ArgumentError::out_of_range("fit", "noise_samples", samples as f64, 0.0, MAX_NOISE_SAMPLES as f64, "").into());
+    }
     let problem = Problem {
         pressure_expect,
+        samples,
         base: scenario.to_resolved_toml(),
         label: scenario.file.clone(),
         extra: overrides.to_vec(),
@@ -639,28 +787,33 @@ fn fit_inner(
     let lo: Vec<f64> = params.iter().map(|p| p.lo).collect();
     let hi: Vec<f64> = params.iter().map(|p| p.hi).collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut draw = || -> Vec<f64> {
+        params
+            .iter()
+            .map(|p| {
+                let u: f64 = rng.random();
+                if p.lo > 0.0 && p.hi / p.lo >= 100.0 {
+                    (p.lo.ln() + u * (p.hi / p.lo).ln()).exp()
+                } else {
+                    p.lo + u * (p.hi - p.lo)
+                }
+            })
+            .collect()
+    };
     let mut starts = vec![initial.clone()];
     for _ in 1..opts.starts {
-        starts.push(
-            params
-                .iter()
-                .map(|p| {
-                    let u: f64 = rng.random();
-                    if p.lo > 0.0 && p.hi / p.lo >= 100.0 {
-                        (p.lo.ln() + u * (p.hi / p.lo).ln()).exp()
-                    } else {
-                        p.lo + u * (p.hi - p.lo)
-                    }
-                })
-                .collect(),
-        );
+        starts.push(draw());
     }
     let r0 = problem.residuals(&initial)?;
     let cost_before = lm::cost(&r0, opts.loss);
     let mut results = Vec::with_capacity(starts.len());
     let mut best: Option<lm::Solution> = None;
     let mut warnings = Vec::new();
-    for (k, x0) in starts.iter().enumerate() {
+    let mut k = 0;
+    while k < starts.len() {
+        let x0 = &starts[k];
+        k += 1;
+        let k = k - 1;
         let f = |x: &[f64]| problem.residuals(x);
         let mut sol = match lm::solve(&f, x0, &lo, &hi, &steps, opts.loss, opts.max_iterations) {
             Ok(s) => s,
@@ -682,10 +835,48 @@ fn fit_inner(
         if best.as_ref().is_none_or(|b| sol.cost < b.cost) {
             best = Some(sol);
         }
+        // One start whose end looks like a local minimum gets company (judge::trouble).
+        if opts.auto_starts && opts.starts == 1 && starts.len() == 1 {
+            if let Some(why) = best.as_ref().and_then(|b| judge::trouble(logs, &b.r, &b.x, &lo, &hi)) {
+                warnings.push(format!(
+                    "the fit from the scenario's values looked like a local minimum ({why}), so {AUTO_STARTS} more starts were \
+                     drawn in the box (--starts N chooses the number)"
+                ));
+                for _ in 0..AUTO_STARTS {
+                    starts.push(draw());
+                }
+            }
+        }
     }
-    let best = best.expect("at least one start");
-    let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
-    let cov = lm::covariance(&best.r, &jac, params.len());
+    let mut best = best.expect("at least one start");
+    // The curvature check (judge.rs) probes the cost 2 standard errors either side; where it
+    // finds a lower cost LM had stopped short of the minimum, and it goes on from there (twice
+    // at most).
+    let skip: Vec<bool> = rates.iter().map(Option::is_some).collect();
+    let cost_at = |x: &[f64]| problem.residuals(x).map(|r| lm::cost(&r, opts.loss));
+    let mut polished = 0;
+    let (cov, checks) = loop {
+        let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
+        let cov = lm::covariance(&best.r, &jac, params.len());
+        let skip: Vec<bool> = skip.iter().zip(&cov.flat).map(|(&s, &f)| s || f).collect();
+        let (checks, lower) = judge::curvature_checks(&cost_at, &best.x, best.cost, cov.sigma2, &skip, &lo, &hi, &jac)?;
+        match lower {
+            Some(x) if polished < 2 => {
+                polished += 1;
+                let f = |x: &[f64]| problem.residuals(x);
+                let mut sol = lm::solve(&f, &x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+                if !delays.is_empty() {
+                    snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+                }
+                if sol.cost < best.cost {
+                    best = lm::Solution { iterations: best.iterations + sol.iterations, ..sol };
+                    continue;
+                }
+                break (cov, checks);
+            }
+            _ => break (cov, checks),
+        }
+    };
     let mut fitted = Vec::with_capacity(params.len());
     for (i, p) in params.iter().enumerate() {
         let std = cov.cov[i][i].sqrt();
@@ -736,6 +927,27 @@ fn fit_inner(
                  or the replay diverged"
             ),
         }));
+    }
+    if samples == 0 && noise_samples_for(&nominal, logs) > 0 {
+        warnings.push(format!(
+            "{} closed-loop log(s) replayed noise-free (noise samples 0): the controller's decisions in and around the deadzone \
+             depend on the sensor's noise, so the noise-free twin does not act as the rig did and the fit is biased; use the \
+             averaged replay (the default) or the rig's valve log",
+            logs.iter().filter(|l| !open_loop(l)).count()
+        ));
+    }
+    // The fit's judgement of itself (judge.rs): noise level, whiteness, basins, curvature.
+    warnings.extend(judge::sigma2_warning(cov.sigma2));
+    let lag1 = judge::lag1_autocorrelation(logs, &best.r);
+    warnings.extend(judge::whiteness_warnings(&lag1));
+    let stds: Vec<f64> = fitted.iter().map(|p| p.std).collect();
+    let boxes: Vec<(f64, f64)> = params.iter().map(|p| (p.lo, p.hi)).collect();
+    let groups = judge::basins(&results, &stds, &boxes);
+    warnings.extend(judge::basins_warning(&results, &groups));
+    let mut curvature = Vec::with_capacity(checks.len());
+    for (i, ratio, predicted) in checks {
+        warnings.extend(judge::curvature_warning(&params[i].field, ratio, predicted));
+        curvature.push((params[i].field.clone(), ratio));
     }
     if cov.condition > lm::SINGULAR_CONDITION {
         let weak: Vec<String> = cov.weakest.iter().map(|&i| params[i].field.clone()).collect();
@@ -820,6 +1032,12 @@ fn fit_inner(
         condition: cov.condition,
         residuals: best.r.len(),
         rollouts: problem.rollouts.load(Ordering::Relaxed),
+        noise_samples: samples,
+        commanded: logs.iter().filter(|l| l.valves.is_some()).count(),
+        closed: logs.iter().filter(|l| !open_loop(l)).count(),
+        lag1,
+        basins: groups.len(),
+        curvature,
         starts: results,
         warnings,
         overlays,
@@ -884,9 +1102,39 @@ impl FitResult {
             "condition": num(self.condition),
             "residuals": self.residuals,
             "rollouts": self.rollouts,
+            "replay": {"mode": self.replay_mode(), "noise_samples": self.noise_samples, "commanded_logs": self.commanded},
+            "diagnostics": {
+                "lag1_autocorrelation": self.lag1.iter().map(|(n, r)| (n.clone(), num(*r))).collect::<serde_json::Map<_, _>>(),
+                "basins": self.basins,
+                "curvature_ratio": self.curvature.iter().map(|(n, r)| (n.clone(), json!([num(r[0]), num(r[1])]))).collect::<serde_json::Map<_, _>>(),
+            },
             "starts": self.starts.iter().map(|s| json!({"from": s.from, "to": s.to, "cost": num(s.cost), "iterations": s.iterations})).collect::<Vec<_>>(),
             "warnings": self.warnings,
         })
+    }
+
+    /// `"noise-free"`, `"commanded"` (noise-free, on the logs' valve logs) or `"averaged"`
+    /// (module docs).
+    pub fn replay_mode(&self) -> &'static str {
+        match (self.noise_samples, self.commanded) {
+            (0, 0) => "noise-free",
+            (0, _) => "commanded",
+            _ => "averaged",
+        }
+    }
+
+    /// How the logs were replayed, in words.
+    pub fn replay_description(&self) -> String {
+        let on = match self.commanded {
+            0 => String::new(),
+            k => format!(", {k} log(s) on the rig's logged valve commands"),
+        };
+        match self.noise_samples {
+            0 if self.closed > 0 => format!("noise-free, {} closed-loop log(s) through the twin's noise-free controller{on}", self.closed),
+            0 if self.commanded > 0 => format!("noise-free, open loop{on}"),
+            0 => "noise-free (open loop: no controller reads a noisy sensor)".into(),
+            m => format!("averaged over {m} realisations of the controller's sensor noise (closed loop){on}"),
+        }
     }
 
     /// A Markdown report: the table of values and CIs, the correlations, the residuals per
@@ -900,7 +1148,8 @@ impl FitResult {
             ));
         }
         s.push_str(&format!(
-            "\nLoss {}, cost {:.6e} → {:.6e}, σ² = {:.4} (≈ 1 when the weights are the sensors' noise and the twin fits), {} residuals, {} rollouts, condition number {:.3e}.\n",
+            "\nReplay {}. Loss {}, cost {:.6e} → {:.6e}, σ² = {:.4} (≈ 1 when the weights are the sensors' noise and the twin fits), {} residuals, {} rollouts, condition number {:.3e}.\n",
+            self.replay_description(),
             self.loss.name(),
             self.cost_before,
             self.cost_after,

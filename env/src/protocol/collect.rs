@@ -51,7 +51,7 @@ pub fn samples_trace(samples: &[Sample]) -> Trace {
             r
         })
         .collect();
-    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows }
+    Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows, valves: None }
 }
 
 /// The grid point of each step of trial `trial` (indices into the per-axis levels), in order.

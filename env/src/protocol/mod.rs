@@ -17,6 +17,46 @@ pub struct Trace {
     pub columns: Vec<String>,
     /// Rows.
     pub rows: Vec<Vec<f64>>,
+    /// The on-off valves' latched on-times, when the run recorded them (a program run in
+    /// pressure mode: what the embedded controller commanded, `<name>.valves.csv`).
+    pub valves: Option<ValveLog>,
+}
+
+/// The valve commands a closed-loop run latched: every on-off valve's on-time in every PWM
+/// period, the log a rig's embedded controller can keep of its own commands (docs/fitting.md,
+/// "The valve log").
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ValveLog {
+    /// The PWM period T, s: period j starts at j T.
+    pub period_s: f64,
+    /// Valves per period: the inlet of chamber i at 2i, its outlet at 2i + 1.
+    pub valves: usize,
+    /// On-times, s, period-major: period j's valve k at `j · valves + k`.
+    pub on_times: Vec<f64>,
+}
+
+impl ValveLog {
+    /// The log's column names for `chambers` chambers: `period`, `time_s`, then
+    /// `inlet_on_s_<i>`, `outlet_on_s_<i>` for each chamber.
+    pub fn columns(chambers: usize) -> Vec<String> {
+        let mut c = vec!["period".to_string(), "time_s".to_string()];
+        for i in 0..chambers {
+            c.push(format!("inlet_on_s_{i}"));
+            c.push(format!("outlet_on_s_{i}"));
+        }
+        c
+    }
+
+    /// Periods logged.
+    pub fn periods(&self) -> usize {
+        self.on_times.len() / self.valves.max(1)
+    }
+
+    /// The file beside a trace `path` that holds its valve log: `<stem>.valves.csv`.
+    pub fn path_beside(path: &std::path::Path) -> std::path::PathBuf {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        path.with_file_name(format!("{stem}.valves.csv"))
+    }
 }
 
 impl Trace {

@@ -1,11 +1,12 @@
 //! Scripted runs for `softpneu run`: the scenario's `[program]` (or, for a task scenario with no
 //! program, its reference under the paper's feed-forward controller), recorded as a trace.
 
-use super::{report, report_rest, Trace};
+use super::{report, report_rest, Trace, ValveLog};
 use crate::envs::Env;
 use crate::error::{Progress, Result};
 use crate::paper_models::extensa::{FeedForward, PaperModel};
 use crate::physics::pneumatics::controller::ActionMode;
+use crate::physics::pneumatics::valve::ValveScript;
 use crate::scenario::ProgramParams;
 use crate::scenario::TaskKind;
 use crate::sim::{step, Action, Model};
@@ -122,17 +123,25 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
         }
     }
     columns.extend(["valve_switches", "supplied_g", "exhausted_g"].map(String::from));
+    // A program in pressure mode on on-off valves records what the embedded controller
+    // latched, period by period: the rig's own valve commands, which make a closed-loop log
+    // replayable open loop (docs/fitting.md).
+    let p = &model.scenario.params;
+    let records = driver_for(&model) == Driver::Program
+        && model.action_mode() == ActionMode::Pressure
+        && p.valve_kind == crate::physics::pneumatics::valve::ValveKind::OnOff;
+    let pwm_s = model.plant.pneu.timing.period_s;
     // The trace is held in memory (it is written, summarised and plotted whole): a duration
     // whose rows would not fit is refused before the run, naming the field that set it.
-    let per_row = std::mem::size_of::<Vec<f64>>() + 8 * columns.len();
-    let p = &model.scenario.params;
+    let per_row =
+        std::mem::size_of::<Vec<f64>>() + 8 * columns.len() + if records { 8 * 2 * n * ((dt / pwm_s).ceil() as usize + 1) } else { 0 };
     let (field, value) = match driver_for(&model) {
         Driver::Program => ("program.duration_s", p.program.duration_s),
         Driver::FeedForward => ("task.episode_s", p.task.episode_s),
         Driver::Collect => ("collect.trials", p.collect.trials as f64),
     };
     crate::resources::check_fits(field, value, "trace rows", steps as u64, per_row as u64)?;
-    let mut trace = Trace { columns, rows: Vec::with_capacity(steps) };
+    let mut trace = Trace { columns, rows: Vec::with_capacity(steps), valves: None };
     let paper = PaperModel::new(&model.scenario.params.paper_model, n);
     let mut buf = Vec::new();
     let mut meas = vec![0.0; n];
@@ -181,6 +190,9 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
         }
         Driver::Program => {
             let mut state = model.reset(seed, 0)?;
+            if records {
+                state.pneu.script = Some(Box::new(ValveScript::Record(Vec::new())));
+            }
             for k in 0..steps {
                 let t = state.substep as f64 * model.plant_of(&state).substep_s;
                 action_at(&model, &model.scenario.params.program, t, &mut buf);
@@ -192,6 +204,9 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
                 let row = push_row(&state, &buf, None);
                 trace.rows.push(row);
                 report(k + 1, progress)?;
+            }
+            if let Some(ValveScript::Record(on_times)) = state.pneu.script.take().map(|b| *b) {
+                trace.valves = Some(ValveLog { period_s: pwm_s, valves: 2 * n, on_times });
             }
         }
         Driver::FeedForward => {

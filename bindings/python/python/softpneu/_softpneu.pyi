@@ -213,11 +213,12 @@ def fit_json(
     logs: list[str],
     params: list[str],
     overrides: list[str],
-    starts: int,
+    starts: int | None,
     seed: int,
     loss: str,
     weights: list[tuple[str, float]],
     signals: list[str] | None,
+    noise_samples: int | None,
 ) -> str: ...
 def evaluation_settings() -> list[tuple[str, float, float, float, str]]: ...
 

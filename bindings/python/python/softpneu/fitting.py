@@ -20,11 +20,12 @@ def fit(
     params: Sequence[str],
     *,
     overrides: Sequence[str] = (),
-    starts: int = 1,
+    starts: int | None = None,
     seed: int = 0,
     loss: str = "linear",
     weights: Mapping[str, float] | None = None,
     signals: Sequence[str] | None = None,
+    noise_samples: int | None = None,
 ) -> dict[str, Any]:
     """Fit scenario fields to recorded logs by replaying their inputs through the twin.
 
@@ -41,8 +42,10 @@ def fit(
         e.g. ``"tube.length_m=0.5..5"``, ``"pressure_sensor.delay_s=0..0.02"``.
     overrides : sequence of str, optional
         ``"field=value"`` settings of the twin applied in every replay.
-    starts : int, default 1
+    starts : int, optional
         Starts: the first at the scenario's values, the others drawn in the box from ``seed``.
+        By default one, and 5 more drawn when its end looks like a local minimum (σ² > 2,
+        residuals correlated from row to row, a value on its bound).
     seed : int, default 0
         Seed of the drawn starts and of the replay's reset.
     loss : {"linear", "huber"}, default "linear"
@@ -52,6 +55,10 @@ def fit(
         ``"wire_length_m"``) instead of 1 / the sensor's noise standard deviation.
     signals : sequence of str, optional
         Fit only these signals (default: every signal the logs have).
+    noise_samples : int, optional
+        Noise realisations each replay averages over (docs/fitting.md, "Closed-loop logs"):
+        ``0`` is the noise-free replay; by default 8 for closed-loop logs (pressure mode, on-off
+        valves, a noisy pressure sensor) and 0 for open-loop ones. At most 1024.
 
     Returns
     -------
@@ -60,7 +67,7 @@ def fit(
         ``["ci95"]`` (two numbers), ``["std"]``, ``["initial"]``, ``["bounds"]``;
         ``correlation`` (``fields``, ``matrix``); ``signals[name]["rms_before"]`` and
         ``["rms_after"]``; ``cost_before``, ``cost_after``, ``sigma2``, ``condition``,
-        ``starts``, ``warnings``; and ``fitted_toml``, the include-able override file's text.
+        ``starts``, ``warnings``, ``replay`` (``mode``, ``noise_samples``); and ``fitted_toml``, the include-able override file's text.
 
     Raises
     ------
@@ -82,11 +89,12 @@ def fit(
         [os.fspath(p) for p in logs],
         list(params),
         list(overrides),
-        _config.integer("fit", "starts", starts, 1, 1000),
+        None if starts is None else _config.integer("fit", "starts", starts, 1, 1000),
         _config.seed("fit", seed),
         str(loss),
         [(str(k), float(v)) for k, v in (weights or {}).items()],
         None if signals is None else list(signals),
+        None if noise_samples is None else _config.integer("fit", "noise_samples", noise_samples, 0, 1024),
     )
     result: dict[str, Any] = json.loads(text)
     return result

@@ -33,7 +33,7 @@ use source::{PumpKind, Source};
 use tube::TubeParams;
 use tube::{Line, LineState, Tube, TubeModel};
 pub use valve::ValveKind;
-use valve::{OnOffValveParams, OpenWindow, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory};
+use valve::{OnOffValveParams, OpenWindow, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory, ValveScript};
 
 /// Most chambers one plant may have (ExtenSA 6, BHA 9); fixed-size arrays keep stepping allocation-free.
 pub const MAX_CHAMBERS: usize = 12;
@@ -285,6 +285,10 @@ pub struct PneumaticState {
     pub ticks: u64,
     /// PWM periods latched.
     pub periods: i64,
+    /// The valves' on-times being recorded or replayed ([`ValveScript`]); `None` in normal
+    /// stepping, and not serialised.
+    #[serde(skip)]
+    pub script: Option<Box<ValveScript>>,
 }
 
 impl PneumaticState {
@@ -467,6 +471,7 @@ impl PneumaticModel {
             },
             ticks: 0,
             periods: 0,
+            script: None,
         }
     }
 
@@ -542,8 +547,25 @@ impl PneumaticModel {
                 }
                 st.ticks += 1;
             } else if pwm_due {
-                for v in st.valves.iter_mut() {
-                    v.latch(&self.timing, st.periods);
+                let j = st.periods;
+                match st.script.as_deref_mut() {
+                    None => {
+                        for v in st.valves.iter_mut() {
+                            v.latch(&self.timing, j);
+                        }
+                    }
+                    Some(ValveScript::Record(rec)) => {
+                        for v in st.valves.iter_mut() {
+                            rec.push(v.latch(&self.timing, j));
+                        }
+                    }
+                    Some(ValveScript::Replay(on)) => {
+                        let nv = st.valves.len();
+                        for (k, v) in st.valves.iter_mut().enumerate() {
+                            let at = (j as usize).checked_mul(nv).and_then(|x| x.checked_add(k));
+                            v.latch_on(&self.timing, at.and_then(|a| on.get(a)).copied().unwrap_or(0.0), j);
+                        }
+                    }
                 }
                 st.periods += 1;
             } else {

@@ -247,10 +247,17 @@ impl ValveHistory {
         Self { duty_register: 0.0, last_period: -1, on_times: vec![0.0; timing.history_len].into_boxed_slice(), switches: 0, last_open: -1 }
     }
 
-    /// Latches the duty register into period `j` (called at t = jT).
-    pub fn latch(&mut self, timing: &PwmTiming, j: i64) {
-        let n = self.on_times.len() as i64;
+    /// Latches the duty register into period `j` (called at t = jT); returns the on-time.
+    pub fn latch(&mut self, timing: &PwmTiming, j: i64) -> f64 {
         let on = timing.on_time(self.duty_register);
+        self.latch_on(timing, on, j);
+        on
+    }
+
+    /// Latches the on-time `on` (s, in [0, T]) into period `j`, whatever the duty register
+    /// holds (a replay of a rig's logged valve commands, [`ValveScript::Replay`]).
+    pub fn latch_on(&mut self, timing: &PwmTiming, on: f64, j: i64) {
+        let n = self.on_times.len() as i64;
         let prev_on = if self.last_period == j - 1 && j > 0 { self.on_times[((j - 1) % n) as usize] } else { 0.0 };
         if on > 0.0 && prev_on < timing.period_s {
             self.switches += 1;
@@ -265,6 +272,20 @@ impl ValveHistory {
             self.last_open = j;
         }
     }
+}
+
+/// The on-off valves' latched on-times, period by period: recorded as a run latches them, or
+/// replayed in place of what the controller's duties would latch (a fit of a closed-loop log
+/// that carries the rig's valve commands, docs/fitting.md). Not part of the physical state: a
+/// state carries one only while it records or replays, and it is not serialised.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ValveScript {
+    /// Each latched period appends every valve's on-time (s), in valve order (inlet of chamber
+    /// i at 2i, outlet at 2i + 1).
+    Record(Vec<f64>),
+    /// Period j latches `on_times[j · valves + k]` into valve k; a period past the end latches
+    /// every valve shut.
+    Replay(std::sync::Arc<[f64]>),
 }
 
 /// A proportional valve's flow characteristics and lag.

@@ -106,11 +106,21 @@ fn air_mass_is_conserved_through_the_line_over_random_valve_sequence() {
 }
 
 /// With finite reservoirs and the default (non-isothermal) exponents the bookkeeping closes
-/// too: chambers + reservoirs = start + pumped in − pumped out.
+/// too: chambers (with their lines, and the valve blocks' volumes at the lines' node 0) +
+/// reservoirs = start + pumped in − pumped out.
 #[test]
 fn air_mass_balance_closes_with_reservoirs() {
+    for block in [0.0, 3.0] {
+        air_mass_balance_closes_with_reservoirs_and_a_block_of(block);
+    }
+}
+
+fn air_mass_balance_closes_with_reservoirs_and_a_block_of(block_ml: f64) {
     let (m, st) = random_valve_run(
-        "[supply]\nreservoir_volume_l = 0.5\npump_flow_l_min = 20.0\n[vacuum]\nreservoir_volume_l = 0.5\npump_flow_l_min = 40.0",
+        &format!(
+            "[supply]\nreservoir_volume_l = 0.5\npump_flow_l_min = 20.0\n[vacuum]\nreservoir_volume_l = 0.5\npump_flow_l_min = 40.0\n\
+             [tube]\nmanifold_volume_ml = {block_ml:?}"
+        ),
         10.0,
         11,
     );
@@ -434,6 +444,7 @@ fn segmented_line_delays_the_step_and_the_manifold_leads() {
         open_delay_s = 0.0
         [tube]
         segments = 32
+        manifold_volume_ml = 1.0
         [chamber]
         count = 1
         [controller]
@@ -597,7 +608,7 @@ fn under_the_proportional_law_no_limit_cycle_emerges() {
 #[test]
 fn manifold_sensor_keeps_the_loop_chattering_at_the_paper_deadzone() {
     let chamber = tradeoff(&[], &[2.0]);
-    let manifold = tradeoff(&["pressure_sensor.location=manifold"], &[2.0]);
+    let manifold = tradeoff(&["pressure_sensor.location=manifold", "tube.manifold_volume_ml=5.0"], &[2.0]);
     assert!(manifold[0].openings_per_s > 10.0 * chamber[0].openings_per_s, "{manifold:?} vs {chamber:?}");
 }
 
@@ -629,4 +640,45 @@ fn a_per_chamber_leak_drains_only_its_chamber() {
     assert!(g.p[1] < P_ATM + 98e3, "the leaky chamber loses pressure: {} Pa", g.p[1]);
     let now = g.m[0] + g.m[1] + pm.line_mass_kg(&st.pneu);
     assert!(g.exhausted_kg > 0.0 && ((now + g.exhausted_kg) - start).abs() < 1e-12 * start + 1e-15, "{now} + {} ≠ {start}", g.exhausted_kg);
+}
+
+/// A sensor at the manifold reads node 0 of the line. With the valve block's volume there, what
+/// it reads converges as the line is refined, and the loop holds its setpoint within the
+/// deadzone: the chamber held at 80 kPa differs by less than 0.5 % between 16 and 32 segments.
+/// Without a block volume node 0 is one segment, which vanishes as the line is refined (the held
+/// pressure then rose with the segment count: 85.75 / 91.44 / 93.37 kPa at 8 / 16 / 32), so that
+/// is refused naming both fields.
+#[test]
+fn a_manifold_sensor_converges_in_the_segments_with_the_valve_blocks_volume() {
+    let text = |segments: usize, volume: f64| {
+        format!(
+            r#"
+            include = "extensa.toml"
+            [program]
+            duration_s = 4.0
+            [[program.steps]]
+            t_s = 0.0
+            pressure_kpa = [80.0]
+            [pressure_sensor]
+            location = "manifold"
+            [tube]
+            segments = {segments}
+            manifold_volume_ml = {volume:?}
+            "#
+        )
+    };
+    let held = |segments: usize| {
+        let m = std::sync::Arc::new(common::model_with(&text(segments, 5.0), &[]));
+        let trace = softpneu::protocol::run(m, 0, &softpneu::error::no_progress).unwrap();
+        let (t, p) = (trace.column("time_s").unwrap(), trace.column("pressure_0_kpa").unwrap());
+        let last: Vec<f64> = t.iter().zip(&p).filter(|(t, _)| **t > 3.0).map(|(_, p)| *p).collect();
+        last.iter().sum::<f64>() / last.len() as f64
+    };
+    let (p16, p32) = (held(16), held(32));
+    println!("held at 80 kPa through a manifold sensor: {p16:.3} kPa (16 segments), {p32:.3} kPa (32)");
+    assert!((p16 - p32).abs() < 0.005 * p32, "{p16} vs {p32} kPa");
+    assert!((p32 - 80.0).abs() < 2.0, "holds within the 2 kPa deadzone: {p32} kPa");
+    let s = softpneu::Scenario::from_toml_str(&text(16, 0.0), "<test>", &common::scenarios_dir(), &[]).unwrap();
+    let e = Model::new(s).unwrap_err().to_string();
+    assert!(e.contains("pressure_sensor.location") && e.contains("tube.manifold_volume_ml"), "{e}");
 }

@@ -332,7 +332,7 @@ impl PneumaticModel {
             PwmTiming::new(1.0 / v.max_switching_hz, v.min_pulse_s, v.open_delay_s, v.close_delay_s, transport_delay_s, s.substep_s);
         let line = Line::new(s.tube, t_gas);
         let line_substeps = if segmented { (s.substep_s / line.max_dt_s()).ceil().max(1.0) as usize } else { 0 };
-        let v_dead_m3 = s.chamber.dead_volume_ml * 1e-6 + if segmented { 0.0 } else { tube.volume_m3 };
+        let v_dead_m3 = s.chamber.dead_volume_ml * 1e-6 + if segmented { 0.0 } else { tube.volume_m3 + s.tube.manifold_volume_ml * 1e-6 };
         let leak_of = |i: usize| {
             let c = s.chamber.leak_per_chamber_dm3_s_bar.get(i).copied().unwrap_or(s.chamber.leak_conductance_dm3_s_bar);
             Iso6358::new(crate::consts::dm3_s_bar(c), LEAK_CRITICAL_RATIO, v.linear_ratio)
@@ -369,6 +369,19 @@ impl PneumaticModel {
                 file: file("tube.length_m"),
                 fields: vec!["tube.length_m".into(), "sim.control_period_s".into()],
                 message: format!("with proportional valves the tube delay ({:.4} s) must not exceed the control period", tube.delay_s),
+            }));
+        }
+        // A manifold sensor reads node 0; without the valve block's volume that node is one
+        // segment's volume, which goes to 0 as the line is refined, so what the sensor reads (and
+        // the loop holds) would depend on the segment count.
+        if segmented && model.sensor_location == SensorLocation::Manifold && s.tube.manifold_volume_ml <= 0.0 {
+            return Err(Error::Scenario(ScenarioError::Inconsistent {
+                file: file("pressure_sensor.location"),
+                fields: vec!["pressure_sensor.location".into(), "tube.manifold_volume_ml".into()],
+                message: "a pressure sensor at the manifold reads node 0 of the segmented line, whose volume is one segment's \
+                          unless the valve block has one: give `tube.manifold_volume_ml`, the block's internal volume (with 0 \
+                          the reading, and the pressure the loop holds, change with `tube.segments`)"
+                    .into(),
             }));
         }
         let (lo, hi) = s.setpoint_range_kpa();

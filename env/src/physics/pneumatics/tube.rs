@@ -45,6 +45,8 @@ crate::param_table! {
         friction_factor: f64 = 0.032, range = [0.005, 0.2];
         /// Speed of sound of the delay model only (its delay is length / speed); in the segmented line the wave speed emerges (isothermal: √(R T) ≈ 290 m/s).
         speed_of_sound_m_s: f64 = 343.0, range = [100.0, 1000.0], unit = "m/s";
+        /// Internal volume of the valve block between the valves and the tube (the valves' outlet ports, the block's bores, the fitting). In the segmented line it is node 0's, beside the first segment's, so a pressure sensor at the manifold reads a volume that does not shrink with `segments` (with 0 it does, and such a sensor is refused); in the delay model it adds to the chamber's.
+        manifold_volume_ml: f64 = 0.0, range = [0.0, 1000.0], unit = "mL";
     }
 }
 
@@ -156,6 +158,8 @@ pub struct Line {
     pub d_m: f64,
     /// Volume of one segment, m³.
     pub v_seg_m3: f64,
+    /// The valve block's volume at node 0, besides its segment's, m³ (`tube.manifold_volume_ml`).
+    pub manifold_m3: f64,
     /// R·T of the (isothermal) line gas, J/kg.
     pub rt: f64,
     /// Dynamic viscosity, Pa·s.
@@ -193,12 +197,22 @@ impl Line {
         let area = std::f64::consts::PI * d * d / 4.0;
         let dx = p.length_m / n as f64;
         let rt = R_AIR * t_k;
-        Self { n, dx_m: dx, area_m2: area, d_m: d, v_seg_m3: area * dx, rt, mu_pa_s: air_viscosity_pa_s(t_k), wave_speed_m_s: rt.sqrt() }
+        Self {
+            n,
+            dx_m: dx,
+            area_m2: area,
+            d_m: d,
+            v_seg_m3: area * dx,
+            manifold_m3: p.manifold_volume_ml * 1e-6,
+            rt,
+            mu_pa_s: air_viscosity_pa_s(t_k),
+            wave_speed_m_s: rt.sqrt(),
+        }
     }
 
-    /// Total internal volume, m³.
+    /// Total internal volume (the segments and the valve block's), m³.
     pub fn volume_m3(&self) -> f64 {
-        self.v_seg_m3 * self.n as f64
+        self.v_seg_m3 * self.n as f64 + self.manifold_m3
     }
 
     /// Largest time step of the explicit (symplectic Euler) wave update. c·dt/dx ≤ 1 is the
@@ -225,7 +239,7 @@ impl Line {
 
     /// Air held by the line, kg.
     pub fn mass_kg(&self, s: &LineState) -> f64 {
-        s.p[..self.n].iter().sum::<f64>() * self.v_seg_m3 / self.rt
+        s.p[..self.n].iter().sum::<f64>() * self.v_seg_m3 / self.rt + s.p[0] * self.manifold_m3 / self.rt
     }
 
     /// Advances a line by `dt` (symplectic Euler: element flows first, from the node pressures,
@@ -259,7 +273,7 @@ impl Line {
     #[inline(always)]
     pub(crate) fn advance_body(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         let n = self.n;
-        let (k, gain, brake, c) = self.step_consts(dt);
+        let (k, gain, brake, c, c0) = self.step_consts(dt);
         let (gain, brake) = (F64s::<LANES>::splat(gain), F64s::<LANES>::splat(brake));
         // Packs of LANES elements. Whole packs of the interior read the node array at an offset
         // of one (no copy of it, which would cost a store-forwarding stall per vector load); the
@@ -279,7 +293,7 @@ impl Line {
         let pb = F64s::<LANES>(std::array::from_fn(|l| at(&s.p, j + l + 1, p_ch)));
         let last = k.flow(q, pa, pb, gain, brake);
         s.q[j..n].copy_from_slice(&last.0[..n - j]);
-        let delta = manifold(c, q0, s0, s.q[0]);
+        let delta = manifold(c0, q0, s0, s.q[0]);
         s.p[0] += delta;
         for j in 1..n {
             s.p[j] = node(c, s.q[j - 1], s.q[j], s.p[j]);
@@ -293,12 +307,12 @@ impl Line {
     #[inline(always)]
     pub(crate) fn advance_lanes<R: Real>(&self, p: &mut [R], q: &mut [R], q0: R, s0: R, p_ch: R, dt: R) -> (R, R) {
         let n = self.n;
-        let (k, gain, brake, c) = self.step_consts(dt);
+        let (k, gain, brake, c, c0) = self.step_consts(dt);
         for j in 0..n {
             let pb = if j + 1 < n { p[j + 1] } else { p_ch };
             q[j] = k.flow(q[j], p[j], pb, gain, brake);
         }
-        let delta = manifold(c, q0, s0, q[0]);
+        let delta = manifold(c0, q0, s0, q[0]);
         p[0] = p[0] + delta;
         for j in 1..n {
             p[j] = node(c, q[j - 1], q[j], p[j]);
@@ -307,14 +321,16 @@ impl Line {
     }
 
     /// What a step of `dt` needs besides the state: the elements' constants, dt · A/dx,
-    /// dt · μ R T, and the nodes' dt R T / V.
+    /// dt · μ R T, the interior nodes' dt R T / V and node 0's (its volume with the valve
+    /// block's).
     #[inline(always)]
-    fn step_consts<R: Real>(&self, dt: R) -> (ElementConsts, R, R, R) {
+    fn step_consts<R: Real>(&self, dt: R) -> (ElementConsts, R, R, R, R) {
         let k = ElementConsts { re_per_q: self.d_m / (self.area_m2 * self.mu_pa_s), dd: 2.0 * self.d_m * self.d_m };
         let gain = dt * R::splat(self.area_m2 / self.dx_m);
         let brake = dt * R::splat(self.mu_pa_s) * R::splat(self.rt);
         let c = dt * R::splat(self.rt) / R::splat(self.v_seg_m3);
-        (k, gain, brake, c)
+        let c0 = dt * R::splat(self.rt) / R::splat(self.v_seg_m3 + self.manifold_m3);
+        (k, gain, brake, c, c0)
     }
 }
 

@@ -49,6 +49,11 @@ pub struct Args {
     /// the noise-free replay; default 8 for closed-loop logs, 0 for open-loop ones.
     #[arg(long = "noise-samples", value_name = "M")]
     pub noise_samples: Option<usize>,
+    /// Parametric bootstrap replicates: logs simulated from the fitted twin with its sensors'
+    /// noise, each refitted, for a percentile interval beside the linearised one (0: none; each
+    /// replicate costs about one fit).
+    #[arg(long, default_value_t = 0)]
+    pub bootstrap: usize,
     /// Override a field of the twin in every replay (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub overrides: Vec<String>,
@@ -75,6 +80,7 @@ pub fn run(args: &Args) -> Result<()> {
         weights,
         signals: None,
         noise_samples: args.noise_samples,
+        bootstrap: args.bootstrap,
         ..Default::default()
     };
     let started = Instant::now();
@@ -121,6 +127,9 @@ pub fn run(args: &Args) -> Result<()> {
     println!("{:<36} {:>14} {:>14} {:>31}", "field", "start", "fitted", "95 % CI");
     for p in &result.params {
         println!("{:<36} {:>14.6} {:>14.6}   [{:>12.6}, {:>12.6}]", p.field, p.initial, p.value, p.ci95[0], p.ci95[1]);
+    }
+    for p in result.params.iter().filter_map(|p| p.ci95_bootstrap.map(|b| (p, b))) {
+        println!("{:<36} bootstrap 95 % CI [{:>12.6}, {:>12.6}]", p.0.field, p.1[0], p.1[1]);
     }
     println!("{:<36} {:>14} {:>14}", "signal (RMS)", "before", "after");
     for s in &result.signals {

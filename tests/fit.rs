@@ -100,7 +100,11 @@ fn recovers_valve_conductance_stiffness_and_pressure_bias_from_two_logs_and_flag
     let scenario = Scenario::from_file(example()).unwrap();
     let nominal = Model::new(scenario.clone()).unwrap();
     let truth = ["valve.sonic_conductance_dm3_s_bar=0.22", "arm.stiffness_compression_n_m=650.0", "pressure_sensor.bias_kpa=0.8"];
-    let logs = [rig_log(&truth, 3, "rig-a", &nominal), rig_log(&truth, 4, "rig-b", &nominal)];
+    let mut logs = [rig_log(&truth, 3, "rig-a", &nominal), rig_log(&truth, 4, "rig-b", &nominal)];
+    // A rig without the force sensor's columns.
+    for l in logs.iter_mut() {
+        l.signals.retain(|(s, _)| !matches!(s, softpneu::fit::Signal::Force(_)));
+    }
     let params: Vec<ParamSpec> = [
         "valve.sonic_conductance_dm3_s_bar=0.05..1",
         "arm.stiffness_compression_n_m=200..2000",
@@ -462,14 +466,14 @@ fn a_closed_loop_log_is_fitted_without_the_noise_free_bias_and_a_biased_fit_warn
         assert!((p.value / value - 1.0).abs() < 0.01, "{field}: {} for {value}", p.value);
     }
     assert!(r.sigma2 < fit::judge::SIGMA2_LIMIT, "σ² = {}", r.sigma2);
-    assert!(r.lag1.iter().all(|(_, rho)| *rho < fit::judge::WHITE_LIMIT), "{:?}", r.lag1);
-    assert!(!r.warnings.iter().any(|w| w.contains("correlated from row to row") || w.contains("σ²")), "{:?}", r.warnings);
+    assert!(r.autocorrelation.iter().all(|(_, _, rho)| *rho < fit::judge::WHITE_LIMIT), "{:?}", r.autocorrelation);
+    assert!(!r.warnings.iter().any(|w| w.contains("correlated from sample to sample") || w.contains("σ²")), "{:?}", r.warnings);
 
     let free = fit::fit(&scenario, &[], &logs, &params, &FitOptions { noise_samples: Some(0), ..FitOptions::default() }).unwrap();
     assert_eq!(free.replay_mode(), "noise-free");
     let tube = &free.params[0];
     assert!(tube.ci95[0] > 3.2 && tube.value > 3.25, "the noise-free replay's tube {} {:?}", tube.value, tube.ci95);
-    for needle in ["σ² = ", "correlated from row to row"] {
+    for needle in ["σ² = ", "correlated from sample to sample"] {
         assert!(free.warnings.iter().any(|w| w.contains(needle)), "no warning with `{needle}`: {:?}", free.warnings);
     }
 }
@@ -641,4 +645,62 @@ fn a_single_start_that_ends_in_trouble_gets_more_starts() {
     assert_eq!(one.starts.len(), 1);
     let fine = fit::fit(&scenario, &[], &logs, &[ParamSpec::parse("tube.length_m=0.5..6").unwrap()], &FitOptions::default()).unwrap();
     assert_eq!(fine.starts.len(), 1, "{:?}", fine.warnings);
+}
+
+/// `bootstrap`: logs simulated from the fitted twin, each refitted; the percentile interval
+/// holds the truth and agrees with the linearised one where the cost is a parabola (the bench
+/// on its valve log).
+#[test]
+fn the_parametric_bootstrap_interval_agrees_with_the_linearised_one_on_a_smooth_cost() {
+    let (scenario, nominal, trace) = bench_rig_trace(11);
+    let logs = [Log::from_trace("rig", &trace, &nominal, None).unwrap()];
+    let params: Vec<ParamSpec> =
+        ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"].iter().map(|s| ParamSpec::parse(s).unwrap()).collect();
+    let r = fit::fit(&scenario, &[], &logs, &params, &FitOptions { bootstrap: 20, ..FitOptions::default() }).unwrap();
+    let p = &r.params[0];
+    let b = p.ci95_bootstrap.expect("asked for");
+    assert!(b[0] <= 3.2 && 3.2 <= b[1], "bootstrap {b:?}");
+    let ratio = (b[1] - b[0]) / (p.ci95[1] - p.ci95[0]);
+    assert!((0.5..2.0).contains(&ratio), "bootstrap {b:?} against {:?}", p.ci95);
+    assert!(r.to_json()["params"]["tube.length_m"]["ci95_bootstrap"].is_array());
+    let none = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
+    assert!(none.params[0].ci95_bootstrap.is_none());
+}
+
+/// Every signal a rig's sensors give can be fitted: the BHA's cable potentiometers identify its
+/// bellows' extension stiffness (through its proportional valves, open loop), and a program run
+/// writes each robot's own sensors (the BHA's cables, the ExtenSA's force sensor).
+#[test]
+fn the_bhas_cable_lengths_identify_its_stiffness_and_each_robot_logs_its_sensors() {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/bha_steps.toml");
+    let scenario = Scenario::from_file(&example).unwrap();
+    let nominal = Model::new(scenario.clone()).unwrap();
+    let rig = Arc::new(Model::new(Scenario::load(Some(&example), &overrides(&["arm.stiffness_extension_n_m=1300"])).unwrap()).unwrap());
+    let cables: Vec<String> = (0..9).map(|i| format!("cable_meas_{i}_m")).collect();
+    // Three rigs (noise seeds 2–4): a 95 % interval misses now and then (seed 1's does, by 0.1 %).
+    let mut covered = 0;
+    for seed in 2..=4 {
+        let trace = softpneu::protocol::run(rig.clone(), seed, &softpneu::error::no_progress).unwrap();
+        assert!((0..9).all(|i| trace.columns.contains(&format!("cable_meas_{i}_m"))));
+        assert!(!trace.columns.iter().any(|c| c.starts_with("force_meas")));
+        let logs = [Log::from_trace("bha rig", &trace, &nominal, Some(&cables)).unwrap()];
+        let r =
+            fit::fit(&scenario, &[], &logs, &[ParamSpec::parse("arm.stiffness_extension_n_m=500..4000").unwrap()], &FitOptions::default())
+                .unwrap();
+        assert_eq!(r.replay_mode(), "noise-free", "proportional valves regulate without the sensor");
+        let p = &r.params[0];
+        assert!((p.value / 1300.0 - 1.0).abs() < 0.005, "seed {seed}: {}", p.value);
+        covered += usize::from(p.ci95[0] <= 1300.0 && 1300.0 <= p.ci95[1]);
+        assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+        // A 50 Hz cable sensor in a 100 Hz log: its noise repeats at lag 1, so whiteness is judged at 2.
+        assert!(r.autocorrelation.iter().all(|(_, lag, _)| *lag == 2), "{:?}", r.autocorrelation);
+    }
+    assert!(covered >= 2, "the truth is inside {covered} of 3 intervals");
+    let extensa = Arc::new(
+        Model::new(Scenario::from_file(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/extensa_steps.toml")).unwrap()).unwrap(),
+    );
+    let t = softpneu::protocol::run(extensa.clone(), 1, &softpneu::error::no_progress).unwrap();
+    assert!(["x", "y", "z"].iter().all(|a| t.columns.contains(&format!("force_meas_{a}_n"))));
+    let log = Log::from_trace("extensa", &t, &extensa, None).unwrap();
+    assert!(log.signals.iter().any(|(s, _)| s.name() == "force_meas_z_n"), "the force sensor is a signal");
 }

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The opt-in reinforcement-learning suite (tests/rl/): softpneu's Stable-Baselines3 adapter
+# The opt-in suite: the reinforcement-learning tests (tests/rl/), softpneu's Stable-Baselines3 adapter
 # against SB3's DummyVecEnv and checker, a VecNormalize-trained agent through softpneu.compare,
 # RLlib PPO on the new API stack through the native vector env (every registered id), and
 # examples/train.py at a tiny budget. Needs what tests/run_all.sh needs, and brings the rest:
 # it creates its own virtual environment (.venv-rl), installs softpneu from source and torch,
 # stable-baselines3 and ray[rllib] from PyPI (a few GB the first time, torch's CUDA libraries
 # included), then runs the tests (31 tests; 3 to 10 minutes on a shared 2-core machine with
-# training runs going beside them; the installs are quick once .venv-rl has them).
+# training runs going beside them; the installs are quick once .venv-rl has them); then the
+# fit's coverage soak (tests/fit_coverage.rs, ignored in the main suite).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,3 +24,5 @@ echo "== versions"
 .venv-rl/bin/python -c "import importlib.metadata as m; print(', '.join(f'{p} {m.version(p)}' for p in ('softpneu', 'torch', 'stable-baselines3', 'ray', 'gymnasium')))"
 echo "== tests/rl"
 .venv-rl/bin/python -m pytest tests/rl -q "$@"
+echo "== the fit's coverage soak (tests/fit_coverage.rs, 20 rigs per case; several minutes)"
+cargo test --release -q --test fit_coverage -- --ignored --nocapture --test-threads 1

@@ -11,7 +11,7 @@ use std::path::Path;
 /// Fits `params` (`FIELD` or `FIELD=LO..HI`) of the scenario (a TOML file, or a built-in name)
 /// to the CSV `logs`; the result as `fit.json`'s text, with `fitted_toml` added.
 #[pyfunction]
-#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals, noise_samples))]
+#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals, noise_samples, bootstrap))]
 #[allow(clippy::too_many_arguments)]
 pub fn fit_json(
     py: Python<'_>,
@@ -25,6 +25,7 @@ pub fn fit_json(
     weights: Vec<(String, f64)>,
     signals: Option<Vec<String>>,
     noise_samples: Option<usize>,
+    bootstrap: usize,
 ) -> PyResult<String> {
     guard::run(py, "fit", move |progress| {
         let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
@@ -41,6 +42,7 @@ pub fn fit_json(
             weights,
             signals: None,
             noise_samples,
+            bootstrap,
             ..Default::default()
         };
         let r = fit::fit_with(&s, &ov, &logs, &specs, &opts, progress)?;

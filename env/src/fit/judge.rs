@@ -4,19 +4,24 @@
 //! sentence for the fit's warnings.
 
 use super::{Log, StartResult};
+use crate::sim::Model;
 use nalgebra::DMatrix;
 
-/// Lag-1 autocorrelation above which a signal's residuals are reported as not white.
+/// Autocorrelation (at the lag of independent samples) above which a signal's residuals are
+/// reported as not white.
 pub const WHITE_LIMIT: f64 = 0.5;
 
 /// σ² above which the residuals are reported as larger than the sensors' noise.
 pub const SIGMA2_LIMIT: f64 = 2.0;
 
-/// Lag-1 autocorrelation ρ₁ = Σ rₖ rₖ₊₁ / Σ rₖ² of each signal's residuals at the fit, pooled
-/// over the logs (pairs never span two logs), in the order the signals first appear. `r` is the
-/// residual vector in [`super::Problem::residuals`]' order: every log, signal and row.
-pub fn lag1_autocorrelation(logs: &[Log], r: &[f64]) -> Vec<(String, f64)> {
-    let mut acc: Vec<(String, f64, f64)> = Vec::new();
+/// Autocorrelation ρ = Σ rₖ rₖ₊ₘ / Σ rₖ² of each signal's residuals at the fit at the lag m of
+/// its sensor's independent samples ([`super::Signal::independent_lag`]: 1 for a sensor at
+/// least as fast as the log, 2 for a 50 Hz one in a 100 Hz log, whose held samples repeat their
+/// noise), pooled over the logs (pairs never span two logs), in the order the signals first
+/// appear, with their lags. `r` is the residual vector in [`super::Problem::residuals`]' order:
+/// every log, signal and row.
+pub fn residual_autocorrelation(logs: &[Log], r: &[f64], model: &Model) -> Vec<(String, usize, f64)> {
+    let mut acc: Vec<(String, usize, f64, f64)> = Vec::new();
     let mut at = 0;
     for log in logs {
         let n = log.len();
@@ -24,47 +29,51 @@ pub fn lag1_autocorrelation(logs: &[Log], r: &[f64]) -> Vec<(String, f64)> {
             let seg = &r[at..at + n];
             at += n;
             let name = s.name();
-            let k = match acc.iter().position(|(m, _, _)| *m == name) {
+            let lag = s.independent_lag(model);
+            let k = match acc.iter().position(|(m, _, _, _)| *m == name) {
                 Some(k) => k,
                 None => {
-                    acc.push((name, 0.0, 0.0));
+                    acc.push((name, lag, 0.0, 0.0));
                     acc.len() - 1
                 }
             };
-            acc[k].1 += seg.windows(2).map(|w| w[0] * w[1]).sum::<f64>();
-            acc[k].2 += seg.iter().map(|x| x * x).sum::<f64>();
+            acc[k].2 += seg.iter().zip(seg.iter().skip(lag)).map(|(a, b)| a * b).sum::<f64>();
+            acc[k].3 += seg.iter().map(|x| x * x).sum::<f64>();
         }
     }
-    acc.into_iter().map(|(name, num, den)| (name, if den > 0.0 { num / den } else { 0.0 })).collect()
+    acc.into_iter().map(|(name, lag, num, den)| (name, lag, if den > 0.0 { num / den } else { 0.0 })).collect()
 }
 
-/// The warning for residuals that are correlated from row to row: with a lag-1 autocorrelation
-/// ρ (an AR(1) error), N residuals carry as much as N (1 − ρ)/(1 + ρ) independent ones, so the
-/// linearised intervals are too narrow by about √((1 + ρ)/(1 − ρ)) (Box, Jenkins & Reinsel,
-/// *Time Series Analysis*, the variance of a mean of an AR(1) series).
-pub fn whiteness_warnings(rho: &[(String, f64)]) -> Vec<String> {
+/// The warning for residuals that are correlated from sample to sample: with an
+/// autocorrelation ρ between independent samples (an AR(1) error), N of them carry as much as
+/// N (1 − ρ)/(1 + ρ) independent ones, so the linearised intervals are too narrow by about
+/// √((1 + ρ)/(1 − ρ)) (Box, Jenkins & Reinsel, *Time Series Analysis*, the variance of a mean of
+/// an AR(1) series).
+pub fn whiteness_warnings(rho: &[(String, usize, f64)]) -> Vec<String> {
     rho.iter()
-        .filter(|(_, r)| *r > WHITE_LIMIT)
-        .map(|(name, r)| {
+        .filter(|(_, _, r)| *r > WHITE_LIMIT)
+        .map(|(name, lag, r)| {
             let factor = ((1.0 + r) / (1.0 - r).max(1e-6)).sqrt();
             format!(
-                "{name}: residuals are correlated from row to row (lag-1 autocorrelation {r:.2}), not the sensor's white noise: \
-                 the twin misses a slow effect (or a closed loop's own variation), and the intervals are about {factor:.1}× too narrow"
+                "{name}: residuals are correlated from sample to sample (autocorrelation {r:.2} at {lag} row(s)), not the sensor's \
+                 white noise: the twin misses a slow effect (or a closed loop's own variation), and the intervals are about \
+                 {factor:.1}× too narrow"
             )
         })
         .collect()
 }
 
 /// Why a start's end (residuals `r`, values `x` in the box `lo`..`hi`) looks like a local
-/// minimum rather than the fit: σ² = Σ r² / (N − p) above [`SIGMA2_LIMIT`], residuals
-/// correlated from row to row, or a value on its bound. `None` when none holds.
-pub fn trouble(logs: &[Log], r: &[f64], x: &[f64], lo: &[f64], hi: &[f64]) -> Option<String> {
-    let sigma2 = r.iter().map(|v| v * v).sum::<f64>() / r.len().saturating_sub(x.len()).max(1) as f64;
+/// minimum rather than the fit: σ² = Σ r² / (N_eff − p) (`n_eff` independent residuals) above
+/// [`SIGMA2_LIMIT`], residuals
+/// correlated from sample to sample, or a value on its bound. `None` when none holds.
+pub fn trouble(logs: &[Log], r: &[f64], x: &[f64], lo: &[f64], hi: &[f64], model: &Model, n_eff: f64) -> Option<String> {
+    let sigma2 = r.iter().map(|v| v * v).sum::<f64>() / (n_eff - x.len() as f64).max(1.0);
     let mut why = Vec::new();
     if sigma2 > SIGMA2_LIMIT {
         why.push(format!("σ² = {sigma2:.2}"));
     }
-    if let Some((name, rho)) = lag1_autocorrelation(logs, r).into_iter().find(|(_, rho)| *rho > WHITE_LIMIT) {
+    if let Some((name, _, rho)) = residual_autocorrelation(logs, r, model).into_iter().find(|(_, _, rho)| *rho > WHITE_LIMIT) {
         why.push(format!("{name}'s residuals correlated, {rho:.2}"));
     }
     let at = |v: f64, b: f64, w: f64| (v - b).abs() <= 1e-9 * w.max(f64::MIN_POSITIVE);
@@ -106,16 +115,23 @@ pub fn basins(starts: &[StartResult], std: &[f64], boxes: &[(f64, f64)]) -> Vec<
     groups
 }
 
-/// The warning for starts that ended in different minima.
-pub fn basins_warning(starts: &[StartResult], groups: &[Vec<usize>]) -> Option<String> {
-    (groups.len() > 1).then(|| {
-        let costs: Vec<String> = groups.iter().map(|g| format!("{:.6e} ({} start(s))", starts[g[0]].cost, g.len())).collect();
+/// Δχ² = 2 Δcost / σ² below which two minima fit the logs equally well (χ²₁'s 95 % point).
+pub const BASIN_CHI2: f64 = 3.84;
+
+/// The warning for starts that ended in different minima which the logs cannot tell apart:
+/// another minimum whose cost is within Δχ² = 2 (c − c_best)/σ² < [`BASIN_CHI2`] of the best's.
+/// Minima that fit clearly worse are only counted (`diagnostics.basins`).
+pub fn basins_warning(starts: &[StartResult], groups: &[Vec<usize>], sigma2: f64) -> Option<String> {
+    let best = groups.first().map(|g| starts[g[0]].cost)?;
+    let close: Vec<&Vec<usize>> = groups.iter().filter(|g| 2.0 * (starts[g[0]].cost - best) / sigma2 < BASIN_CHI2).collect();
+    (close.len() > 1).then(|| {
+        let ends: Vec<String> =
+            close.iter().map(|g| format!("{:?} (cost {:.6e}, {} start(s))", starts[g[0]].to, starts[g[0]].cost, g.len())).collect();
         format!(
-            "the {} starts ended in {} different minima (costs {}): the cost has several; the best is reported, and more starts \
-             (--starts) may find a better one",
-            starts.len(),
-            groups.len(),
-            costs.join(", ")
+            "the starts ended in {} minima that fit the logs equally well (Δχ² < {BASIN_CHI2}): {}; the best is reported, but \
+             the logs do not decide between them",
+            close.len(),
+            ends.join(", ")
         )
     })
 }
@@ -250,8 +266,10 @@ mod tests {
         let s = vec![start(vec![1.0], 5.0), start(vec![1.03], 5.1), start(vec![2.0], 9.0)];
         let g = basins(&s, &[0.01], &[(0.0, 10.0)]);
         assert_eq!(g, vec![vec![0, 1], vec![2]]);
-        assert!(basins_warning(&s, &g).unwrap().contains("2 different minima"));
-        assert!(basins_warning(&s[..2], &basins(&s[..2], &[0.01], &[(0.0, 10.0)])).is_none());
+        // Cost 9 against 5 at σ² = 1 is Δχ² = 8: clearly worse, not warned about; at σ² = 4, 2.
+        assert!(basins_warning(&s, &g, 1.0).is_none());
+        assert!(basins_warning(&s, &g, 4.0).unwrap().contains("2 minima that fit the logs equally well"));
+        assert!(basins_warning(&s[..2], &basins(&s[..2], &[0.01], &[(0.0, 10.0)]), 4.0).is_none());
     }
 
     #[test]
@@ -299,7 +317,7 @@ mod tests {
         let rho = |r: &[f64]| r.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / r.iter().map(|x| x * x).sum::<f64>();
         assert!(rho(&white).abs() < 0.05);
         assert!((rho(&walk) - 0.95).abs() < 0.03);
-        let w = whiteness_warnings(&[("s".into(), rho(&walk)), ("t".into(), rho(&white))]);
+        let w = whiteness_warnings(&[("s".into(), 1, rho(&walk)), ("t".into(), 1, rho(&white))]);
         assert_eq!(w.len(), 1);
         assert!(w[0].starts_with("s: "));
     }

@@ -276,6 +276,22 @@ pub fn covariance(r: &[f64], j: &DMatrix<f64>, p: usize) -> Covariance {
     Covariance { cov, corr, sigma2, condition, flat, weakest }
 }
 
+impl Covariance {
+    /// The same with σ² over `n_eff` independent residuals of the `n` (σ² = SSR / (n_eff − p)
+    /// instead of SSR / (n − p)), the covariance scaled with it: for residuals weighted so that
+    /// a sample repeated over several rows counts once in all (a sensor slower than the log).
+    pub fn with_independent(mut self, n: usize, n_eff: f64, p: usize) -> Self {
+        let factor = (n.saturating_sub(p)).max(1) as f64 / (n_eff - p as f64).max(1.0);
+        self.sigma2 *= factor;
+        for row in self.cov.iter_mut() {
+            for c in row.iter_mut() {
+                *c *= factor;
+            }
+        }
+        self
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -20,9 +20,16 @@ pub enum Signal {
     ImuU,
     /// The IMU's v = α sin β, deg (from the same two columns).
     ImuV,
-    /// The wire sensor's length, m (column `wire_length_m`).
+    /// The wire sensor's length, m (column `wire_length_m`; the ExtenSA's).
     Wire,
+    /// Chamber `i`'s cable potentiometer, m (column `cable_meas_<i>_m`; the BHA's).
+    Cable(usize),
+    /// The force sensor's reading along base axis `k` (x, y, z), N (column
+    /// `force_meas_<x|y|z>_n`; the ExtenSA's, at the mount).
+    Force(usize),
 }
+
+pub use crate::sim::FORCE_AXES;
 
 impl Signal {
     /// The signal's name in results (and in `weights`).
@@ -32,6 +39,8 @@ impl Signal {
             Signal::ImuU => "imu_u_deg".into(),
             Signal::ImuV => "imu_v_deg".into(),
             Signal::Wire => "wire_length_m".into(),
+            Signal::Cable(i) => format!("cable_meas_{i}_m"),
+            Signal::Force(k) => format!("force_meas_{}_n", FORCE_AXES[*k]),
         }
     }
 
@@ -40,7 +49,8 @@ impl Signal {
         match self {
             Signal::Pressure(_) => "kPa",
             Signal::ImuU | Signal::ImuV => "deg",
-            Signal::Wire => "m",
+            Signal::Wire | Signal::Cable(_) => "m",
+            Signal::Force(_) => "N",
         }
     }
 
@@ -51,7 +61,41 @@ impl Signal {
             Signal::ImuU => out.arm.map_or(f64::NAN, |a| a.imu_alpha_rad.to_degrees() * a.imu_beta_rad.cos()),
             Signal::ImuV => out.arm.map_or(f64::NAN, |a| a.imu_alpha_rad.to_degrees() * a.imu_beta_rad.sin()),
             Signal::Wire => out.arm.map_or(f64::NAN, |a| a.wire_length_m),
+            Signal::Cable(i) => out.arm.map_or(f64::NAN, |a| a.cable_meas_m[*i]),
+            Signal::Force(k) => out.arm.map_or(f64::NAN, |a| a.force_meas_n[*k]),
         }
+    }
+
+    /// The quantisation step of this signal's sensor, in its unit (the IMU's per angle).
+    pub fn quantum(&self, model: &Model) -> f64 {
+        let p = &model.scenario.params;
+        match self {
+            Signal::Pressure(_) => p.pressure_sensor.quantum_kpa,
+            Signal::ImuU | Signal::ImuV => p.imu.quantum_deg,
+            Signal::Wire => p.wire_sensor.quantum_mm * 1e-3,
+            Signal::Cable(_) => p.cable_sensor.quantum_mm * 1e-3,
+            Signal::Force(_) => p.force_sensor.quantum_n,
+        }
+    }
+
+    /// The sample rate of the sensor behind this signal, Hz.
+    pub fn rate_hz(&self, model: &Model) -> f64 {
+        let p = &model.scenario.params;
+        match self {
+            Signal::Pressure(_) => p.pressure_sensor.rate_hz,
+            Signal::ImuU | Signal::ImuV => p.imu.rate_hz,
+            Signal::Wire => p.wire_sensor.rate_hz,
+            Signal::Cable(_) => p.cable_sensor.rate_hz,
+            Signal::Force(_) => p.force_sensor.rate_hz,
+        }
+    }
+
+    /// Rows of a log between two readings that are certainly different samples of this
+    /// signal's sensor: ⌈row rate / sensor rate⌉, at least 1 (a 50 Hz sensor in a 100 Hz log
+    /// holds each sample for two rows, so its noise repeats at lag 1).
+    pub fn independent_lag(&self, model: &Model) -> usize {
+        let rows_per_s = 1.0 / model.control_period_s();
+        ((rows_per_s / self.rate_hz(model)) - 1e-9).ceil().max(1.0) as usize
     }
 
     /// The scenario's noise standard deviation of this signal, in its unit (the default
@@ -62,6 +106,8 @@ impl Signal {
             Signal::Pressure(_) => (p.pressure_sensor.noise_std_kpa, "pressure_sensor.noise_std_kpa"),
             Signal::ImuU | Signal::ImuV => (p.imu.noise_std_deg, "imu.noise_std_deg"),
             Signal::Wire => (p.wire_sensor.noise_std_mm * 1e-3, "wire_sensor.noise_std_mm"),
+            Signal::Cable(_) => (p.cable_sensor.noise_std_mm * 1e-3, "cable_sensor.noise_std_mm"),
+            Signal::Force(_) => (p.force_sensor.noise_std_n, "force_sensor.noise_std_n"),
         }
     }
 }
@@ -371,14 +417,20 @@ impl Log {
             }
         }
         let mut available: Vec<Signal> = (0..model.chambers()).map(Signal::Pressure).collect();
-        if model.plant.arm().is_some() {
-            available.extend([Signal::ImuU, Signal::ImuV, Signal::Wire]);
+        // Each robot's own sensors: the ExtenSA's IMU, wire and force sensor, the BHA's cables.
+        match (model.plant.arm().is_some(), model.scenario.params.scenario.robot) {
+            (true, crate::scenario::Robot::Bha) => available.extend((0..model.chambers()).map(Signal::Cable)),
+            (true, _) => {
+                available.extend([Signal::ImuU, Signal::ImuV, Signal::Wire]);
+                available.extend((0..3).map(Signal::Force));
+            }
+            (false, _) => {}
         }
-        let source = |s: &Signal| -> Vec<&'static str> {
+        let source = |s: &Signal| -> Vec<String> {
             match s {
-                Signal::Pressure(_) => vec![],
-                Signal::ImuU | Signal::ImuV => vec!["imu_alpha_deg", "imu_beta_deg"],
-                Signal::Wire => vec!["wire_length_m"],
+                Signal::Pressure(_) | Signal::Cable(_) | Signal::Force(_) => vec![s.name()],
+                Signal::ImuU | Signal::ImuV => vec!["imu_alpha_deg".into(), "imu_beta_deg".into()],
+                Signal::Wire => vec!["wire_length_m".into()],
             }
         };
         let chosen: Vec<Signal> = match wanted {
@@ -395,14 +447,7 @@ impl Log {
                 }
                 v
             }
-            None => available
-                .iter()
-                .filter(|s| match s {
-                    Signal::Pressure(_) => t.columns.contains(&s.name()),
-                    _ => source(s).iter().all(|c| t.columns.iter().any(|x| x == c)),
-                })
-                .copied()
-                .collect(),
+            None => available.iter().filter(|s| source(s).iter().all(|c| t.columns.contains(c))).copied().collect(),
         };
         if chosen.is_empty() {
             return Err(t
@@ -420,6 +465,8 @@ impl Log {
             let values = match s {
                 Signal::Pressure(_) => t.column(&s.name(), "a measured pressure")?,
                 Signal::Wire => t.column("wire_length_m", "the wire sensor's reading")?,
+                Signal::Cable(_) => t.column(&s.name(), "a cable potentiometer's reading")?,
+                Signal::Force(_) => t.column(&s.name(), "the force sensor's reading")?,
                 Signal::ImuU | Signal::ImuV => {
                     let a = t.column("imu_alpha_deg", "the IMU's bending angle")?;
                     let b = t.column("imu_beta_deg", "the IMU's bending direction")?;

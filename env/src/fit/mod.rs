@@ -52,6 +52,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// replay, zeroed in a noise-free one.
 pub const FEEDBACK_NOISE_FIELD: &str = "pressure_sensor.noise_std_kpa";
 
+/// The quantisation fields of the sensors no controller reads, zeroed in every replay: their
+/// reading is predicted as the expected reading of the rig's noisy quantised sensor instead
+/// ([`expected_reading`]; the IMU's as the unquantised angles, its 0.01° step being far below
+/// its noise, where the expected reading is the angle).
+pub const QUANTUM_FIELDS: &[&str] = &["imu.quantum_deg", "wire_sensor.quantum_mm", "force_sensor.quantum_n", "cable_sensor.quantum_mm"];
+
 /// The noise fields of the sensors no controller reads, zeroed in every replay (their noise
 /// does not change the trajectory, so the noise-free reading is their mean).
 pub const NOISE_FIELDS: &[&str] =
@@ -218,6 +224,10 @@ pub struct FitOptions {
     pub signals: Option<Vec<String>>,
     /// Iterations per start at most.
     pub max_iterations: usize,
+    /// Parametric bootstrap replicates (0: none): logs simulated from the fitted twin with its
+    /// sensors' noise, each refitted, for a percentile interval beside the linearised one
+    /// ([`FittedParam::ci95_bootstrap`]). At most [`MAX_BOOTSTRAP`].
+    pub bootstrap: usize,
     /// Whether a single start (`starts` = 1) whose end looks like a local minimum
     /// ([`judge::trouble`]) is followed by [`AUTO_STARTS`] drawn ones.
     pub auto_starts: bool,
@@ -238,9 +248,13 @@ impl Default for FitOptions {
             max_iterations: 30,
             auto_starts: true,
             noise_samples: None,
+            bootstrap: 0,
         }
     }
 }
+
+/// Most parametric bootstrap replicates.
+pub const MAX_BOOTSTRAP: usize = 1000;
 
 /// Starts drawn after a single start that ended in what looks like a local minimum.
 pub const AUTO_STARTS: usize = 5;
@@ -252,19 +266,27 @@ pub const DEFAULT_NOISE_SAMPLES: usize = PACK;
 /// Most noise realisations a replay may average over.
 pub const MAX_NOISE_SAMPLES: usize = 1024;
 
-/// Whether a log replays open loop: valve mode, or pressure mode with the rig's valve log.
-fn open_loop(log: &Log) -> bool {
-    log.mode == crate::physics::pneumatics::controller::ActionMode::Valve || log.valves.is_some()
+/// Rows of a log per sample of `s`'s sensor: the log's row rate over the sensor's rate, at
+/// least 1 (a 50 Hz cable sensor in a 100 Hz log: 2).
+fn held_rows(s: &Signal, model: &Model) -> f64 {
+    (1.0 / model.control_period_s() / s.rate_hz(model)).max(1.0)
+}
+
+/// Whether a log is replayed through the twin's embedded controller acting on its noisy
+/// readings: pressure mode on on-off valves, without the rig's valve log (proportional valves
+/// regulate without the sensor; valve mode and a valve log drive the valves open loop).
+fn closed_loop(model: &Model, log: &Log) -> bool {
+    model.scenario.params.valve_kind == crate::physics::pneumatics::valve::ValveKind::OnOff
+        && log.mode == crate::physics::pneumatics::controller::ActionMode::Pressure
+        && log.valves.is_none()
 }
 
 /// The noise realisations [`fit`] averages over for `logs` on `model` when the options leave
 /// it open: [`DEFAULT_NOISE_SAMPLES`] when some log is closed loop (pressure mode with on-off
 /// valves, whose embedded controller reads a noisy pressure sensor, and no valve log), else 0.
 pub fn noise_samples_for(model: &Model, logs: &[Log]) -> usize {
-    let p = &model.scenario.params;
-    let on_off = p.valve_kind == crate::physics::pneumatics::valve::ValveKind::OnOff;
-    let closed = logs.iter().any(|l| !open_loop(l));
-    if on_off && closed && p.pressure_sensor.noise_std_kpa > 0.0 {
+    let closed = logs.iter().any(|l| closed_loop(model, l));
+    if closed && model.scenario.params.pressure_sensor.noise_std_kpa > 0.0 {
         DEFAULT_NOISE_SAMPLES
     } else {
         0
@@ -289,6 +311,9 @@ pub struct FittedParam {
     /// 95 % confidence interval, value ± 1.96 std (a delay's widened by one sample period
     /// below; a flat parameter's is its box).
     pub ci95: [f64; 2],
+    /// The parametric bootstrap's 95 % interval (the 2.5 and 97.5 percentiles of the refitted
+    /// values), when asked for ([`FitOptions::bootstrap`]).
+    pub ci95_bootstrap: Option<[f64; 2]>,
 }
 
 /// Residual RMS of one signal over all logs, in its unit.
@@ -374,8 +399,9 @@ pub struct FitResult {
     pub commanded: usize,
     /// Closed-loop logs replayed through the twin's own controller (pressure mode, no valve log).
     pub closed: usize,
-    /// Lag-1 autocorrelation of each signal's residuals at the fit ([`judge`]).
-    pub lag1: Vec<(String, f64)>,
+    /// Each signal's residual autocorrelation at the fit, at the lag of its sensor's independent
+    /// samples: (name, lag in rows, value) ([`judge::residual_autocorrelation`]).
+    pub autocorrelation: Vec<(String, usize, f64)>,
     /// Distinct minima the starts ended in.
     pub basins: usize,
     /// Per parameter checked, the cost's rise 2 standard errors below and above the fit over
@@ -404,6 +430,9 @@ pub struct Problem<'a> {
     /// The rig's pressure quantum and noise (kPa) when the replay predicts the expected reading
     /// ([`expected_reading`]; valve-mode logs), else None (the quantised noise-free reading).
     pressure_expect: Option<(f64, f64)>,
+    /// The rig's quantum and noise of each signal of the logs that does not feed back (wire,
+    /// cables, force), whose replayed reading is their expected reading.
+    spreads: Vec<(Signal, f64, f64)>,
     /// Noise realisations averaged over (0: the noise-free replay).
     samples: usize,
 }
@@ -419,10 +448,41 @@ impl<'a> Problem<'a> {
         if self.pressure_expect.is_some() {
             ov.push(parse_override("pressure_sensor.quantum_kpa=0.0")?);
         }
+        for f in QUANTUM_FIELDS {
+            ov.push(parse_override(&format!("{f}=0.0"))?);
+        }
         for (p, v) in self.params.iter().zip(values) {
             ov.push(parse_override(&format!("{}={v:?}", p.field))?);
         }
         Model::new(Scenario::from_toml_str(&self.base, &self.label, Path::new("."), &ov)?)
+    }
+
+    /// The twin with `values` for the parameters as the rig would be: every sensor's noise and
+    /// quantum as the scenario has them (the parametric bootstrap's).
+    pub fn rig_model(&self, values: &[f64]) -> Result<Model> {
+        let mut ov = self.extra.clone();
+        for (p, v) in self.params.iter().zip(values) {
+            ov.push(parse_override(&format!("{}={v:?}", p.field))?);
+        }
+        Model::new(Scenario::from_toml_str(&self.base, &self.label, Path::new("."), &ov)?)
+    }
+
+    /// The same replay of other logs (of the same rig and experiments: the weights are kept).
+    fn with_logs<'b>(&'b self, logs: &'b [Log]) -> Problem<'b> {
+        Problem {
+            base: self.base.clone(),
+            label: self.label.clone(),
+            extra: self.extra.clone(),
+            params: self.params,
+            logs,
+            weights: self.weights.clone(),
+            seed: self.seed,
+            rollouts: AtomicU64::new(0),
+            progress: self.progress,
+            pressure_expect: self.pressure_expect,
+            spreads: self.spreads.clone(),
+            samples: self.samples,
+        }
     }
 
     /// The simulated signals of every log at `values`.
@@ -439,21 +499,22 @@ impl<'a> Problem<'a> {
                 m => replay_averaged(&model, log, self.seed, m, self.progress),
             })
             .collect::<Result<_>>()?;
-        Ok(match self.pressure_expect {
-            None => sims,
-            Some((q, sigma)) => sims
-                .into_iter()
-                .zip(self.logs)
-                .map(|(mut sim, log)| {
-                    for ((s, _), v) in log.signals.iter().zip(sim.iter_mut()) {
-                        if matches!(s, Signal::Pressure(_)) {
-                            v.iter_mut().for_each(|x| *x = expected_reading(*x, q, sigma));
-                        }
+        Ok(sims
+            .into_iter()
+            .zip(self.logs)
+            .map(|(mut sim, log)| {
+                for ((s, _), v) in log.signals.iter().zip(sim.iter_mut()) {
+                    let spread = match s {
+                        Signal::Pressure(_) => self.pressure_expect,
+                        _ => self.spreads.iter().find(|(t, _, _)| t == s).map(|&(_, q, sigma)| (q, sigma)),
+                    };
+                    if let Some((q, sigma)) = spread {
+                        v.iter_mut().for_each(|x| *x = expected_reading(*x, q, sigma));
                     }
-                    sim
-                })
-                .collect(),
-        })
+                }
+                sim
+            })
+            .collect())
     }
 
     /// The weighted residual vector at `values` (every log, signal and row, in that order).
@@ -504,6 +565,50 @@ fn start(model: &Model, log: &Log, seed: u64, env_index: u64) -> Result<State> {
         state.pneu.script = Some(Box::new(ValveScript::Replay(on.clone())));
     }
     Ok(state)
+}
+
+/// The q-quantile of sorted values, interpolating linearly between order statistics.
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    let at = q * (sorted.len() - 1) as f64;
+    let (k, f) = (at.floor() as usize, at - at.floor());
+    if k + 1 < sorted.len() {
+        sorted[k] + f * (sorted[k + 1] - sorted[k])
+    } else {
+        sorted[k]
+    }
+}
+
+/// A log as the twin `rig` (its sensors' noise on) would record it under `log`'s inputs from a
+/// reset with `seed` and env index `index`: its measured signals, and its controller's valve
+/// log where `log` has one. For the parametric bootstrap.
+fn synthesize(rig: &Model, log: &Log, seed: u64, index: u64) -> Result<Log> {
+    let mut st = rig.reset(seed, index)?;
+    if log.valves.is_some() {
+        st.pneu.script = Some(Box::new(ValveScript::Record(Vec::new())));
+    }
+    let mut signals: Vec<(Signal, Vec<f64>)> = log.signals.iter().map(|(s, _)| (*s, Vec::with_capacity(log.len()))).collect();
+    for input in &log.inputs {
+        let action = match log.mode {
+            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
+            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
+        };
+        let o = step(rig, &mut st, &action)?;
+        for (s, v) in signals.iter_mut() {
+            v.push(s.of(&o));
+        }
+    }
+    let valves = match st.pneu.script.take().map(|b| *b) {
+        Some(ValveScript::Record(on)) => Some(on.into()),
+        _ => None,
+    };
+    Ok(Log {
+        file: format!("{} (bootstrap)", log.file),
+        time_s: log.time_s.clone(),
+        inputs: log.inputs.clone(),
+        signals,
+        mode: log.mode,
+        valves,
+    })
 }
 
 /// The reset seed of an averaged replay's noise realisations for the fit's `seed`: apart from
@@ -716,6 +821,7 @@ fn fit_inner(
         initial.push(v.clamp(p.lo, p.hi));
     }
     let mut weights = Vec::with_capacity(logs.len());
+    let mut n_eff = 0.0;
     for log in logs {
         let mut w = Vec::with_capacity(log.signals.len());
         for (s, _) in &log.signals {
@@ -738,9 +844,9 @@ fn fit_inner(
                 None => {
                     let (std, field) = s.noise(&nominal);
                     // A quantised reading errs by its noise and its rounding, uniform over ±q/2
-                    // (variance q²/12, Sheppard's correction), so a pressure residual's default
-                    // weight is 1/√(σ² + q²/12).
-                    let q = if matches!(s, Signal::Pressure(_)) { nominal.scenario.params.pressure_sensor.quantum_kpa } else { 0.0 };
+                    // (variance q²/12, Sheppard's correction), so a residual's default weight is
+                    // 1/√(σ² + q²/12).
+                    let q = s.quantum(&nominal);
                     let spread = (std * std + q * q / 12.0).sqrt();
                     if spread <= 0.0 {
                         return Err(ArgumentError::invalid(
@@ -753,7 +859,12 @@ fn fit_inner(
                     1.0 / spread
                 }
             };
-            w.push(weight);
+            // A sensor slower than the log holds each sample over `ratio` rows: its residuals
+            // are weighted by 1/√ratio so that a sample counts once in all, and σ² is taken over
+            // the independent samples (`n_eff`).
+            let ratio = held_rows(s, &nominal);
+            n_eff += log.len() as f64 / ratio;
+            w.push(weight / ratio.sqrt());
         }
         weights.push(w);
     }
@@ -763,13 +874,24 @@ fn fit_inner(
         }
     }
     let ps = &nominal.scenario.params.pressure_sensor;
-    let pressure_expect = (logs.iter().all(open_loop) && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
+    let pressure_expect =
+        (!logs.iter().any(|l| closed_loop(&nominal, l)) && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
+    if opts.bootstrap > MAX_BOOTSTRAP {
+        return Err(ArgumentError::out_of_range("fit", "bootstrap", opts.bootstrap as f64, 0.0, MAX_BOOTSTRAP as f64, "").into());
+    }
     let samples = opts.noise_samples.unwrap_or_else(|| noise_samples_for(&nominal, logs));
     if samples > MAX_NOISE_SAMPLES {
         return Err(ArgumentError::out_of_range("fit", "noise_samples", samples as f64, 0.0, MAX_NOISE_SAMPLES as f64, "").into());
     }
+    let mut spreads: Vec<(Signal, f64, f64)> = Vec::new();
+    for (s, _) in logs.iter().flat_map(|l| l.signals.iter()) {
+        if matches!(s, Signal::Wire | Signal::Cable(_) | Signal::Force(_)) && !spreads.iter().any(|(t, _, _)| t == s) {
+            spreads.push((*s, s.quantum(&nominal), s.noise(&nominal).0));
+        }
+    }
     let problem = Problem {
         pressure_expect,
+        spreads,
         samples,
         base: scenario.to_resolved_toml(),
         label: scenario.file.clone(),
@@ -837,7 +959,7 @@ fn fit_inner(
         }
         // One start whose end looks like a local minimum gets company (judge::trouble).
         if opts.auto_starts && opts.starts == 1 && starts.len() == 1 {
-            if let Some(why) = best.as_ref().and_then(|b| judge::trouble(logs, &b.r, &b.x, &lo, &hi)) {
+            if let Some(why) = best.as_ref().and_then(|b| judge::trouble(logs, &b.r, &b.x, &lo, &hi, &nominal, n_eff)) {
                 warnings.push(format!(
                     "the fit from the scenario's values looked like a local minimum ({why}), so {AUTO_STARTS} more starts were \
                      drawn in the box (--starts N chooses the number)"
@@ -857,7 +979,7 @@ fn fit_inner(
     let mut polished = 0;
     let (cov, checks) = loop {
         let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
-        let cov = lm::covariance(&best.r, &jac, params.len());
+        let cov = lm::covariance(&best.r, &jac, params.len()).with_independent(best.r.len(), n_eff, params.len());
         let skip: Vec<bool> = skip.iter().zip(&cov.flat).map(|(&s, &f)| s || f).collect();
         let (checks, lower) = judge::curvature_checks(&cost_at, &best.x, best.cost, cov.sigma2, &skip, &lo, &hi, &jac)?;
         match lower {
@@ -907,7 +1029,16 @@ fn fit_inner(
                 p.field, best.x[i]
             ));
         }
-        fitted.push(FittedParam { field: p.field.clone(), value: best.x[i], initial: initial[i], lo: p.lo, hi: p.hi, std, ci95 });
+        fitted.push(FittedParam {
+            field: p.field.clone(),
+            value: best.x[i],
+            initial: initial[i],
+            lo: p.lo,
+            hi: p.hi,
+            std,
+            ci95,
+            ci95_bootstrap: None,
+        });
     }
     // A result that is not a number is no result: refused, never written as the fit.
     let non_finite =
@@ -933,17 +1064,17 @@ fn fit_inner(
             "{} closed-loop log(s) replayed noise-free (noise samples 0): the controller's decisions in and around the deadzone \
              depend on the sensor's noise, so the noise-free twin does not act as the rig did and the fit is biased; use the \
              averaged replay (the default) or the rig's valve log",
-            logs.iter().filter(|l| !open_loop(l)).count()
+            logs.iter().filter(|l| closed_loop(&nominal, l)).count()
         ));
     }
     // The fit's judgement of itself (judge.rs): noise level, whiteness, basins, curvature.
     warnings.extend(judge::sigma2_warning(cov.sigma2));
-    let lag1 = judge::lag1_autocorrelation(logs, &best.r);
-    warnings.extend(judge::whiteness_warnings(&lag1));
+    let autocorrelation = judge::residual_autocorrelation(logs, &best.r, &nominal);
+    warnings.extend(judge::whiteness_warnings(&autocorrelation));
     let stds: Vec<f64> = fitted.iter().map(|p| p.std).collect();
     let boxes: Vec<(f64, f64)> = params.iter().map(|p| (p.lo, p.hi)).collect();
     let groups = judge::basins(&results, &stds, &boxes);
-    warnings.extend(judge::basins_warning(&results, &groups));
+    warnings.extend(judge::basins_warning(&results, &groups, cov.sigma2));
     let mut curvature = Vec::with_capacity(checks.len());
     for (i, ratio, predicted) in checks {
         warnings.extend(judge::curvature_warning(&params[i].field, ratio, predicted));
@@ -966,6 +1097,49 @@ fn fit_inner(
                     params[i].field, params[j].field
                 ));
             }
+        }
+    }
+    if opts.bootstrap > 0 {
+        // The parametric bootstrap (Efron & Tibshirani, An Introduction to the Bootstrap, ch. 6):
+        // logs simulated from the fitted twin with its sensors' noise (and its controller's
+        // valve log where the rig's log had one), each refitted from the fit by the same replay.
+        let rig = problem.rig_model(&best.x)?;
+        let boot = noise_seed(opts.seed) ^ 0xbb67_ae85_84ca_a73b;
+        let replicates: Vec<Vec<f64>> = (0..opts.bootstrap as u64)
+            .into_par_iter()
+            .map(|b| -> Result<Vec<f64>> {
+                let synth: Vec<Log> =
+                    logs.iter().enumerate().map(|(k, log)| synthesize(&rig, log, boot.wrapping_add(b), k as u64)).collect::<Result<_>>()?;
+                let sub = problem.with_logs(&synth);
+                let f = |x: &[f64]| sub.residuals(x);
+                let mut sol = lm::solve(&f, &best.x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+                if !delays.is_empty() {
+                    snap_delays(&sub, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+                }
+                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
+                Ok(sol.x)
+            })
+            .collect::<Result<_>>()?;
+        for (i, p) in fitted.iter_mut().enumerate() {
+            let mut v: Vec<f64> = replicates.iter().map(|x| x[i]).collect();
+            v.sort_by(f64::total_cmp);
+            let mut ci = [percentile(&v, 0.025), percentile(&v, 0.975)];
+            if let Some(rate) = rates[i] {
+                // As the linearised interval: the delay's class below the reported instant.
+                ci[0] -= 1.0 / rate;
+            }
+            let (wb, wl) = (ci[1] - ci[0], p.ci95[1] - p.ci95[0]);
+            if wb > 2.0 * wl {
+                warnings.push(format!(
+                    "{}: the bootstrap interval [{:.6}, {:.6}] is {:.1}× as wide as the linearised one: the linearisation \
+                     understates the uncertainty, read the bootstrap's",
+                    p.field,
+                    ci[0],
+                    ci[1],
+                    wb / wl
+                ));
+            }
+            p.ci95_bootstrap = Some(ci);
         }
     }
     // Residual RMS per signal, before and after, and the overlays.
@@ -1034,8 +1208,8 @@ fn fit_inner(
         rollouts: problem.rollouts.load(Ordering::Relaxed),
         noise_samples: samples,
         commanded: logs.iter().filter(|l| l.valves.is_some()).count(),
-        closed: logs.iter().filter(|l| !open_loop(l)).count(),
-        lag1,
+        closed: logs.iter().filter(|l| closed_loop(&nominal, l)).count(),
+        autocorrelation,
         basins: groups.len(),
         curvature,
         starts: results,
@@ -1076,10 +1250,11 @@ impl FitResult {
         let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
         let mut params = Map::new();
         for p in &self.params {
-            params.insert(
-                p.field.clone(),
-                json!({"value": num(p.value), "ci95": [num(p.ci95[0]), num(p.ci95[1])], "std": num(p.std), "initial": num(p.initial), "bounds": [p.lo, p.hi]}),
-            );
+            let mut entry = json!({"value": num(p.value), "ci95": [num(p.ci95[0]), num(p.ci95[1])], "std": num(p.std), "initial": num(p.initial), "bounds": [p.lo, p.hi]});
+            if let Some(b) = p.ci95_bootstrap {
+                entry["ci95_bootstrap"] = json!([num(b[0]), num(b[1])]);
+            }
+            params.insert(p.field.clone(), entry);
         }
         let mut signals = Map::new();
         for s in &self.signals {
@@ -1104,7 +1279,7 @@ impl FitResult {
             "rollouts": self.rollouts,
             "replay": {"mode": self.replay_mode(), "noise_samples": self.noise_samples, "commanded_logs": self.commanded},
             "diagnostics": {
-                "lag1_autocorrelation": self.lag1.iter().map(|(n, r)| (n.clone(), num(*r))).collect::<serde_json::Map<_, _>>(),
+                "residual_autocorrelation": self.autocorrelation.iter().map(|(n, lag, r)| (n.clone(), json!({"lag_rows": lag, "value": num(*r)}))).collect::<serde_json::Map<_, _>>(),
                 "basins": self.basins,
                 "curvature_ratio": self.curvature.iter().map(|(n, r)| (n.clone(), json!([num(r[0]), num(r[1])]))).collect::<serde_json::Map<_, _>>(),
             },
@@ -1140,10 +1315,16 @@ impl FitResult {
     /// A Markdown report: the table of values and CIs, the correlations, the residuals per
     /// signal, the warnings, and the figures named in `figures`.
     pub fn to_markdown(&self, title: &str, figures: &[String]) -> String {
-        let mut s = format!("# {title}\n\n| field | start | fitted | 95 % CI | box |\n|---|---|---|---|---|\n");
+        let boot = self.params.iter().any(|p| p.ci95_bootstrap.is_some());
+        let mut s = format!(
+            "# {title}\n\n| field | start | fitted | 95 % CI |{} box |\n|---|---|---|---|{}---|\n",
+            if boot { " bootstrap 95 % CI |" } else { "" },
+            if boot { "---|" } else { "" }
+        );
         for p in &self.params {
+            let b = p.ci95_bootstrap.map(|b| format!(" [{:.6}, {:.6}] |", b[0], b[1])).unwrap_or_default();
             s.push_str(&format!(
-                "| `{}` | {:.6} | {:.6} | [{:.6}, {:.6}] | {} … {} |\n",
+                "| `{}` | {:.6} | {:.6} | [{:.6}, {:.6}] |{b} {} … {} |\n",
                 p.field, p.initial, p.value, p.ci95[0], p.ci95[1], p.lo, p.hi
             ));
         }

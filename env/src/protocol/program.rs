@@ -91,6 +91,7 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
     let steps = (duration_s(&model) / dt).round() as usize;
     let n = model.chambers();
     let arm = model.plant.arm().is_some();
+    let bha = model.scenario.params.scenario.robot == crate::scenario::Robot::Bha;
     let mut columns = vec!["time_s".to_string()];
     columns.extend(
         model
@@ -103,23 +104,21 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
         columns.push(format!("pressure_meas_{i}_kpa"));
     }
     if arm {
-        for c in [
-            "alpha_deg",
-            "beta_deg",
-            "length_m",
-            "imu_alpha_deg",
-            "imu_beta_deg",
-            "wire_length_m",
-            "payload_kg",
-            "mount_force_n",
-            "push_force_n",
-            "target_alpha_deg",
-            "target_beta_deg",
-            "target_length_m",
-            "model_alpha_deg",
-            "model_length_m",
-        ] {
-            columns.push(c.to_string());
+        // The pose, and each robot's own sensors (docs/fitting.md, what each signal
+        // identifies): the ExtenSA's IMU, wire sensor and force sensor, and its paper model's
+        // configuration from the readings; the BHA's cable potentiometers.
+        columns.extend(["alpha_deg", "beta_deg", "length_m"].map(String::from));
+        if !bha {
+            columns.extend(["imu_alpha_deg", "imu_beta_deg", "wire_length_m"].map(String::from));
+        }
+        columns.extend(
+            ["payload_kg", "mount_force_n", "push_force_n", "target_alpha_deg", "target_beta_deg", "target_length_m"].map(String::from),
+        );
+        if bha {
+            columns.extend((0..n).map(|i| format!("cable_meas_{i}_m")));
+        } else {
+            columns.extend(["model_alpha_deg", "model_length_m"].map(String::from));
+            columns.extend(crate::sim::FORCE_AXES.iter().map(|a| format!("force_meas_{a}_n")));
         }
     }
     columns.extend(["valve_switches", "supplied_g", "exhausted_g"].map(String::from));
@@ -158,22 +157,17 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
             let norm = |f: [f64; 3]| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
             let (ma, _, ml) = paper.configuration(&meas);
             let (ta, tb, tl) = info.map_or((f64::NAN, f64::NAN, f64::NAN), |i| (i.target_alpha_deg, i.target_beta_deg, i.target_length_m));
-            row.extend_from_slice(&[
-                a.alpha_rad.to_degrees(),
-                a.beta_rad.to_degrees(),
-                a.length_m,
-                a.imu_alpha_rad.to_degrees(),
-                a.imu_beta_rad.to_degrees(),
-                a.wire_length_m,
-                a.payload_kg,
-                norm(a.mount_force_n),
-                norm(a.push_force_n),
-                ta,
-                tb,
-                tl,
-                ma.to_degrees(),
-                ml,
-            ]);
+            row.extend_from_slice(&[a.alpha_rad.to_degrees(), a.beta_rad.to_degrees(), a.length_m]);
+            if !bha {
+                row.extend_from_slice(&[a.imu_alpha_rad.to_degrees(), a.imu_beta_rad.to_degrees(), a.wire_length_m]);
+            }
+            row.extend_from_slice(&[a.payload_kg, norm(a.mount_force_n), norm(a.push_force_n), ta, tb, tl]);
+            if bha {
+                row.extend_from_slice(&a.cable_meas_m[..n]);
+            } else {
+                row.extend_from_slice(&[ma.to_degrees(), ml]);
+                row.extend_from_slice(&a.force_meas_n);
+            }
         }
         row.push(st.pneu.valves.iter().map(|v| v.switches).sum::<u64>() as f64);
         row.push(out.supplied_kg * 1e3);

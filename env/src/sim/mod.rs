@@ -106,6 +106,9 @@ pub struct Model {
     pub plant: Plant,
 }
 
+/// The base frame's axes, in the names of the force sensor's columns (`force_meas_x_n`, …).
+pub const FORCE_AXES: [&str; 3] = ["x", "y", "z"];
+
 /// An action for one control period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action<'a> {
@@ -191,7 +194,7 @@ pub struct ArmOutput {
     pub imu_beta_rad: f64,
     /// Wire-sensor length, m.
     pub wire_length_m: f64,
-    /// Force-sensor reading (base frame), N.
+    /// Force-sensor reading (base frame, axes [`FORCE_AXES`]), N.
     pub force_meas_n: V3,
     /// True chamber lengths, m.
     pub chamber_length_m: Chambers,

@@ -26,6 +26,7 @@ def fit(
     weights: Mapping[str, float] | None = None,
     signals: Sequence[str] | None = None,
     noise_samples: int | None = None,
+    bootstrap: int = 0,
 ) -> dict[str, Any]:
     """Fit scenario fields to recorded logs by replaying their inputs through the twin.
 
@@ -58,7 +59,12 @@ def fit(
     noise_samples : int, optional
         Noise realisations each replay averages over (docs/fitting.md, "Closed-loop logs"):
         ``0`` is the noise-free replay; by default 8 for closed-loop logs (pressure mode, on-off
-        valves, a noisy pressure sensor) and 0 for open-loop ones. At most 1024.
+        valves, a noisy pressure sensor, no valve log) and 0 for open-loop ones. At most 1024.
+    bootstrap : int, default 0
+        Parametric bootstrap replicates: logs simulated from the fitted twin with its sensors'
+        noise, each refitted; ``params[field]["ci95_bootstrap"]`` is then the 2.5 and 97.5
+        percentiles beside the linearised ``ci95``. Each replicate costs about one fit. At most
+        1000.
 
     Returns
     -------
@@ -67,7 +73,8 @@ def fit(
         ``["ci95"]`` (two numbers), ``["std"]``, ``["initial"]``, ``["bounds"]``;
         ``correlation`` (``fields``, ``matrix``); ``signals[name]["rms_before"]`` and
         ``["rms_after"]``; ``cost_before``, ``cost_after``, ``sigma2``, ``condition``,
-        ``starts``, ``warnings``, ``replay`` (``mode``, ``noise_samples``); and ``fitted_toml``, the include-able override file's text.
+        ``starts``, ``warnings``, ``replay`` (``mode``, ``noise_samples``, ``commanded_logs``),
+        ``diagnostics``; and ``fitted_toml``, the include-able override file's text.
 
     Raises
     ------
@@ -95,6 +102,7 @@ def fit(
         [(str(k), float(v)) for k, v in (weights or {}).items()],
         None if signals is None else list(signals),
         None if noise_samples is None else _config.integer("fit", "noise_samples", noise_samples, 0, 1024),
+        _config.integer("fit", "bootstrap", bootstrap, 0, 1000),
     )
     result: dict[str, Any] = json.loads(text)
     return result

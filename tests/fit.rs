@@ -704,3 +704,30 @@ fn the_bhas_cable_lengths_identify_its_stiffness_and_each_robot_logs_its_sensors
     let log = Log::from_trace("extensa", &t, &extensa, None).unwrap();
     assert!(log.signals.iter().any(|(s, _)| s.name() == "force_meas_z_n"), "the force sensor is a signal");
 }
+
+/// Blank lines in a CSV log are skipped but counted: an error names the file's row (row r is
+/// line r + 1), whichever check finds it (a cell, the time column, an action).
+#[test]
+fn a_bad_rows_number_counts_blank_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let st = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["run", example().to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap(), "--set", "program.duration_s=0.1"])
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let good = std::fs::read_to_string(out.join("extensa_valves.csv")).unwrap();
+    let model = Model::new(Scenario::from_file(example()).unwrap()).unwrap();
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    // Two blank lines after data row 2; data row 5 (file row 7) repeats row 4's time.
+    let t4 = lines[4].split(',').next().unwrap().to_string();
+    let mut cells: Vec<String> = lines[5].split(',').map(String::from).collect();
+    cells[0] = t4;
+    lines[5] = cells.join(",");
+    lines.insert(3, String::new());
+    lines.insert(3, "  ".into());
+    let path = dir.path().join("blank.csv");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let e = Log::read_csv(&path, &model, None).unwrap_err().to_string();
+    assert!(e.contains("column `time_s`, row 7"), "{e}");
+}

@@ -147,9 +147,17 @@ struct Table<'a> {
     file: &'a str,
     columns: &'a [String],
     rows: &'a [Vec<f64>],
+    /// Each row's number in the file (rows count from 1 after the header, blank lines
+    /// included, so row r is line r + 1); `None`: the rows in order.
+    numbers: Option<&'a [usize]>,
 }
 
 impl Table<'_> {
+    /// The file's row number of data row `k`.
+    fn row(&self, k: usize) -> usize {
+        self.numbers.map_or(k + 1, |n| n[k])
+    }
+
     fn missing(&self, column: &str, reason: &str) -> LogError {
         LogError::MissingColumn { file: self.file.into(), column: column.into(), reason: reason.into(), found: self.columns.join(", ") }
     }
@@ -172,7 +180,7 @@ impl Table<'_> {
                     Err(LogError::BadValue {
                         file: self.file.into(),
                         column: column.into(),
-                        row: r + 1,
+                        row: self.row(r),
                         reason: format!("{x} is not a finite number"),
                     })
                 }
@@ -185,7 +193,7 @@ impl Log {
     /// A log from a trace in memory (`protocol::run`'s, with its valve log if it recorded
     /// one), labelled `file` in errors.
     pub fn from_trace(file: &str, trace: &Trace, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
-        let mut log = Self::check(Table { file, columns: &trace.columns, rows: &trace.rows }, model, wanted)?;
+        let mut log = Self::check(Table { file, columns: &trace.columns, rows: &trace.rows, numbers: None }, model, wanted)?;
         if let Some(v) = &trace.valves {
             let columns = ValveLog::columns(model.chambers());
             let rows: Vec<Vec<f64>> = v
@@ -194,7 +202,7 @@ impl Log {
                 .enumerate()
                 .map(|(j, on)| [j as f64, j as f64 * v.period_s].into_iter().chain(on.iter().copied()).collect())
                 .collect();
-            log.valves = Some(check_valves(Table { file, columns: &columns, rows: &rows }, model, &log)?);
+            log.valves = Some(check_valves(Table { file, columns: &columns, rows: &rows, numbers: None }, model, &log)?);
         }
         Ok(log)
     }
@@ -203,8 +211,8 @@ impl Log {
     /// `NaN` cells are allowed in columns the replay does not use).
     pub fn read_csv(path: &Path, model: &Model, wanted: Option<&[String]>) -> Result<Self> {
         let file = path.display().to_string();
-        let (columns, rows) = read_table(path)?;
-        Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
+        let (columns, rows, numbers) = read_table(path)?;
+        Self::check(Table { file: &file, columns: &columns, rows: &rows, numbers: Some(&numbers) }, model, wanted)
     }
 
     /// Reads the valve log beside a log read from `path` (`<stem>.valves.csv`), if there is
@@ -213,15 +221,19 @@ impl Log {
         let vpath = ValveLog::path_beside(path);
         if vpath.exists() {
             let file = vpath.display().to_string();
-            let (columns, rows) = read_table(&vpath)?;
-            self.valves = Some(check_valves(Table { file: &file, columns: &columns, rows: &rows }, model, &self)?);
+            let (columns, rows, numbers) = read_table(&vpath)?;
+            self.valves = Some(check_valves(Table { file: &file, columns: &columns, rows: &rows, numbers: Some(&numbers) }, model, &self)?);
         }
         Ok(self)
     }
 }
 
-/// A CSV table: its header's names and its rows of numbers.
-fn read_table(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+/// A CSV table as read: its header's names, its rows of numbers, and each row's number in the
+/// file (blank lines are skipped but counted).
+type CsvTable = (Vec<String>, Vec<Vec<f64>>, Vec<usize>);
+
+/// Reads a CSV table ([`CsvTable`]).
+fn read_table(path: &Path) -> Result<CsvTable> {
     let file = path.display().to_string();
     let read = |reason: String| LogError::Read { file: file.clone(), reason };
     let meta = std::fs::metadata(path).map_err(|e| read(format!("cannot read log: {e}")))?;
@@ -236,6 +248,7 @@ fn read_table(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
     let header = lines.next().filter(|h| !h.trim().is_empty()).ok_or_else(|| read("empty file: no header row".into()))?;
     let columns: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
     let mut rows = Vec::new();
+    let mut numbers = Vec::new();
     for (r, line) in lines.enumerate() {
         if line.trim().is_empty() {
             continue;
@@ -262,8 +275,9 @@ fn read_table(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
             row.push(x);
         }
         rows.push(row);
+        numbers.push(r + 1);
     }
-    Ok((columns, rows))
+    Ok((columns, rows, numbers))
 }
 
 /// Checks a valve log against the model and its trace's log: the columns
@@ -288,7 +302,7 @@ fn check_valves(t: Table, model: &Model, log: &Log) -> Result<std::sync::Arc<[f6
     let mut on = Vec::with_capacity(t.rows.len() * nv);
     for (r, row) in t.rows.iter().enumerate() {
         let bad = |column: &str, reason: String| -> crate::Error {
-            LogError::BadValue { file: file.clone(), column: column.into(), row: r + 1, reason }.into()
+            LogError::BadValue { file: file.clone(), column: column.into(), row: t.row(r), reason }.into()
         };
         if row[0] != r as f64 {
             return Err(bad("period", format!("period {} where {r} is next (one row per PWM period, from 0)", row[0])));
@@ -356,7 +370,7 @@ impl Log {
         }
         let n = data.first().map_or(0, Vec::len);
         let rows: Vec<Vec<f64>> = (0..n).map(|r| data.iter().map(|c| c[r]).collect()).collect();
-        Self::check(Table { file: &file, columns: &columns, rows: &rows }, model, wanted)
+        Self::check(Table { file: &file, columns: &columns, rows: &rows, numbers: None }, model, wanted)
     }
 
     /// Reads a log by its extension: `.npz` as NPZ, anything else as CSV.
@@ -394,7 +408,7 @@ impl Log {
                 } else {
                     format!("step {} s from the previous row is not the control period {dt} s (`sim.control_period_s`)", x - prev)
                 };
-                return Err(LogError::Time { file, row: r + 1, reason }.into());
+                return Err(LogError::Time { file, row: t.row(r), reason }.into());
             }
         }
         let names = input_columns(model);
@@ -413,7 +427,7 @@ impl Log {
                     crate::Error::Action(crate::error::ActionError::OutOfRange { index, .. }) => names[*index].clone(),
                     _ => names[0].clone(),
                 };
-                return Err(LogError::BadValue { file, column, row: r + 1, reason: e.to_string() }.into());
+                return Err(LogError::BadValue { file, column, row: t.row(r), reason: e.to_string() }.into());
             }
         }
         let mut available: Vec<Signal> = (0..model.chambers()).map(Signal::Pressure).collect();

@@ -495,6 +495,14 @@ impl Log {
         Ok(Self { file, time_s, inputs, signals, mode: model.action_mode(), valves: None })
     }
 
+    /// A row's commanded `input` as the action of the log's interface.
+    pub fn action<'b>(&self, input: &'b [f64]) -> crate::sim::Action<'b> {
+        match self.mode {
+            ActionMode::Pressure => crate::sim::Action::Pressure(input),
+            ActionMode::Valve => crate::sim::Action::Valve(input),
+        }
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.time_s.len()

@@ -546,10 +546,7 @@ pub fn replay_with(model: &Model, log: &Log, seed: u64, progress: crate::error::
         if k % POLL_STEPS == POLL_STEPS - 1 {
             progress(0)?;
         }
-        let action = match log.mode {
-            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
-            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
-        };
+        let action = log.action(input);
         let o = step(model, &mut state, &action)?;
         for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
             v.push(s.of(&o));
@@ -588,10 +585,7 @@ fn synthesize(rig: &Model, log: &Log, seed: u64, index: u64) -> Result<Log> {
     }
     let mut signals: Vec<(Signal, Vec<f64>)> = log.signals.iter().map(|(s, _)| (*s, Vec::with_capacity(log.len()))).collect();
     for input in &log.inputs {
-        let action = match log.mode {
-            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
-            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
-        };
+        let action = log.action(input);
         let o = step(rig, &mut st, &action)?;
         for (s, v) in signals.iter_mut() {
             v.push(s.of(&o));
@@ -632,10 +626,7 @@ pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, prog
         if k % POLL_STEPS == POLL_STEPS - 1 {
             progress(0)?;
         }
-        let action = match log.mode {
-            crate::physics::pneumatics::controller::ActionMode::Pressure => Action::Pressure(input),
-            crate::physics::pneumatics::controller::ActionMode::Valve => Action::Valve(input),
-        };
+        let action = log.action(input);
         model.validate_action(&action)?;
         for chunk in states.chunks_mut(PACK) {
             let mut lanes: [Option<(&mut State, Action<'_>)>; PACK] = Default::default();

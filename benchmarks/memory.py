@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     n = args.num_envs
     rows = []
-    for scenario, env_id in (("extensa", "softpneu/ExtenSA-Reach-v0"), ("extensa_hold", "softpneu/ExtenSA-Hold-v0")):
+    for scenario, env_id in (("extensa", "softpneu/ExtenSA-Reach-v1"), ("extensa_hold", "softpneu/ExtenSA-Hold-v1")):
         fp = rust_footprint(n, scenario)
         py = python_peak(env_id, n)
         rows.append((scenario, env_id, fp, py))

@@ -1,6 +1,6 @@
 """softpneu against what its users would otherwise run: one table, every row measured in this run.
 
-Rows: softpneu's ExtenSA-Reach-v0 as a single gymnasium env, its raw native env and (when built)
+Rows: softpneu's ExtenSA-Reach-v1 as a single gymnasium env, its raw native env and (when built)
 the Rust step underneath; the pneumatic bench (the pneumatics without an arm: the cheap step,
 where the Python path's own cost shows) likewise through gymnasium.make and raw; the native vector env at N = 64 and 1024 (and 1024 on one thread);
 gymnasium's SyncVectorEnv over softpneu single envs; gymnasium's CartPole-v1, single and
@@ -45,7 +45,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import numpy_extensa  # noqa: E402
 
-ENV_ID = "softpneu/ExtenSA-Reach-v0"
+ENV_ID = "softpneu/ExtenSA-Reach-v1"
 #: Steps into an episode before the steady rows are timed (2 s: past the first second's transient).
 WARMUP_STEPS = 200
 #: The episode's first second, at the 10 ms control period.

@@ -1,5 +1,5 @@
-"""A PID written in a few lines of Python, compared with the papers' baselines on ExtenSA-Reach-v0
-and BHA-Reach-v0 over the same episodes (targets drawn by the same seeds).
+"""A PID written in a few lines of Python, compared with the papers' baselines on ExtenSA-Reach-v1
+and BHA-Reach-v2 over the same episodes (targets drawn by the same seeds).
 
 Run: ``python examples/compare_pid.py [--episodes N] [--out DIR]``; docs/compare.md explains it.
 """
@@ -56,13 +56,13 @@ class BHAPID:
 def main(episodes=8, out="results/compare"):
     comparison = softpneu.compare(
         {
-            "my-pid": {"ExtenSA-Reach-v0": ExtenSAPI(), "BHA-Reach-v0": BHAPID()},
+            "my-pid": {"ExtenSA-Reach-v1": ExtenSAPI(), "BHA-Reach-v2": BHAPID()},
             "model-ff": "model-ff",
             "pid": "pid",
             "ff+pid-lm": "ff+pid-lm",
             "ff+pid-celm": "ff+pid-celm",
         },
-        ["ExtenSA-Reach-v0", "BHA-Reach-v0"],
+        ["ExtenSA-Reach-v1", "BHA-Reach-v2"],
         episodes=episodes,
         seed=0,
         out=out,

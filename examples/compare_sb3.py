@@ -1,4 +1,4 @@
-"""Train a Stable-Baselines3 PPO agent on ExtenSA-Reach-v0 and compare it with the paper's
+"""Train a Stable-Baselines3 PPO agent on ExtenSA-Reach-v1 and compare it with the paper's
 feed-forward and a random policy over the same episodes. Needs ``pip install stable-baselines3``.
 
 Run: ``python examples/compare_sb3.py [--steps N] [--quick] [--out DIR]``.
@@ -25,7 +25,7 @@ def main(steps=300_000, episodes=16, out="results/compare_sb3", quick=False, see
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     torch.set_num_threads(1)
-    env_id = "ExtenSA-Reach-v0"
+    env_id = "ExtenSA-Reach-v1"
     if quick:
         steps, episodes = 4_096, 2
     venv = VecNormalize(VecMonitor(make_vec_env(env_id, num_envs=8, seed=seed, num_threads=1)), gamma=0.98)

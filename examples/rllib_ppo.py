@@ -1,15 +1,16 @@
 """RLlib PPO (the new API stack) on a softpneu task through the native vector env, and the trained
 module scored with ``softpneu.compare``. Needs ``pip install "ray[rllib]" torch``.
 
-Run: ``python examples/rllib_ppo.py [--env ExtenSA-Reach-v0] [--iterations N] [--env-runners K]
+Run: ``python examples/rllib_ppo.py [--env ExtenSA-Reach-v1] [--iterations N] [--env-runners K]
 [--normalize-observations]``.
 
 Three settings make it work and keep it fast:
 
-- the env id is module-qualified, ``"softpneu:softpneu/ExtenSA-Reach-v0"``: RLlib's env runners
-  are fresh processes that never ran ``import softpneu``, and gymnasium imports the module
-  before the part after the colon (the plain ``"softpneu/…"`` id fails there with
-  ``NamespaceNotFound``);
+- Ray starts with ``runtime_env=softpneu.rllib.runtime_env()``: RLlib's env runners are fresh
+  processes that never ran ``import softpneu`` (the plain ``"softpneu/…"`` id fails there with
+  ``NamespaceNotFound``), and that runtime env imports softpneu in every worker as it starts.
+  Without it, module-qualify the id, ``"softpneu:softpneu/ExtenSA-Reach-v1"`` (gymnasium imports
+  the module before the part after the colon);
 - ``gym_env_vectorize_mode="vector_entry_point"``: each env runner's ``num_envs_per_env_runner``
   envs are one native vector env, stepped in Rust in one call, instead of that many Python envs;
 - ``env_config={"num_threads": …}``, passed to the native vector env: the threads stepping one
@@ -52,7 +53,7 @@ class RLlibPolicy:
 
 
 def config(
-    env: str = "ExtenSA-Reach-v0",
+    env: str = "ExtenSA-Reach-v1",
     env_runners: int = 1,
     num_envs: int = 8,
     batch: int = 4000,
@@ -66,7 +67,7 @@ def config(
         env_config["normalize_observations"] = True
     return (
         PPOConfig()
-        .environment(f"softpneu:softpneu/{env}", env_config=env_config)
+        .environment(f"softpneu/{env}", env_config=env_config)
         .env_runners(
             num_env_runners=env_runners,
             num_envs_per_env_runner=num_envs,
@@ -81,7 +82,7 @@ def config(
 
 
 def main(
-    env="ExtenSA-Reach-v0",
+    env="ExtenSA-Reach-v1",
     iterations=20,
     env_runners=1,
     num_envs=8,
@@ -96,7 +97,14 @@ def main(
     import torch
 
     torch.set_num_threads(1)
-    ray.init(num_cpus=max(2, env_runners + 1), include_dashboard=False, ignore_reinit_error=True)
+    import softpneu.rllib
+
+    ray.init(
+        num_cpus=max(2, env_runners + 1),
+        include_dashboard=False,
+        ignore_reinit_error=True,
+        runtime_env=softpneu.rllib.runtime_env(),
+    )
     try:
         algo = config(env, env_runners, num_envs, batch, normalize_observations).build_algo()
         t0 = time.perf_counter()
@@ -127,7 +135,7 @@ def main(
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="ExtenSA-Reach-v0", help="a registered id without softpneu/")
+    parser.add_argument("--env", default="ExtenSA-Reach-v1", help="a registered id without softpneu/")
     parser.add_argument("--iterations", type=int, default=20)
     parser.add_argument("--env-runners", type=int, default=1)
     parser.add_argument("--num-envs", type=int, default=8, help="envs per runner (one native vector env)")

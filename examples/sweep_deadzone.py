@@ -32,7 +32,7 @@ def main(
 ) -> softpneu.Sweep:
     sweep = softpneu.sweep(
         {"model-ff": "model-ff", "sway": Sway()},
-        ["ExtenSA-Reach-v0"],
+        ["ExtenSA-Reach-v1"],
         grid={"controller.deadzone_kpa": [0.5, 2.0, 5.0, 10.0]},
         episodes=episodes,
         seed=0,

@@ -9,7 +9,7 @@ episodes.
 
 Run::
 
-    python examples/train.py --algo ppo --env ExtenSA-Reach-v0 --steps 300000 --seeds 0 1 2
+    python examples/train.py --algo ppo --env ExtenSA-Reach-v1 --steps 300000 --seeds 0 1 2
     python examples/train.py --plot results/train     # learning-curve PNGs from the logs there
     python examples/train.py --compare results/train  # the saved agents against the baselines
 
@@ -267,6 +267,8 @@ def baselines_for(env_id: str) -> list[str]:
     robot, task = env_id.split("-")[:2]
     names = []
     for name, (runs_on, _) in softpneu.evaluation.BASELINES.items():
+        if runs_on == "every env":
+            continue  # `zero` and `random`: reference_returns has its own
         words = runs_on.split()
         if words[0] == robot and (len(words) == 1 or words[1] == task):
             names.append(name)
@@ -408,7 +410,7 @@ def observation_scales(out: str) -> str:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=sorted(HYPER), default="ppo")
-    parser.add_argument("--env", default="ExtenSA-Reach-v0")
+    parser.add_argument("--env", default="ExtenSA-Reach-v1")
     parser.add_argument("--steps", type=int, default=300_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", default="results/train")

@@ -66,10 +66,10 @@ impl EvalArgs {
 /// What `softpneu compare` was asked.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
+    /// Env ids (ExtenSA-Reach-v1), built-in scenario names (bha_reach) or TOML files.
     #[arg(required = true)]
     pub scenarios: Vec<String>,
-    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
+    /// Baselines: zero, random, model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
     #[arg(long = "policy", value_name = "NAME", required = true)]
     pub policies: Vec<String>,
     /// Override a field of every scenario (repeatable).

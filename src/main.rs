@@ -311,6 +311,7 @@ fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, 
     let steps = env.episode_steps();
     let mut trace = Trace { columns, rows: Vec::with_capacity(steps as usize), valves: None };
     let (mut obs, mut info) = env.reset(Some(seed))?;
+    policy.seed(seed);
     policy.reset(&obs);
     let mut action = vec![0.0; env.action_space().len()];
     let pressures = env.layout().pressures();

@@ -14,10 +14,10 @@ use std::time::Instant;
 /// What `softpneu sweep` was asked.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Env ids (ExtenSA-Reach-v0), built-in scenario names (bha_reach) or TOML files.
+    /// Env ids (ExtenSA-Reach-v1), built-in scenario names (bha_reach) or TOML files.
     #[arg(required = true)]
     pub scenarios: Vec<String>,
-    /// Baselines: model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
+    /// Baselines: zero, random, model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
     #[arg(long = "policy", value_name = "NAME", required = true)]
     pub policies: Vec<String>,
     /// A swept field and its values, e.g. --grid task.payload_kg=0,0.2,0.4 (repeatable: the grid

@@ -59,7 +59,7 @@ fn bad_scenario_exits_nonzero_naming_the_field() {
 #[test]
 fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
     let out = tempfile::tempdir().unwrap();
-    let args = ["sweep", "ExtenSA-Reach-v0", "BHA-Reach-v0", "--policy", "model-ff", "--policy", "pid", "--episodes", "2"];
+    let args = ["sweep", "ExtenSA-Reach-v1", "BHA-Reach-v2", "--policy", "model-ff", "--policy", "pid", "--episodes", "2"];
     let res = softpneu()
         .args(args)
         .args(["--grid", "controller.deadzone_kpa=1,4", "--grid", "controller.rate_hz=100,200,300", "--num-threads", "2"])
@@ -72,14 +72,14 @@ fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
     let rows: Vec<&str> = csv.lines().collect();
     assert!(rows[0].starts_with("env,controller.deadzone_kpa,controller.rate_hz,policy,episodes,return_mean"), "{}", rows[0]);
     assert_eq!(rows.len(), 1 + 2 * 3 * 2, "6 points × (model-ff on the ExtenSA, pid on the BHA)");
-    assert!(rows[1].starts_with("ExtenSA-Reach-v0,1,100,model-ff,2,") && rows[2].starts_with("BHA-Reach-v0,1,100,pid,2,"));
-    assert!(rows[12].starts_with("BHA-Reach-v0,4,300,pid,2,"));
+    assert!(rows[1].starts_with("ExtenSA-Reach-v1,1,100,model-ff,2,") && rows[2].starts_with("BHA-Reach-v2,1,100,pid,2,"));
+    assert!(rows[12].starts_with("BHA-Reach-v2,4,300,pid,2,"));
     let md = std::fs::read_to_string(out.path().join("sweep.md")).unwrap();
-    assert!(md.contains("### BHA-Reach-v0") && md.contains("| `controller.deadzone_kpa` | `controller.rate_hz` | policy |"));
+    assert!(md.contains("### BHA-Reach-v2") && md.contains("| `controller.deadzone_kpa` | `controller.rate_hz` | policy |"));
     let pngs =
         std::fs::read_dir(out.path()).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "png")).count();
-    assert_eq!(pngs, (11 + 6) * 2, "ExtenSA's 11 and the BHA's 6 metrics, against each of 2 fields");
-    assert!(out.path().join("sweep_ExtenSA-Reach-v0_valve_switches_vs_controller_rate_hz.png").exists());
+    assert_eq!(pngs, (12 + 7) * 2, "ExtenSA's 12 and the BHA's 7 metrics, against each of 2 fields");
+    assert!(out.path().join("sweep_ExtenSA-Reach-v1_valve_switches_vs_controller_rate_hz.png").exists());
     let res = softpneu().args(args).args(["--grid", "controller.nope=1,2", "--out"]).arg(out.path()).output().unwrap();
     assert!(!res.status.success());
     assert!(String::from_utf8_lossy(&res.stderr).contains("controller.nope"));

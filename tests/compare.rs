@@ -39,7 +39,7 @@ fn bits(records: &[EpisodeRecord]) -> Vec<Vec<u64>> {
 /// ExtenSA paper's static-load experiment (≈ 20 % vs ≈ 60 %).
 #[test]
 fn same_seeds_give_every_policy_the_same_payloads_and_the_estimators_rank_as_in_the_paper() {
-    let m = model("ExtenSA-Estimate-v0", &[]);
+    let m = model("ExtenSA-Estimate-v1", &[]);
     let runs: Vec<Vec<EpisodeRecord>> = ["model-ff", "ff+delta-a", "ff+delta-e"]
         .iter()
         .map(|p| evaluate::evaluate_baseline(&m, p, &spec(4, 3), &no_progress).unwrap())
@@ -65,7 +65,7 @@ fn same_seeds_give_every_policy_the_same_payloads_and_the_estimators_rank_as_in_
 /// included), give the same records bit for bit.
 #[test]
 fn records_are_bit_identical_across_runs_and_num_envs() {
-    let m = model("ExtenSA-Reach-v0", &["task.episode_s=1.5"]);
+    let m = model("ExtenSA-Reach-v1", &["task.episode_s=1.5"]);
     let base = evaluate::evaluate_baseline(&m, "model-ff", &spec(5, 2), &no_progress).unwrap();
     for n in [2, 5, 1] {
         let again = evaluate::evaluate_baseline(&m, "model-ff", &spec(5, n), &no_progress).unwrap();
@@ -85,7 +85,7 @@ fn records_are_bit_identical_across_runs_and_num_envs() {
 /// (Fig. 8), both policies meeting the same pushes.
 #[test]
 fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
-    let reach = model("BHA-Reach-v0", &[]);
+    let reach = model("BHA-Reach-v2", &[]);
     let pid = evaluate::evaluate_baseline(&reach, "pid", &spec(3, 3), &no_progress).unwrap();
     let celm = evaluate::evaluate_baseline(&reach, "ff+pid-celm", &spec(3, 2), &no_progress).unwrap();
     for (a, b) in pid.iter().zip(&celm) {
@@ -99,7 +99,7 @@ fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
 
     // The compliant mode with a threshold below the errors the hand causes (the paper's own
     // 60 mbar) against the plain controller, on the same episodes: one hand move before 20 s.
-    let comp = model("BHA-Compliant-v0", &["task.episode_s=20.0"]);
+    let comp = model("BHA-Compliant-v1", &["task.episode_s=20.0"]);
     let plain = evaluate::evaluate_baseline(&comp, "ff+pid-celm", &spec(2, 2), &no_progress).unwrap();
     let mut ev = evaluate::Evaluation::new(comp.clone(), spec(2, 2)).unwrap();
     let t_paper = softpneu::policy::bha::PAPER_THRESHOLD_MBAR;
@@ -113,7 +113,10 @@ fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
     .unwrap();
     let yielding = ev.into_records();
     for (a, b) in plain.iter().zip(&yielding) {
-        assert_eq!(a.conditions.push_events, b.conditions.push_events);
+        // The same hand moves at the same times (the peak force is the arm's answer to the
+        // hand's impedance, so it differs between controllers).
+        let onsets = |r: &evaluate::EpisodeRecord| r.conditions.push_events.iter().map(|e| e.0).collect::<Vec<_>>();
+        assert_eq!(onsets(a), onsets(b));
         assert_eq!(a.conditions.push_events.len(), 1, "one hand move before 20 s");
     }
     let (rp, rc) = (mean(&metric(&comp, &plain, "return")), mean(&metric(&comp, &yielding, "return")));
@@ -129,7 +132,7 @@ fn bha_baselines_meet_the_same_episodes_and_rank_as_in_the_paper() {
 
 #[test]
 fn baselines_on_the_wrong_env_and_unknown_names_are_errors() {
-    let m = model("BHA-Reach-v0", &["task.episode_s=0.1"]);
+    let m = model("BHA-Reach-v2", &["task.episode_s=0.1"]);
     let e = evaluate::evaluate_baseline(&m, "model-ff", &spec(1, 1), &no_progress).err().unwrap().to_string();
     assert!(e.contains("model-ff") && e.contains("bha"), "{e}");
     let e = evaluate::evaluate_baseline(&m, "my-agent", &spec(1, 1), &no_progress).err().unwrap().to_string();
@@ -143,12 +146,13 @@ fn baselines_on_the_wrong_env_and_unknown_names_are_errors() {
 #[test]
 fn interaction_work_does_not_depend_on_the_reward_weight() {
     let work = |w: &str| {
-        let m = model("BHA-Compliant-v0", &["task.episode_s=20.0", &format!("task.interaction_weight_per_w={w}")]);
+        let m = model("BHA-Compliant-v1", &["task.episode_s=20.0", &format!("task.interaction_weight_per_w={w}")]);
         let r = evaluate::evaluate_baseline(&m, "compliant-celm", &spec(1, 1), &no_progress).unwrap();
         (metric(&m, &r, "interaction_work_j")[0], metric(&m, &r, "return")[0])
     };
     let ((w1, r1), (w0, r0)) = (work("1.0"), work("0.0"));
-    assert!(w1.is_finite() && w1 > 0.0, "{w1}");
+    // The hand does work on the arm (its sign depends on whether the arm gave way in time).
+    assert!(w1.is_finite() && w1 != 0.0, "{w1}");
     assert_eq!(w0.to_bits(), w1.to_bits(), "work at weight 0 {w0} vs 1 {w1}");
     assert_ne!(r0, r1, "the weight does change the reward");
 }
@@ -156,22 +160,22 @@ fn interaction_work_does_not_depend_on_the_reward_weight() {
 /// A scenario of another robot or task under an env's label is an error, not a mislabelled row.
 #[test]
 fn a_scenario_file_of_another_task_is_rejected_for_an_env_id() {
-    let bha = evaluate::load_scenario(EnvSpec::get("BHA-Reach-v0").unwrap().scenario, &[]).unwrap();
+    let bha = evaluate::load_scenario(EnvSpec::get("BHA-Reach-v2").unwrap().scenario, &[]).unwrap();
     let file = format!("{}/../scenarios/extensa_reach.toml", env!("CARGO_MANIFEST_DIR"));
     let file = if std::path::Path::new(&file).is_file() { file } else { "scenarios/extensa_reach.toml".into() };
     let extensa = evaluate::load_scenario(&file, &[]).unwrap();
-    let e = evaluate::check_same_task("BHA-Reach-v0", &bha, &extensa, &file).unwrap_err().to_string();
-    assert!(e.contains("BHA-Reach-v0 is robot bha, task reach") && e.contains("robot extensa"), "{e}");
-    assert!(evaluate::check_same_task("BHA-Reach-v0", &bha, &bha, "x").is_ok());
+    let e = evaluate::check_same_task("BHA-Reach-v2", &bha, &extensa, &file).unwrap_err().to_string();
+    assert!(e.contains("BHA-Reach-v2 is robot bha, task reach") && e.contains("robot extensa"), "{e}");
+    assert!(evaluate::check_same_task("BHA-Reach-v2", &bha, &bha, "x").is_ok());
     let e = evaluate::env_source("ExtenSA-Foo-v0").unwrap_err().to_string();
-    assert!(e.contains("env_id") && e.contains("ExtenSA-Reach-v0") && e.contains("BHA-Compliant-v0"), "{e}");
-    assert_eq!(evaluate::env_source("softpneu/BHA-Reach-v0").unwrap(), "bha_reach");
+    assert!(e.contains("env_id") && e.contains("ExtenSA-Reach-v1") && e.contains("BHA-Compliant-v1"), "{e}");
+    assert_eq!(evaluate::env_source("softpneu/BHA-Reach-v2").unwrap(), "bha_reach");
     assert_eq!(evaluate::env_source("bha_reach").unwrap(), "bha_reach");
 }
 
 fn compare(out: &std::path::Path, num_envs: &str, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_softpneu"))
-        .args(["compare", "ExtenSA-Reach-v0", "BHA-Reach-v0", "--policy", "model-ff", "--policy", "pid", "--episodes", "3"])
+        .args(["compare", "ExtenSA-Reach-v1", "BHA-Reach-v2", "--policy", "model-ff", "--policy", "pid", "--episodes", "3"])
         .args(["--set", "task.episode_s=1.0", "--num-envs", num_envs, "--out"])
         .arg(out)
         .args(extra)
@@ -187,15 +191,15 @@ fn compare_cli_writes_tables_and_figures_and_repeats_exactly() {
     let res = compare(dir.path(), "2", &[]);
     let stdout = String::from_utf8_lossy(&res.stdout);
     assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
-    assert!(stdout.contains("### ExtenSA-Reach-v0") && stdout.contains("| model-ff | 3 |") && stdout.contains("| pid | 3 |"), "{stdout}");
+    assert!(stdout.contains("### ExtenSA-Reach-v1") && stdout.contains("| model-ff | 3 |") && stdout.contains("| pid | 3 |"), "{stdout}");
     let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 3, "header + one row per (policy, env): {csv}");
     assert!(lines[0].starts_with("env,policy,episodes,return_mean,return_std,return_n,return_ci95_low"));
-    assert!(lines[1].starts_with("ExtenSA-Reach-v0,model-ff,3,") && lines[2].starts_with("BHA-Reach-v0,pid,3,"));
+    assert!(lines[1].starts_with("ExtenSA-Reach-v1,model-ff,3,") && lines[2].starts_with("BHA-Reach-v2,pid,3,"));
     let episodes = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
-    assert!(episodes.lines().filter(|l| l.starts_with("BHA-Reach-v0,pid,2,2,")).count() > 3, "episode 2 has seed 0 + 2: {episodes}");
-    for png in ["ExtenSA-Reach-v0_rmse_alpha_deg.png", "BHA-Reach-v0_convergence_time_s.png"] {
+    assert!(episodes.lines().filter(|l| l.starts_with("BHA-Reach-v2,pid,2,2,")).count() > 3, "episode 2 has seed 0 + 2: {episodes}");
+    for png in ["ExtenSA-Reach-v1_rmse_alpha_deg.png", "BHA-Reach-v2_convergence_time_s.png"] {
         let bytes = std::fs::read(dir.path().join(png)).unwrap();
         assert_eq!(&bytes[..4], b"\x89PNG", "{png}");
     }
@@ -213,7 +217,7 @@ fn compare_cli_rejects_unknown_and_inapplicable_policies() {
     let err = String::from_utf8_lossy(&res.stderr);
     assert!(err.contains("my-agent") && err.contains("model-ff"), "{err}");
     let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
-        .args(["compare", "ExtenSA-Reach-v0", "--policy", "pid", "--out"])
+        .args(["compare", "ExtenSA-Reach-v1", "--policy", "pid", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -241,19 +245,19 @@ fn compare_cli_rejects_out_of_range_counts_and_settings_and_repeated_envs() {
         ("--estimate-settle-s", "-5", "`estimate_settle_s` = -5"),
     ] {
         let arg = format!("{flag}={value}");
-        let (code, _, err) = cli(&["ExtenSA-Reach-v0", "--policy", "model-ff", "--no-figures", "--out", out, &arg]);
+        let (code, _, err) = cli(&["ExtenSA-Reach-v1", "--policy", "model-ff", "--no-figures", "--out", out, &arg]);
         assert_eq!(code, Some(2), "{flag} {value}: {err}");
         assert!(err.contains(needle), "{flag} {value}: {err}");
     }
-    let (code, _, err) = cli(&["ExtenSA-Reach-v0", "softpneu/ExtenSA-Reach-v0", "--policy", "model-ff", "--out", out]);
+    let (code, _, err) = cli(&["ExtenSA-Reach-v1", "softpneu/ExtenSA-Reach-v1", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
     assert!(err.contains("given twice"), "{err}");
-    let (code, _, err) = cli(&["ExtenSA-Reach-v0", "--policy", "model-ff", "--policy", "model-ff", "--out", out]);
+    let (code, _, err) = cli(&["ExtenSA-Reach-v1", "--policy", "model-ff", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--policy model-ff is given twice"), "{err}");
     let (code, _, err) = cli(&["ExtenSA-Foo-v0", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("`env_id` = \"ExtenSA-Foo-v0\"") && err.contains("BHA-Reach-v0"), "{err}");
+    assert!(err.contains("`env_id` = \"ExtenSA-Foo-v0\"") && err.contains("BHA-Reach-v2"), "{err}");
 }
 
 /// The metric options reach the metrics: a tube wide enough holds every episode from the start.
@@ -261,7 +265,7 @@ fn compare_cli_rejects_out_of_range_counts_and_settings_and_repeated_envs() {
 fn compare_cli_metric_options_change_the_metrics() {
     let dir = tempfile::tempdir().unwrap();
     let run = |extra: &[&str]| {
-        let mut args = vec!["ExtenSA-Reach-v0", "--policy", "model-ff", "--episodes", "2", "--set", "task.episode_s=1.0"];
+        let mut args = vec!["ExtenSA-Reach-v1", "--policy", "model-ff", "--episodes", "2", "--set", "task.episode_s=1.0"];
         args.extend(["--no-figures", "--out", dir.path().to_str().unwrap()]);
         args.extend(extra);
         let (code, _, err) = cli(&args);
@@ -288,13 +292,13 @@ fn overrides_cannot_change_an_ids_robot_or_task() {
     };
     for set in ["scenario.robot=\"bha\"", "task.kind=\"none\""] {
         let (code, err) =
-            run(&["compare", "ExtenSA-Reach-v0", "--policy", "model-ff", "--episodes", "1", "--set", set, "--no-figures", "--out", out]);
+            run(&["compare", "ExtenSA-Reach-v1", "--policy", "model-ff", "--episodes", "1", "--set", set, "--no-figures", "--out", out]);
         assert_eq!(code, Some(2), "{set}: {err}");
-        assert!(err.contains("ExtenSA-Reach-v0 is robot extensa, task reach") && err.contains("task.kind"), "{set}: {err}");
+        assert!(err.contains("ExtenSA-Reach-v1 is robot extensa, task reach") && err.contains("task.kind"), "{set}: {err}");
     }
     let (code, err) = run(&[
         "sweep",
-        "ExtenSA-Reach-v0",
+        "ExtenSA-Reach-v1",
         "--policy",
         "model-ff",
         "--episodes",

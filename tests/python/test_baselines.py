@@ -8,7 +8,7 @@ from softpneu import baselines
 
 def test_feed_forward_holds_the_papers_posture_and_estimators_see_a_load():
     env = gym.make(
-        "softpneu/ExtenSA-Hold-v0",
+        "softpneu/ExtenSA-Hold-v1",
         normalize_actions=False,
         scenario={"payload.events": [{"t_s": 20.0, "mass_kg": 0.92}]},
     )
@@ -72,7 +72,7 @@ def _collect(env, levels=3, hold_steps=600, trials=2):
 
 
 def test_bha_length_and_compliant_controllers():
-    env = gym.make("softpneu/BHA-Reach-v0", normalize_actions=False, scenario={"task.episode_s": 1000.0})
+    env = gym.make("softpneu/BHA-Reach-v2", normalize_actions=False, scenario={"task.episode_s": 1000.0})
     data, space = _collect(env)
     models = [
         baselines.InverseEquilibriumModel.fit(
@@ -111,7 +111,7 @@ def test_bha_length_and_compliant_controllers():
 def test_bha_reach_v1_is_v0_at_a_100_ms_period_and_the_papers_controllers_score_alike():
     import softpneu
 
-    v0, v1 = gym.make("softpneu/BHA-Reach-v0"), gym.make("softpneu/BHA-Reach-v1")
+    v0, v1 = gym.make("softpneu/BHA-Reach-v2"), gym.make("softpneu/BHA-Reach-100ms-v0")
     assert (v0.unwrapped.dt, v1.unwrapped.dt) == (0.01, 0.1)
     assert (v0.spec.max_episode_steps, v1.spec.max_episode_steps) == (2000, 200)
     assert v0.observation_space == v1.observation_space and v0.action_space == v1.action_space
@@ -119,9 +119,11 @@ def test_bha_reach_v1_is_v0_at_a_100_ms_period_and_the_papers_controllers_score_
     _, i0 = v0.reset(seed=7)
     _, i1 = v1.reset(seed=7)
     np.testing.assert_array_equal(i0["target_chamber_length_m"], i1["target_chamber_length_m"])
-    c = softpneu.compare(["pid", "ff+pid-celm"], ["BHA-Reach-v0", "BHA-Reach-v1"], episodes=3, seed=11, figures=False)
+    c = softpneu.compare(
+        ["pid", "ff+pid-celm"], ["BHA-Reach-v2", "BHA-Reach-100ms-v0"], episodes=3, seed=11, figures=False
+    )
     for policy in ("pid", "ff+pid-celm"):
-        r0 = c.result(policy, "BHA-Reach-v0").summary["return"]["mean"]
-        r1 = c.result(policy, "BHA-Reach-v1").summary["return"]["mean"]
+        r0 = c.result(policy, "BHA-Reach-v2").summary["return"]["mean"]
+        r1 = c.result(policy, "BHA-Reach-100ms-v0").summary["return"]["mean"]
         # Per-step rewards: ten times fewer steps, the same reward per second within 10 %.
         assert abs(10 * r1 - r0) < 0.1 * abs(r0), (policy, r0, r1)

@@ -76,4 +76,4 @@ def test_memory_benchmark_runs(capsys):
 
     memory.main(["--num-envs", "4", "--markdown"])
     out = capsys.readouterr().out
-    assert "extensa_hold" in out and "ExtenSA-Hold-v0" in out
+    assert "extensa_hold" in out and "ExtenSA-Hold-v1" in out

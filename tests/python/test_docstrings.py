@@ -72,15 +72,21 @@ def quotes_bha_reach():
     ]
 
 
-def quotes_bha_reach_v1():
-    own = scenario("bha_reach_100ms")
-    assert own["include"] == "bha_reach.toml", "v1 is v0's task with only the period changed"
-    assert set(own) == {"include", "scenario", "sim"} and set(own["sim"]) == {"control_period_s"}
-    return [
-        f"``BHAReach`` on a {g(own['sim']['control_period_s'] * 1e3)} ms control period",
-        f"truncated after {round(20.0 / own['sim']['control_period_s'])} steps",
-        f"their {g(scenario('bha')['proportional_valve']['lag_s'] * 1e3)} ms pressure lag",
-    ]
+def quotes_100ms(base: str, base_cls: str):
+    """A 100 ms id: its scenario is the base task's with only the control period changed."""
+
+    def quotes():
+        own = scenario(f"{base}_100ms")
+        assert own["include"] == f"{base}.toml", "the variant is the base task with only the period changed"
+        assert set(own) == {"include", "scenario", "sim"} and set(own["sim"]) == {"control_period_s"}
+        period = own["sim"]["control_period_s"]
+        episode_s = scenario(base).get("task", {}).get("episode_s")
+        out = [f"``{base_cls}`` on a {g(period * 1e3)} ms control period"]
+        if episode_s is not None:
+            out.append(f"truncated after {round(episode_s / period)} steps")
+        return out
+
+    return quotes
 
 
 def quotes_bha_compliant():
@@ -108,8 +114,13 @@ QUOTES = {
     softpneu.ExtenSAHold: quotes_extensa_hold,
     softpneu.ExtenSAEstimate: quotes_extensa_estimate,
     softpneu.BHAReach: quotes_bha_reach,
-    softpneu.BHAReachV1: quotes_bha_reach_v1,
     softpneu.BHACompliant: quotes_bha_compliant,
+    softpneu.ExtenSAReach100ms: quotes_100ms("extensa_reach", "ExtenSAReach"),
+    softpneu.ExtenSATrack100ms: quotes_100ms("extensa_track", "ExtenSATrack"),
+    softpneu.ExtenSAHold100ms: quotes_100ms("extensa_hold", "ExtenSAHold"),
+    softpneu.ExtenSAEstimate100ms: quotes_100ms("extensa_estimate", "ExtenSAEstimate"),
+    softpneu.BHAReach100ms: quotes_100ms("bha_reach", "BHAReach"),
+    softpneu.BHACompliant100ms: quotes_100ms("bha_compliant", "BHACompliant"),
 }
 
 

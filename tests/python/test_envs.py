@@ -66,7 +66,7 @@ def test_same_seed_gives_identical_rollouts(env_id):
 
 
 def test_episode_truncates_at_the_registered_limit():
-    env = gym.make("softpneu/ExtenSA-Reach-v0", scenario={"task.episode_s": 0.05})
+    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario={"task.episode_s": 0.05})
     env.reset(seed=0)
     ends = [env.step(env.action_space.sample())[3] for _ in range(5)]
     assert ends == [False] * 4 + [True]
@@ -100,7 +100,7 @@ def test_render_rgb_array(env_id):
 
 def test_payload_is_drawn_and_gif_written(tmp_path):
     pytest.importorskip("PIL")
-    env = gym.make("softpneu/ExtenSA-Hold-v0", render_mode="rgb_array", scenario={"payload.mass_kg": 1.0})
+    env = gym.make("softpneu/ExtenSA-Hold-v1", render_mode="rgb_array", scenario={"payload.mass_kg": 1.0})
     env.reset(seed=0)
     img = env.render()
     assert (np.abs(img.astype(int) - [40, 120, 40]).sum(axis=2) == 0).any(), "the payload disc is drawn"
@@ -113,7 +113,7 @@ def test_payload_is_drawn_and_gif_written(tmp_path):
 
 def test_scenario_dict_and_action_mode():
     env = gym.make(
-        "softpneu/ExtenSA-Hold-v0", scenario={"controller.deadzone_kpa": 0.0, "payload.events": []}, action_mode="valve"
+        "softpneu/ExtenSA-Hold-v1", scenario={"controller.deadzone_kpa": 0.0, "payload.events": []}, action_mode="valve"
     )
     assert env.action_space.shape == (12,)
     env.reset(seed=0)
@@ -127,26 +127,26 @@ def test_scenario_file_path(tmp_path):
     )
     path = tmp_path / "mine.toml"
     path.write_text(text)
-    env = gym.make("softpneu/ExtenSA-Reach-v0", scenario=str(path))
+    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario=str(path))
     env.reset(seed=0)
     env.step(env.action_space.sample())
 
 
 def test_physical_actions_when_not_normalized():
-    env = gym.make("softpneu/ExtenSA-Reach-v0", normalize_actions=False)
+    env = gym.make("softpneu/ExtenSA-Reach-v1", normalize_actions=False)
     assert env.action_space.low[0] == -90.0 and env.action_space.high[0] == 200.0
     env.reset(seed=0)
     env.step(np.full(6, 20.0))
 
 
 def test_reset_options_set_target_and_payload():
-    env = gym.make("softpneu/ExtenSA-Reach-v0")
+    env = gym.make("softpneu/ExtenSA-Reach-v1")
     _, info = env.reset(
         seed=0, options={"target_alpha_deg": 30.0, "target_beta_deg": 45.0, "target_length_m": 0.33, "payload_kg": 0.5}
     )
     assert info["target_alpha_deg"] == pytest.approx(30.0) and info["target_length_m"] == 0.33
     assert info["payload_kg"] == 0.5 and info["tip_force_n"] == pytest.approx(0.5 * 9.80665, rel=1e-3)
-    bha = gym.make("softpneu/BHA-Reach-v0")
+    bha = gym.make("softpneu/BHA-Reach-v2")
     target = np.full((3, 3), 0.25)
     obs, info = bha.reset(seed=0, options={"target_chamber_length_m": target})
     assert np.allclose(info["target_chamber_length_m"], target) and np.allclose(obs[18:], 0.25)
@@ -160,7 +160,7 @@ def test_reset_options_set_target_and_payload():
     assert info.value.argument == "payload_kg" and info.value.value == -1.0
 
 
-@pytest.mark.parametrize("env_id", ["softpneu/ExtenSA-Reach-v0", "softpneu/BHA-Reach-v0"])
+@pytest.mark.parametrize("env_id", ["softpneu/ExtenSA-Reach-v1", "softpneu/BHA-Reach-v2"])
 def test_normalized_observations_map_the_physical_ranges(env_id):
     raw = gym.make(env_id)
     norm = gym.make(env_id, normalize_observations=True)

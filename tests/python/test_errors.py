@@ -9,7 +9,7 @@ from softpneu import exceptions as ex
 
 @pytest.fixture
 def env():
-    e = gym.make("softpneu/ExtenSA-Reach-v0").unwrapped
+    e = gym.make("softpneu/ExtenSA-Reach-v1").unwrapped
     e.reset(seed=0)
     return e
 
@@ -36,7 +36,7 @@ def test_bad_actions_raise_and_change_nothing(env, action, error, attr):
 
 
 def test_physical_out_of_range_names_the_bound():
-    e = gym.make("softpneu/ExtenSA-Reach-v0", normalize_actions=False).unwrapped
+    e = gym.make("softpneu/ExtenSA-Reach-v1", normalize_actions=False).unwrapped
     e.reset(seed=0)
     with pytest.raises(ex.ActionOutOfRangeError, match="pressure_setpoint_1") as info:
         e.step(np.array([0, 250.0, 0, 0, 0, 0]))
@@ -44,7 +44,7 @@ def test_physical_out_of_range_names_the_bound():
 
 
 def test_step_before_reset_and_after_close():
-    e = gym.make("softpneu/BHA-Reach-v0").unwrapped
+    e = gym.make("softpneu/BHA-Reach-v2").unwrapped
     with pytest.raises(ex.NotResetError, match="reset"):
         e.step(np.zeros(9, dtype=np.float32))
     e.reset(seed=0)
@@ -69,7 +69,7 @@ def test_step_before_reset_and_after_close():
 )
 def test_bad_scenarios_raise_specific_errors(scenario, error, path):
     with pytest.raises(error) as info:
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario=scenario)
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario=scenario)
     assert isinstance(info.value, ex.ScenarioError)
     if path is not None:
         assert info.value.path == path and path in str(info.value)
@@ -77,16 +77,16 @@ def test_bad_scenarios_raise_specific_errors(scenario, error, path):
 
 def test_missing_file_and_bad_arguments(tmp_path):
     with pytest.raises(ex.ScenarioFileError):
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario=str(tmp_path / "missing.toml"))
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario=str(tmp_path / "missing.toml"))
     bad = tmp_path / "bad.toml"
     bad.write_text("[controller\n")
     with pytest.raises(ex.ScenarioSyntaxError):
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario=str(bad))
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario=str(bad))
     with pytest.raises(ex.UnknownArgumentChoiceError) as info:
-        gym.make("softpneu/ExtenSA-Reach-v0", action_mode="torque")
+        gym.make("softpneu/ExtenSA-Reach-v1", action_mode="torque")
     assert info.value.argument == "action_mode" and info.value.value == "torque"
     with pytest.raises(ex.InconsistentError):
-        gym.make("softpneu/BHA-Reach-v0", action_mode="valve")
+        gym.make("softpneu/BHA-Reach-v2", action_mode="valve")
     with pytest.raises(ValueError, match="render_mode"):
         softpneu.ExtenSAReach(render_mode="human")
 
@@ -150,7 +150,7 @@ def test_the_classes_are_created_once_by_the_extension_and_named_by_the_document
 
 def test_an_unknown_field_prints_its_message_unquoted():
     with pytest.raises(ex.UnknownFieldError) as info:
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzon_kpa": 1.0})
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario={"controller.deadzon_kpa": 1.0})
     assert str(info.value).startswith("<overrides>: unknown field"), str(info.value)
 
 
@@ -158,7 +158,7 @@ def test_exceptions_pickle_with_their_fields():
     import pickle
 
     with pytest.raises(ex.OutOfRangeError) as info:
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzone_kpa": -1.0})
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario={"controller.deadzone_kpa": -1.0})
     back = pickle.loads(pickle.dumps(info.value))
     assert type(back) is ex.OutOfRangeError and str(back) == str(info.value)
     assert (back.path, back.value, back.min) == ("controller.deadzone_kpa", -1.0, info.value.min)

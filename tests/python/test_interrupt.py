@@ -26,11 +26,11 @@ if policy == "python":
     policy = lambda obs: np.zeros(6)
 print("started", flush=True)
 try:
-    softpneu.evaluate(policy, "ExtenSA-Reach-v0", episodes=100000, num_envs=8)
+    softpneu.evaluate(policy, "ExtenSA-Reach-v1", episodes=100000, num_envs=8)
     print("finished", flush=True)
 except KeyboardInterrupt:
     print("interrupted", time.time(), flush=True)
-r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=2, scenario={"task.episode_s": 0.5})
+r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=2, scenario={"task.episode_s": 0.5})
 print("after", repr(r.summary["rmse_alpha_deg"]["mean"]), flush=True)
 """
 
@@ -38,7 +38,7 @@ print("after", repr(r.summary["rmse_alpha_deg"]["mean"]), flush=True)
 def _fresh_mean() -> str:
     import softpneu
 
-    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=2, scenario={"task.episode_s": 0.5})
+    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=2, scenario={"task.episode_s": 0.5})
     return repr(r.summary["rmse_alpha_deg"]["mean"])
 
 
@@ -110,7 +110,7 @@ import numpy as np
 import softpneu
 from softpneu import exceptions as ex
 
-vec = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=2048, vectorization_mode="vector_entry_point",
+vec = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=2048, vectorization_mode="vector_entry_point",
                    scenario={"sim.substep_s": 1e-5, "sim.mechanics": "heun"})
 vec.reset(seed=0)
 actions = np.zeros((2048, 6))

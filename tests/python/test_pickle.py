@@ -28,7 +28,7 @@ def _same_step(a, b):
 @pytest.mark.parametrize("num_threads", [None, 2])
 def test_a_pickled_vector_env_continues_bit_for_bit_through_an_autoreset(num_threads):
     vec = gym.make_vec(
-        "softpneu/ExtenSA-Reach-v0",
+        "softpneu/ExtenSA-Reach-v1",
         num_envs=3,
         vectorization_mode="vector_entry_point",
         max_episode_steps=4,
@@ -64,17 +64,17 @@ def test_a_vector_env_state_of_another_size_is_refused():
 
 
 def test_results_and_comparisons_pickle_to_equal_objects_nan_metrics_included():
-    r = softpneu.evaluate("model-ff", "ExtenSA-Estimate-v0", episodes=3, num_envs=2, scenario=SHORT)
+    r = softpneu.evaluate("model-ff", "ExtenSA-Estimate-v1", episodes=3, num_envs=2, scenario=SHORT)
     assert any(np.isnan(v) for rec in r.records for v in rec.values() if isinstance(v, float)), "a NaN metric"
     back = pickle.loads(pickle.dumps(r))
     assert back == r and back is not r
     assert back.summary.keys() == r.summary.keys() and back.metrics == r.metrics
     assert np.array_equal(back.values("return"), r.values("return"))
-    other = softpneu.evaluate("model-ff", "ExtenSA-Estimate-v0", episodes=3, num_envs=2, seed=1, scenario=SHORT)
+    other = softpneu.evaluate("model-ff", "ExtenSA-Estimate-v1", episodes=3, num_envs=2, seed=1, scenario=SHORT)
     assert other != r
-    c = softpneu.compare(["model-ff", "pid"], ["ExtenSA-Reach-v0", "BHA-Reach-v0"], episodes=2, scenario=SHORT)
+    c = softpneu.compare(["model-ff", "pid"], ["ExtenSA-Reach-v1", "BHA-Reach-v2"], episodes=2, scenario=SHORT)
     c2 = pickle.loads(pickle.dumps(c))
-    assert c2 == c and c2.markdown == c.markdown and c2.result("pid", "BHA-Reach-v0") == c.result("pid", "BHA-Reach-v0")
+    assert c2 == c and c2.markdown == c.markdown and c2.result("pid", "BHA-Reach-v2") == c.result("pid", "BHA-Reach-v2")
     with pytest.raises(CorruptStateError):
         NativeResult._from_state('{"env": "x"}')
 
@@ -82,13 +82,13 @@ def test_results_and_comparisons_pickle_to_equal_objects_nan_metrics_included():
 def test_chunks_of_an_evaluation_put_together_are_the_whole():
     from softpneu._softpneu import NativeEvaluation
 
-    whole = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=5, seed=3, num_envs=2, scenario=SHORT)
+    whole = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=5, seed=3, num_envs=2, scenario=SHORT)
     text = NativeEvaluation("extensa_reach", ["task.episode_s=0.5"], 5, 3, 2).resolved_scenario()
     parts = []
     for first, count in [(0, 2), (2, 1), (3, 2)]:
         ev = NativeEvaluation("x", [], count, 3, 2, first_episode=first, resolved=text)
         ev.run_baseline("model-ff")
-        parts.append(ev.result("ExtenSA-Reach-v0", "model-ff"))
+        parts.append(ev.result("ExtenSA-Reach-v1", "model-ff"))
     assert NativeResult.concat(parts) == whole.native
     with pytest.raises(InvalidArgumentError, match="episode"):
         NativeResult.concat([parts[0], parts[2]])
@@ -137,11 +137,11 @@ def test_the_papers_models_and_controllers_pickle_and_answer_the_same():
 @pytest.mark.parametrize("num_threads", [1, 3])
 def test_any_thread_count_gives_the_same_numbers(num_threads):
     kw = dict(episodes=4, seed=2, num_envs=4, scenario=SHORT)
-    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", num_threads=num_threads, **kw) == softpneu.evaluate(
-        "model-ff", "ExtenSA-Reach-v0", **kw
+    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", num_threads=num_threads, **kw) == softpneu.evaluate(
+        "model-ff", "ExtenSA-Reach-v1", **kw
     )
-    c = softpneu.compare(["pid"], ["BHA-Reach-v0"], num_threads=num_threads, **kw)
-    assert c == softpneu.compare(["pid"], ["BHA-Reach-v0"], **kw)
+    c = softpneu.compare(["pid"], ["BHA-Reach-v2"], num_threads=num_threads, **kw)
+    assert c == softpneu.compare(["pid"], ["BHA-Reach-v2"], **kw)
     vec = softpneu.vector.BHAReachVector(num_envs=3, scenario=SHORT, num_threads=num_threads)
     ref = softpneu.vector.BHAReachVector(num_envs=3, scenario=SHORT)
     assert vec.num_threads == num_threads
@@ -153,8 +153,8 @@ def test_any_thread_count_gives_the_same_numbers(num_threads):
 @pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True, softpneu.MAX_THREADS + 1])
 def test_bad_thread_counts_are_typed_errors_naming_num_threads(bad):
     for call in (
-        lambda: softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, num_threads=bad),
-        lambda: softpneu.compare(["model-ff"], ["ExtenSA-Reach-v0"], episodes=1, num_threads=bad),
+        lambda: softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=1, num_threads=bad),
+        lambda: softpneu.compare(["model-ff"], ["ExtenSA-Reach-v1"], episodes=1, num_threads=bad),
         lambda: softpneu.vector.ExtenSAReachVector(num_envs=2, num_threads=bad),
     ):
         with pytest.raises(ArgumentError) as info:

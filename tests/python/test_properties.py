@@ -44,14 +44,14 @@ def test_random_actions_stay_physical(env_id, data, seed):
     ],
 )
 def test_numeric_dtypes_and_sequences_are_accepted(action):
-    env = gym.make("softpneu/ExtenSA-Reach-v0")
+    env = gym.make("softpneu/ExtenSA-Reach-v1")
     env.reset(seed=0)
     env.step(action)
 
 
 @pytest.mark.parametrize("action", [np.array(["a"] * 6), [None] * 6, np.zeros(6, dtype=complex) + 1j, "abcdef"])
 def test_non_numeric_actions_raise_action_errors(action):
-    env = gym.make("softpneu/ExtenSA-Reach-v0").unwrapped
+    env = gym.make("softpneu/ExtenSA-Reach-v1").unwrapped
     env.reset(seed=0)
     with pytest.raises(softpneu.exceptions.ActionError):
         env.step(action)

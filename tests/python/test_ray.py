@@ -40,21 +40,21 @@ class Hold:
 
 def test_evaluate_on_ray_is_the_local_run_whatever_the_chunks():
     kw = dict(episodes=5, seed=9, num_envs=2, scenario=SHORT)
-    local = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", **kw)
-    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", backend="ray", chunk_episodes=2, **kw) == local
-    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", backend="ray", **kw) == local
+    local = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", **kw)
+    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", backend="ray", chunk_episodes=2, **kw) == local
+    assert softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", backend="ray", **kw) == local
     # A Python policy travels by pickle (cloudpickle: a lambda too).
-    mine = softpneu.evaluate(Hold(), "ExtenSA-Reach-v0", name="hold", **kw)
-    assert softpneu.evaluate(Hold(), "ExtenSA-Reach-v0", name="hold", backend="ray", chunk_episodes=3, **kw) == mine
+    mine = softpneu.evaluate(Hold(), "ExtenSA-Reach-v1", name="hold", **kw)
+    assert softpneu.evaluate(Hold(), "ExtenSA-Reach-v1", name="hold", backend="ray", chunk_episodes=3, **kw) == mine
     zero = softpneu.batched(lambda obs: np.zeros((obs.shape[0], 6)))
-    assert softpneu.evaluate(zero, "ExtenSA-Reach-v0", name="z", backend="ray", **kw) == softpneu.evaluate(
-        zero, "ExtenSA-Reach-v0", name="z", **kw
+    assert softpneu.evaluate(zero, "ExtenSA-Reach-v1", name="z", backend="ray", **kw) == softpneu.evaluate(
+        zero, "ExtenSA-Reach-v1", name="z", **kw
     )
 
 
 def test_compare_and_sweep_on_ray_are_the_local_ones():
-    policies = {"ff": "model-ff", "pid": "pid", "hold": {"ExtenSA-Reach-v0": Hold()}}
-    envs = ["ExtenSA-Reach-v0", "BHA-Reach-v0"]
+    policies = {"ff": "model-ff", "pid": "pid", "hold": {"ExtenSA-Reach-v1": Hold()}}
+    envs = ["ExtenSA-Reach-v1", "BHA-Reach-v2"]
     kw = dict(episodes=3, seed=1, num_envs=2, scenario=SHORT)
     local = softpneu.compare(policies, envs, **kw)
     remote = softpneu.compare(policies, envs, backend="ray", chunk_episodes=2, **kw)
@@ -69,8 +69,8 @@ def test_what_workers_need_and_return_goes_through_the_object_store():
     vec = softpneu.vector.ExtenSAReachVector(num_envs=2, scenario=SHORT)
     vec.reset(seed=3)
     vec.step(np.zeros((2, 6), dtype=np.float32))
-    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=2, scenario=SHORT)
-    c = softpneu.compare(["pid"], "BHA-Reach-v0", episodes=2, scenario=SHORT)
+    r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=2, scenario=SHORT)
+    c = softpneu.compare(["pid"], "BHA-Reach-v2", episodes=2, scenario=SHORT)
     pm = baselines.PaperModel(area_cm2=15.0)
     back = ray.get(ray.put((vec, r, c, pm)))
     assert back[1] == r and back[2] == c and back[3] == pm
@@ -123,7 +123,7 @@ def test_a_policy_failing_in_a_worker_is_the_policy_error_it_is_locally():
         raise ValueError("boom")
 
     with pytest.raises(PolicyError, match="boom") as info:
-        softpneu.evaluate(broken, "ExtenSA-Reach-v0", episodes=4, scenario=SHORT, backend="ray", chunk_episodes=2)
+        softpneu.evaluate(broken, "ExtenSA-Reach-v1", episodes=4, scenario=SHORT, backend="ray", chunk_episodes=2)
     assert info.value.policy == "broken" and info.value.episode in (0, 2) and info.value.step == 0
 
 
@@ -142,11 +142,11 @@ def test_the_sweep_example_runs_on_ray_and_gives_the_local_numbers(tmp_path):
     assert on_ray.rows == local.rows and on_ray.markdown == local.markdown and on_ray.csv == local.csv
     # What the example is about: a wider deadzone switches the valves less and holds less precisely.
     narrow, wide = (
-        on_ray.result("model-ff", "ExtenSA-Reach-v0", **{"controller.deadzone_kpa": d}) for d in (0.5, 10.0)
+        on_ray.result("model-ff", "ExtenSA-Reach-v1", **{"controller.deadzone_kpa": d}) for d in (0.5, 10.0)
     )
     assert narrow.summary["valve_switches"]["mean"] > wide.summary["valve_switches"]["mean"]
     assert narrow.summary["ss_error_direction_deg"]["mean"] < wide.summary["ss_error_direction_deg"]["mean"]
-    assert (tmp_path / "sweep.md").exists() and len(on_ray.figures) == 11
+    assert (tmp_path / "sweep.md").exists() and len(on_ray.figures) == 12
 
 
 def test_the_module_qualified_id_works_in_a_process_that_never_imported_softpneu():
@@ -155,7 +155,7 @@ def test_the_module_qualified_id_works_in_a_process_that_never_imported_softpneu
     code = (
         "import sys, gymnasium as gym\n"
         "assert 'softpneu' not in sys.modules\n"
-        "e = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+        "e = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v1', num_envs=2, vectorization_mode='vector_entry_point')\n"
         "print(type(e).__name__, e.num_envs)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -2,6 +2,7 @@
 
 import pathlib
 import re
+import warnings
 
 README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
 
@@ -10,7 +11,11 @@ def test_readme_python_quick_start_runs():
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
     assert blocks, "the README has a Python quick start"
     for code in blocks:
-        exec(compile(code, str(README), "exec"), {"__name__": "__readme__"})
+        # Gymnasium warns of an id "out of date" when a higher version of its name exists: the
+        # README's ids are the newest, and nothing else warns either.
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            exec(compile(code, str(README), "exec"), {"__name__": "__readme__"})
 
 
 def test_readme_installs_the_render_extra_that_brings_pillow():

@@ -40,7 +40,7 @@ def test_length_controller_refuses_low_above_high():
 
 
 def test_ragged_actions_and_string_options_are_typed_errors():
-    env = gym.make("softpneu/ExtenSA-Reach-v0")
+    env = gym.make("softpneu/ExtenSA-Reach-v1")
     env.reset(seed=0)
     with pytest.raises(ex.ActionError):
         env.step([[0.0, 0.1], [0.2]])
@@ -50,13 +50,13 @@ def test_ragged_actions_and_string_options_are_typed_errors():
 
 def test_num_envs_and_seeds_are_checked():
     with pytest.raises(ex.ArgumentOutOfRangeError):
-        gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=-1)
+        gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=-1)
     with pytest.raises(ex.InvalidArgumentError):
-        gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=2.5)
-    env = gym.make("softpneu/ExtenSA-Reach-v0")
+        gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=2.5)
+    env = gym.make("softpneu/ExtenSA-Reach-v1")
     with pytest.raises(ex.ArgumentOutOfRangeError):
         env.reset(seed=2**64 + 5)
-    envs = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=2)
+    envs = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=2)
     with pytest.raises(ex.ArgumentOutOfRangeError):
         envs.reset(seed=2**64 + 5)
     with pytest.raises(ex.ArgumentOutOfRangeError):
@@ -66,7 +66,7 @@ def test_num_envs_and_seeds_are_checked():
 def test_a_vector_env_too_large_for_memory_is_refused_up_front():
     # It aborted the process on a failed allocation; now the count's memory is estimated first.
     with pytest.raises(ex.ResourceError, match=r"`num_envs` = 1000000000000 needs .* is available"):
-        gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=10**12)
+        gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=10**12)
 
 
 def test_baseline_sizes_are_checked_against_memory_not_allocated_blindly():
@@ -109,7 +109,7 @@ def test_set_state_refuses_foreign_and_tampered_states():
 
 
 def test_vector_env_steps_from_several_threads():
-    envs = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=4)
+    envs = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=4)
     envs.reset(seed=0)
     errors = []
 
@@ -130,10 +130,10 @@ def test_vector_env_steps_from_several_threads():
 
 def test_make_vec_keeps_a_shorter_scenario_episode():
     short = {"task.episode_s": 0.5}
-    env = gym.make("softpneu/ExtenSA-Reach-v0", scenario=short)
+    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario=short)
     env.reset(seed=0)
     single = next(k for k in range(1, 10_000) if env.step(np.zeros(env.action_space.shape))[3])
-    envs = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=2, scenario=short)
+    envs = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=2, scenario=short)
     envs.reset(seed=0)
     vector = next(k for k in range(1, 10_000) if envs.step(np.zeros(envs.action_space.shape))[3].all())
     assert single == vector == 50
@@ -173,8 +173,8 @@ def test_a_pickle_carries_the_resolved_scenario(tmp_path):
 def test_numpy_scalars_in_a_scenario_dict_count_as_their_values(value):
     """A NumPy scalar in ``scenario=`` is the number it holds (not its repr), in every entry
     point that takes a scenario dict."""
-    plain = gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzone_kpa": 1.5})
-    numpy = gym.make("softpneu/ExtenSA-Reach-v0", scenario={"controller.deadzone_kpa": value})
+    plain = gym.make("softpneu/ExtenSA-Reach-v1", scenario={"controller.deadzone_kpa": 1.5})
+    numpy = gym.make("softpneu/ExtenSA-Reach-v1", scenario={"controller.deadzone_kpa": value})
     a, _ = plain.reset(seed=3)
     b, _ = numpy.reset(seed=3)
     act = plain.action_space.sample() * 0 + 0.3
@@ -183,7 +183,7 @@ def test_numpy_scalars_in_a_scenario_dict_count_as_their_values(value):
         b = numpy.step(act)[0]
     np.testing.assert_array_equal(a, b)
     vec = gym.make_vec(
-        "softpneu/ExtenSA-Reach-v0",
+        "softpneu/ExtenSA-Reach-v1",
         num_envs=2,
         vectorization_mode="vector_entry_point",
         scenario={"controller.deadzone_kpa": value, "sim.substep_s": np.float64(0.0005), "tube.segments": np.int64(16)},
@@ -191,7 +191,7 @@ def test_numpy_scalars_in_a_scenario_dict_count_as_their_values(value):
     vec.reset(seed=1)
     vec.close()
     scenario = {"controller.deadzone_kpa": value, "task.episode_s": np.float32(0.5)}
-    result = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=scenario)
+    result = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=1, scenario=scenario)
     assert len(result.records) == 1
 
 
@@ -201,24 +201,24 @@ def test_numpy_scalars_in_a_scenario_dict_count_as_their_values(value):
     ids=["robot", "task", "task table"],
 )
 def test_an_ids_robot_and_task_cannot_be_overridden(override):
-    """An override that would make ExtenSA-Reach-v0 another robot or task is refused by name in
+    """An override that would make ExtenSA-Reach-v1 another robot or task is refused by name in
     every entry point, never run (and reported) under the id."""
-    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
-        gym.make("softpneu/ExtenSA-Reach-v0", scenario=override)
-    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v1 is robot extensa, task reach"):
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario=override)
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v1 is robot extensa, task reach"):
         gym.make_vec(
-            "softpneu/ExtenSA-Reach-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario=override
+            "softpneu/ExtenSA-Reach-v1", num_envs=2, vectorization_mode="vector_entry_point", scenario=override
         )
-    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v0 is robot extensa, task reach"):
-        softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=override)
+    with pytest.raises(ex.InconsistentError, match="ExtenSA-Reach-v1 is robot extensa, task reach"):
+        softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=1, scenario=override)
     # Overrides that keep the robot and task are the point of scenario=.
-    gym.make("softpneu/ExtenSA-Reach-v0", scenario={"task.kind": "reach", "tube.length_m": 1.5}).reset(seed=0)
+    gym.make("softpneu/ExtenSA-Reach-v1", scenario={"task.kind": "reach", "tube.length_m": 1.5}).reset(seed=0)
 
 
 def test_a_vector_seed_that_would_wrap_and_a_fractional_fit_start_are_refused():
     """Env i of a vector env resets with seed + i: a seed within num_envs of 2**64 would wrap to
     another episode's seed (it gave env 2 the seed 0); ``starts=2.7`` was truncated to 2."""
-    vec = gym.make_vec("softpneu/ExtenSA-Reach-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=3, vectorization_mode="vector_entry_point")
     with pytest.raises(ex.ArgumentOutOfRangeError, match="seed"):
         vec.reset(seed=2**64 - 2)
     vec.reset(seed=2**64 - 3)
@@ -232,7 +232,7 @@ def test_a_numerical_error_carries_its_fields_and_in_a_vector_env_its_env():
     that is not physically possible too), and from a vector env ``what`` names the env."""
     # A supply reservoir of 0.1 mL empties in a few ms under the valves.
     scenario = {"supply.reservoir_volume_l": 1e-4}
-    env = gym.make("softpneu/ExtenSA-Reach-v0", scenario=scenario)
+    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario=scenario)
     env.reset(seed=0)
     with pytest.raises(ex.NumericalError) as single:
         for _ in range(50):
@@ -240,7 +240,7 @@ def test_a_numerical_error_carries_its_fields_and_in_a_vector_env_its_env():
     e = single.value
     assert e.time_s > 0 and isinstance(e.what, str) and e.what and isinstance(e.value, float), vars(e)
     vec = gym.make_vec(
-        "softpneu/ExtenSA-Reach-v0", num_envs=3, vectorization_mode="vector_entry_point", scenario=scenario
+        "softpneu/ExtenSA-Reach-v1", num_envs=3, vectorization_mode="vector_entry_point", scenario=scenario
     )
     vec.reset(seed=0)
     with pytest.raises(ex.NumericalError) as batched:

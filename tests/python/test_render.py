@@ -26,7 +26,7 @@ def where(img, colour):
 
 
 def test_extensa_frame_shows_target_labels_and_scale_in_both_views():
-    _, img = frame("softpneu/ExtenSA-Reach-v0")
+    _, img = frame("softpneu/ExtenSA-Reach-v1")
     h, w, _ = img.shape
     half = w // 2
     target = where(img, TARGET)
@@ -40,7 +40,7 @@ def test_extensa_frame_shows_target_labels_and_scale_in_both_views():
 
 
 def test_the_arm_fills_its_view():
-    env, img = frame("softpneu/ExtenSA-Reach-v0")
+    env, img = frame("softpneu/ExtenSA-Reach-v1")
     h, w, _ = img.shape
     side = img[render.LABEL_H : h - 20, : w // 2].astype(int)
     # The bellows are drawn in pressure colours: neither white, grey nor ink.
@@ -50,7 +50,7 @@ def test_the_arm_fills_its_view():
 
 
 def test_target_tip_is_the_arc_the_geometry_draws():
-    env = gym.make("softpneu/ExtenSA-Reach-v0", render_mode="rgb_array")
+    env = gym.make("softpneu/ExtenSA-Reach-v1", render_mode="rgb_array")
     env.reset(seed=1)
     for _ in range(200):
         _, _, _, _, info = env.step(np.array([0.8, -0.5, 0.2, 0.1, 0.3, -0.2], dtype=np.float32))
@@ -59,7 +59,7 @@ def test_target_tip_is_the_arc_the_geometry_draws():
 
 
 def test_bha_frame_shows_each_chamber_length_against_its_target():
-    _, img = frame("softpneu/BHA-Reach-v0")
+    _, img = frame("softpneu/BHA-Reach-v2")
     strip = where(img[-render.BARS_H :], TARGET)
     cols = np.flatnonzero(strip.any(axis=0))
     # Nine target ticks across the width (their columns cover most of it).
@@ -70,7 +70,7 @@ def test_render_needs_no_pillow():
     code = (
         "import sys; sys.modules['PIL'] = None\n"
         "import gymnasium as gym, softpneu\n"
-        "env = gym.make('softpneu/BHA-Compliant-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
+        "env = gym.make('softpneu/BHA-Compliant-v1', render_mode='rgb_array'); env.reset(seed=0)\n"
         "assert env.render().shape == (320, 480, 3)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -79,7 +79,7 @@ def test_the_native_map_equals_the_python_map_value_for_value(env_id):
     ids=["float64", "list", "tuple", "strided", "big-endian", "row-view"],
 )
 def test_every_form_of_the_same_action_steps_identically(form):
-    env_id = "softpneu/ExtenSA-Reach-v0"
+    env_id = "softpneu/ExtenSA-Reach-v1"
     actions = _actions(gym.make(env_id).unwrapped, 15)
     assert _trace(gym.make(env_id), actions) == _trace(gym.make(env_id), actions, form)
 
@@ -104,7 +104,7 @@ def test_info_has_the_vector_envs_keys_dtypes_and_shapes(env_id):
 
 @pytest.mark.parametrize("normalize", [True, False])
 def test_bad_actions_are_refused_by_the_native_path_too(normalize):
-    env = gym.make("softpneu/ExtenSA-Reach-v0", normalize_actions=normalize)
+    env = gym.make("softpneu/ExtenSA-Reach-v1", normalize_actions=normalize)
     env.reset(seed=0)
     u = env.unwrapped
     ok = np.zeros(6, np.float32) if normalize else np.full(6, 10.0)
@@ -144,13 +144,13 @@ def test_the_native_step_hands_back_other_forms_unstepped():
 
 
 def test_the_wrapper_stack_is_gymnasiums_own_once_each():
-    made = env = gym.make("softpneu/ExtenSA-Hold-v0")
+    made = env = gym.make("softpneu/ExtenSA-Hold-v1")
     stack = []
     while isinstance(env, gym.Wrapper):
         stack.append(type(env).__name__)
         env = env.env
-    assert stack == ["TimeLimit", "OrderEnforcing", "PassiveEnvChecker"]
-    # The registered limit is the native env's own truncation step (both truncate together).
+    # No TimeLimit: the native env truncates at its scenario's length itself, and the spec says it.
+    assert stack == ["OrderEnforcing", "PassiveEnvChecker"]
     assert made.spec.max_episode_steps == env._native.episode_steps == softpneu.ENVS[made.spec.id][1]
 
 

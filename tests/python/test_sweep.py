@@ -30,7 +30,7 @@ GRID = {"controller.deadzone_kpa": [3.0, 1.0], "controller.rate_hz": np.array([1
 
 
 def test_a_sweep_has_one_row_per_point_policy_and_env_each_the_evaluation_there(tmp_path):
-    envs = ["ExtenSA-Reach-v0", "BHA-Reach-v0"]
+    envs = ["ExtenSA-Reach-v1", "BHA-Reach-v2"]
     s = softpneu.sweep(["model-ff", "pid"], envs, grid=GRID, episodes=2, seed=4, scenario=SHORT, out=tmp_path)
     # 4 points (the first field slowest) × 2 envs × the one baseline that runs on each.
     assert len(s.rows) == 8
@@ -52,13 +52,13 @@ def test_a_sweep_has_one_row_per_point_policy_and_env_each_the_evaluation_there(
     assert (tmp_path / "sweep.md").read_text() == s.markdown and (tmp_path / "sweep.csv").read_text() == s.csv
     metrics = len(s.rows[0].result.metrics) + len(s.rows[1].result.metrics)
     assert len(s.figures) == metrics * len(GRID)
-    assert any(f.endswith("sweep_BHA-Reach-v0_air_kg_vs_controller_rate_hz.png") for f in s.figures)
+    assert any(f.endswith("sweep_BHA-Reach-v2_air_kg_vs_controller_rate_hz.png") for f in s.figures)
     assert all(pathlib.Path(f).read_bytes()[:4] == b"\x89PNG" for f in s.figures)
     assert pickle.loads(pickle.dumps(s)) == s
 
 
 def test_bad_grids_are_the_scenarios_typed_errors_naming_the_field():
-    run = lambda grid: softpneu.sweep(["model-ff"], "ExtenSA-Reach-v0", grid=grid, episodes=1, scenario=SHORT)  # noqa: E731
+    run = lambda grid: softpneu.sweep(["model-ff"], "ExtenSA-Reach-v1", grid=grid, episodes=1, scenario=SHORT)  # noqa: E731
     with pytest.raises(UnknownFieldError) as info:
         run({"controller.deadzone_kpa": [1.0], "controller.nope": [1]})
     assert info.value.path == "controller.nope"
@@ -70,11 +70,11 @@ def test_bad_grids_are_the_scenarios_typed_errors_naming_the_field():
             run(bad)
         assert info.value.argument == "grid"
     with pytest.raises(UnknownArgumentChoiceError, match="backend"):
-        softpneu.sweep(["model-ff"], "ExtenSA-Reach-v0", grid={"controller.deadzone_kpa": [1.0]}, backend="dask")
+        softpneu.sweep(["model-ff"], "ExtenSA-Reach-v1", grid={"controller.deadzone_kpa": [1.0]}, backend="dask")
     # The Ray-only options are refused with the local backend rather than ignored.
     for kw in ({"chunk_episodes": 2}, {"ray_options": {"num_cpus": 2}}):
         with pytest.raises(ArgumentError) as info:
-            softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=SHORT, **kw)
+            softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=1, scenario=SHORT, **kw)
         assert info.value.argument == next(iter(kw))
 
 
@@ -83,9 +83,9 @@ def test_python_and_cli_give_the_same_sweep(tmp_path):
     if not exe.exists():
         pytest.skip("the release CLI is not built")
     s = softpneu.sweep(
-        ["model-ff"], ["ExtenSA-Reach-v0"], grid={"controller.deadzone_kpa": [1.0, 2.5]}, episodes=2, scenario=SHORT
+        ["model-ff"], ["ExtenSA-Reach-v1"], grid={"controller.deadzone_kpa": [1.0, 2.5]}, episodes=2, scenario=SHORT
     )
-    cmd = [str(exe), "sweep", "ExtenSA-Reach-v0", "--policy", "model-ff", "--grid", "controller.deadzone_kpa=1.0,2.5"]
+    cmd = [str(exe), "sweep", "ExtenSA-Reach-v1", "--policy", "model-ff", "--grid", "controller.deadzone_kpa=1.0,2.5"]
     cmd += ["--episodes", "2", "--set", "task.episode_s=0.5", "--no-figures", "--out", str(tmp_path)]
     subprocess.run(cmd, check=True, capture_output=True)
     assert (tmp_path / "sweep.csv").read_text() == s.csv
@@ -96,7 +96,7 @@ def test_python_and_cli_give_the_same_sweep(tmp_path):
 def test_backend_ray_without_ray_is_a_resource_error_saying_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
     with pytest.raises(ResourceError, match="pip install 'ray"):
-        softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=1, scenario=SHORT, backend="ray")
+        softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=1, scenario=SHORT, backend="ray")
 
 
 def test_the_docs_sweep_example_runs():

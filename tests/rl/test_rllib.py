@@ -16,6 +16,7 @@ ray = pytest.importorskip("ray")
 pytest.importorskip("ray.rllib")
 
 import softpneu  # noqa: E402
+import softpneu.rllib  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 spec = importlib.util.spec_from_file_location("rllib_ppo", ROOT / "examples" / "rllib_ppo.py")
@@ -25,7 +26,7 @@ spec.loader.exec_module(example)
 
 @pytest.fixture(scope="module")
 def cluster():
-    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
+    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True, runtime_env=softpneu.rllib.runtime_env())
     yield
     ray.shutdown()
 
@@ -41,7 +42,7 @@ def runner_envs(algo):
 
 
 def test_ppo_trains_on_the_native_vector_env_in_env_runners_and_is_compared(cluster):
-    algo = example.config("ExtenSA-Reach-v0", env_runners=1, num_envs=4, batch=512).build_algo()
+    algo = example.config("ExtenSA-Reach-v1", env_runners=1, num_envs=4, batch=512).build_algo()
     try:
         looks = runner_envs(algo)
         assert len(looks) == 1
@@ -56,8 +57,8 @@ def test_ppo_trains_on_the_native_vector_env_in_env_runners_and_is_compared(clus
         obs = np.zeros((3, 12), np.float32)
         a = policy(obs)
         assert a.shape == (3, 6) and np.all(np.abs(a) <= 1)
-        c = softpneu.compare({"rllib": policy}, ["ExtenSA-Reach-v0"], episodes=2, scenario={"task.episode_s": 0.5})
-        assert np.isfinite(c.result("rllib", "ExtenSA-Reach-v0").values("return")).all()
+        c = softpneu.compare({"rllib": policy}, ["ExtenSA-Reach-v1"], episodes=2, scenario={"task.episode_s": 0.5})
+        assert np.isfinite(c.result("rllib", "ExtenSA-Reach-v1").values("return")).all()
     finally:
         algo.stop()
 
@@ -77,7 +78,7 @@ def test_every_registered_id_runs_one_ppo_iteration(cluster, env_id):
 
 def test_normalized_observations_reach_the_env_runners(cluster):
     algo = example.config(
-        "BHA-Reach-v1", env_runners=1, num_envs=2, batch=256, normalize_observations=True
+        "BHA-Reach-100ms-v0", env_runners=1, num_envs=2, batch=256, normalize_observations=True
     ).build_algo()
     try:
 
@@ -86,7 +87,7 @@ def test_normalized_observations_reach_the_env_runners(cluster):
             return float(space.low.min()), float(space.high.max())
 
         [(low, high)] = algo.env_runner_group.foreach_env_runner(bounds, local_env_runner=False)
-        raw = gym.make("softpneu/BHA-Reach-v1").observation_space
+        raw = gym.make("softpneu/BHA-Reach-100ms-v0").observation_space
         # Raw bounds reach 300 kPa; normalised, the physical ranges are [-1, 1] (the loose length
         # bounds [0, 5] m map to about [-2.6, 49]).
         assert raw.high.max() >= 300 and -10 < low < -1 and 1 < high < 60
@@ -105,15 +106,37 @@ def test_the_plain_id_is_what_fails_in_fresh_processes():
     code = (
         "import gymnasium as gym\n"
         "try:\n"
-        "    gym.make_vec('softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+        "    gym.make_vec('softpneu/ExtenSA-Reach-v1', num_envs=2, vectorization_mode='vector_entry_point')\n"
         "    print('plain ok')\n"
         "except gym.error.NamespaceNotFound:\n"
         "    print('plain NamespaceNotFound')\n"
-        "env = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v0', num_envs=2, vectorization_mode='vector_entry_point', num_threads=1)\n"
+        "env = gym.make_vec('softpneu:softpneu/ExtenSA-Reach-v1', num_envs=2, vectorization_mode='vector_entry_point', num_threads=1)\n"
         "print(type(env).__name__)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["plain", "NamespaceNotFound", "ExtenSAReachVector"]
+
+
+def test_the_plain_id_trains_in_env_runners_under_softpneus_runtime_env(cluster):
+    """With ``ray.init(runtime_env=softpneu.rllib.runtime_env())`` (the fixture), every worker
+    imports softpneu as it starts, so RLlib's env runners resolve the plain id."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    config = (
+        PPOConfig()
+        .environment("softpneu/ExtenSA-Reach-100ms-v0", env_config={"num_threads": 1})
+        .env_runners(num_env_runners=1, num_envs_per_env_runner=2, num_cpus_per_env_runner=1)
+        .learners(num_learners=0)
+        .training(train_batch_size_per_learner=256, minibatch_size=128, num_epochs=1)
+    )
+    algo = config.build_algo()
+    try:
+        result = algo.train()
+        assert result["num_env_steps_sampled_lifetime"] >= 256
+    finally:
+        algo.stop()
+    with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="worker_process_setup_hook"):
+        softpneu.rllib.runtime_env(worker_process_setup_hook="mine.hook")
 
 
 def test_the_example_runs_as_a_script_would(tmp_path):

@@ -28,7 +28,7 @@ SHORT = {"task.episode_s": 0.3}
 
 
 def short(env_id: str) -> dict:
-    """Episodes of 30 steps (0.3 s at 10 ms, 3 s at BHA-Reach-v1's 100 ms), so that a few hundred
+    """Episodes of 30 steps (0.3 s at 10 ms, 3 s at BHA-Reach-100ms-v0's 100 ms), so that a few hundred
     steps cross several episode ends."""
     return {"task.episode_s": 30 * gym.make(env_id).unwrapped.dt}
 
@@ -79,7 +79,7 @@ def test_steps_equal_sb3s_dummy_vec_env_over_single_envs_bit_for_bit(env_id):
 
 def test_seed_none_and_partial_seeds_match_single_envs():
     n = 3
-    ours, theirs = make_vec_env("ExtenSA-Reach-v0", n, scenario=SHORT), dummy("softpneu/ExtenSA-Reach-v0", n)
+    ours, theirs = make_vec_env("ExtenSA-Reach-v1", n, scenario=SHORT), dummy("softpneu/ExtenSA-Reach-v1", n)
     ours.seed(5), theirs.seed(5)
     assert same(ours.reset(), theirs.reset())
     # A second reset without seeds continues each env's own stream, as single envs do.
@@ -92,23 +92,23 @@ def test_seed_none_and_partial_seeds_match_single_envs():
 
 
 def test_make_vec_env_seed_and_arguments():
-    env = make_vec_env("softpneu/BHA-Reach-v0", 2, seed=7, scenario=SHORT, num_threads=1)
-    single = gym.make("softpneu/BHA-Reach-v0", scenario=SHORT)
+    env = make_vec_env("softpneu/BHA-Reach-v2", 2, seed=7, scenario=SHORT, num_threads=1)
+    single = gym.make("softpneu/BHA-Reach-v2", scenario=SHORT)
     assert same(env.reset()[1], single.reset(seed=8)[0])
     with pytest.raises(ArgumentOutOfRangeError, match="num_envs"):
-        make_vec_env("ExtenSA-Reach-v0", 0)
+        make_vec_env("ExtenSA-Reach-v1", 0)
     with pytest.raises(ArgumentOutOfRangeError, match="seed"):
-        make_vec_env("ExtenSA-Reach-v0", 2, seed=-1)
+        make_vec_env("ExtenSA-Reach-v1", 2, seed=-1)
     with pytest.raises(InvalidArgumentError, match="venv"):
-        SoftpneuVecEnv(dummy("softpneu/ExtenSA-Reach-v0", 1))
+        SoftpneuVecEnv(dummy("softpneu/ExtenSA-Reach-v1", 1))
 
 
 def test_attributes_methods_options_and_rendering():
-    env = make_vec_env("ExtenSA-Reach-v0", 2, scenario=SHORT)
+    env = make_vec_env("ExtenSA-Reach-v1", 2, scenario=SHORT)
     assert env.get_attr("render_mode") == [None, None]
     assert env.get_attr("observation_space", indices=1) == [env.observation_space]
     assert env.get_attr("dt") == [0.01, 0.01]
-    single = gym.make("softpneu/ExtenSA-Reach-v0").unwrapped
+    single = gym.make("softpneu/ExtenSA-Reach-v1").unwrapped
     assert env.get_attr("action_names") == [list(single.action_names)] * 2
     assert env.get_attr("observation_names", indices=[0]) == [list(single.observation_names)]
     assert env.get_attr("physical_action_space")[0] == single.physical_action_space
@@ -127,7 +127,7 @@ def test_attributes_methods_options_and_rendering():
     env.reset()
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
-    info_less = make_vec_env("ExtenSA-Reach-v0", 2, scenario=SHORT, info_keys=("time_s",))
+    info_less = make_vec_env("ExtenSA-Reach-v1", 2, scenario=SHORT, info_keys=("time_s",))
     info_less.reset()
     _, _, _, infos = info_less.step(np.zeros((2, 6), np.float32))
     assert set(infos[0]) == {"time_s", "TimeLimit.truncated"}
@@ -140,7 +140,7 @@ def test_sb3s_checker_passes_on_every_single_env():
 
 
 def test_ppo_and_sac_train_on_the_adapter_and_sb3s_evaluation_runs():
-    env = VecMonitor(make_vec_env("ExtenSA-Reach-v0", 4, seed=0, scenario=SHORT))
+    env = VecMonitor(make_vec_env("ExtenSA-Reach-v1", 4, seed=0, scenario=SHORT))
     PPO("MlpPolicy", env, n_steps=32, batch_size=64, seed=0, device="cpu").learn(256)
     sac = SAC("MlpPolicy", env, learning_starts=32, batch_size=32, seed=0, device="cpu").learn(256)
     # Truncations are timeouts in the replay buffer (not terminal: bootstrapped).
@@ -152,7 +152,7 @@ def test_ppo_and_sac_train_on_the_adapter_and_sb3s_evaluation_runs():
 
 
 def test_a_vecnormalize_agent_is_compared_with_its_frozen_statistics(tmp_path):
-    venv = VecNormalize(VecMonitor(make_vec_env("ExtenSA-Reach-v0", 4, seed=0, scenario=SHORT)))
+    venv = VecNormalize(VecMonitor(make_vec_env("ExtenSA-Reach-v1", 4, seed=0, scenario=SHORT)))
     agent = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, seed=0, device="cpu").learn(512)
     wrapped = NormalizedAgent(agent, venv)
     venv.save(tmp_path / "norm.pkl")
@@ -168,7 +168,7 @@ def test_a_vecnormalize_agent_is_compared_with_its_frozen_statistics(tmp_path):
     assert not same(venv.normalize_obs(obs), expected)
 
     # Through compare: the same numbers as a hand-written policy that normalises by the file.
-    norm = VecNormalize.load(tmp_path / "norm.pkl", make_vec_env("ExtenSA-Reach-v0", 1))
+    norm = VecNormalize.load(tmp_path / "norm.pkl", make_vec_env("ExtenSA-Reach-v1", 1))
     norm.training = False
 
     class ByHand:
@@ -176,14 +176,14 @@ def test_a_vecnormalize_agent_is_compared_with_its_frozen_statistics(tmp_path):
             return agent.predict(norm.normalize_obs(obs), state=state, episode_start=episode_start, deterministic=True)
 
     c = softpneu.compare(
-        {"wrapped": from_file, "by-hand": ByHand(), "raw": agent}, ["ExtenSA-Reach-v0"], episodes=3, scenario=SHORT
+        {"wrapped": from_file, "by-hand": ByHand(), "raw": agent}, ["ExtenSA-Reach-v1"], episodes=3, scenario=SHORT
     )
-    a, b, raw = (c.result(p, "ExtenSA-Reach-v0").values("return") for p in ("wrapped", "by-hand", "raw"))
+    a, b, raw = (c.result(p, "ExtenSA-Reach-v1").values("return") for p in ("wrapped", "by-hand", "raw"))
     assert same(a, b)
     # The raw agent sees unnormalised observations and acts differently. (Its returns on these
     # 0.3 s episodes can equal the wrapped agent's: under the rig's on-off law every valve is
     # fully open while its chamber is outside the deadzone, whatever the setpoint's distance.)
-    first = make_vec_env("ExtenSA-Reach-v0", 1, scenario=SHORT).reset()
+    first = make_vec_env("ExtenSA-Reach-v1", 1, scenario=SHORT).reset()
     wrapped_action = from_file.predict(first, deterministic=True)[0]
     raw_action = agent.predict(first, deterministic=True)[0]
     assert not same(wrapped_action, raw_action), "the raw agent sees unnormalised observations and acts differently"

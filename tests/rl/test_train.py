@@ -21,7 +21,7 @@ spec.loader.exec_module(train)
 
 
 @pytest.mark.parametrize("algo", ["ppo", "td3", "sac"])
-@pytest.mark.parametrize("env_id", ["ExtenSA-Reach-v0", "BHA-Reach-v0"])
+@pytest.mark.parametrize("env_id", ["ExtenSA-Reach-v1", "BHA-Reach-v2"])
 def test_a_tiny_training_run_logs_saves_and_evaluates(tmp_path, algo, env_id):
     steps = 4_096 if algo == "ppo" else 1_200
     s = train.train(
@@ -50,12 +50,12 @@ def test_a_tiny_training_run_logs_saves_and_evaluates(tmp_path, algo, env_id):
 
 def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
     for seed in (0, 1):
-        train.train("ppo", "ExtenSA-Reach-v0", 2_048, seed=seed, out=str(tmp_path), log_every=512, eval_episodes=1)
+        train.train("ppo", "ExtenSA-Reach-v1", 2_048, seed=seed, out=str(tmp_path), log_every=512, eval_episodes=1)
     # Episodes of 800 steps end within 2 048 steps of 8 envs only at the end: the curve has points.
     paths = train.plot(str(tmp_path))
     assert sorted(pathlib.Path(p).name for p in paths) == [
-        "ExtenSA-Reach-v0_env_steps.png",
-        "ExtenSA-Reach-v0_wall_s.png",
+        "ExtenSA-Reach-v1_env_steps.png",
+        "ExtenSA-Reach-v1_wall_s.png",
     ]
     assert all(pathlib.Path(p).stat().st_size > 5_000 for p in paths)
 
@@ -79,10 +79,10 @@ def test_the_curves_are_drawn_per_task_over_seeds(tmp_path):
 
 def test_runs_with_scenario_overrides_are_plotted_and_compared_on_their_own(tmp_path):
     scenario = {"sim.control_period_s": 0.1, "task.episode_s": 2.0}
-    train.train("ppo", "BHA-Reach-v0", 512, seed=0, out=str(tmp_path), log_every=256, eval_episodes=1)
+    train.train("ppo", "BHA-Reach-v2", 512, seed=0, out=str(tmp_path), log_every=256, eval_episodes=1)
     s = train.train(
         "ppo",
-        "BHA-Reach-v0",
+        "BHA-Reach-v2",
         512,
         seed=0,
         out=str(tmp_path),
@@ -91,13 +91,13 @@ def test_runs_with_scenario_overrides_are_plotted_and_compared_on_their_own(tmp_
         scenario=scenario,
         tag="_p100",
     )
-    assert s["name"] == "BHA-Reach-v0_ppo_p100_s0" and s["scenario"] == scenario
+    assert s["name"] == "BHA-Reach-v2_ppo_p100_s0" and s["scenario"] == scenario
     names = sorted(pathlib.Path(p).name for p in train.plot(str(tmp_path)))
     assert names == [
-        "BHA-Reach-v0_control_period_s=0.1_episode_s=2.0_env_steps.png",
-        "BHA-Reach-v0_control_period_s=0.1_episode_s=2.0_wall_s.png",
-        "BHA-Reach-v0_env_steps.png",
-        "BHA-Reach-v0_wall_s.png",
+        "BHA-Reach-v2_control_period_s=0.1_episode_s=2.0_env_steps.png",
+        "BHA-Reach-v2_control_period_s=0.1_episode_s=2.0_wall_s.png",
+        "BHA-Reach-v2_env_steps.png",
+        "BHA-Reach-v2_wall_s.png",
     ]
     groups = dict((json.dumps(sc, sort_keys=True), c) for sc, c in train.compare_trained(str(tmp_path), episodes=1))
     assert set(groups) == {"{}", json.dumps(scenario, sort_keys=True)}
@@ -109,7 +109,7 @@ def test_reward_scales_cover_every_task():
     table = train.reward_scales(episodes=1)
     rows = [line.split("|") for line in table.splitlines()[2:]]
     assert sorted(r[1].strip() for r in rows) == sorted(i.split("/")[1] for i in train.softpneu_ids())
-    reach = next(r for r in rows if r[1].strip() == "ExtenSA-Reach-v0")
+    reach = next(r for r in rows if r[1].strip() == "ExtenSA-Reach-v1")
     zeros, ff = float(reach[4].split("±")[0]), float(reach[5].split("`model-ff`")[1].split("±")[0])
     assert ff > zeros, "the paper's feed-forward beats doing nothing"
 
@@ -120,7 +120,7 @@ def test_the_command_line_runs_and_refuses_unknown_algorithms(tmp_path):
             "--algo",
             "ppo",
             "--env",
-            "ExtenSA-Reach-v0",
+            "ExtenSA-Reach-v1",
             "--steps",
             "2048",
             "--seeds",
@@ -133,13 +133,13 @@ def test_the_command_line_runs_and_refuses_unknown_algorithms(tmp_path):
             "1",
         ]
     )
-    assert (tmp_path / "ExtenSA-Reach-v0_ppo_s3.json").exists()
+    assert (tmp_path / "ExtenSA-Reach-v1_ppo_s3.json").exists()
     train.main(
-        ["--env", "BHA-Reach-v1", "--steps", "512", "--seeds", "1", "--out", str(tmp_path), "--log-every", "256"]
+        ["--env", "BHA-Reach-100ms-v0", "--steps", "512", "--seeds", "1", "--out", str(tmp_path), "--log-every", "256"]
         + ["--eval-episodes", "1", "--scenario", "task.episode_s=2.0", "--scenario", "task.observation=normalized"]
         + ["--tag", "_short"]
     )
-    meta = json.loads((tmp_path / "BHA-Reach-v1_ppo_short_s1.json").read_text())
+    meta = json.loads((tmp_path / "BHA-Reach-100ms-v0_ppo_short_s1.json").read_text())
     assert meta["scenario"] == {"task.episode_s": 2.0, "task.observation": "normalized"}
     with pytest.raises(SystemExit):
         train.main(["--algo", "dqn"])

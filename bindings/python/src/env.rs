@@ -135,6 +135,19 @@ impl NativeEnv {
         self.env.episode_steps()
     }
 
+    /// The names of the privileged entries (`Env::privileged_names`).
+    fn privileged_names(&self) -> Vec<String> {
+        self.env.privileged_names()
+    }
+
+    /// The privileged information of the current state: the episode's randomised values and
+    /// the true plant state (`Env::privileged_into`), float64.
+    fn privileged<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        let mut out = Vec::new();
+        self.env.privileged_into(&mut out);
+        numpy::IntoPyArray::into_pyarray(out, py)
+    }
+
     /// Resets; `target` is (α, β, L) in rad, rad, m (ExtenSA), `target_lengths` one length per
     /// chamber in m (BHA), `payload_kg` the payload at reset.
     #[pyo3(signature = (seed = None, target = None, target_lengths = None, payload_kg = None))]

@@ -99,6 +99,7 @@ pub struct InfoWriter {
     scalars: Vec<(Py<PyString>, Getter)>,
     arrays: Vec<(Py<PyString>, ArrayGetter, f64, Vec<usize>)>,
     converged: Py<PyString>,
+    is_success: Py<PyString>,
     valve_switches: Py<PyString>,
 }
 
@@ -111,6 +112,7 @@ impl InfoWriter {
             scalars: scalar_fields(robot).into_iter().map(|(k, get)| (key(k), get)).collect(),
             arrays: array_fields(robot, n_chambers).into_iter().map(|(k, get, scale, shape)| (key(k), get, scale, shape)).collect(),
             converged: key("converged"),
+            is_success: key("is_success"),
             valve_switches: key("valve_switches"),
         }
     }
@@ -135,6 +137,9 @@ impl InfoWriter {
         }
         if self.robot == Robot::Bha {
             d.set_item(self.converged.bind(py), info.converged)?;
+        }
+        if self.robot != Robot::Bench {
+            d.set_item(self.is_success.bind(py), info.is_success)?;
         }
         d.set_item(self.valve_switches.bind(py), info.valve_switches)?;
         Ok(d)
@@ -168,6 +173,9 @@ pub fn batch_info<'py>(py: Python<'py>, robot: Robot, infos: &[Info]) -> PyResul
     }
     if robot == Robot::Bha {
         put("converged", infos.iter().map(|i| i.converged).collect::<Vec<bool>>().into_pyarray(py).into_any())?;
+    }
+    if robot != Robot::Bench {
+        put("is_success", infos.iter().map(|i| i.is_success).collect::<Vec<bool>>().into_pyarray(py).into_any())?;
     }
     put("valve_switches", infos.iter().map(|i| i.valve_switches).collect::<Vec<u64>>().into_pyarray(py).into_any())?;
     Ok(out)

@@ -21,6 +21,8 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::add_to(m)?;
     m.add_function(wrap_pyfunction!(registry::env_specs, m)?)?;
+    m.add_function(wrap_pyfunction!(registry::retired_envs, m)?)?;
+    m.add_function(wrap_pyfunction!(registry::normalized_score, m)?)?;
     m.add_function(wrap_pyfunction!(registry::env_source, m)?)?;
     m.add_function(wrap_pyfunction!(registry::action_modes, m)?)?;
     m.add_function(wrap_pyfunction!(registry::builtin_scenarios, m)?)?;

@@ -37,17 +37,22 @@ pub fn load_resolved(text: &str) -> softpneu::Result<Arc<Model>> {
 /// Every registered env, in documentation order: dicts of `id` (without the namespace),
 /// `full_id`, `scenario` (its built-in scenario), `class` (the env class in `softpneu.envs`; the
 /// vector class is `{class}Vector` in `softpneu.vector`), `max_episode_steps` and `episode_s`
-/// (the scenario's `task.episode_s`).
+/// (the scenario's `task.episode_s`), `control_period_s`, `digest` (the pinned dynamics
+/// digest, `0x…`), and the score anchors `zero_return`, `best_baseline`, `best_return`
+/// (gymnasium's `reward_threshold`).
 #[pyfunction]
 pub fn env_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
     // Derived by loading every scenario: once per process (the package's modules all ask).
-    static LENGTHS: OnceLock<softpneu::Result<Vec<(u64, f64)>>> = OnceLock::new();
+    static LENGTHS: OnceLock<softpneu::Result<Vec<(u64, f64, f64)>>> = OnceLock::new();
     let lengths = guard::run(py, "env_specs", |_| {
         LENGTHS
             .get_or_init(|| {
                 registry::ENVS
                     .iter()
-                    .map(|s| Ok((s.max_episode_steps()?, Scenario::builtin(s.scenario, &[])?.params.task.episode_s)))
+                    .map(|s| {
+                        let p = Scenario::builtin(s.scenario, &[])?.params;
+                        Ok((s.max_episode_steps()?, p.task.episode_s, p.sim.control_period_s))
+                    })
                     .collect()
             })
             .clone()
@@ -55,7 +60,7 @@ pub fn env_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
     registry::ENVS
         .iter()
         .zip(lengths)
-        .map(|(s, (steps, episode_s))| {
+        .map(|(s, (steps, episode_s, period))| {
             let d = PyDict::new(py);
             d.set_item("id", s.id)?;
             d.set_item("full_id", s.full_id())?;
@@ -63,9 +68,37 @@ pub fn env_specs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
             d.set_item("class", s.class)?;
             d.set_item("max_episode_steps", steps)?;
             d.set_item("episode_s", episode_s)?;
+            d.set_item("control_period_s", period)?;
+            d.set_item("digest", format!("{:#018x}", s.digest))?;
+            d.set_item("zero_return", s.anchors.zero)?;
+            d.set_item("best_baseline", s.anchors.best)?;
+            d.set_item("best_return", s.anchors.best_return)?;
             Ok(d)
         })
         .collect()
+}
+
+/// The ids no longer registered: dicts of `id`, `full_id`, `successor` (the full id of the same
+/// task on the dynamics as shipped) and `why`.
+#[pyfunction]
+pub fn retired_envs(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    registry::RETIRED
+        .iter()
+        .map(|r| {
+            let d = PyDict::new(py);
+            d.set_item("id", r.id)?;
+            d.set_item("full_id", format!("{}/{}", registry::NAMESPACE, r.id))?;
+            d.set_item("successor", format!("{}/{}", registry::NAMESPACE, r.successor))?;
+            d.set_item("why", r.why)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The normalised score of an episode return on a registered id (`softpneu.normalized_score`).
+#[pyfunction]
+pub fn normalized_score(py: Python<'_>, env_id: &str, episode_return: f64) -> PyResult<f64> {
+    guard::run(py, "normalized_score", |_| registry::normalized_score(env_id, episode_return))
 }
 
 /// The scenario source of an env label (a registered id, a built-in scenario name or a TOML

@@ -124,6 +124,25 @@ impl NativeBatch {
         self.single.model().control_period_s()
     }
 
+    /// Steps per episode (the scenario's `task.episode_s` over the control period).
+    #[getter]
+    fn episode_steps(&self) -> u64 {
+        self.single.episode_steps()
+    }
+
+    /// The names of each env's privileged entries (`Env::privileged_names`).
+    fn privileged_names(&self) -> Vec<String> {
+        self.batch.privileged_names()
+    }
+
+    /// Every env's privileged information, (num_envs, entries) float64.
+    fn privileged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let mut out = Vec::new();
+        self.batch.privileged_into(&mut out);
+        let cols = if self.batch.is_empty() { 0 } else { out.len() / self.batch.len() };
+        info::matrix(py, self.batch.len(), cols, out)
+    }
+
     /// Resets env i with `seed + i` or `seeds[i]` (only where `mask` is true, if given).
     #[pyo3(signature = (seed = None, seeds = None, mask = None))]
     fn reset<'py>(

@@ -152,6 +152,22 @@ impl BatchEnv {
         Ok(())
     }
 
+    /// Every env's privileged information ([`Env::privileged_into`]), env-major, into `out`
+    /// (`len() × privileged_names().len()` values).
+    pub fn privileged_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let mut one = Vec::new();
+        for e in &self.envs {
+            e.privileged_into(&mut one);
+            out.extend_from_slice(&one);
+        }
+    }
+
+    /// The names of the privileged entries of each env ([`Env::privileged_names`]).
+    pub fn privileged_names(&self) -> Vec<String> {
+        self.envs.first().map(Env::privileged_names).unwrap_or_default()
+    }
+
     /// Number of envs.
     pub fn len(&self) -> usize {
         self.envs.len()

@@ -271,6 +271,52 @@ impl Env {
         Ok(())
     }
 
+    /// The names of [`Env::privileged_into`]'s entries, in its order (fixed per model):
+    /// `randomized:<field path>` for each randomised field, the true chamber gauge pressures
+    /// `pressure_<i>_kpa` and air masses `air_<i>_g`, then for an arm its generalised
+    /// coordinates `q_<k>` and velocities `qd_<k>` (the model's, per section: bending in x and
+    /// y, extension, and the payload's swing), the material's hidden states `creep_<i>`,
+    /// `slip_<i>`, `drift_<i>`, `loss_<i>` and `payload_kg`.
+    pub fn privileged_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self.model.scenario.randomized.iter().map(|r| format!("randomized:{}", r.path)).collect();
+        let n = self.model.chambers();
+        names.extend((0..n).map(|i| format!("pressure_{i}_kpa")));
+        names.extend((0..n).map(|i| format!("air_{i}_g")));
+        let sim = &self.snap.sim;
+        if let (Some(ap), Some(a)) = (self.model.plant_of(sim).arm(), sim.arm.as_ref()) {
+            let nq = ap.arm.nq;
+            names.extend((0..nq).map(|k| format!("q_{k}")));
+            names.extend((0..nq).map(|k| format!("qd_{k}")));
+            for (label, v) in [("creep", &a.creep), ("slip", &a.slip), ("drift", &a.drift), ("loss", &a.loss)] {
+                names.extend((0..v.len()).map(|i| format!("{label}_{i}")));
+            }
+            names.push("payload_kg".into());
+        }
+        names
+    }
+
+    /// Writes the privileged information of the current state into `out` (its length is
+    /// `privileged_names().len()`): what partial observability hides from a policy (the
+    /// episode's randomised values and the true plant state), for a critic of an asymmetric
+    /// actor–critic or for a learned estimator's labels. Never part of the observation.
+    pub fn privileged_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let sim = &self.snap.sim;
+        out.extend_from_slice(&sim.sampled);
+        let o = self.model.observe(sim);
+        out.extend_from_slice(&o.pressure_kpa[..o.n]);
+        out.extend(o.mass_kg[..o.n].iter().map(|m| m * 1e3));
+        if let (Some(ap), Some(a)) = (self.model.plant_of(sim).arm(), sim.arm.as_ref()) {
+            let nq = ap.arm.nq;
+            out.extend_from_slice(&a.q[..nq]);
+            out.extend_from_slice(&a.qd[..nq]);
+            for v in [&a.creep, &a.slip, &a.drift, &a.loss] {
+                out.extend_from_slice(v);
+            }
+            out.push(a.payload_kg);
+        }
+    }
+
     /// Allocating convenience form of [`Env::reset_into`].
     pub fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info)> {
         let mut obs = vec![0.0; self.obs_len];

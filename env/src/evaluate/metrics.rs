@@ -63,8 +63,20 @@ pub(crate) const CONVERGED: MetricDef = with_stat(
     Stat::Proportion,
 );
 
+pub(crate) const SUCCESS: MetricDef = with_stat(
+    m(
+        "success",
+        "",
+        Higher,
+        "1 if the episode's last step meets the task's success criterion (info.is_success), else 0 (its mean is the \
+         success rate, Wilson interval)",
+    ),
+    Stat::Proportion,
+);
+
 const EXTENSA: &[MetricDef] = &[
     RETURN,
+    SUCCESS,
     m("rmse_alpha_deg", "deg", Lower, "RMS over the episode of α − α* (true bending angle against the reference)"),
     m("rmse_beta_deg", "deg", Lower, "RMS of β − β* wrapped to ±180° (ill-defined where α is near 0; see rmse_direction_deg)"),
     m("rmse_length_mm", "mm", Lower, "RMS of L − L* (true centreline length against the reference)"),
@@ -95,6 +107,7 @@ const LOAD_ERROR: MetricDef = m(
 
 const BHA_REACH: &[MetricDef] = &[
     RETURN,
+    SUCCESS,
     m("rmse_chamber_length_mm", "mm", Lower, "RMS over the episode and the nine chambers of l_i − l_i* (true chamber lengths)"),
     with_stat(
         m(
@@ -113,6 +126,7 @@ const BHA_REACH: &[MetricDef] = &[
 
 const BHA_COMPLIANT: &[MetricDef] = &[
     RETURN,
+    SUCCESS,
     m(
         "interaction_work_j",
         "J",
@@ -444,6 +458,7 @@ impl Accumulator {
                 "valve_switches" => self.final_info.valve_switches as f64,
                 "air_kg" => self.final_info.air_used_g * 1e-3,
                 "converged" => f64::from(u8::from(converged)),
+                "success" => f64::from(u8::from(self.final_info.is_success)),
                 "convergence_time_s" => conv_time,
                 "rmse_alpha_deg" => (self.sq_alpha / steps).sqrt(),
                 "rmse_beta_deg" => (self.sq_beta / steps).sqrt(),

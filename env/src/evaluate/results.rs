@@ -184,7 +184,7 @@ mod tests {
         let model = Arc::new(Model::new(Scenario::builtin("extensa_estimate", &ov).unwrap()).unwrap());
         let spec = EvalSpec { episodes: 5, seed: 7, num_envs: 2, ..EvalSpec::default() };
         let run = |spec: &EvalSpec| Evaluated {
-            env: "ExtenSA-Estimate-v0".into(),
+            env: "ExtenSA-Estimate-v1".into(),
             policy: "model-ff".into(),
             metrics: metrics_for(&model),
             records: evaluate_baseline(&model, "model-ff", spec, &crate::error::no_progress).unwrap(),

@@ -246,6 +246,7 @@ impl Evaluation {
             }
             let ol = self.obs_len();
             for (i, p) in policies.iter_mut().take(n).enumerate() {
+                p.seed(self.seed_of(self.first + i));
                 p.reset(&self.obs[i * ol..(i + 1) * ol]);
             }
             actions.resize(n * al, 0.0);

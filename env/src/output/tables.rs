@@ -288,7 +288,7 @@ mod tests {
     /// Markdown cell and a CSV column say how many.
     #[test]
     fn censored_convergence_times_are_counted_in_summaries_and_tables() {
-        let r = evaluated("ExtenSA-Reach-v0", "p", &[1.0, 0.0, 0.0, 1.0]);
+        let r = evaluated("ExtenSA-Reach-v1", "p", &[1.0, 0.0, 0.0, 1.0]);
         let s = r.summary();
         let t = s.iter().find(|x| x.def.name == "convergence_time_s").unwrap();
         assert_eq!((t.censored, t.mean), (Some(2), 5.0));
@@ -304,17 +304,17 @@ mod tests {
     /// A policy named "pid, tuned" added a CSV column and "a|b" a Markdown one.
     #[test]
     fn names_with_commas_quotes_and_pipes_keep_the_table_columns() {
-        let rs = vec![evaluated("ExtenSA-Reach-v0", "pid, tuned", &[1.0]), evaluated("ExtenSA-Reach-v0", "a|b \"x\"", &[1.0])];
+        let rs = vec![evaluated("ExtenSA-Reach-v1", "pid, tuned", &[1.0]), evaluated("ExtenSA-Reach-v1", "a|b \"x\"", &[1.0])];
         let csv = csv(&rs);
         let lines: Vec<&str> = csv.lines().collect();
-        assert!(lines[1].starts_with("ExtenSA-Reach-v0,\"pid, tuned\",1,"), "{}", lines[1]);
-        assert!(lines[2].starts_with("ExtenSA-Reach-v0,a|b \"\"x\"\",1,") || lines[2].starts_with("ExtenSA-Reach-v0,\"a|b \"\"x\"\"\",1,"));
+        assert!(lines[1].starts_with("ExtenSA-Reach-v1,\"pid, tuned\",1,"), "{}", lines[1]);
+        assert!(lines[2].starts_with("ExtenSA-Reach-v1,a|b \"\"x\"\",1,") || lines[2].starts_with("ExtenSA-Reach-v1,\"a|b \"\"x\"\"\",1,"));
         // Unquoted commas: the header's count plus the one inside the quoted name.
         let commas = |l: &str| l.matches(',').count();
         assert_eq!(commas(lines[1]), commas(lines[0]) + 1);
         assert_eq!(commas(lines[2]), commas(lines[0]));
         let eps = episodes_csv(&rs);
-        assert!(eps.lines().nth(1).unwrap().starts_with("ExtenSA-Reach-v0,\"pid, tuned\",0,0,"));
+        assert!(eps.lines().nth(1).unwrap().starts_with("ExtenSA-Reach-v1,\"pid, tuned\",0,0,"));
         let md = markdown(&rs);
         let header = md.lines().find(|l| l.starts_with("| policy")).unwrap();
         let row = md.lines().find(|l| l.starts_with("| a")).unwrap();

@@ -128,6 +128,11 @@ pub struct BhaPolicy {
     dt: f64,
     lengths: Vec<f64>,
     pressures: Vec<f64>,
+    /// The task's tube ε, m: the compliant mode starts holding once every measured chamber
+    /// length has been within it of the target.
+    tube_m: f64,
+    /// Whether the arm has reached its target this episode (the compliant mode is on).
+    holding: bool,
 }
 
 impl BhaPolicy {
@@ -138,7 +143,15 @@ impl BhaPolicy {
         }
         let n = model.chambers();
         let control = length_controller(models, model, &vec![0.0; n]);
-        Ok(Self { controller: controller(control), layout, dt: model.control_period_s(), lengths: vec![0.0; n], pressures: vec![0.0; n] })
+        Ok(Self {
+            controller: controller(control),
+            layout,
+            dt: model.control_period_s(),
+            lengths: vec![0.0; n],
+            pressures: vec![0.0; n],
+            tube_m: model.scenario.params.task.tube_m,
+            holding: false,
+        })
     }
 
     /// The length controller with `models` (empty: the PID alone).
@@ -147,7 +160,11 @@ impl BhaPolicy {
     }
 
     /// The active compliant mode with threshold `threshold_mbar` over the controller with
-    /// `models` (one per segment).
+    /// `models` (one per segment). The mode holds a posture, as in the paper's experiments
+    /// (Fig. 8: the arm at rest in its posture when the hand takes it): it switches on once the
+    /// measured lengths have first come within the task's tube ε of the target, and until then
+    /// the plain controller reaches for it (a reach's own transient errors exceed T and would
+    /// otherwise be taken for a push).
     pub fn compliant(models: Models, model: &Model, threshold_mbar: f64) -> Result<Self> {
         Self::new(|control| Controller::Compliant(Compliant { control, threshold_mbar }), models, model)
     }
@@ -164,6 +181,7 @@ impl Policy for BhaPolicy {
         };
         copy_f64(&mut c.target_m, target);
         c.pid.reset();
+        self.holding = false;
     }
 
     fn act(&mut self, obs: &[f32], action: &mut [f64]) {
@@ -171,8 +189,16 @@ impl Policy for BhaPolicy {
         match &mut self.controller {
             Controller::Plain(c) => c.act(&self.lengths, self.dt, action),
             Controller::Compliant(c) => {
-                copy_f64(&mut self.pressures, self.layout.pressures_of(obs));
-                c.act(&self.lengths, &self.pressures, self.dt, action);
+                if !self.holding {
+                    let tube = self.tube_m;
+                    self.holding = self.lengths.iter().zip(&c.control.target_m).all(|(l, t)| (l - t).abs() < tube);
+                }
+                if self.holding {
+                    copy_f64(&mut self.pressures, self.layout.pressures_of(obs));
+                    c.act(&self.lengths, &self.pressures, self.dt, action);
+                } else {
+                    c.control.act(&self.lengths, self.dt, action);
+                }
             }
         }
     }

@@ -25,8 +25,8 @@ pub enum Delta {
     E,
 }
 
-/// The estimator's moving window, control periods (1 s at the default 10 ms period).
-const ESTIMATE_WINDOW_STEPS: usize = 100;
+/// The estimator's moving window, s (100 control periods at the paper's 10 ms).
+const ESTIMATE_WINDOW_S: f64 = 1.0;
 /// The free (unloaded) state is marked this long after the reset, s: the Estimate task hangs
 /// its first payload later than that.
 const FREE_STATE_AT_S: f64 = 10.0;
@@ -45,6 +45,7 @@ pub struct ModelFf {
     layout: ObsLayout,
     estimation: Option<Estimation>,
     free_at_step: u64,
+    window_steps: usize,
     pa: Vec<f64>,
 }
 
@@ -63,23 +64,24 @@ impl ModelFf {
         }
         let p = &model.scenario.params;
         let ff = FeedForward::for_scenario(p);
+        let window_steps = ((ESTIMATE_WINDOW_S / model.control_period_s()).round() as usize).max(1);
         let estimation = delta.map(|delta| Estimation {
             // The standard gravity, not the scenario's `arm.gravity_m_s2` (which the experiments
             // use): the estimator believes in the paper's g whatever the simulated world.
-            estimator: LoadEstimator::new(ff.model, crate::consts::G, ESTIMATE_WINDOW_STEPS),
+            estimator: LoadEstimator::new(ff.model, crate::consts::G, window_steps),
             delta,
             steps: 0,
             max_kg: p.task.estimate_max_kg,
         });
         let free_at_step = (FREE_STATE_AT_S / model.control_period_s()).round() as u64;
-        Ok(Self { ff, layout, estimation, free_at_step, pa: vec![0.0; model.chambers()] })
+        Ok(Self { ff, layout, estimation, free_at_step, window_steps, pa: vec![0.0; model.chambers()] })
     }
 }
 
 impl Policy for ModelFf {
     fn reset(&mut self, _obs: &[f32]) {
         if let Some(e) = &mut self.estimation {
-            e.estimator = LoadEstimator::new(self.ff.model, crate::consts::G, ESTIMATE_WINDOW_STEPS);
+            e.estimator = LoadEstimator::new(self.ff.model, crate::consts::G, self.window_steps);
             e.steps = 0;
         }
     }

@@ -21,10 +21,15 @@ pub trait Policy: Send {
     fn reset(&mut self, obs: &[f32]);
     /// The physical action (setpoints in kPa gauge, a mass estimate in kg) for an observation.
     fn act(&mut self, obs: &[f32], action: &mut [f64]);
+    /// The episode's seed, given before [`Policy::reset`] (episode k of an evaluation with seed
+    /// s gets s + k): where a policy draws (`random`), it draws from this alone.
+    fn seed(&mut self, _seed: u64) {}
 }
 
 /// The built-in baselines: name, the envs it runs on, what it is.
 pub const BASELINES: &[(&str, &str, &str)] = &[
+    ("zero", "every env", "the zero action: every setpoint 0 kPa gauge (the chambers held at atmosphere; the BHA's lowest setpoint), a mass estimate of 0 kg"),
+    ("random", "every env", "actions drawn uniformly in the physical action space at every step (ChaCha8 seeded with the episode's seed)"),
     (
         "model-ff",
         "ExtenSA",
@@ -56,6 +61,7 @@ pub fn baseline_applies(name: &str, model: &Model) -> Result<bool> {
     let p = &model.scenario.params;
     let (robot, kind) = (p.scenario.robot, p.task.kind);
     Ok(match name {
+        "zero" | "random" => true,
         "model-ff" => robot == Robot::Extensa,
         "ff+delta-a" | "ff+delta-e" => robot == Robot::Extensa && kind == TaskKind::Estimate,
         "pid" | "ff+pid-lm" | "ff+pid-celm" | "compliant-celm" => robot == Robot::Bha,
@@ -114,10 +120,53 @@ impl Policy for PhysicalView {
         self.map_back(obs);
         self.inner.act(&self.raw, action);
     }
+    fn seed(&mut self, seed: u64) {
+        self.inner.seed(seed);
+    }
+}
+
+/// `zero`: every action entry 0 (setpoints of 0 kPa gauge, a mass estimate of 0 kg; in valve
+/// mode every valve shut): the anchor 0 of `normalized_score`.
+struct Zero;
+
+impl Policy for Zero {
+    fn reset(&mut self, _obs: &[f32]) {}
+    fn act(&mut self, _obs: &[f32], action: &mut [f64]) {
+        action.fill(0.0);
+    }
+}
+
+/// `random`: each entry uniform in [low, high] of the physical action space, every step.
+struct Random {
+    low: Vec<f64>,
+    high: Vec<f64>,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Random {
+    fn new(model: &Model) -> Result<Self> {
+        let space = crate::task::Task::new(model)?.action_space(model);
+        Ok(Self { low: space.low, high: space.high, rng: rand::SeedableRng::seed_from_u64(0) })
+    }
+}
+
+impl Policy for Random {
+    fn seed(&mut self, seed: u64) {
+        self.rng = rand::SeedableRng::seed_from_u64(seed);
+    }
+    fn reset(&mut self, _obs: &[f32]) {}
+    fn act(&mut self, _obs: &[f32], action: &mut [f64]) {
+        use rand::Rng;
+        for ((a, &lo), &hi) in action.iter_mut().zip(&self.low).zip(&self.high) {
+            *a = lo + (hi - lo) * self.rng.random::<f64>();
+        }
+    }
 }
 
 fn built_in(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
     match name {
+        "zero" => Ok(Box::new(Zero)),
+        "random" => Ok(Box::new(Random::new(model)?)),
         "model-ff" => Ok(Box::new(extensa::ModelFf::new(model, None)?)),
         "ff+delta-a" => Ok(Box::new(extensa::ModelFf::new(model, Some(extensa::Delta::A))?)),
         "ff+delta-e" => Ok(Box::new(extensa::ModelFf::new(model, Some(extensa::Delta::E))?)),

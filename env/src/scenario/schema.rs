@@ -232,6 +232,12 @@ crate::param_table! {
         estimate_max_kg: f64 = 5.0, range = [0.01, 100.0], unit = "kg";
         /// BHA: convergence tube ε: converged when every chamber is within ε of its target (paper Fig. 4).
         tube_m: f64 = 0.0035, range = [1e-5, 0.1], unit = "m";
+        /// ExtenSA: `info["is_success"]` needs the tip direction within this of the reference, |(u, v) − (u*, v*)|.
+        success_angle_deg: f64 = 2.0, range = [0.0, 180.0], unit = "deg";
+        /// ExtenSA: `info["is_success"]` needs the length within this of the reference.
+        success_length_m: f64 = 0.005, range = [0.0, 1.0], unit = "m";
+        /// ExtenSA Estimate: `info["is_success"]` also needs the mass estimate within this of the payload.
+        success_mass_kg: f64 = 0.1, range = [0.0, 100.0], unit = "kg";
         /// BHA Reach: reward per step while not converged (rewards reaching quickly).
         time_weight: f64 = 0.1, range = [0.0, 1e6];
         /// BHA Compliant: reward per W of power the push delivers into the arm (yielding).

@@ -26,7 +26,7 @@ pub fn draw_length_target(model: &Model, sim: &State, rng: &mut ChaCha8Rng) -> [
     out
 }
 
-/// Convergence (every chamber within ε of its target) and the rewards: Reach −w_length·mean
+/// Convergence (every chamber within ε of its target), success and the rewards: Reach −w_length·mean
 /// error and −w_time while not converged; Compliant the push's power F·ẋ into the arm while
 /// pushed, else −w_hold·mean drift from the posture at the last release.
 pub fn rewards(t: &TaskParams, model: &Model, sim: &State, task: &TaskState, out: &StepOutput, a: &ArmOutput, info: &mut Info) {
@@ -59,10 +59,12 @@ pub fn rewards(t: &TaskParams, model: &Model, sim: &State, task: &TaskState, out
                 info.reward_interaction = t.interaction_weight_per_w * power;
             } else {
                 info.reward_hold = -t.hold_weight_per_m * mean;
+                info.is_success = info.converged;
             }
         }
         _ => {
             info.reward_length = -t.length_weight_per_m * mean;
+            info.is_success = info.converged;
             if !info.converged {
                 info.reward_time = -t.time_weight;
             }

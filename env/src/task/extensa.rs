@@ -1,5 +1,5 @@
 //! The ExtenSA tasks (Reach, Track, Hold, Estimate): reachable targets, the α reference, and
-//! the tip-direction, length and mass-estimate rewards.
+//! the tip-direction, length and mass-estimate rewards and the success criterion.
 
 use super::{Info, TaskKind, TaskParams};
 use crate::paper_models::extensa::PaperModel;
@@ -69,9 +69,14 @@ pub fn rewards(t: &TaskParams, reference: (f64, f64, f64), a: &ArmOutput, mass_e
     let (ra, rb, rl) = reference;
     let (u, v) = (a.alpha_rad * a.beta_rad.cos(), a.alpha_rad * a.beta_rad.sin());
     let (us, vs) = (ra * rb.cos(), ra * rb.sin());
-    info.reward_angle = -t.angle_weight_per_rad * ((u - us).powi(2) + (v - vs).powi(2)).sqrt();
-    info.reward_length = -t.length_weight_per_m * (a.length_m - rl).abs();
+    let angle_err = ((u - us).powi(2) + (v - vs).powi(2)).sqrt();
+    let length_err = (a.length_m - rl).abs();
+    info.reward_angle = -t.angle_weight_per_rad * angle_err;
+    info.reward_length = -t.length_weight_per_m * length_err;
+    info.is_success = angle_err <= t.success_angle_deg.to_radians() && length_err <= t.success_length_m;
     if t.kind == TaskKind::Estimate {
-        info.reward_estimate = -t.estimate_weight_per_kg * (mass_estimate - a.payload_kg).abs();
+        let mass_err = (mass_estimate - a.payload_kg).abs();
+        info.reward_estimate = -t.estimate_weight_per_kg * mass_err;
+        info.is_success &= mass_err <= t.success_mass_kg;
     }
 }

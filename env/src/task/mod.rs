@@ -116,6 +116,13 @@ pub struct Info {
     pub push_power_w: f64,
     /// Reward term: −w · mean drift from the held posture (BHA Compliant).
     pub reward_hold: f64,
+    /// Whether the task's success criterion holds at this step (gymnasium's `is_success`; an
+    /// episode's success is its last step's). ExtenSA: the tip direction within
+    /// `task.success_angle_deg` and the length within `task.success_length_m` of the reference,
+    /// and for Estimate the mass estimate within `task.success_mass_kg` of the payload. BHA
+    /// Reach: converged (every chamber within `task.tube_m` of its target). BHA Compliant: no
+    /// hand acting and every chamber within `task.tube_m` of the posture to hold.
+    pub is_success: bool,
 }
 
 /// The task's per-episode state.
@@ -326,7 +333,10 @@ impl Task {
         if let (Some(ap), Some(ast)) = (model.plant_of(sim).arm(), sim.arm.as_ref()) {
             task.last_ends = ap.arm.section_ends(&ast.q);
             ap.arm.chamber_lengths(&ast.q, &mut task.target_lengths);
-            if self.layout.family == ObsFamily::Bha && p.kind == TaskKind::Reach {
+            // Compliant draws its first posture to hold as Reach draws a target: held at the
+            // relaxed rest pose (the paper's Fig. 8), the zero action would be the ideal
+            // compliant controller, yielding freely and springing back to where it was.
+            if self.layout.family == ObsFamily::Bha && matches!(p.kind, TaskKind::Reach | TaskKind::Compliant) {
                 task.target_lengths = bha::draw_length_target(model, sim, &mut task.episode_rng);
             }
             if let Some(t) = &options.target_lengths {

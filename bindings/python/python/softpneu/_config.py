@@ -211,6 +211,14 @@ class ActionMap:
         check_shape(a, shape)
         return a
 
+    def clip(self, action: Any, space: Any) -> Any:
+        """``action`` (checked for shape and dtype) with its finite entries clipped to the
+        bounds of ``space`` (``clip_actions=True``); NaN and inf stay, to raise when checked."""
+        import numpy as np
+
+        a = self.as_float64(action, space.shape)
+        return np.where(np.isfinite(a), np.clip(a, space.low, space.high), a)
+
     def physical(self, action: Any, shape: tuple[int, ...]) -> Any:
         import numpy as np
 

@@ -25,8 +25,8 @@ node (:func:`softpneu._config.ray_worker_cpus`).
 Users' own Ray workers (RLlib's env runners, a task that makes an env) do not import softpneu
 by themselves: make the env with the module-qualified id, which imports it first::
 
-    gym.make("softpneu:softpneu/ExtenSA-Reach-v0")
-    gym.make_vec("softpneu:softpneu/ExtenSA-Reach-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    gym.make("softpneu:softpneu/ExtenSA-Reach-v1")
+    gym.make_vec("softpneu:softpneu/ExtenSA-Reach-v1", num_envs=8, vectorization_mode="vector_entry_point")
 """
 
 from __future__ import annotations

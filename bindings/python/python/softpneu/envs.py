@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import numbers
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from . import _config
 from ._softpneu import NativeEnv, env_specs
@@ -70,7 +72,15 @@ class SoftpneuEnv(gym.Env):
     | ``action_mode`` | ``"pressure"`` or ``"valve"`` | the scenario's (``"pressure"``) | pressure setpoints to the embedded controller, or PWM duties per valve (ExtenSA only) |
     | ``render_mode`` | ``"rgb_array"`` or ``None`` | ``None`` | ``render()`` returns an ``H×W×3`` ``uint8`` picture of the arm |
     | ``normalize_actions`` | ``bool`` | ``True`` | actions in [−1, 1] mapped affinely onto the physical bounds (``physical_action_space``); ``False``: physical units |
-    | ``normalize_observations`` | ``bool`` or ``None`` | ``None``: the scenario's ``task.observation`` (``"raw"``) | ``True``: each observation entry mapped affinely so that its physical range is [−1, 1] (pressures: the setpoint range; lengths: the bellows' hard limits; angles: ±``task.reach_alpha_max_deg``), the same as ``scenario={"task.observation": "normalized"}``; ``False``: rad, m, kPa |
+    | ``normalize_observations`` | ``bool`` or ``None`` | ``None``: the scenario's ``task.observation`` (``"raw"``) | ``True``: each observation entry mapped affinely so that its nominal range is [−1, 1] (pressures: the setpoint range; lengths: the bellows' hard limits; angles: ±``task.reach_alpha_max_deg``), the same as ``scenario={"task.observation": "normalized"}``; ``False``: rad, m, kPa. Normalised values leave [−1, 1] where a sensor reads beyond the nominal range (noise, overshoot, a bend past the Reach cap); ``observation_space`` holds the sensors' full ranges mapped the same way, and every observation lies inside it |
+    | ``clip_actions`` | ``bool`` | ``False`` | ``True``: finite actions outside ``action_space`` are clipped to its bounds instead of raising (NaN/inf and wrong shapes still raise) |
+    | ``privileged_info`` | ``bool`` | ``False`` | ``True``: ``info["privileged"]`` after every reset and step, the float64 vector of ``privileged()`` |
+
+    ``privileged()`` returns what partial observability hides, for the critic of an asymmetric
+    actor–critic or an estimator's labels (never part of the observation): the episode's
+    randomised scenario values, then the true plant state (chamber gauge pressures and air
+    masses, the arm's generalised coordinates and velocities, the material's hidden creep,
+    slip, drift and loss states, the payload), named in order by ``privileged_names``.
 
     ``reset(options=...)`` accepts ``payload_kg`` (the payload at reset; the arm starts in
     equilibrium under it), for the ExtenSA ``target_alpha_deg``, ``target_beta_deg`` and
@@ -78,8 +88,14 @@ class SoftpneuEnv(gym.Env):
 
     With ``normalize_actions=True`` (the default, gymnasium's recommendation) action entry i
     means ``low_i + (a_i + 1)/2 · (high_i − low_i)`` in the units of ``physical_action_space``.
-    Out-of-range, NaN/inf and wrongly shaped actions raise an ``ActionError`` (nothing is
-    clipped) and leave the env unchanged.
+    Out-of-range (unless ``clip_actions=True``), NaN/inf and wrongly shaped actions raise an
+    ``ActionError`` and leave the env unchanged.
+
+    The episode length is the scenario's ``task.episode_s`` over its control period: the env
+    truncates there itself (``gym.make`` adds no ``TimeLimit``, so a scenario override of
+    ``task.episode_s`` gives episodes of that length, as in ``softpneu.evaluate``), and
+    ``env.spec.max_episode_steps`` and ``env.unwrapped.max_episode_steps`` say how many steps
+    that is. ``gym.make(..., max_episode_steps=k)`` still cuts episodes at k steps.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -95,15 +111,24 @@ class SoftpneuEnv(gym.Env):
         render_mode: str | None = None,
         normalize_actions: bool = True,
         normalize_observations: bool | None = None,
+        clip_actions: bool = False,
+        privileged_info: bool = False,
     ):
         super().__init__()
+        for name, flag in (("clip_actions", clip_actions), ("privileged_info", privileged_info)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise _config.invalid_argument(
+                    type(self).__name__, name, f"{type(flag).__name__} {flag!r}, expected a bool"
+                )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         source, overrides = _config.resolve(
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )
         native = NativeEnv(source, overrides, self._env())
-        self._setup((scenario, action_mode, render_mode, normalize_actions), native)
+        self._setup(
+            (scenario, action_mode, render_mode, normalize_actions, bool(clip_actions), bool(privileged_info)), native
+        )
 
     @classmethod
     def _env(cls) -> tuple[str, str] | None:
@@ -113,8 +138,10 @@ class SoftpneuEnv(gym.Env):
 
     def _setup(self, args: tuple[Any, ...], native: NativeEnv) -> None:
         """The part of construction after the scenario is loaded (shared with unpickling)."""
-        scenario, action_mode, render_mode, normalize_actions = args
+        scenario, action_mode, render_mode, normalize_actions, clip_actions, privileged_info = args
         self._args = args
+        self._clip = clip_actions
+        self._privileged = privileged_info
         self._native = native
         self.render_mode = render_mode
         low, high, names, _ = self._native.action_space()
@@ -128,7 +155,23 @@ class SoftpneuEnv(gym.Env):
         self.observation_names = self._native.observation_space()[2]
         self.robot = self._native.robot
         self.dt = self._native.control_period_s
+        #: Steps per episode: the scenario's ``task.episode_s`` over its control period.
+        self.max_episode_steps = int(self._native.episode_steps)
+        #: The names of ``privileged()``'s entries, in order.
+        self.privileged_names = self._native.privileged_names()
         self._closed = False
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """The spec ``gym.make`` gave the env, with ``max_episode_steps`` that of its scenario
+        (the ids are registered without one: the env truncates its episodes itself)."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.__dict__.get("max_episode_steps"))
+        self.__dict__["_spec"] = value
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
@@ -140,7 +183,15 @@ class SoftpneuEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         kwargs = _reset_options(options, self.robot)
-        return self._native.reset(seed, **kwargs)
+        out = self._native.reset(seed, **kwargs)
+        if self._privileged:
+            out[1]["privileged"] = self._native.privileged()
+        return out
+
+    def privileged(self) -> np.ndarray:
+        """The privileged information of the current state (float64, ``privileged_names``)."""
+        self._check_open()
+        return self._native.privileged()
 
     def step(self, action):
         # The per-step path, kept lean: the native env checks a 1-D float32/float64 action
@@ -150,9 +201,13 @@ class SoftpneuEnv(gym.Env):
         # action is converted here with the same checks first.
         if self._closed:
             raise StateError("the env is closed")
+        if self._clip:
+            action = self._actions.clip(action, self.action_space)
         out = self._native.step(action)
         if out is None:
             out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
+        if self._privileged:
+            out[4]["privileged"] = self._native.privileged()
         return out
 
     def render(self):
@@ -250,6 +305,9 @@ class ExtenSAReach(SoftpneuEnv):
 
     ## Episode End
     Never terminates (the arm has no failure state); truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: the tip direction within ``task.success_angle_deg`` (2°) and the
+    length within ``task.success_length_m`` (5 mm) of the reference at the step; an episode
+    succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv``: ``scenario``, ``action_mode``, ``render_mode``. ``info`` carries
@@ -259,7 +317,11 @@ class ExtenSAReach(SoftpneuEnv):
     ``push_force_n``, the targets and the reward terms.
 
     ## Version History
-    * v0: initial release.
+    * v1 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the segmented lines
+      with Reynolds-dependent friction, chamber heat transfer, the on-off controller's relay law,
+      pose-dependent inertia, the hooked payload and the linearly implicit mechanics
+      (CHANGELOG.md's env version history); ``info["is_success"]``.
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
 
 
@@ -283,13 +345,20 @@ class ExtenSATrack(SoftpneuEnv):
 
     ## Episode End
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: the tip direction within ``task.success_angle_deg`` (2°) and the
+    length within ``task.success_length_m`` (5 mm) of the reference at the step; an episode
+    succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv``; the period and amplitude are ``task.track_period_s`` and
     ``task.track_amplitude_deg`` in ``scenario``.
 
     ## Version History
-    * v0: initial release.
+    * v1 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the segmented lines
+      with Reynolds-dependent friction, chamber heat transfer, the on-off controller's relay law,
+      pose-dependent inertia, the hooked payload and the linearly implicit mechanics
+      (CHANGELOG.md's env version history); ``info["is_success"]``.
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
 
 
@@ -314,12 +383,19 @@ class ExtenSAHold(SoftpneuEnv):
 
     ## Episode End
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: the tip direction within ``task.success_angle_deg`` (2°) and the
+    length within ``task.success_length_m`` (5 mm) of the reference at the step; an episode
+    succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv``; payload times and masses are ``payload.events`` in ``scenario``.
 
     ## Version History
-    * v0: initial release.
+    * v1 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the segmented lines
+      with Reynolds-dependent friction, chamber heat transfer, the on-off controller's relay law,
+      pose-dependent inertia, the hooked payload and the linearly implicit mechanics
+      (CHANGELOG.md's env version history); ``info["is_success"]``.
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
 
 
@@ -345,12 +421,18 @@ class ExtenSAEstimate(SoftpneuEnv):
 
     ## Episode End
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: as ``ExtenSAReach``, and the mass estimate within
+    ``task.success_mass_kg`` (0.1 kg) of the payload; an episode succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv``.
 
     ## Version History
-    * v0: initial release.
+    * v1 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the segmented lines
+      with Reynolds-dependent friction, chamber heat transfer, the on-off controller's relay law,
+      pose-dependent inertia, the hooked payload and the linearly implicit mechanics
+      (CHANGELOG.md's env version history); ``info["is_success"]``.
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
 
 
@@ -385,6 +467,8 @@ class BHAReach(SoftpneuEnv):
 
     ## Episode End
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: every chamber within ``task.tube_m`` (3.5 mm) of its target
+    (``info["converged"]``) at the step; an episode succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv`` (``action_mode`` must stay ``"pressure"``: the BHA's valves are
@@ -392,42 +476,12 @@ class BHAReach(SoftpneuEnv):
     ``push_force_n``, ``target_chamber_length_m`` (3×3), ``converged`` and the reward terms.
 
     ## Version History
-    * v0: initial release.
-    """
-
-
-class BHAReachV1(BHAReach):
-    """
-    ## Description
-    ``BHAReach`` on a 100 ms control period: the same trunk, task, targets and reward, one
-    action every 100 ms instead of every 10 ms (the physics keeps its 1 ms substep, the sensors
-    their rates, the proportional valves their 80 ms pressure lag). The trunk settles in
-    ≈ 15–20 s: at 10 ms an action's effect on the reward spreads over more than a thousand
-    steps and white exploration noise averages out in the slow arm, so standard RL algorithms
-    learn this version and barely the 10 ms one (docs/rl.md). The papers' controllers score the
-    same on both (returns scale with the number of steps).
-
-    ## Action Space
-    As ``BHAReach``.
-
-    ## Observation Space
-    As ``BHAReach``.
-
-    ## Rewards
-    As ``BHAReach``, per 100 ms step.
-
-    ## Starting State
-    As ``BHAReach``.
-
-    ## Episode End
-    Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
-
-    ## Arguments
-    See ``SoftpneuEnv`` and ``BHAReach``.
-
-    ## Version History
-    * v1: a 100 ms control period (``scenarios/bha_reach_100ms.toml``), for learning agents.
-    * v0: the 10 ms control period (``BHAReach``).
+    * v2 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the 5 ms linearly
+      implicit mechanics, pose-dependent inertia, the hand (CHANGELOG.md's env version history);
+      ``info["is_success"]``.
+    * v1: never this task: the id was BHA-Reach at a 100 ms control period, now
+      ``BHA-Reach-100ms-v0`` (``softpneu/BHA-Reach-v1`` raises an error saying so).
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
 
 
@@ -454,17 +508,96 @@ class BHACompliant(SoftpneuEnv):
     reset); otherwise ``reward_hold = −10/m · mean |l − l_release|``; plus ``reward_air``.
 
     ## Starting State
-    As ``BHAReach``; the posture to hold starts as the rest pose.
+    As ``BHAReach``. The first posture to hold is drawn as ``BHAReach`` draws its targets (the
+    equilibrium of uniformly drawn admissible pressures): the arm has 9–13 s to reach it before
+    the hand first grips. The paper's Fig. 8 holds the relaxed rest pose instead; there the
+    zero action (every chamber at atmosphere) yields freely and springs back, the ideal
+    compliant controller, so the task would not tell controllers apart.
 
     ## Episode End
     Never terminates; truncated after {max_episode_steps} steps ({episode_s} s).
+    ``info["is_success"]``: no hand acting and every chamber within ``task.tube_m`` (3.5 mm) of
+    the posture to hold at the step; an episode succeeds when its last step does.
 
     ## Arguments
     See ``SoftpneuEnv``; the hand is ``hand`` (its ``moves``) in ``scenario``.
 
     ## Version History
-    * v0: initial release.
+    * v1 (2026-12-24): the dynamics as shipped (dynamics digest {digest}): the 5 ms linearly
+      implicit mechanics, pose-dependent inertia, the hand as an impedance; the first posture
+      to hold is drawn (v0 held the relaxed rest pose, where the zero action scored best);
+      ``info["is_success"]``.
+    * v0 (2026-12-12): initial release; retired (its dynamics changed without a version bump).
     """
+
+
+def _at_100ms(base: type[SoftpneuEnv], history: str) -> str:
+    """The docstring of ``base``'s task at a 100 ms control period."""
+    name = base.__name__
+    return f"""
+    ## Description
+    ``{name}`` on a 100 ms control period: the same plant, task, reward terms and episodes,
+    one action every 100 ms instead of every 10 ms (the physics keeps its substep, the
+    embedded controller its loop, the sensors their rates). At 10 ms white exploration noise
+    averages out in the pneumatics (the chambers fill through their tubes over hundreds of
+    ms; the BHA's trunk settles in 15–20 s) and an action's effect on the reward spreads over
+    tens to thousands of steps, so standard RL algorithms barely learn the paper's period
+    (docs/rl.md has the evidence and the reference scores). The papers' controllers run
+    at either period.
+
+    ## Action Space
+    As ``{name}``.
+
+    ## Observation Space
+    As ``{name}``.
+
+    ## Rewards
+    As ``{name}``, per 100 ms step.
+
+    ## Starting State
+    As ``{name}``.
+
+    ## Episode End
+    Never terminates; truncated after {{max_episode_steps}} steps ({{episode_s}} s).
+    ``info["is_success"]`` as ``{name}``.
+
+    ## Arguments
+    See ``SoftpneuEnv`` and ``{name}``.
+
+    ## Version History
+{history}
+    """
+
+
+_NEW = "    * v0 (2026-12-24): initial release (dynamics digest {digest})."
+
+
+class ExtenSAReach100ms(ExtenSAReach):
+    __doc__ = _at_100ms(ExtenSAReach, _NEW)
+
+
+class ExtenSATrack100ms(ExtenSATrack):
+    __doc__ = _at_100ms(ExtenSATrack, _NEW)
+
+
+class ExtenSAHold100ms(ExtenSAHold):
+    __doc__ = _at_100ms(ExtenSAHold, _NEW)
+
+
+class ExtenSAEstimate100ms(ExtenSAEstimate):
+    __doc__ = _at_100ms(ExtenSAEstimate, _NEW)
+
+
+class BHAReach100ms(BHAReach):
+    __doc__ = _at_100ms(
+        BHAReach,
+        "    * v0 (2026-12-24): the task that was ``BHA-Reach-v1`` (2026-12-18), renamed after its period;\n"
+        "      the dynamics as shipped (dynamics digest {digest}).",
+    )
+
+
+class BHACompliant100ms(BHACompliant):
+    __doc__ = _at_100ms(BHACompliant, _NEW)
 
 
 def _bind_registry() -> None:
@@ -476,6 +609,7 @@ def _bind_registry() -> None:
         cls._ID = spec["id"]
         cls.__doc__ = (cls.__doc__ or "").replace("{max_episode_steps}", str(spec["max_episode_steps"]))
         cls.__doc__ = cls.__doc__.replace("{episode_s}", f"{spec['episode_s']:g}")
+        cls.__doc__ = cls.__doc__.replace("{digest}", spec["digest"])
 
 
 _bind_registry()

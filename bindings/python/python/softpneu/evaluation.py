@@ -440,7 +440,7 @@ def evaluate(
     policy : callable, batched callable, object with ``predict``, or str
         See the module's policy protocol; a string names a built-in baseline (:data:`BASELINES`).
     env_id : str
-        A registered id (``"ExtenSA-Reach-v0"``, with or without ``softpneu/``), or a built-in
+        A registered id (``"ExtenSA-Reach-v1"``, with or without ``softpneu/``), or a built-in
         scenario name or TOML path; anything else raises UnknownArgumentChoiceError listing the ids.
     episodes : int
         Number of episodes, 1 to :data:`MAX_EPISODES` (an int: 2.9 is an InvalidArgumentError).
@@ -499,7 +499,7 @@ def evaluate(
 
     Examples
     --------
-    >>> r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v0", episodes=4, seed=0)
+    >>> r = softpneu.evaluate("model-ff", "ExtenSA-Reach-v1", episodes=4, seed=0)
     >>> r.summary["rmse_alpha_deg"]["mean"]  # doctest: +SKIP
     """
     label = _label("evaluate", env_id)
@@ -639,7 +639,7 @@ def compare(
         keys must be among ``env_ids``). A list of names runs those baselines. A baseline is left
         out of envs it does not run on (``"model-ff"`` on the BHA, ``"pid"`` on the ExtenSA).
     env_ids : str or list of str
-        Registered ids (``"ExtenSA-Reach-v0"``, ``"BHA-Reach-v0"``, …), built-in scenario names or
+        Registered ids (``"ExtenSA-Reach-v1"``, ``"BHA-Reach-v2"``, …), built-in scenario names or
         TOML files, each once.
     episodes, seed, num_envs, scenario, normalize_actions
         As for :func:`evaluate`; the same for every policy.
@@ -931,7 +931,7 @@ def sweep(
 
     Examples
     --------
-    >>> s = softpneu.sweep(["model-ff"], "ExtenSA-Reach-v0", grid={"task.payload_kg": [0.0, 0.2]},
+    >>> s = softpneu.sweep(["model-ff"], "ExtenSA-Reach-v1", grid={"task.payload_kg": [0.0, 0.2]},
     ...                    episodes=4)  # doctest: +SKIP
     >>> print(s.markdown)  # doctest: +SKIP
     """

@@ -12,9 +12,9 @@ does, and raises an ``ImportError`` saying so where it is missing)::
     from softpneu.sb3 import NormalizedAgent, make_vec_env
 
     torch.set_num_threads(1)  # torch's default thread count starves the simulator
-    venv = VecNormalize(VecMonitor(make_vec_env("softpneu/ExtenSA-Reach-v0", num_envs=8, seed=0)))
+    venv = VecNormalize(VecMonitor(make_vec_env("softpneu/ExtenSA-Reach-v1", num_envs=8, seed=0)))
     agent = PPO("MlpPolicy", venv, seed=0).learn(200_000)
-    softpneu.compare({"ppo": NormalizedAgent(agent, venv), "ff": "model-ff"}, ["ExtenSA-Reach-v0"])
+    softpneu.compare({"ppo": NormalizedAgent(agent, venv), "ff": "model-ff"}, ["ExtenSA-Reach-v1"])
 
 :class:`SoftpneuVecEnv` steps all envs in Rust in one call (no Python env objects, no
 subprocesses) and gives SB3's semantics: ``step`` returns the next episode's first observation
@@ -256,7 +256,7 @@ def make_vec_env(
     Parameters
     ----------
     env_id : str
-        A registered id (``"softpneu/ExtenSA-Reach-v0"``; the ``softpneu/`` prefix may be left out).
+        A registered id (``"softpneu/ExtenSA-Reach-v1"``; the ``softpneu/`` prefix may be left out).
     num_envs : int
         Envs stepped together in Rust.
     seed : int, optional
@@ -296,9 +296,9 @@ class NormalizedAgent:
 
     Examples
     --------
-    >>> venv = VecNormalize(make_vec_env("ExtenSA-Reach-v0", 8, seed=0))  # doctest: +SKIP
+    >>> venv = VecNormalize(make_vec_env("ExtenSA-Reach-v1", 8, seed=0))  # doctest: +SKIP
     >>> agent = PPO("MlpPolicy", venv).learn(200_000)  # doctest: +SKIP
-    >>> softpneu.compare({"ppo": NormalizedAgent(agent, venv)}, ["ExtenSA-Reach-v0"])  # doctest: +SKIP
+    >>> softpneu.compare({"ppo": NormalizedAgent(agent, venv)}, ["ExtenSA-Reach-v1"])  # doctest: +SKIP
     """
 
     def __init__(self, agent: Any, normalization: VecNormalize | str | os.PathLike[str]):

@@ -30,8 +30,10 @@ class SoftpneuVectorEnv(VectorEnv):
     ``infos`` are dicts of arrays with ``_key`` masks. Results equal ``num_envs`` single envs
     seeded the same way, bit for bit, whatever ``num_threads``.
 
-    ``scenario``, ``action_mode``, ``normalize_actions`` and ``normalize_observations`` are the
-    single env's arguments (``help(softpneu.envs.SoftpneuEnv)``).
+    ``scenario``, ``action_mode``, ``normalize_actions``, ``normalize_observations``,
+    ``clip_actions`` and ``privileged_info`` are the single env's arguments (``help(softpneu.envs.SoftpneuEnv)``). The
+    episode length is the scenario's (``max_episode_steps`` says how many steps); a
+    ``max_episode_steps`` argument can only shorten it.
 
     ``num_threads``: the threads stepping the envs, 1 to ``softpneu.MAX_THREADS`` (1 steps in
     the caller's thread and starts no pool; k > 1 a pool of this env's own). None (the default):
@@ -59,6 +61,8 @@ class SoftpneuVectorEnv(VectorEnv):
         normalize_observations: bool | None = None,
         num_threads: int | None = None,
         max_episode_steps: int | None = None,
+        clip_actions: bool = False,
+        privileged_info: bool = False,
     ):
         if render_mode is not None:
             raise ValueError("the native vector env does not render; use single envs for pictures")
@@ -81,6 +85,16 @@ class SoftpneuVectorEnv(VectorEnv):
             if steps < round(self._episode_s(source, overrides) / dt):
                 overrides = overrides + [f"task.episode_s={steps * dt!r}"]
                 self._native = NativeBatch(source, num_envs, overrides, num_threads, env)
+        for name, flag in (("clip_actions", clip_actions), ("privileged_info", privileged_info)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise _config.invalid_argument("make_vec", name, f"{type(flag).__name__} {flag!r}, expected a bool")
+        self._clip = bool(clip_actions)
+        self._privileged = bool(privileged_info)
+        #: The names of ``privileged()``'s columns, in order.
+        self.privileged_names = self._native.privileged_names()
+        #: Steps per episode: the scenario's ``task.episode_s`` over its control period (each
+        #: env truncates there; the ids are registered without a time limit of their own).
+        self.max_episode_steps = int(self._native.episode_steps)
         self.num_envs = num_envs
         self._normalize_actions = normalize_actions
         self._setup()
@@ -129,13 +143,30 @@ class SoftpneuVectorEnv(VectorEnv):
             with self._lock:
                 obs, infos = self._native.reset(seed=seed, mask=mask)
         self._seeded = True
+        self._add_privileged(infos)
         return obs, infos
 
     def step(self, actions):
         self._check_open()
+        if self._clip:
+            actions = self._actions.clip(actions, self.action_space)
         physical = self._actions.physical(actions, self.action_space.shape)
         with self._lock:
-            return self._native.step(physical)
+            out = self._native.step(physical)
+        self._add_privileged(out[4])
+        return out
+
+    def privileged(self) -> np.ndarray:
+        """Every env's privileged information, (num_envs, len(privileged_names)) float64 (see
+        ``softpneu.envs.SoftpneuEnv.privileged``)."""
+        self._check_open()
+        with self._lock:
+            return self._native.privileged()
+
+    def _add_privileged(self, infos: dict[str, Any]) -> None:
+        if self._privileged:
+            infos["privileged"] = self._native.privileged()
+            infos["_privileged"] = np.ones(self.num_envs, dtype=bool)
 
     @staticmethod
     def _episode_s(source: str, overrides: list[str]) -> float:

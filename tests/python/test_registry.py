@@ -178,3 +178,51 @@ def test_each_randomization_preset_draws_within_its_ranges(robot, env_id):
             lo, hi = next(iter(dist.values()))
             assert lo <= p[f"randomized:{field}"] <= hi, field
     env.step(np.zeros(env.action_space.shape, np.float32))
+
+
+def test_history_and_last_action_extend_the_observation_and_restart_at_each_episode():
+    import copy
+
+    base = gym.make("softpneu/ExtenSA-Reach-100ms-v0", scenario={"task.episode_s": 0.3})
+    env = gym.make("softpneu/ExtenSA-Reach-100ms-v0", scenario={"task.episode_s": 0.3}, history=3, last_action=True)
+    d, a = base.observation_space.shape[0], base.action_space.shape[0]
+    assert env.observation_space.shape == (3 * d + a,)
+    names = env.unwrapped.observation_names
+    assert (
+        names[:2] == ["imu_u@-2", "imu_v@-2"]
+        and names[2 * d] == "imu_u"
+        and names[-1] == "last_action:" + env.unwrapped.action_names[-1]
+    )
+    o0, _ = base.reset(seed=4)
+    x, _ = env.reset(seed=4)
+    assert np.array_equal(x, np.concatenate([o0, o0, o0, np.zeros(a, np.float32)]))
+    rng = np.random.default_rng(0)
+    seen = [o0]
+    for _ in range(2):
+        act = rng.uniform(-1, 1, a).astype(np.float32)
+        o = base.step(act)[0]
+        x = env.step(act)[0]
+        seen.append(o)
+        assert np.array_equal(x, np.concatenate([*([seen[0]] * (3 - len(seen))), *seen[-3:], act]))
+    twin = copy.deepcopy(env)
+    act = np.zeros(a, np.float32)
+    assert np.array_equal(twin.step(act)[0], env.step(act)[0])
+    with pytest.raises(softpneu.exceptions.ArgumentOutOfRangeError, match="history"):
+        gym.make("softpneu/ExtenSA-Reach-100ms-v0", history=0)
+    # The vector env restarts each env's history at its autoreset (gymnasium's NEXT_STEP).
+    vec = gym.make_vec(
+        "softpneu/ExtenSA-Reach-100ms-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        scenario={"task.episode_s": 0.3},
+        history=2,
+        last_action=True,
+    )
+    x, _ = vec.reset(seed=4)
+    assert x.shape == (2, 2 * d + a) and np.array_equal(x[0, :d], o0)
+    ones = np.ones((2, a), np.float32) * 0.5
+    for _ in range(3):
+        x, _, _, trunc, _ = vec.step(ones)
+    assert trunc.all() and np.array_equal(x[:, -a:], ones)
+    x = vec.step(ones)[0]  # the reset step
+    assert np.array_equal(x[:, :d], x[:, d : 2 * d]) and not x[:, -a:].any()

@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
-from . import _config
+from . import _augment, _config
 from ._softpneu import NativeEnv, env_specs
 from .exceptions import StateError
 
@@ -75,6 +75,8 @@ class SoftpneuEnv(gym.Env):
     | ``normalize_observations`` | ``bool`` or ``None`` | ``None``: the scenario's ``task.observation`` (``"raw"``) | ``True``: each observation entry mapped affinely so that its nominal range is [−1, 1] (pressures: the setpoint range; lengths: the bellows' hard limits; angles: ±``task.reach_alpha_max_deg``), the same as ``scenario={"task.observation": "normalized"}``; ``False``: rad, m, kPa. Normalised values leave [−1, 1] where a sensor reads beyond the nominal range (noise, overshoot, a bend past the Reach cap); ``observation_space`` holds the sensors' full ranges mapped the same way, and every observation lies inside it |
     | ``clip_actions`` | ``bool`` | ``False`` | ``True``: finite actions outside ``action_space`` are clipped to its bounds instead of raising (NaN/inf and wrong shapes still raise) |
     | ``privileged_info`` | ``bool`` | ``False`` | ``True``: ``info["privileged"]`` after every reset and step, the float64 vector of ``privileged()`` |
+    | ``history`` | ``int`` 1–64 | ``1`` | the observation is the last ``history`` observations, oldest first, concatenated (after a reset, the first one repeated) |
+    | ``last_action`` | ``bool`` | ``False`` | ``True``: the action of the last step (as given, in ``action_space``'s units; zero after a reset) is appended to the observation |
 
     ``privileged()`` returns what partial observability hides, for the critic of an asymmetric
     actor–critic or an estimator's labels (never part of the observation): the episode's
@@ -113,8 +115,11 @@ class SoftpneuEnv(gym.Env):
         normalize_observations: bool | None = None,
         clip_actions: bool = False,
         privileged_info: bool = False,
+        history: int = 1,
+        last_action: bool = False,
     ):
         super().__init__()
+        history, last_action = _augment.check(type(self).__name__, history, last_action)
         for name, flag in (("clip_actions", clip_actions), ("privileged_info", privileged_info)):
             if not isinstance(flag, (bool, np.bool_)):
                 raise _config.invalid_argument(
@@ -126,9 +131,8 @@ class SoftpneuEnv(gym.Env):
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )
         native = NativeEnv(source, overrides, self._env())
-        self._setup(
-            (scenario, action_mode, render_mode, normalize_actions, bool(clip_actions), bool(privileged_info)), native
-        )
+        args = (scenario, action_mode, render_mode, normalize_actions, bool(clip_actions), bool(privileged_info))
+        self._setup((*args, history, last_action), native)
 
     @classmethod
     def _env(cls) -> tuple[str, str] | None:
@@ -138,7 +142,9 @@ class SoftpneuEnv(gym.Env):
 
     def _setup(self, args: tuple[Any, ...], native: NativeEnv) -> None:
         """The part of construction after the scenario is loaded (shared with unpickling)."""
-        scenario, action_mode, render_mode, normalize_actions, clip_actions, privileged_info = args
+        scenario, action_mode, render_mode, normalize_actions, clip_actions, privileged_info, history, last_action = (
+            args
+        )
         self._args = args
         self._clip = clip_actions
         self._privileged = privileged_info
@@ -151,8 +157,16 @@ class SoftpneuEnv(gym.Env):
         self.physical_action_space = _box(self._native.action_space(), np.float64)
         self.action_space = self._actions.space()
         self.observation_space = _box(self._native.observation_space(), np.float32)
+        self._augment = _augment.Augment(
+            history, last_action, 1, self.observation_space.shape[0], self.action_space.shape[0]
+        )
+        if self._augment.active:
+            olow, ohigh = self._augment.bounds(
+                self.observation_space.low, self.observation_space.high, self.action_space.low, self.action_space.high
+            )
+            self.observation_space = spaces.Box(olow, ohigh, dtype=np.float32)
         self.action_names = names
-        self.observation_names = self._native.observation_space()[2]
+        self.observation_names = self._augment.names(self._native.observation_space()[2], names)
         self.robot = self._native.robot
         self.dt = self._native.control_period_s
         #: Steps per episode: the scenario's ``task.episode_s`` over its control period.
@@ -186,6 +200,8 @@ class SoftpneuEnv(gym.Env):
         out = self._native.reset(seed, **kwargs)
         if self._privileged:
             out[1]["privileged"] = self._native.privileged()
+        if self._augment.active:
+            out = (self._augment.reset(out[0][None])[0], out[1])
         return out
 
     def privileged(self) -> np.ndarray:
@@ -208,6 +224,9 @@ class SoftpneuEnv(gym.Env):
             out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
         if self._privileged:
             out[4]["privileged"] = self._native.privileged()
+        if self._augment.active:
+            a = np.asarray(action, np.float32).reshape(1, -1)
+            out = (self._augment.step(out[0][None], a)[0], *out[1:])
         return out
 
     def render(self):
@@ -252,12 +271,14 @@ class SoftpneuEnv(gym.Env):
             "seeded": getattr(self, "_seeded", False),
             "closed": self._closed,
             "spec": getattr(self, "spec", None),
+            "augment": self._augment.state(),
         }
 
     def __setstate__(self, d: dict[str, Any]) -> None:
         gym.Env.__init__(self)
         self._setup(tuple(d["args"]), NativeEnv.from_resolved(d["scenario"]))
         self._native.set_state(d["state"])
+        self._augment.restore(d["augment"])
         self._np_random = d["np_random"]
         self._seeded = d["seeded"]
         self._closed = d["closed"]

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import _config
+from . import _augment, _config
 from ._softpneu import NativeBatch, env_specs, evaluation_limits
 from .exceptions import StateError
 
@@ -31,7 +31,8 @@ class SoftpneuVectorEnv(VectorEnv):
     seeded the same way, bit for bit, whatever ``num_threads``.
 
     ``scenario``, ``action_mode``, ``normalize_actions``, ``normalize_observations``,
-    ``clip_actions`` and ``privileged_info`` are the single env's arguments (``help(softpneu.envs.SoftpneuEnv)``). The
+    ``clip_actions``, ``privileged_info``, ``history`` and ``last_action`` are the single env's
+    arguments (the history restarts at each env's autoreset) (``help(softpneu.envs.SoftpneuEnv)``). The
     episode length is the scenario's (``max_episode_steps`` says how many steps); a
     ``max_episode_steps`` argument can only shorten it.
 
@@ -63,6 +64,8 @@ class SoftpneuVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         clip_actions: bool = False,
         privileged_info: bool = False,
+        history: int = 1,
+        last_action: bool = False,
     ):
         if render_mode is not None:
             raise ValueError("the native vector env does not render; use single envs for pictures")
@@ -95,6 +98,7 @@ class SoftpneuVectorEnv(VectorEnv):
         #: Steps per episode: the scenario's ``task.episode_s`` over its control period (each
         #: env truncates there; the ids are registered without a time limit of their own).
         self.max_episode_steps = int(self._native.episode_steps)
+        self._history = _augment.check("make_vec", history, last_action)
         self.num_envs = num_envs
         self._normalize_actions = normalize_actions
         self._setup()
@@ -111,6 +115,13 @@ class SoftpneuVectorEnv(VectorEnv):
         self.single_observation_space = spaces.Box(
             np.asarray(olow, np.float32), np.asarray(ohigh, np.float32), dtype=np.float32
         )
+        act = self.single_action_space
+        self._augment = _augment.Augment(*self._history, self.num_envs, len(olow), act.shape[0])
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+        if self._augment.active:
+            low, high = self._augment.bounds(olow, ohigh, act.low, act.high)
+            self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        onames = self._augment.names(onames, names)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_names, self.observation_names = names, onames
@@ -144,6 +155,9 @@ class SoftpneuVectorEnv(VectorEnv):
                 obs, infos = self._native.reset(seed=seed, mask=mask)
         self._seeded = True
         self._add_privileged(infos)
+        if self._augment.active:
+            obs = self._augment.reset(obs, mask)
+        self._ended[slice(None) if mask is None else mask] = False
         return obs, infos
 
     def step(self, actions):
@@ -154,6 +168,12 @@ class SoftpneuVectorEnv(VectorEnv):
         with self._lock:
             out = self._native.step(physical)
         self._add_privileged(out[4])
+        if self._augment.active:
+            # Gymnasium's NEXT_STEP autoreset: an env whose episode ended at the last step was
+            # reset by this one, its observation a new episode's first.
+            obs = self._augment.step(out[0], np.asarray(actions, np.float32), self._ended)
+            out = (obs, *out[1:])
+        self._ended = np.logical_or(out[2], out[3])
         return out
 
     def privileged(self) -> np.ndarray:

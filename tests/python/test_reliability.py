@@ -248,3 +248,18 @@ def test_a_numerical_error_carries_its_fields_and_in_a_vector_env_its_env():
             vec.step(np.ones((3, 6)))
     assert batched.value.what.startswith("env 0: "), batched.value.what
     assert batched.value.time_s == e.time_s
+
+
+def test_a_reset_payload_the_scenario_would_refuse_is_refused_and_loses_nothing():
+    """The BHA's base bellows carry about 2.6 kg of payload before resting on their limits: the
+    scenario refuses `payload.mass_kg = 5`, and a reset option of 5 kg is refused the same way,
+    naming the bound, with the env as it was."""
+    env = gym.make("softpneu/BHA-Reach-v2")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ex.ScenarioError):
+        gym.make("softpneu/BHA-Reach-v2", scenario={"payload.mass_kg": 5.0})
+    with pytest.raises(ex.ArgumentOutOfRangeError, match="payload_kg") as e:
+        env.reset(seed=1, options={"payload_kg": 5.0})
+    assert 0.5 < e.value.max < 5.0
+    env.reset(seed=1, options={"payload_kg": 0.9 * e.value.max})
+    assert gym.make("softpneu/ExtenSA-Reach-v1").reset(seed=0, options={"payload_kg": 2.0})[1]["payload_kg"] == 2.0

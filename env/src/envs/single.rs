@@ -118,8 +118,15 @@ impl Env {
             Error::Argument(ArgumentError::out_of_range("reset", field, value, min, max, unit))
         };
         if let Some(m) = options.payload_kg {
-            if !(0.0..=20.0).contains(&m) {
-                return Err(bad("payload_kg", m, 0.0, 20.0, "kg"));
+            // The scenario's own bounds: `payload.mass_kg`'s range and what the arm carries
+            // without resting on its hard limits (the scenario refuses a heavier payload).
+            let p = &self.model.scenario.params;
+            let max = match self.model.plant.arm() {
+                Some(ap) => ap.arm.payload_capacity_kg(&p.arm).min(20.0),
+                None => 20.0,
+            };
+            if !(0.0..=max).contains(&m) {
+                return Err(bad("payload_kg", m, 0.0, max, "kg"));
             }
         }
         if let Some((a, b, l)) = options.target {

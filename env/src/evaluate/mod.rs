@@ -16,7 +16,7 @@
 //! - [`metrics`]: the metric definitions and the per-episode accumulator;
 //! - [`stats`]: t intervals and Wilson intervals;
 //! - [`runner`]: the spec, the waves of episodes, the baselines by name;
-//! - [`reference`]: the registered ids' reference episodes and the score anchors they give;
+//! - [`mod@reference`]: the registered ids' reference episodes and the score anchors they give;
 //! - [`sweep`]: grids of scenario overrides and a sweep's rows;
 //! - [`results`]: what an evaluation returns (records, summaries, their concatenation); its
 //!   Markdown, CSV and figures are `crate::output`'s.

@@ -95,10 +95,7 @@ impl ArmModel {
         let payload = self.payload_events.iter().map(|e| e.1).fold(self.payload0, f64::max);
         let mass: f64 = self.m_end[..self.s].iter().sum::<f64>() + payload;
         let weight = mass * a.gravity_m_s2;
-        let (limit, capacity) = match a.mount {
-            Mount::Hanging => ("extension", (0..self.nb).map(|i| self.seg[0][i].law.force(self.seg[0][i].law.x_max)).sum::<f64>()),
-            Mount::Upright => ("compression", (0..self.nb).map(|i| -self.seg[0][i].law.force(self.seg[0][i].law.x_min)).sum::<f64>()),
-        };
+        let (limit, capacity) = self.weight_capacity(a);
         if weight > capacity {
             return Err(Error::Scenario(ScenarioError::Inconsistent {
                 file: file("arm.bellows_mass_kg"),
@@ -117,6 +114,22 @@ impl ArmModel {
             }));
         }
         Ok(())
+    }
+
+    /// The limit the base section's bellows reach under weight ("extension" hanging,
+    /// "compression" upright) and the force they carry there, N.
+    fn weight_capacity(&self, a: &ArmParams) -> (&'static str, f64) {
+        match a.mount {
+            Mount::Hanging => ("extension", (0..self.nb).map(|i| self.seg[0][i].law.force(self.seg[0][i].law.x_max)).sum::<f64>()),
+            Mount::Upright => ("compression", (0..self.nb).map(|i| -self.seg[0][i].law.force(self.seg[0][i].law.x_min)).sum::<f64>()),
+        }
+    }
+
+    /// The heaviest payload the arm carries without resting on its hard limits (what
+    /// the model refuses beyond at construction), kg; a reset's payload is checked against it.
+    pub fn payload_capacity_kg(&self, a: &ArmParams) -> f64 {
+        let arm: f64 = self.m_end[..self.s].iter().sum();
+        (self.weight_capacity(a).1 / a.gravity_m_s2.max(1e-12) - arm).max(0.0)
     }
 
     /// Refuses a substep that cannot resolve the stiffest mode (Heun needs ω h well inside its

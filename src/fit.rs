@@ -87,7 +87,8 @@ pub fn run(args: &Args) -> Result<()> {
     let result = fit::fit(&scenario, &ov, &logs, &params, &opts)?;
     let wall = started.elapsed().as_secs_f64();
 
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    // Held until the result set is written: a second run into the same folder waits.
+    let _lock = softpneu::output::files::lock_dir(&args.out)?;
     let mut figures = Vec::new();
     for (k, o) in result.overlays.iter().enumerate() {
         let name = format!("overlay_{k}.png");

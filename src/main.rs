@@ -2,7 +2,7 @@
 
 mod reproduce;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use softpneu::envs::Env;
@@ -258,7 +258,8 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
 
-    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    // Held until the result set is written: a second run into the same folder waits.
+    let _lock = softpneu::output::files::lock_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{file_stem}.csv"));
     write_csv(&csv_path, &trace)?;
     let valves_path = match &trace.valves {
@@ -369,7 +370,8 @@ fn write_collection(
     seed: u64,
     wall: f64,
 ) -> Result<()> {
-    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    // Held until the result set is written: a second run into the same folder waits.
+    let _lock = softpneu::output::files::lock_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{file_stem}_data.csv"));
     write_csv(&csv_path, &protocol::samples_trace(samples))?;
     let col = |g: &dyn Fn(&protocol::Sample) -> f64| samples.iter().map(g).collect::<Vec<f64>>();

@@ -377,7 +377,8 @@ pub fn run(opts: &Options) -> Result<()> {
         }
     }
     let plan = Plan::new(opts.quick);
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    // Held until the result set is written: a second run into the same folder waits.
+    let _lock = softpneu::output::files::lock_dir(&opts.out)?;
     let started = Instant::now();
     let bar = Bar::new(opts, &plan);
     let (extensa, bha) = rayon::join(|| extensa_experiments(opts, &plan, &bar), || bha_experiments(opts, &plan, &bar));

@@ -87,7 +87,8 @@ pub fn run(args: &Args) -> Result<()> {
             bail!("policy \"{name}\" runs on {runs_on} envs, and none of {:?} is one", args.scenarios);
         }
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| anyhow::anyhow!("creating {}: {e}", args.out.display()))?;
+    // Held until the result set is written: a second run into the same folder waits.
+    let _lock = softpneu::output::files::lock_dir(&args.out)?;
     let md = softpneu::output::sweep::markdown(&grid.axes, &rows);
     let write = |name: &str, text: &str| -> Result<PathBuf> {
         let p = args.out.join(name);

@@ -267,3 +267,38 @@ fn readme_compare_example_compares_two_policies_on_an_env() {
         assert!(applying.len() >= 2, "`{example}`: on {env} only {applying:?} run");
     }
 }
+
+/// Concurrent runs into one `--out` left a torn result set (a trace of one run beside the summary
+/// of another) in 4 of 12 trials. A run holds the folder while it writes: a second one waits,
+/// says so, and writes once the first is done.
+#[test]
+fn a_run_waits_for_another_writing_into_the_same_folder() {
+    use std::io::BufRead;
+    let out = tempfile::tempdir().unwrap();
+    let lock = softpneu::output::files::lock_dir(out.path()).unwrap();
+    let mut child = softpneu()
+        .args(["run", "scenarios/pneumatic_demo.toml", "--seed", "3", "--out"])
+        .arg(out.path())
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr).lines().map_while(|l| l.ok()) {
+            let _ = tx.send(line);
+        }
+    });
+    let waiting = rx.iter().find(|l| l.contains("waiting for another softpneu run writing into"));
+    assert!(waiting.is_some(), "the run says it waits for the folder");
+    let written =
+        || std::fs::read_dir(out.path()).unwrap().filter(|e| !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(child.try_wait().unwrap().is_none(), "the run waits while the folder is held");
+    assert_eq!(written(), 0, "nothing written while waiting");
+    drop(lock);
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    assert!(written() >= 2, "the trace and the summary once the folder was free");
+}

@@ -156,9 +156,10 @@ fn output_names_from_the_scenario_stay_inside_out() {
         assert!(!Path::new(&format!("{}.csv", escape.display())).exists());
     }
     let inside: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    assert!(inside.iter().all(|n| !n.starts_with('.')), "no temporary left behind: {inside:?}");
-    // Per run: the trace, its valve log and the summary.
-    assert_eq!(inside.len(), 6, "{inside:?}");
+    // The folder's lock file stays (deleting it would race a run waiting on it); nothing else hidden.
+    assert!(inside.iter().all(|n| !n.starts_with('.') || n == softpneu::output::files::LOCK_NAME), "no temporary left behind: {inside:?}");
+    // Per run: the trace, its valve log and the summary; and the folder's lock file.
+    assert_eq!(inside.len(), 7, "{inside:?}");
 }
 
 #[test]

@@ -128,6 +128,34 @@ def test_vector_env_steps_from_several_threads():
     assert not errors, errors
 
 
+def test_a_single_env_steps_from_several_threads_as_if_one_after_another():
+    """It raised an untyped ``RuntimeError: Already borrowed``; now the steps are serialised and
+    the env ends where 200 steps in a row end."""
+    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario={"task.episode_s": 10.0})
+    ref = gym.make("softpneu/ExtenSA-Reach-v1", scenario={"task.episode_s": 10.0})
+    env.reset(seed=0)
+    ref.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    errors = []
+
+    def work():
+        try:
+            for _ in range(50):
+                env.step(zero)
+        except Exception as e:
+            errors.append(e)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for _ in range(200):
+        last = ref.step(zero)[0]
+    assert np.array_equal(env.step(zero)[0], ref.step(zero)[0]) and last is not None
+
+
 def test_make_vec_keeps_a_shorter_scenario_episode():
     short = {"task.episode_s": 0.5}
     env = gym.make("softpneu/ExtenSA-Reach-v1", scenario=short)

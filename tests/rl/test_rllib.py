@@ -125,7 +125,12 @@ def test_the_plain_id_trains_in_env_runners_under_softpneus_runtime_env(cluster)
     config = (
         PPOConfig()
         .environment("softpneu/ExtenSA-Reach-100ms-v0", env_config={"num_threads": 1})
-        .env_runners(num_env_runners=1, num_envs_per_env_runner=2, num_cpus_per_env_runner=1)
+        .env_runners(
+            num_env_runners=1,
+            num_envs_per_env_runner=2,
+            num_cpus_per_env_runner=1,
+            gym_env_vectorize_mode="vector_entry_point",
+        )
         .learners(num_learners=0)
         .training(train_batch_size_per_learner=256, minibatch_size=128, num_epochs=1)
     )

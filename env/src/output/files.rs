@@ -27,6 +27,47 @@ pub fn file_name(s: &str) -> String {
     out
 }
 
+/// The name of the lock file [`lock_dir`] holds in an output directory.
+pub const LOCK_NAME: &str = ".softpneu.lock";
+
+/// An output directory held by this process while it writes its result set (see [`lock_dir`]);
+/// released when dropped (and by the system if the process dies).
+#[derive(Debug)]
+pub struct DirLock {
+    _file: std::fs::File,
+}
+
+/// Creates `dir` if needed and takes its lock (an advisory lock on `dir/.softpneu.lock`), so
+/// that two runs writing into the same directory write their result sets one after the other
+/// instead of interleaving files of both: a second run waits, saying so on stderr, until the
+/// first has written everything. The lock file is created exclusively and never through a
+/// link; one that is not a regular file is an error.
+pub fn lock_dir(dir: &Path) -> Result<DirLock> {
+    let err = |e: std::io::Error| Error::Output(OutputError::write(dir.display(), e));
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let path = dir.join(LOCK_NAME);
+    let file = match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            let meta = std::fs::symlink_metadata(&path).map_err(err)?;
+            if !meta.file_type().is_file() {
+                return Err(err(std::io::Error::other(format!("{} is not a regular file", path.display()))));
+            }
+            std::fs::File::open(&path).map_err(err)?
+        }
+        Err(e) => return Err(err(e)),
+    };
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            eprintln!("waiting for another softpneu run writing into {} to finish", dir.display());
+            file.lock().map_err(err)?;
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(err(e)),
+    }
+    Ok(DirLock { _file: file })
+}
+
 /// A file being written: a temporary sibling of its final path (same directory, so the rename
 /// is atomic; same extension, for writers that choose the format from it), removed on drop
 /// unless [`Staged::commit`] renamed it into place. The temporary is created exclusively

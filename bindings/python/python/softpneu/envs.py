@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import numbers
+import threading
 from typing import Any
 
 import gymnasium as gym
@@ -149,6 +150,9 @@ class SoftpneuEnv(gym.Env):
         self._clip = clip_actions
         self._privileged = privileged_info
         self._native = native
+        # Stepping one env from several threads at once is serialised (the native env releases
+        # the GIL while it steps; a second caller waits instead of failing with "Already borrowed").
+        self._lock = threading.Lock()
         self.render_mode = render_mode
         low, high, names, _ = self._native.action_space()
         self._actions = _config.ActionMap(low, high, names, normalize_actions)
@@ -197,17 +201,19 @@ class SoftpneuEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         kwargs = _reset_options(options, self.robot)
-        out = self._native.reset(seed, **kwargs)
-        if self._privileged:
-            out[1]["privileged"] = self._native.privileged()
-        if self._augment.active:
-            out = (self._augment.reset(out[0][None])[0], out[1])
+        with self._lock:
+            out = self._native.reset(seed, **kwargs)
+            if self._privileged:
+                out[1]["privileged"] = self._native.privileged()
+            if self._augment.active:
+                out = (self._augment.reset(out[0][None])[0], out[1])
         return out
 
     def privileged(self) -> np.ndarray:
         """The privileged information of the current state (float64, ``privileged_names``)."""
         self._check_open()
-        return self._native.privileged()
+        with self._lock:
+            return self._native.privileged()
 
     def step(self, action):
         # The per-step path, kept lean: the native env checks a 1-D float32/float64 action
@@ -219,14 +225,15 @@ class SoftpneuEnv(gym.Env):
             raise StateError("the env is closed")
         if self._clip:
             action = self._actions.clip(action, self.action_space)
-        out = self._native.step(action)
-        if out is None:
-            out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
-        if self._privileged:
-            out[4]["privileged"] = self._native.privileged()
-        if self._augment.active:
-            a = np.asarray(action, np.float32).reshape(1, -1)
-            out = (self._augment.step(out[0][None], a)[0], *out[1:])
+        with self._lock:
+            out = self._native.step(action)
+            if out is None:
+                out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
+            if self._privileged:
+                out[4]["privileged"] = self._native.privileged()
+            if self._augment.active:
+                a = np.asarray(action, np.float32).reshape(1, -1)
+                out = (self._augment.step(out[0][None], a)[0], *out[1:])
         return out
 
     def render(self):

@@ -283,7 +283,7 @@ impl ControllerState {
         let n = self.target_m.len();
         let models_fit = self.models.is_empty() || 3 * self.models.len() == n;
         let celms_fit = self.models.iter().all(|m| !matches!(m, Fitted::Celm(c) if !c.is_consistent()));
-        if self.range_kpa.len() != n || n % 3 != 0 || !models_fit || !celms_fit || !self.pid.is_consistent(n) {
+        if self.range_kpa.len() != n || !n.is_multiple_of(3) || !models_fit || !celms_fit || !self.pid.is_consistent(n) {
             return Err(corrupt(
                 what,
                 format!("{} chambers, {} ranges, {} models do not fit together", n, self.range_kpa.len(), self.models.len()),

@@ -72,7 +72,7 @@ pub const REPORT_EVERY: usize = 100;
 
 /// Reports to `progress` after every [`REPORT_EVERY`]-th control period `k` (1-based).
 pub(crate) fn report(k: usize, progress: Progress) -> Result<()> {
-    if k % REPORT_EVERY == 0 {
+    if k.is_multiple_of(REPORT_EVERY) {
         progress(REPORT_EVERY as u64)?;
     }
     Ok(())

@@ -62,7 +62,7 @@ impl SimParams {
     pub fn mechanics_substeps(&self) -> u32 {
         let per_control = (self.control_period_s / self.substep_s).round().max(1.0) as u32;
         let most = ((self.mechanics_substep_s / self.substep_s) * (1.0 + 1e-9)).floor().max(1.0) as u32;
-        (1..=most.min(per_control)).rev().find(|m| per_control % m == 0).unwrap_or(1)
+        (1..=most.min(per_control)).rev().find(|&m| per_control.is_multiple_of(m)).unwrap_or(1)
     }
 
     /// The `rosenbrock` integrator's mechanics step, s ([`SimParams::mechanics_substeps`]).

@@ -280,3 +280,29 @@ fn per_chamber_leaks_need_one_value_per_chamber() {
         other => panic!("{other}"),
     }
 }
+
+/// One robot's randomisation preset on the other randomised fields its rig never reads, and
+/// reported their draws as the episode's randomised values: refused, naming the field.
+#[test]
+fn randomising_a_field_the_rig_does_not_read_is_refused() {
+    let dist = |f: &str| (f.to_string(), toml::Value::Table(toml::toml! { uniform = [0.06, 0.1] }));
+    for (scenario, field) in [
+        ("extensa_reach", "proportional_valve.lag_s"),
+        ("extensa_reach", "cable_sensor.delay_s"),
+        ("bha_reach", "valve.sonic_conductance_dm3_s_bar"),
+        ("bha_reach", "controller.deadzone_kpa"),
+    ] {
+        let e = Scenario::builtin(scenario, &[dist(field)]).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("would change nothing"), "{scenario} {field}: {e}");
+    }
+    // What the rig reads may be randomised.
+    for (scenario, field) in [("extensa_reach", "valve.sonic_conductance_dm3_s_bar"), ("bha_reach", "proportional_valve.lag_s")] {
+        let lo_hi = if field.starts_with("valve") {
+            toml::toml! { uniform = [0.25, 0.35] }
+        } else {
+            toml::toml! { uniform = [0.06, 0.1] }
+        };
+        let s = Scenario::builtin(scenario, &[(field.to_string(), toml::Value::Table(lo_hi))]).unwrap();
+        assert_eq!(s.randomized.len(), 1 + Scenario::builtin(scenario, &[]).unwrap().randomized.len());
+    }
+}

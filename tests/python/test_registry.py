@@ -178,6 +178,9 @@ def test_each_randomization_preset_draws_within_its_ranges(robot, env_id):
             lo, hi = next(iter(dist.values()))
             assert lo <= p[f"randomized:{field}"] <= hi, field
     env.step(np.zeros(env.action_space.shape, np.float32))
+    other = softpneu.RANDOMIZATION["bha" if robot == "extensa" else "extensa"]
+    with pytest.raises(softpneu.exceptions.InconsistentError, match="would change nothing"):
+        gym.make(f"softpneu/{env_id}", scenario=other)
 
 
 def test_history_and_last_action_extend_the_observation_and_restart_at_each_episode():
@@ -226,3 +229,37 @@ def test_history_and_last_action_extend_the_observation_and_restart_at_each_epis
     assert trunc.all() and np.array_equal(x[:, -a:], ones)
     x = vec.step(ones)[0]  # the reset step
     assert np.array_equal(x[:, :d], x[:, d : 2 * d]) and not x[:, -a:].any()
+
+
+def test_scores_refuse_what_is_not_an_id_and_a_real_return():
+    """Found by the adversarial pass: strings, bools and arrays were converted or raised
+    untyped errors."""
+    ok = softpneu.normalized_score("ExtenSA-Reach-v1", 0.0)
+    assert softpneu.normalized_score("ExtenSA-Reach-v1", np.float64(0.0)) == ok
+    assert np.isfinite(softpneu.normalized_score("ExtenSA-Reach-v1", -100))
+    for bad in ("abc", "1.5", None, True, [1.0, 2.0], np.array([1.0, 2.0]), 1 + 2j, {}):
+        with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="episode_return"):
+            softpneu.normalized_score("ExtenSA-Reach-v1", bad)
+    for bad in (None, 5, b"ExtenSA-Reach-v1"):
+        with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="env_id"):
+            softpneu.normalized_score(bad, 0.0)
+
+
+def test_privileged_information_before_a_reset_is_not_reset_error_and_render_modes_are_typed():
+    env = gym.make("softpneu/ExtenSA-Reach-100ms-v0", scenario=softpneu.RANDOMIZATION["extensa"]).unwrapped
+    with pytest.raises(softpneu.exceptions.NotResetError):
+        env.privileged()
+    vec = gym.make_vec("softpneu/BHA-Reach-100ms-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(softpneu.exceptions.NotResetError):
+        vec.privileged()
+    vec.reset(seed=0)
+    assert vec.privileged().shape == (2, len(vec.privileged_names))
+    with pytest.raises(softpneu.exceptions.UnknownArgumentChoiceError, match="render_mode"):
+        softpneu.ExtenSAReach100ms(render_mode="human")
+    with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="render_mode"):
+        gym.make_vec(
+            "softpneu/ExtenSA-Reach-100ms-v0",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            render_mode="rgb_array",
+        )

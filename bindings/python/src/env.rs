@@ -2,7 +2,7 @@
 //! wrap it).
 
 use crate::info::{self, Bounds, InfoWriter};
-use crate::{guard, registry};
+use crate::{errors, guard, registry};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -142,10 +142,10 @@ impl NativeEnv {
 
     /// The privileged information of the current state: the episode's randomised values and
     /// the true plant state (`Env::privileged_into`), float64.
-    fn privileged<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+    fn privileged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let mut out = Vec::new();
-        self.env.privileged_into(&mut out);
-        numpy::IntoPyArray::into_pyarray(out, py)
+        self.env.privileged_into(&mut out).map_err(|e| errors::to_py(py, e))?;
+        Ok(out.into_pyarray(py))
     }
 
     /// Resets; `target` is (α, β, L) in rad, rad, m (ExtenSA), `target_lengths` one length per

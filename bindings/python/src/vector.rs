@@ -138,7 +138,7 @@ impl NativeBatch {
     /// Every env's privileged information, (num_envs, entries) float64.
     fn privileged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         let mut out = Vec::new();
-        self.batch.privileged_into(&mut out);
+        self.batch.privileged_into(&mut out).map_err(|e| errors::to_py(py, e))?;
         let cols = if self.batch.is_empty() { 0 } else { out.len() / self.batch.len() };
         info::matrix(py, self.batch.len(), cols, out)
     }

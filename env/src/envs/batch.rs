@@ -154,13 +154,16 @@ impl BatchEnv {
 
     /// Every env's privileged information ([`Env::privileged_into`]), env-major, into `out`
     /// (`len() × privileged_names().len()` values).
-    pub fn privileged_into(&self, out: &mut Vec<f64>) {
+    /// A [`StateError::NotReset`](crate::error::StateError::NotReset) while an env has not been
+    /// reset (or diverged).
+    pub fn privileged_into(&self, out: &mut Vec<f64>) -> Result<()> {
         out.clear();
         let mut one = Vec::new();
         for e in &self.envs {
-            e.privileged_into(&mut one);
+            e.privileged_into(&mut one)?;
             out.extend_from_slice(&one);
         }
+        Ok(())
     }
 
     /// The names of the privileged entries of each env ([`Env::privileged_names`]).

@@ -305,9 +305,14 @@ impl Env {
     /// Writes the privileged information of the current state into `out` (its length is
     /// `privileged_names().len()`): what partial observability hides from a policy (the
     /// episode's randomised values and the true plant state), for a critic of an asymmetric
-    /// actor–critic or for a learned estimator's labels. Never part of the observation.
-    pub fn privileged_into(&self, out: &mut Vec<f64>) {
+    /// actor–critic or for a learned estimator's labels. Never part of the observation. A
+    /// [`StateError::NotReset`] where a step would be one: before the first reset (no episode
+    /// has drawn its values) and after a step that diverged.
+    pub fn privileged_into(&self, out: &mut Vec<f64>) -> Result<()> {
         out.clear();
+        if !self.snap.ready {
+            return Err(Error::State(StateError::NotReset));
+        }
         let sim = &self.snap.sim;
         out.extend_from_slice(&sim.sampled);
         let o = self.model.observe(sim);
@@ -322,6 +327,7 @@ impl Env {
             }
             out.push(a.payload_kg);
         }
+        Ok(())
     }
 
     /// Allocating convenience form of [`Env::reset_into`].

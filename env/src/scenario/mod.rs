@@ -153,7 +153,41 @@ impl Scenario {
         ctx.take_errors()?;
         let s = Scenario { params, randomized: ctx.randomized, file, provenance: ctx.provenance };
         s.params.check(&|p: &str| s.file_of(p))?;
+        s.check_randomized_are_used()?;
         Ok(s)
+    }
+
+    /// Refuses randomising a field this rig does not read (one robot's domain-randomisation
+    /// preset on the other): its draws would change nothing yet be reported as the episode's
+    /// randomised values. The on-off valves' fields and the deadzone are unread with
+    /// proportional valves, the proportional valves' fields with on-off ones, the cable sensors'
+    /// on an ExtenSA (its chambers have none).
+    fn check_randomized_are_used(&self) -> Result<()> {
+        use crate::physics::pneumatics::valve::ValveKind;
+        let p = &self.params;
+        let (unused, because): (&[&str], &str) = match p.valve_kind {
+            ValveKind::Proportional => (&["valve.", "controller.deadzone_kpa"], "valve_kind"),
+            ValveKind::OnOff => (&["proportional_valve."], "valve_kind"),
+        };
+        let cables: &[&str] = if p.scenario.robot == schema::Robot::Extensa { &["cable_sensor."] } else { &[] };
+        for r in &self.randomized {
+            let hit = |prefix: &&str| r.path.starts_with(*prefix) || r.path == prefix.trim_end_matches('.');
+            let reason = if unused.iter().any(hit) {
+                Some((because, format!("valve_kind = \"{}\" does not read it", p.valve_kind.as_str())))
+            } else if cables.iter().any(hit) {
+                Some(("scenario.robot", "the ExtenSA has no cable sensors".to_string()))
+            } else {
+                None
+            };
+            if let Some((other, why)) = reason {
+                return Err(Error::Scenario(ScenarioError::Inconsistent {
+                    file: self.file_of(&r.path),
+                    fields: vec![r.path.clone(), other.into()],
+                    message: format!("`{}` is randomised but {why}: its draws would change nothing", r.path),
+                }));
+            }
+        }
+        Ok(())
     }
 
     /// The file that set a dotted field (for errors raised after loading).

@@ -91,6 +91,25 @@ def normalized_score(env_id: str, episode_return: float) -> float:
     the reference episodes, 1 the best paper baseline's (``SPECS[env_id]["best_baseline"]``),
     affine in between and beyond. ``env_id`` with or without the ``softpneu/`` namespace; an
     ``UnknownArgumentChoiceError`` for an unknown id (a retired one names its successor)."""
+    import numbers
+
+    from . import _config
+
+    if not isinstance(env_id, str):
+        raise _config.invalid_argument(
+            "normalized_score", "env_id", f"{type(env_id).__name__} {env_id!r}, expected a str"
+        )
+    is_real = isinstance(episode_return, numbers.Real) or (
+        hasattr(episode_return, "dtype")
+        and getattr(episode_return, "shape", None) == ()
+        and episode_return.dtype.kind in "iuf"
+    )
+    if not is_real or isinstance(episode_return, bool) or getattr(episode_return, "dtype", None) == bool:
+        raise _config.invalid_argument(
+            "normalized_score",
+            "episode_return",
+            f"{type(episode_return).__name__} {episode_return!r}, expected a real number",
+        )
     return _normalized_score(env_id, float(episode_return))
 
 

@@ -127,7 +127,9 @@ class SoftpneuEnv(gym.Env):
                     type(self).__name__, name, f"{type(flag).__name__} {flag!r}, expected a bool"
                 )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise _config.unknown_argument_choice(
+                type(self).__name__, "render_mode", render_mode, [*self.metadata["render_modes"], None]
+            )
         source, overrides = _config.resolve(
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )

@@ -68,7 +68,11 @@ class SoftpneuVectorEnv(VectorEnv):
         last_action: bool = False,
     ):
         if render_mode is not None:
-            raise ValueError("the native vector env does not render; use single envs for pictures")
+            raise _config.invalid_argument(
+                "make_vec",
+                "render_mode",
+                f"{render_mode!r}: the native vector env does not render; use single envs for pictures",
+            )
         # No fixed cap: the native batch refuses a count whose envs and buffers would not fit in
         # the memory available (ResourceError naming `num_envs` and the memory it needs).
         num_envs = _config.integer("make_vec", "num_envs", num_envs, 1, MAX_VECTOR_ENVS)

@@ -93,6 +93,8 @@ def normalized_score(env_id: str, episode_return: float) -> float:
     ``UnknownArgumentChoiceError`` for an unknown id (a retired one names its successor)."""
     import numbers
 
+    import numpy as np
+
     from . import _config
 
     if not isinstance(env_id, str):
@@ -104,7 +106,7 @@ def normalized_score(env_id: str, episode_return: float) -> float:
         and getattr(episode_return, "shape", None) == ()
         and episode_return.dtype.kind in "iuf"
     )
-    if not is_real or isinstance(episode_return, bool) or getattr(episode_return, "dtype", None) == bool:
+    if not is_real or isinstance(episode_return, (bool, np.bool_)):
         raise _config.invalid_argument(
             "normalized_score",
             "episode_return",

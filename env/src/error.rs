@@ -71,7 +71,7 @@ pub enum ScenarioError {
     #[error("{file}: field `{path}` is {found}, expected {expected}")]
     WrongType { file: String, path: String, expected: String, found: String },
     /// A numeric field outside its documented range.
-    #[error("{file}: field `{path}` = {value} outside {min}..={max} {unit}")]
+    #[error("{file}: field `{path}` = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange { file: String, path: String, value: f64, min: f64, max: f64, unit: String },
     /// A string field whose value is not one of the allowed choices.
     #[error("{file}: field `{path}` = \"{value}\" is not one of {allowed}")]
@@ -110,7 +110,7 @@ pub enum ActionError {
     #[error("action[{index}] ({name}) = {value} is not finite")]
     NotFinite { index: usize, name: String, value: f64 },
     /// An action value outside the action space.
-    #[error("action[{index}] ({name}) = {value} outside {min}..={max} {unit}")]
+    #[error("action[{index}] ({name}) = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange { index: usize, name: String, value: f64, min: f64, max: f64, unit: String },
 }
 
@@ -149,7 +149,7 @@ pub enum NumericalError {
 #[non_exhaustive]
 pub enum ArgumentError {
     /// A number outside its range.
-    #[error("{function}: `{argument}` = {value} outside {min}..={max} {unit}")]
+    #[error("{function}: `{argument}` = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange { function: String, argument: String, value: f64, min: f64, max: f64, unit: String },
     /// A name that is not one of the known choices.
     #[error("{function}: `{argument}` = \"{value}\" is not one of {allowed}")]
@@ -219,4 +219,35 @@ pub type Progress<'a> = &'a (dyn Fn(u64) -> Result<()> + Sync);
 /// A [`Progress`] that reports nowhere and never stops.
 pub fn no_progress(_: u64) -> Result<()> {
     Ok(())
+}
+
+/// A number in an error message: as `{}` writes it, but in exponent form where that would be a
+/// long run of zeros (|x| < 10⁻⁴, or ≥ 10¹⁶), so a bound of 1e-300 reads `1e-300`.
+struct Num(f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e16).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bound of 1e-300 printed 300 zeros; ordinary numbers print as before.
+    #[test]
+    fn tiny_and_huge_bounds_print_in_exponent_form() {
+        let e = ArgumentError::out_of_range("LoadEstimator", "g", f64::NAN, 1e-300, 1e300, "m/s²");
+        assert_eq!(e.to_string(), "LoadEstimator: `g` = NaN outside 1e-300..=1e300 m/s²");
+        let e = ArgumentError::out_of_range("f", "x", -3.0, 0.0, 50.0, "kPa");
+        assert_eq!(e.to_string(), "f: `x` = -3 outside 0..=50 kPa");
+        assert_eq!(Num(0.0035).to_string(), "0.0035");
+        assert_eq!(Num(1e-5).to_string(), "1e-5");
+    }
 }

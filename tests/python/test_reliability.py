@@ -291,3 +291,32 @@ def test_a_reset_payload_the_scenario_would_refuse_is_refused_and_loses_nothing(
     assert 0.5 < e.value.max < 5.0
     env.reset(seed=1, options={"payload_kg": 0.9 * e.value.max})
     assert gym.make("softpneu/ExtenSA-Reach-v1").reset(seed=0, options={"payload_kg": 2.0})[1]["payload_kg"] == 2.0
+
+
+def test_baseline_helpers_check_their_inputs():
+    """Lists and float32 arrays are arrays (they raised pyo3's TypeError); an empty or NaN set of
+    resting errors and ragged convergence data are typed errors (they gave NaN or an answer)."""
+    rng = np.random.default_rng(0)
+    lengths = rng.uniform(0.17, 0.32, (60, 3))
+    pressures = 1000.0 * (lengths - 0.17) / 0.15
+    as_list = baselines.InverseEquilibriumModel.fit("linear", lengths.tolist(), pressures.tolist())
+    as_f32 = baselines.InverseEquilibriumModel.fit("linear", lengths.astype(np.float32), pressures.astype(np.float32))
+    ref = baselines.InverseEquilibriumModel.fit("linear", lengths, pressures)
+    assert np.allclose(as_list.predict(lengths), ref.predict(lengths))
+    assert np.allclose(as_f32.predict(lengths.tolist()), ref.predict(lengths), atol=1e-3)
+    for bad in ([], [1.0], [1.0, float("nan")], [1.0, -2.0]):
+        with pytest.raises(ex.InvalidArgumentError, match="errors"):
+            baselines.threshold_from_resting_errors(bad)
+    assert baselines.threshold_from_resting_errors([40.0, 50.0, 60.0]) == pytest.approx(
+        50.0 + 2 * np.std([40.0, 50.0, 60.0])
+    )
+    t, good = [0.0, 1.0, 2.0], [[0.2, 0.2], [0.2, 0.2], [0.2, 0.2]]
+    assert baselines.convergence_time(t, good, [0.2, 0.2], 0.01) is not None
+    for args, name in (
+        ((t, good[:2], [0.2, 0.2], 0.01), "lengths"),
+        ((t, [[0.2], [0.2, 0.2], [0.2, 0.2]], [0.2, 0.2], 0.01), "lengths"),
+        ((t, good, [0.2, 0.2], 0.0), "eps"),
+        (([0.0, float("nan"), 2.0], good, [0.2, 0.2], 0.01), "times"),
+    ):
+        with pytest.raises(ex.InvalidArgumentError, match=name):
+            baselines.convergence_time(*args)

@@ -5,7 +5,7 @@
 use crate::pickle::{from_state, py_state_of, reduce};
 use crate::{errors, guard};
 use numpy::ndarray::{Array2, ArrayView2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::{Deserialize, Serialize};
@@ -539,8 +539,8 @@ impl InverseEquilibriumModel {
     fn fit(
         py: Python<'_>,
         kind: &str,
-        lengths_m: PyReadonlyArray2<'_, f64>,
-        pressures_mbar: PyReadonlyArray2<'_, f64>,
+        lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
+        pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
         p_max_mbar: Option<f64>,
         hidden: Option<usize>,
         ridge: Option<f64>,
@@ -561,7 +561,7 @@ impl InverseEquilibriumModel {
     }
 
     /// Pressures (mbar) for lengths (m), shape (N, 3) → (N, 3).
-    fn predict<'py>(&self, py: Python<'py>, lengths_m: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn predict<'py>(&self, py: Python<'py>, lengths_m: PyArrayLike2<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let l = lengths_m.as_array();
         if l.shape()[1] != 3 {
             let e =
@@ -616,8 +616,8 @@ impl InverseEquilibriumModel {
 pub fn cross_validate(
     py: Python<'_>,
     kind: &str,
-    lengths_m: PyReadonlyArray2<'_, f64>,
-    pressures_mbar: PyReadonlyArray2<'_, f64>,
+    lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
+    pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
     trials: Vec<usize>,
     p_max_mbar: Option<f64>,
 ) -> PyResult<(f64, f64, f64, f64)> {
@@ -636,14 +636,44 @@ pub fn cross_validate(
     })
 }
 
-/// Fig. 4: the time after which every length stays within ε of its target, or None.
+/// Fig. 4: the time after which every length stays within ε of its target, or None. An
+/// `InvalidArgumentError` for times and lengths of different counts, a row of another length
+/// than `target`, a non-finite value or ε ≤ 0.
 #[pyfunction]
-pub fn convergence_time(times: Vec<f64>, lengths: Vec<Vec<f64>>, target: Vec<f64>, eps: f64) -> Option<f64> {
-    bha::convergence_time(&times, &lengths, &target, eps)
+pub fn convergence_time(py: Python<'_>, times: Vec<f64>, lengths: Vec<Vec<f64>>, target: Vec<f64>, eps: f64) -> PyResult<Option<f64>> {
+    const F: &str = "convergence_time";
+    let bad = |argument: &str, reason: String| Err(errors::to_py(py, Error::Argument(ArgumentError::invalid(F, argument, reason))));
+    if lengths.len() != times.len() {
+        return bad("lengths", format!("{} rows for {} times", lengths.len(), times.len()));
+    }
+    if let Some((k, row)) = lengths.iter().enumerate().find(|(_, r)| r.len() != target.len()) {
+        return bad("lengths", format!("row {k} has {} values for {} targets", row.len(), target.len()));
+    }
+    for (name, values) in [("times", &times), ("target", &target)] {
+        if let Some((k, x)) = values.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return bad(name, format!("entry {k} = {x} is not finite"));
+        }
+    }
+    if let Some((k, x)) = lengths.iter().enumerate().find_map(|(k, r)| r.iter().find(|x| !x.is_finite()).map(|x| (k, x))) {
+        return bad("lengths", format!("row {k} holds {x}, not finite"));
+    }
+    if !(eps.is_finite() && eps > 0.0) {
+        return bad("eps", format!("{eps}, expected a positive tube width"));
+    }
+    Ok(bha::convergence_time(&times, &lengths, &target, eps))
 }
 
-/// T = mean + 2σ of resting model errors (mbar).
+/// T = mean + 2σ of resting model errors (mbar). An `InvalidArgumentError` for fewer than two
+/// errors (σ needs two) or a non-finite or negative one.
 #[pyfunction]
-pub fn threshold_from_resting_errors(errors: Vec<f64>) -> f64 {
-    bha::threshold_from_resting_errors(&errors)
+pub fn threshold_from_resting_errors(py: Python<'_>, errors: Vec<f64>) -> PyResult<f64> {
+    const F: &str = "threshold_from_resting_errors";
+    let bad = |reason: String| Err(errors::to_py(py, Error::Argument(ArgumentError::invalid(F, "errors", reason))));
+    if errors.len() < 2 {
+        return bad(format!("{} resting errors, need at least two (T = mean + 2σ)", errors.len()));
+    }
+    if let Some((k, x)) = errors.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+        return bad(format!("entry {k} = {x}, expected a finite error ≥ 0 mbar"));
+    }
+    Ok(bha::threshold_from_resting_errors(&errors))
 }

@@ -108,24 +108,29 @@ def test_set_state_refuses_foreign_and_tampered_states():
     extensa.step(extensa.action_space.sample())
 
 
-def test_vector_env_steps_from_several_threads():
-    envs = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=4)
-    envs.reset(seed=0)
+def _step_from_threads(env, action, threads=4, steps=50):
+    """Steps ``env`` ``steps`` times from each of ``threads`` threads at once; the errors raised."""
     errors = []
 
     def work():
         try:
-            for _ in range(50):
-                envs.step(np.zeros(envs.action_space.shape))
+            for _ in range(steps):
+                env.step(action)
         except Exception as e:
             errors.append(e)
 
-    threads = [threading.Thread(target=work) for _ in range(4)]
-    for t in threads:
+    running = [threading.Thread(target=work) for _ in range(threads)]
+    for t in running:
         t.start()
-    for t in threads:
+    for t in running:
         t.join()
-    assert not errors, errors
+    return errors
+
+
+def test_vector_env_steps_from_several_threads():
+    envs = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=4)
+    envs.reset(seed=0)
+    assert not _step_from_threads(envs, np.zeros(envs.action_space.shape))
 
 
 def test_a_single_env_steps_from_several_threads_as_if_one_after_another():
@@ -136,21 +141,7 @@ def test_a_single_env_steps_from_several_threads_as_if_one_after_another():
     env.reset(seed=0)
     ref.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
-    errors = []
-
-    def work():
-        try:
-            for _ in range(50):
-                env.step(zero)
-        except Exception as e:
-            errors.append(e)
-
-    threads = [threading.Thread(target=work) for _ in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert not errors, errors
+    assert not _step_from_threads(env, zero)
     for _ in range(200):
         last = ref.step(zero)[0]
     assert np.array_equal(env.step(zero)[0], ref.step(zero)[0]) and last is not None

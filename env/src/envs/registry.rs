@@ -167,6 +167,20 @@ pub const RETIRED: &[Retired] = &[
     },
 ];
 
+/// An id without a module prefix (`softpneu:`, as RLlib writes it) or the `softpneu/` namespace.
+fn bare(id: &str) -> &str {
+    let id = id.rsplit_once(':').map_or(id, |(_, rest)| rest);
+    id.strip_prefix("softpneu/").unwrap_or(id)
+}
+
+impl Retired {
+    /// The retired id `id` names (with or without its namespace or module prefix), if any.
+    pub fn find(id: &str) -> Option<&'static Retired> {
+        let id = bare(id);
+        RETIRED.iter().find(|r| r.id == id)
+    }
+}
+
 const DYNAMICS_CHANGED: &str = "its dynamics changed after its first release (the segmented lines and the on-off \
      controller's law, the implicit mechanics: CHANGELOG.md's env version history), so numbers measured on it belong to \
      earlier dynamics";
@@ -175,8 +189,7 @@ impl EnvSpec {
     /// The spec of an id, with or without the `softpneu/` namespace (or a module prefix
     /// `softpneu:softpneu/…` as RLlib writes it).
     pub fn find(id: &str) -> Option<&'static EnvSpec> {
-        let id = id.rsplit_once(':').map_or(id, |(_, rest)| rest);
-        let id = id.strip_prefix("softpneu/").unwrap_or(id);
+        let id = bare(id);
         ENVS.iter().find(|s| s.id == id)
     }
 
@@ -184,9 +197,7 @@ impl EnvSpec {
     /// (naming the successor of a retired id).
     pub fn get(id: &str) -> Result<&'static EnvSpec> {
         Self::find(id).ok_or_else(|| {
-            let bare = id.rsplit_once(':').map_or(id, |(_, rest)| rest);
-            let bare = bare.strip_prefix("softpneu/").unwrap_or(bare);
-            if let Some(r) = RETIRED.iter().find(|r| r.id == bare) {
+            if let Some(r) = Retired::find(id) {
                 return Error::Argument(ArgumentError::Invalid {
                     function: "registry".into(),
                     argument: "env_id".into(),

@@ -16,8 +16,7 @@ pub fn env_source(label: &str) -> Result<String> {
     if crate::scenario::builtin(label).is_some() || Path::new(label).is_file() {
         return Ok(label.to_string());
     }
-    let bare = label.rsplit_once(':').map_or(label, |(_, rest)| rest);
-    if crate::envs::registry::RETIRED.iter().any(|r| r.id == bare.strip_prefix("softpneu/").unwrap_or(bare)) {
+    if crate::envs::registry::Retired::find(label).is_some() {
         // The error names the retired id's successor.
         return EnvSpec::get(label).map(|s| s.scenario.to_string());
     }

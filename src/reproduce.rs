@@ -58,7 +58,6 @@ struct Plan {
     convergence: ConvergenceSpec,
     resting_postures: usize,
     resting_settle_s: f64,
-    interaction_settle_s: f64,
 }
 
 impl Plan {
@@ -76,10 +75,9 @@ impl Plan {
                 // The trade-off is cheap (≈ 1 s of CPU for the full spec): the quick run keeps its protocol.
                 tradeoff: DeadzoneSpec::default(),
                 collect: vec!["collect.points_per_axis=3".into(), "collect.trials=2".into(), "collect.wait_s=6".into()],
-                convergence: ConvergenceSpec { postures: 2, repetitions: 1, t_end_s: 12.0, eps_m: vec![0.0035, 0.01, 0.02] },
+                convergence: ConvergenceSpec { postures: 2, repetitions: 1, eps_m: vec![0.0035, 0.01, 0.02], ..ConvergenceSpec::default() },
                 resting_postures: 4,
                 resting_settle_s: 15.0,
-                interaction_settle_s: 7.0,
             }
         } else {
             Self {
@@ -97,7 +95,6 @@ impl Plan {
                 convergence: ConvergenceSpec::default(),
                 resting_postures: 25,
                 resting_settle_s: 30.0,
-                interaction_settle_s: 7.0,
             }
         }
     }
@@ -111,8 +108,12 @@ pub enum Basis {
     /// the controller's on-off law against §3.3.1's deadzone behaviour), or an output of the
     /// identification itself: agreement with the paper here is by construction, not a prediction.
     CalibratedOn,
-    /// Nothing was chosen to match it: the twin's prediction.
+    /// Nothing was chosen to match it and its protocol differs from the calibration's: the
+    /// twin's prediction.
     HeldOut,
+    /// A run with `--extensa-set` / `--bha-set` overrides (of the rig or of the paper model):
+    /// the numbers are of a modified rig, evidence of neither kind about the shipped twin.
+    ModifiedRig,
 }
 
 impl Basis {
@@ -121,6 +122,7 @@ impl Basis {
         match self {
             Basis::CalibratedOn => "calibrated-on",
             Basis::HeldOut => "held-out",
+            Basis::ModifiedRig => "modified-rig",
         }
     }
 }
@@ -135,8 +137,17 @@ pub const LABELS: &[(&str, Basis)] = &[
     // The slip forces (0.7/2.0 N) and the payload offset (0.08 m) were set by hand so that this
     // experiment's first load lands near Fig. 8A (α) and Fig. 9B (ΔA 60 %, ΔE 20 %).
     ("extensa.static_load.*", Basis::CalibratedOn),
-    // The sweep's 2 kPa point is that same protocol and load.
+    // The sweep's 2 kPa point is that same protocol and load; at 2.5 to 4 kPa the estimates are
+    // the 2 kPa point's (docs/reproduction.md), so those points repeat it.
     ("extensa.deadzone_sweep.*_at_2", Basis::CalibratedOn),
+    ("extensa.deadzone_sweep.*_at_2_5", Basis::CalibratedOn),
+    ("extensa.deadzone_sweep.*_at_3", Basis::CalibratedOn),
+    ("extensa.deadzone_sweep.*_at_3_5", Basis::CalibratedOn),
+    ("extensa.deadzone_sweep.*_at_4", Basis::CalibratedOn),
+    // The payload sweep's points within one step (0.2 kg) of the calibration's 0.92 kg are its
+    // protocol at nearly its load.
+    ("extensa.payload_sweep.*_at_0_8", Basis::CalibratedOn),
+    ("extensa.payload_sweep.*_at_1", Basis::CalibratedOn),
     // The slip forces were also set with the sinusoid's 0.5 kg ΔA error (8 % in Fig. 7D) in view.
     ("extensa.sinusoid.*_05kg", Basis::CalibratedOn),
     ("extensa.tracking.*", Basis::HeldOut),
@@ -169,9 +180,15 @@ pub fn basis(full_key: &str) -> Option<Basis> {
     LABELS.iter().find(|(p, _)| glob(p, full_key)).map(|(_, b)| *b)
 }
 
-/// The label's text, `unlabelled` where no rule covers the key.
-fn label(robot: &str, experiment: &str, key: &str) -> &'static str {
-    basis(&format!("{robot}.{experiment}.{key}")).map_or("unlabelled", Basis::as_str)
+/// The label's text of a section's key, `unlabelled` where no rule covers it; every key of a
+/// modified rig's section is `modified-rig`.
+fn label(sec: &Section, key: &str) -> &'static str {
+    section_basis(sec, key).map_or("unlabelled", Basis::as_str)
+}
+
+/// The label of a section's key ([`basis`], or [`Basis::ModifiedRig`] on a modified rig).
+fn section_basis(sec: &Section, key: &str) -> Option<Basis> {
+    basis(&format!("{}.{}.{key}", sec.robot, sec.name)).map(|b| if sec.modified { Basis::ModifiedRig } else { b })
 }
 
 /// One line of a "paper vs softpneu" table and one key of `summary.json`.
@@ -196,11 +213,13 @@ struct Section {
     /// Array-valued results (sweeps, per-posture values), stored beside the rows.
     arrays: Vec<(String, Vec<f64>)>,
     note: String,
+    /// Whether the run overrode this robot's scenarios (its keys are labelled `modified-rig`).
+    modified: bool,
 }
 
 impl Section {
     fn new(robot: &'static str, name: &'static str, title: impl Into<String>) -> Self {
-        Self { robot, name, title: title.into(), rows: Vec::new(), arrays: Vec::new(), note: String::new() }
+        Self { robot, name, title: title.into(), rows: Vec::new(), arrays: Vec::new(), note: String::new(), modified: false }
     }
 }
 
@@ -245,7 +264,7 @@ impl Section {
         let mut s = format!("### {}\n\n| quantity | paper | softpneu | unit | basis | key |\n|---|---:|---:|---|---|---|\n", self.title);
         for r in &self.rows {
             let paper = r.paper.map_or("—".to_string(), fmt_num);
-            let basis = label(self.robot, self.name, &r.key);
+            let basis = label(self, &r.key);
             s += &format!(
                 "| {} | {} | {} | {} | {basis} | `{}.{}.{}` |\n",
                 r.what,
@@ -270,7 +289,7 @@ impl Section {
         writeln!(out, "\n== {} ==", self.title)?;
         writeln!(out, "{:<52} {:>10} {:>10}  {:<6} basis", "quantity", "paper", "softpneu", "unit")?;
         for r in &self.rows {
-            let (paper, basis) = (r.paper.map_or("—".to_string(), fmt_num), label(self.robot, self.name, &r.key));
+            let (paper, basis) = (r.paper.map_or("—".to_string(), fmt_num), label(self, &r.key));
             writeln!(out, "{:<52} {:>10} {:>10}  {:<6} {basis}", r.what, paper, fmt_num(r.ours), r.unit)?;
         }
         if !self.note.is_empty() {
@@ -387,6 +406,14 @@ pub fn run(opts: &Options) -> Result<()> {
     let (bs, bc) = bha?;
     sections.extend(bs);
     checks.extend(bc);
+    // A robot run with overrides is a modified rig: its numbers are neither calibrated-on nor
+    // held-out evidence about the shipped twin.
+    for sec in &mut sections {
+        sec.modified = match sec.robot {
+            "extensa" => !opts.extensa_set.is_empty(),
+            _ => !opts.bha_set.is_empty(),
+        };
+    }
     let elapsed = started.elapsed().as_secs_f64();
 
     let mut out = std::io::stdout().lock();
@@ -535,7 +562,7 @@ fn doc_table(sec: &Section) -> String {
     let mut s = String::from("| quantity | paper | softpneu | unit | basis | key |\n|---|---:|---:|---|---|---|\n");
     for r in &sec.rows {
         let paper = r.paper.map_or("—".to_string(), fmt_num);
-        let basis = label(sec.robot, sec.name, &r.key);
+        let basis = label(sec, &r.key);
         s += &format!("| {} | {} | {} | {} | {basis} | `{}.{}.{}` |\n", r.what, paper, fmt_num(r.ours), r.unit, sec.robot, sec.name, r.key);
     }
     s
@@ -687,7 +714,7 @@ fn summary_json(opts: &Options, sections: &[Section], checks: &[Check], elapsed:
             obj.insert(k.clone(), Value::Array(v.iter().map(|x| num(*x)).collect()));
         }
         for k in obj.keys() {
-            if let Some(b) = basis(&format!("{}.{}.{k}", s.robot, s.name)) {
+            if let Some(b) = section_basis(s, k) {
                 lobj.insert(k.clone(), json!(b.as_str()));
             }
         }
@@ -1317,13 +1344,6 @@ fn tradeoff_section(laws: &[Vec<DeadzonePoint>], spec: &DeadzoneSpec, dir: &Path
     );
     let xs: Vec<f64> = laws[0].iter().map(|p| p.deadzone_kpa).collect();
     let cols: Vec<LawColumns> = TRADEOFF_LAWS.iter().zip(laws).map(|((prefix, ..), pts)| LawColumns::new(prefix, pts)).collect();
-    s.rows.push(row(
-        "sensor_precision_kpa",
-        "pressure sensor precision",
-        "kPa",
-        Some(PAPER_SENSOR_PRECISION_KPA),
-        PAPER_SENSOR_PRECISION_KPA,
-    ));
     s.arrays.push(("deadzone_kpa".into(), xs.clone()));
     for LawColumns { prefix, osc, opn, err, mean } in &cols {
         let law = match *prefix {
@@ -1541,13 +1561,20 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
 
     // Fig. 8: interaction, compliant (threshold T from the resting errors) and plain.
     let t0 = Instant::now();
-    let (comp, plain) = rayon::join(
-        || bx::interaction(&celm, rest.threshold_mbar, plan.interaction_settle_s, 0.3, seed + 30, ov, &sink),
-        || bx::interaction(&celm, f64::INFINITY, plan.interaction_settle_s, 0.3, seed + 30, ov, &sink),
+    // From a posture held at 30 % of each chamber's range, and from the paper's relaxed,
+    // deflated start (module docs of `interaction_section`).
+    let ((comp, plain), comp0) = rayon::join(
+        || {
+            rayon::join(
+                || bx::interaction(&celm, rest.threshold_mbar, INTERACTION_HOLD, seed + 30, ov, &sink),
+                || bx::interaction(&celm, f64::INFINITY, INTERACTION_HOLD, seed + 30, ov, &sink),
+            )
+        },
+        || bx::interaction(&celm, rest.threshold_mbar, 0.0, seed + 30, ov, &sink),
     );
-    let (comp, plain) = (comp?, plain?);
+    let runs = Interaction { comp: comp?, plain: plain?, comp_deflated: comp0? };
     bar.done("BHA interaction (Fig. 8)", t0);
-    sections.push(interaction_section(&comp, &plain, dir, &mut checks)?);
+    sections.push(interaction_section(&runs, dir, &mut checks)?);
     Ok((sections, checks))
 }
 
@@ -1687,7 +1714,12 @@ fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, ch
     for (k, name) in CONTROLLERS.iter().enumerate() {
         s.arrays.push((format!("{name}_mean_s"), (0..conv.eps_m.len()).map(|e| conv.mean_s(k, e)).collect()));
     }
-    s.note = "Runs that never settle count as t_end. The paper gives Fig. 5 as a plot; its percentages are quoted.".into();
+    s.note = format!(
+        "t_end is the paper's {} s. Runs that never settle count as t_end (censored: the mean is then a lower bound, and \
+         the figure marks it); a run in which neither LM nor CELM settles is not one in which CELM was faster. The paper \
+         gives Fig. 5 as a plot; its percentages are quoted.",
+        c.t_end_s
+    );
     let mut runs = Trace { columns: vec!["controller".into(), "eps_m".into(), "run".into(), "time_s".into()], rows: vec![], valves: None };
     for k in 0..3 {
         for (e, eps) in conv.eps_m.iter().enumerate() {
@@ -1705,37 +1737,58 @@ fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, ch
         claim: "BHA: feed-forward + PID (LM and CELM) converges faster than the PID alone (mean over the tube sizes)",
         holds: faster,
     });
-    convergence_figure(conv, dir)?;
+    convergence_figure(conv, c.t_end_s, dir)?;
     Ok(s)
 }
 
-/// Fig. 5: mean convergence time against the tube size, and the first posture's error.
-fn convergence_figure(conv: &bx::ConvergenceResult, dir: &Path) -> Result<()> {
+/// Fig. 5: mean convergence time against the tube size, and the first posture's error. A run
+/// that never settles counts as t_end (censored): a mean over such runs is a lower bound, drawn
+/// as a dot, the bands are cut at t_end, and the legend says how many runs settled.
+fn convergence_figure(conv: &bx::ConvergenceResult, t_end_s: f64, dir: &Path) -> Result<()> {
     let eps_cm: Vec<f64> = conv.eps_m.iter().map(|e| e * 100.0).collect();
     let ct = &conv.trace;
     let tt = col(ct, "time_s");
+    let runs = conv.times_s.first().and_then(|c| c.first()).map_or(0, Vec::len);
+    let mut series = Vec::new();
+    let settled: Vec<usize> = (0..3).map(|k| conv.converged[k].iter().sum()).collect();
+    for (k, l) in ["PID alone", "LM + PID", "CELM + PID"].iter().enumerate() {
+        let label = l.to_string();
+        let (lo, hi): (Vec<f64>, Vec<f64>) = (0..eps_cm.len())
+            .map(|e| {
+                let (m, sd) = mean_std(&conv.times_s[k][e]);
+                ((m - sd).max(0.0), (m + sd).min(t_end_s))
+            })
+            .unzip();
+        series
+            .push(Series::new(label, eps_cm.clone(), (0..eps_cm.len()).map(|e| conv.mean_s(k, e)).collect(), Mark::Line).with_band(lo, hi));
+    }
+    let (cx, cy): (Vec<f64>, Vec<f64>) = (0..3)
+        .flat_map(|k| (0..eps_cm.len()).map(move |e| (k, e)))
+        .filter(|&(k, e)| conv.converged[k][e] < runs)
+        .map(|(k, e)| (eps_cm[e], conv.mean_s(k, e)))
+        .unzip();
+    series.push(Series::new("censored (mean ≥)", cx, cy, Mark::Points));
+    series.push(Series::new(
+        format!("t_end = {t_end_s} s"),
+        vec![eps_cm.first().copied().unwrap_or(0.0), eps_cm.last().copied().unwrap_or(1.0)],
+        vec![t_end_s; 2],
+        Mark::Dashed,
+    ));
     plot::lines(
         &dir.join("fig_bha_convergence.png"),
         &[
             Panel {
                 y2_label: String::new(),
-                title: "convergence time against tube size — Fig. 5".into(),
+                title: format!(
+                    "Fig. 5: convergence time against tube size; settled PID {}, LM {}, CELM {} of {}",
+                    settled[0],
+                    settled[1],
+                    settled[2],
+                    runs * eps_cm.len()
+                ),
                 x_label: "tube size ε (cm)".into(),
                 y_label: "time (s), mean ± 1 std of the runs".into(),
-                series: ["PID alone", "LM + PID", "CELM + PID"]
-                    .iter()
-                    .enumerate()
-                    .map(|(k, l)| {
-                        let (lo, hi): (Vec<f64>, Vec<f64>) = (0..eps_cm.len())
-                            .map(|e| {
-                                let (m, sd) = mean_std(&conv.times_s[k][e]);
-                                (m - sd, m + sd)
-                            })
-                            .unzip();
-                        Series::new(*l, eps_cm.clone(), (0..eps_cm.len()).map(|e| conv.mean_s(k, e)).collect(), Mark::Line)
-                            .with_band(lo, hi)
-                    })
-                    .collect(),
+                series,
             },
             Panel {
                 y2_label: String::new(),
@@ -1814,34 +1867,78 @@ fn resting_figure(rest: &bx::RestingResult, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Fig. 8: what each push did in the compliant and the plain run, their traces and the check
+/// The held posture of the interaction experiment, a fraction of each chamber's pressure range.
+const INTERACTION_HOLD: f64 = 0.3;
+
+/// The interaction runs: compliant and plain from the held posture, and the compliant mode from
+/// the paper's relaxed, deflated start (where it never adapts, it is the plain controller).
+struct Interaction {
+    comp: bx::InteractionRun,
+    plain: bx::InteractionRun,
+    comp_deflated: bx::InteractionRun,
+}
+
+/// Fig. 8: what each push did in the compliant and the plain run, from the held posture (the
+/// check) and from the paper's deflated start (reported beside it), their traces and the check
 /// that the compliant mode yields and holds.
-fn interaction_section(comp: &bx::InteractionRun, plain: &bx::InteractionRun, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
-    let mut s = Section::new("bha", "interaction", "BHA: pushes at the tip, active compliant mode vs plain length control (Fig. 8)");
-    for (tag, run) in [("compliant", comp), ("plain", plain)] {
+fn interaction_section(runs: &Interaction, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
+    let mut s =
+        Section::new("bha", "interaction", "BHA: a hand moves the tip twice, active compliant mode vs plain length control (Fig. 8)");
+    let (comp, plain) = (&runs.comp, &runs.plain);
+    for (tag, start, run) in
+        [("compliant", "", comp), ("plain", "", plain), ("deflated_compliant", ", deflated start", &runs.comp_deflated)]
+    {
+        let name = tag.trim_start_matches("deflated_");
         for (k, p) in run.pushes.iter().enumerate() {
             let j = k + 1;
-            s.rows.push(row(&format!("{tag}_push{j}_moved_cm"), &format!("{tag}: push {j} moved the tip"), "cm", None, p.moved_cm));
+            s.rows.push(row(&format!("{tag}_push{j}_moved_cm"), &format!("{name}{start}: move {j} moved the tip"), "cm", None, p.moved_cm));
             s.rows.push(row(
                 &format!("{tag}_push{j}_kept_pct"),
-                &format!("{tag}: push {j} displacement kept until the next push/end"),
+                &format!("{name}{start}: move {j}'s displacement kept until the next move/end"),
                 "%",
                 None,
                 p.kept_pct,
             ));
             s.rows.push(row(
                 &format!("{tag}_push{j}_drift_after_mm"),
-                &format!("{tag}: drift from 3 s after push {j} on"),
+                &format!("{name}{start}: drift from 3 s after move {j} on"),
                 "mm",
                 None,
                 p.drift_after_mm,
             ));
         }
-        s.rows.push(row(&format!("{tag}_adapting_s"), &format!("{tag}: time with the set-point adapting"), "s", None, run.adapting_s));
+        s.rows.push(row(
+            &format!("{tag}_adapting_s"),
+            &format!("{name}{start}: time with the set-point adapting"),
+            "s",
+            None,
+            run.adapting_s,
+        ));
+        s.rows.push(row(
+            &format!("{tag}_max_error_mbar"),
+            &format!("{name}{start}: largest model error seen (T = {:.1} mbar)", comp.threshold_mbar),
+            "mbar",
+            None,
+            run.max_error_mbar,
+        ));
     }
-    s.note = "The paper shows Fig. 8 as a plot: the posture the tutor's hand left becomes the new equilibrium and is held.".into();
+    s.note = format!(
+        "The arm starts at rest, settled, and is held from t = 0; the hand grips the tip at ≈ 11 s and ≈ 45 s as in Fig. 8. \
+         The check is on the start held at {:.0} % of each chamber's range. From the paper's relaxed, deflated start the \
+         largest error the compliant mode sees is {:.1} mbar against T = {:.1} mbar{}. The paper shows Fig. 8 as a plot.",
+        100.0 * INTERACTION_HOLD,
+        runs.comp_deflated.max_error_mbar,
+        comp.threshold_mbar,
+        if runs.comp_deflated.adapting_s == 0.0 {
+            ": the twin's T, from its wider resting errors, is above what the hand's moves cause there, so the compliant \
+             mode never adapts and is the plain controller"
+        } else {
+            ""
+        }
+    );
     write_csv(&dir.join("bha_interaction_compliant.csv"), &comp.trace)?;
     write_csv(&dir.join("bha_interaction_plain.csv"), &plain.trace)?;
+    write_csv(&dir.join("bha_interaction_deflated_compliant.csv"), &runs.comp_deflated.trace)?;
     // The hand carries the tip under both controllers (the BHA is soft; the hand follows its
     // path). Holds: in the compliant mode at least 75 % of the displacement is still there at
     // the next move (or the end); the plain controller pulls the arm back (under 50 % kept).
@@ -1850,49 +1947,79 @@ fn interaction_section(comp: &bx::InteractionRun, plain: &bx::InteractionRun, di
         && comp.pushes.iter().zip(&plain.pushes).all(|(c, p)| c.kept_pct >= 75.0 && p.kept_pct < 50.0);
     checks.push(Check {
         key: "compliant_mode_holds_pushed_posture",
-        claim: "BHA: after a hand moves the tip, the compliant mode holds the posture it left (≥ 75 % of the displacement kept) while the plain controller pulls the arm back (< 50 % kept)",
+        claim: "BHA: after a hand moves the tip, the compliant mode holds the posture it left (≥ 75 % of the displacement kept) while the plain controller pulls the arm back (< 50 % kept), from a posture held at 30 % of the chambers' range",
         holds,
     });
-    interaction_figure(comp, plain, dir)?;
+    interaction_figure(runs, dir)?;
     Ok(s)
 }
 
 /// Fig. 8: the tip's displacement as the hand moves it (the hand's force on its own axis), and the
 /// model error at every control period against T; the periods in which the compliant mode
-/// moved its set-point are marked in both panels.
-fn interaction_figure(comp: &bx::InteractionRun, plain: &bx::InteractionRun, dir: &Path) -> Result<()> {
+/// moved its set-point are dots on its curves. A third panel: the same from the deflated start.
+fn interaction_figure(runs: &Interaction, dir: &Path) -> Result<()> {
     let disp = |tr: &Trace| -> Vec<f64> {
         let (x, y, z) = (col(tr, "tip_x_m"), col(tr, "tip_y_m"), col(tr, "tip_z_m"));
         (0..x.len()).map(|k| 100.0 * ((x[k] - x[0]).powi(2) + (y[k] - y[0]).powi(2) + (z[k] - z[0]).powi(2)).sqrt()).collect()
     };
-    let ti = col(&comp.trace, "time_s");
-    let adapting = col(&comp.trace, "adapting");
-    let events: Vec<f64> = ti.iter().zip(&adapting).filter(|(_, a)| **a > 0.5).map(|(t, _)| *t).collect();
-    let adapt = || Series::new("set-point adapts (error > T)", events.clone(), vec![], Mark::Events);
+    // The periods that adapted, as dots on `ys`.
+    let adapted = |tr: &Trace, ys: &[f64], label: &str| -> Series {
+        let (t, a) = (col(tr, "time_s"), col(tr, "adapting"));
+        let (xs, ys): (Vec<f64>, Vec<f64>) = (0..t.len()).filter(|&k| a[k] > 0.5).map(|k| (t[k], ys[k])).unzip();
+        Series::new(label, xs, ys, Mark::Points)
+    };
+    let (comp, plain, defl) = (&runs.comp.trace, &runs.plain.trace, &runs.comp_deflated.trace);
+    let ti = col(comp, "time_s");
+    let (d_comp, e_comp) = (disp(comp), col(comp, "model_error_mbar"));
+    let (td, e_defl) = (col(defl, "time_s"), col(defl, "model_error_mbar"));
+    let count = |tr: &Trace| col(tr, "adapting").iter().filter(|a| **a > 0.5).count();
+    let label = format!("adapts (error > T): {}", count(comp));
+    let label_defl = format!("adapts, deflated: {}", count(defl));
     plot::lines(
         &dir.join("fig_bha_interaction.png"),
         &[
             Panel {
-                title: "tip displacement from the held posture: a hand moves the tip twice — Fig. 8".into(),
+                title: format!(
+                    "a hand moves the tip twice (Fig. 8): displacement from the posture held at {:.0} %",
+                    100.0 * INTERACTION_HOLD
+                ),
                 x_label: "time (s)".into(),
                 y_label: "displacement (cm)".into(),
                 y2_label: "hand force (N)".into(),
                 series: vec![
-                    adapt(),
-                    Series::new("compliant mode", ti.clone(), disp(&comp.trace), Mark::Line),
-                    Series::new("plain length control", col(&plain.trace, "time_s"), disp(&plain.trace), Mark::Line),
-                    Series::new("hand force (right axis)", ti.clone(), col(&comp.trace, "push_force_n"), Mark::Dashed).on_right(),
+                    Series::new("compliant mode", ti.clone(), d_comp.clone(), Mark::Line),
+                    Series::new("plain length control", col(plain, "time_s"), disp(plain), Mark::Line),
+                    adapted(comp, &d_comp, &label),
+                    Series::new("hand force (right axis)", ti.clone(), col(comp, "push_force_n"), Mark::Dashed).on_right(),
                 ],
             },
             Panel {
-                title: "model error ‖p − p̂(l)‖ of the compliant run, every control period, and T".into(),
+                title: "model error ‖p − p̂(l)‖ of the compliant run and T".into(),
                 x_label: "time (s)".into(),
                 y_label: "error (mbar)".into(),
                 y2_label: String::new(),
                 series: vec![
-                    adapt(),
-                    Series::new("largest segment error", ti.clone(), col(&comp.trace, "model_error_mbar"), Mark::Line),
-                    Series::new("threshold T", ti, col(&comp.trace, "threshold_mbar"), Mark::Dashed),
+                    Series::new("largest segment error", ti.clone(), e_comp.clone(), Mark::Line),
+                    Series::new("threshold T", ti.clone(), col(comp, "threshold_mbar"), Mark::Dashed),
+                    adapted(comp, &e_comp, &label),
+                ],
+            },
+            Panel {
+                title: match col(defl, "adapting").iter().filter(|a| **a > 0.5).count() {
+                    0 => format!(
+                        "the paper's deflated start: the error stays under T (at most {:.0} mbar)",
+                        runs.comp_deflated.max_error_mbar
+                    ),
+                    k => format!("the paper's deflated start: the set-point adapts in {k} periods"),
+                },
+                x_label: "time (s)".into(),
+                y_label: "error (mbar)".into(),
+                y2_label: "displacement (cm)".into(),
+                series: vec![
+                    Series::new("largest segment error", td.clone(), e_defl.clone(), Mark::Line),
+                    Series::new("threshold T", td.clone(), col(defl, "threshold_mbar"), Mark::Dashed),
+                    adapted(defl, &e_defl, &label_defl),
+                    Series::new("displacement (right axis)", td, disp(defl), Mark::Line).on_right(),
                 ],
             },
         ],

@@ -20,6 +20,41 @@ fn bha(file: &str, overrides: &[&str]) -> Arc<Model> {
 
 const MAX: [f64; 9] = [80.0, 80.0, 80.0, 100.0, 100.0, 100.0, 120.0, 120.0, 120.0];
 
+/// `Model::reset_held` starts the arm at rest in its equilibrium under the held pressures:
+/// holding them, nothing moves (the creep is relaxed), where the same pressures stepped from the
+/// ordinary reset move the lengths for seconds. Wrong counts and pressures outside a chamber's
+/// range are typed errors.
+#[test]
+fn a_held_reset_starts_settled_under_its_pressures() {
+    let m = bha("bha.toml", &[]);
+    let sp: Vec<f64> = MAX.iter().map(|p| 0.3 * p).collect();
+    let lengths = |st: &mut softpneu::State| -> Vec<[f64; 9]> {
+        (0..300).map(|_| step(&m, st, &Action::Pressure(&sp)).unwrap().arm.unwrap().chamber_length_m[..9].try_into().unwrap()).collect()
+    };
+    let spread = |tr: &[[f64; 9]]| (0..9).map(|i| tr.iter().map(|l| (l[i] - tr[0][i]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+    let held = lengths(&mut m.reset_held(0, 0, &sp).unwrap());
+    let stepped = lengths(&mut m.reset(0, 0).unwrap());
+    println!("over 3 s: held start moves {:.2} mm, stepped start {:.1} mm", 1e3 * spread(&held), 1e3 * spread(&stepped));
+    assert!(spread(&held) < 1e-3, "a held start is settled: {} m", spread(&held));
+    assert!(spread(&stepped) > 2e-2, "the ordinary reset then a step is not: {} m", spread(&stepped));
+    for bad in [
+        vec![1.0; 8],
+        {
+            let mut v = sp.clone();
+            v[4] = 1e3;
+            v
+        },
+        {
+            let mut v = sp.clone();
+            v[0] = f64::NAN;
+            v
+        },
+    ] {
+        let e = m.reset_held(0, 0, &bad).unwrap_err();
+        assert!(matches!(e, softpneu::Error::Argument(_)) && e.to_string().contains("gauge_kpa"), "{e}");
+    }
+}
+
 /// After a pressure step the lengths take 5–20 s to settle (within 2 mm of their final value).
 #[test]
 fn pressure_steps_settle_slowly() {
@@ -274,8 +309,8 @@ fn compliant_mode_keeps_the_posture_a_hand_leaves() {
     let celm = fitted_models(ModelKind::Celm);
     let rest = resting_errors(&celm, 4, 20.0, 3, &[], &no_progress).unwrap();
     println!("resting errors {:?} → T = {:.1} mbar", rest.errors_mbar, rest.threshold_mbar);
-    let compliant = interaction(&celm, rest.threshold_mbar, 7.0, 0.3, 0, &[], &no_progress).unwrap();
-    let plain = interaction(&celm, f64::INFINITY, 7.0, 0.3, 0, &[], &no_progress).unwrap();
+    let compliant = interaction(&celm, rest.threshold_mbar, 0.3, 0, &[], &no_progress).unwrap();
+    let plain = interaction(&celm, f64::INFINITY, 0.3, 0, &[], &no_progress).unwrap();
     assert_eq!(compliant.pushes.len(), 2);
     for (c, p) in compliant.pushes.iter().zip(&plain.pushes) {
         println!(

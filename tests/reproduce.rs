@@ -27,7 +27,7 @@ fn num(v: &Value, path: &str) -> f64 {
 }
 
 /// The keys docs/reproduction.md documents, each a finite number in the quick run.
-const KEYS: [&str; 29] = [
+const KEYS: [&str; 28] = [
     "extensa.identification.paper_stiffness_n_m",
     "extensa.identification.hysteresis_band_deg",
     "extensa.tracking.rmse_alpha_deg",
@@ -46,7 +46,6 @@ const KEYS: [&str; 29] = [
     "extensa.deadzone_tradeoff.oscillation_kpa_at_0",
     "extensa.deadzone_tradeoff.openings_per_s_at_2",
     "extensa.deadzone_tradeoff.steady_error_kpa_at_2",
-    "extensa.deadzone_tradeoff.sensor_precision_kpa",
     "extensa.deadzone_tradeoff.proportional_oscillation_kpa_at_0",
     "bha.collection.segment1_length_min_m",
     "bha.table2.segment1_lm_test_mbar",
@@ -73,7 +72,7 @@ fn quick_run_writes_everything_and_the_papers_claims_hold() {
     for (k, v) in checks {
         assert_eq!(v, &Value::Bool(true), "the papers' claim `{k}` fails on the quick run");
     }
-    assert_eq!(num(&s, "paper.extensa.deadzone_tradeoff.sensor_precision_kpa"), 1.0);
+    assert!(s["extensa"]["deadzone_tradeoff"].get("sensor_precision_kpa").is_none(), "an input is not reported as a result");
     for k in
         ["limit_cycle_without_deadzone", "steady_at_2kpa_deadzone", "valves_quiet_at_2kpa_deadzone", "steady_error_grows_with_deadzone"]
     {
@@ -172,6 +171,12 @@ fn every_reproduced_key_has_a_label_and_the_paper_model_is_identified() {
     for k in ["extensa.static_load.delta_e_error_pct_load2", "extensa.sinusoid.delta_a_error_pct_09kg", "extensa.tracking.rmse_alpha_deg"] {
         assert_eq!(label(k), "held-out", "{k}");
     }
+    // Sweep points that repeat the calibration's protocol at (nearly) its settings are not
+    // held-out: the quick sweep's 4 kPa deadzone and its 1 kg payload.
+    for k in ["extensa.deadzone_sweep.delta_e_error_pct_at_4", "extensa.payload_sweep.delta_e_error_pct_at_1"] {
+        assert_eq!(label(k), "calibrated-on", "{k}");
+    }
+    assert_eq!(label("extensa.deadzone_sweep.delta_e_error_pct_at_0"), "held-out");
     assert_eq!(label("bha.threshold.threshold_mbar"), "held-out");
     let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     assert!(report.contains("| unit | basis | key |") && !report.contains("unlabelled"));
@@ -186,6 +191,12 @@ fn every_reproduced_key_has_a_label_and_the_paper_model_is_identified() {
     let k2 = num(&stiff, "extensa.identification.paper_stiffness_n_m");
     assert!(k2 > k + 80.0, "{k2} vs {k}");
     assert_eq!(stiff["extensa_overrides"], serde_json::json!(["arm.stiffness_compression_n_m=700"]));
+    // A run with overrides is a modified rig, in the summary and in the report.
+    for (key, label) in stiff["labels"]["extensa"]["static_load"].as_object().unwrap() {
+        assert_eq!(label, "modified-rig", "extensa.static_load.{key}");
+    }
+    let report2 = std::fs::read_to_string(dir2.path().join("report.md")).unwrap();
+    assert!(report2.contains("| modified-rig | `extensa.static_load.delta_e_error_pct` |"), "{report2}");
     // An explicit paper-model stiffness overrides the identified one in the experiments.
     let dir3 = tempfile::tempdir().unwrap();
     let given = reproduce(dir3.path(), &["--only", "static-load", "--extensa-set", "paper_model.stiffness_n_m=900"]);

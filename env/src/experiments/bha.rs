@@ -71,9 +71,9 @@ pub struct ConvergenceSpec {
 }
 
 impl Default for ConvergenceSpec {
-    /// Five postures, ten repetitions (as the paper), 20 s runs, ε = 0.35 … 2 cm.
+    /// Five postures, ten repetitions and 10 s runs (the paper's t_end, §V-C), ε = 0.35 … 2 cm.
     fn default() -> Self {
-        Self { postures: 5, repetitions: 10, t_end_s: 20.0, eps_m: vec![0.0035, 0.005, 0.0075, 0.01, 0.015, 0.02] }
+        Self { postures: 5, repetitions: 10, t_end_s: 10.0, eps_m: vec![0.0035, 0.005, 0.0075, 0.01, 0.015, 0.02] }
     }
 }
 
@@ -189,12 +189,12 @@ pub fn convergence(
     Ok(ConvergenceResult { eps_m: spec.eps_m.clone(), times_s, converged, celm_faster_pct, trace })
 }
 
-/// What one push did to the tip.
+/// What one of the hand's moves did to the tip.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushOutcome {
-    /// Push start and end, s.
+    /// The move's grip and let-go times (the end of its release), s.
     pub t_s: [f64; 2],
-    /// How far the push moved the tip (start → end of the push), cm.
+    /// How far the move carried the tip (grip → let go), cm.
     pub moved_cm: f64,
     /// The share of that displacement still there when the next push starts (or the run
     /// ends), projected on the push's displacement, %: 100 holds the new posture, 0 returns.
@@ -208,25 +208,26 @@ pub struct PushOutcome {
 pub struct InteractionRun {
     /// The threshold used, mbar (∞: the plain length controller).
     pub threshold_mbar: f64,
-    /// One per push, in order.
+    /// One per move of the hand, in order.
     pub pushes: Vec<PushOutcome>,
     /// Time during which some segment's error exceeded T (the set-point adapted), s.
     pub adapting_s: f64,
+    /// The largest segment error the controller saw over the run, mbar.
+    pub max_error_mbar: f64,
     /// Every control period, before the controller acts: time, tip position, push force, the
     /// largest segment error (what the compliant mode compares with T), the threshold, and
     /// whether the set-point adapted (1) or not (0).
     pub trace: Trace,
 }
 
-/// Fig. 8: the built-in `bha_compliant` scenario (two pushes at the tip) with `overrides`. The
-/// arm first settles for `settle_s` at `hold_fraction` of each chamber's pressure range (0: relaxed,
-/// deflated, as in the paper); then the CELM length
-/// controller takes over holding that posture, in the active compliant mode with threshold
-/// `threshold_mbar` (∞ for the plain controller).
+/// Fig. 8: the built-in `bha_compliant` scenario (a hand moves the tip twice) with `overrides`.
+/// The arm starts at rest, settled in its equilibrium under `hold_fraction` of each chamber's
+/// pressure range (0: relaxed and deflated, as in the paper; [`crate::Model::reset_held`]), and
+/// the CELM length controller holds that posture from t = 0, in the active compliant mode with
+/// threshold `threshold_mbar` (∞ for the plain controller).
 pub fn interaction(
     models: &Models,
     threshold_mbar: f64,
-    settle_s: f64,
     hold_fraction: f64,
     seed: u64,
     overrides: &[String],
@@ -236,23 +237,16 @@ pub fn interaction(
     let n = model.chambers();
     let dt = model.control_period_s();
     let steps = (model.scenario.params.task.episode_s / dt).round() as usize;
-    let hold_steps = (settle_s / dt).round() as usize;
-    if hold_steps >= steps || !(0.0..=1.0).contains(&hold_fraction) {
+    if !(0.0..=1.0).contains(&hold_fraction) {
         return Err(Error::Argument(ArgumentError::Invalid {
             function: "experiments::bha::interaction".into(),
-            argument: "settle_s, hold_fraction".into(),
-            reason: format!(
-                "the settling time {settle_s} s must be shorter than the episode and the hold fraction {hold_fraction} within 0..=1"
-            ),
+            argument: "hold_fraction".into(),
+            reason: format!("the hold fraction {hold_fraction} must be within 0..=1"),
         }));
     }
-    let mut st = model.reset(seed, 0)?;
     let mut sp: Vec<f64> = (0..n).map(|i| hold_fraction * model.scenario.params.setpoint_range_of(i).1).collect();
-    let mut out = model.observe(&st);
-    for k in 1..=hold_steps {
-        out = step(&model, &mut st, &Action::Pressure(&sp))?;
-        report(k, progress)?;
-    }
+    let mut st = model.reset_held(seed, 0, &sp)?;
+    let out = model.observe(&st);
     let arm =
         out.arm.ok_or_else(|| Error::Argument(ArgumentError::invalid("experiments::bha::interaction", "scenario", "needs an arm")))?;
     let mut ctl = Compliant { control: length_controller(models.clone(), &model, &arm.cable_meas_m[..n]), threshold_mbar };
@@ -262,14 +256,17 @@ pub fn interaction(
     let mut trace = Trace { columns: columns.iter().map(|c| c.to_string()).collect(), rows: Vec::new(), valves: None };
     let mut seg = [0.0; MAX_CHAMBERS / 3];
     let mut adapting = 0usize;
+    let mut max_error = 0.0f64;
     let mut samples: Vec<(f64, [f64; 3], f64)> = Vec::with_capacity(steps);
     let norm = |f: [f64; 3]| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-    for k in hold_steps + 1..=steps {
+    let mut out = out;
+    for k in 1..=steps {
         let a = out.arm.expect("arm checked");
         // The row shows what the controller saw and decided this period (every period: the
         // error crosses T for a few periods at a time, which a sparser trace would drop).
         segment_errors(models, &a.cable_meas_m[..n], &out.pressure_meas_kpa[..n], &mut seg);
         let worst = seg[..n / 3].iter().cloned().fold(0.0, f64::max);
+        max_error = max_error.max(worst);
         let adapted = ctl.act(&a.cable_meas_m[..n], &out.pressure_meas_kpa[..n], dt, &mut sp);
         adapting += adapted as usize;
         trace.rows.push(vec![
@@ -288,28 +285,27 @@ pub fn interaction(
         report(k, progress)?;
     }
     report_rest(steps, progress)?;
-    Ok(InteractionRun { threshold_mbar, pushes: push_outcomes(&samples), adapting_s: adapting as f64 * dt, trace })
+    let moves: Vec<(f64, f64)> = match &model.plant_of(&st).body {
+        crate::sim::Body::Arm(ap) => ap.arm.hand.moves.iter().map(|m| (m.t0, m.t0 + m.grip + m.travel + m.hold + m.release)).collect(),
+        crate::sim::Body::Bench(_) => Vec::new(),
+    };
+    Ok(InteractionRun {
+        threshold_mbar,
+        pushes: push_outcomes(&samples, &moves),
+        adapting_s: adapting as f64 * dt,
+        max_error_mbar: max_error,
+        trace,
+    })
 }
 
-/// Finds the pushes (intervals of non-zero push force) in (time, tip, force) samples and
-/// measures what each did.
-fn push_outcomes(samples: &[(f64, [f64; 3], f64)]) -> Vec<PushOutcome> {
-    let on: Vec<bool> = samples.iter().map(|s| s.2 > 1e-9).collect();
-    let mut intervals = vec![];
-    let mut start = None;
-    for (k, &o) in on.iter().enumerate() {
-        match (o, start) {
-            (true, None) => start = Some(k),
-            (false, Some(s)) => {
-                intervals.push((s, k));
-                start = None;
-            }
-            _ => {}
-        }
+/// Measures what each of the hand's moves did in (time, tip, force) samples; `moves` are the
+/// moves' (grip, let go) times, s.
+fn push_outcomes(samples: &[(f64, [f64; 3], f64)], moves: &[(f64, f64)]) -> Vec<PushOutcome> {
+    if samples.is_empty() {
+        return Vec::new();
     }
-    if let Some(s) = start {
-        intervals.push((s, samples.len() - 1));
-    }
+    let at = |t: f64| samples.iter().position(|x| x.0 >= t).unwrap_or(samples.len() - 1);
+    let intervals: Vec<(usize, usize)> = moves.iter().map(|&(t0, t1)| (at(t0), at(t1))).filter(|(s, e)| s < e).collect();
     let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     intervals
         .iter()
@@ -354,7 +350,7 @@ mod tests {
                 (t, [x, 0.0, 0.0], if (1.0..2.0).contains(&t) { 1.0 } else { 0.0 })
             })
             .collect();
-        let p = push_outcomes(&samples);
+        let p = push_outcomes(&samples, &[(1.0, 2.0)]);
         assert_eq!(p.len(), 1);
         assert!((p[0].moved_cm - 10.0).abs() < 0.2, "{p:?}");
         assert!((p[0].kept_pct - 50.0).abs() < 2.0, "{p:?}");

@@ -512,8 +512,12 @@ fn is_binary(groups: &[(String, Vec<f64>)]) -> bool {
 /// Writes box-and-strip plots, one per group: the box spans the quartiles with the median
 /// marked, whiskers reach the extremes, and every value is a dot (spread sideways in a fixed
 /// pattern, so the figure is deterministic). A 0/1 outcome is drawn as its proportion with the
-/// 95 % Wilson interval instead (a box of 0s and 1s says nothing).
-pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String, Vec<f64>)]) -> Result<()> {
+/// 95 % Wilson interval instead (a box of 0s and 1s says nothing). `censored[g][i]` (empty: none)
+/// marks group g's value i as right-censored (a time counted at the episode's end because the
+/// event never happened): such values are drawn as red crosses instead of dots, and the group
+/// is labelled with how many of its values are censored, so a box of censored times does not
+/// read as measured ones.
+pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String, Vec<f64>)], censored: &[Vec<bool>]) -> Result<()> {
     register_fonts();
     let err = failed(path);
     let staged = crate::output::files::Staged::new(path)?;
@@ -558,11 +562,25 @@ pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String,
                 PathElement::new(vec![(x - 0.1, lo), (x + 0.1, lo)], c.stroke_width(1)),
             ])?;
             // Values in their original order, spread over ±0.2 by a fixed low-discrepancy offset.
-            let dots = values.iter().enumerate().filter(|(_, y)| y.is_finite()).map(move |(i, y)| {
-                let dx = ((i as f64 * 0.618_033_988_75).fract() - 0.5) * 0.4;
-                Circle::new((x + dx, *y), 3, BLACK.mix(0.6).filled())
-            });
+            let cens = |i: usize| censored.get(k).and_then(|c| c.get(i)).copied().unwrap_or(false);
+            let at = |i: usize| x + ((i as f64 * 0.618_033_988_75).fract() - 0.5) * 0.4;
+            let dots = values
+                .iter()
+                .enumerate()
+                .filter(|(i, y)| y.is_finite() && !cens(*i))
+                .map(|(i, y)| Circle::new((at(i), *y), 3, BLACK.mix(0.6).filled()));
             chart.draw_series(dots)?;
+            let crosses = values
+                .iter()
+                .enumerate()
+                .filter(|(i, y)| y.is_finite() && cens(*i))
+                .map(|(i, y)| Cross::new((at(i), *y), 5, RED.stroke_width(2)));
+            chart.draw_series(crosses)?;
+            let n_cens = (0..values.len()).filter(|i| values[*i].is_finite() && cens(*i)).count();
+            if n_cens > 0 {
+                let label = format!("{n_cens}/{} censored", v.len());
+                chart.draw_series(std::iter::once(Text::new(label, (x + 0.27, med), (FONT, 14).into_font().color(&RED))))?;
+            }
         }
         Ok(())
     };
@@ -613,7 +631,8 @@ mod tests {
         ];
         bars(&dir.join("b.png"), "bars", "v", &cats, &groups, Some(("truth", &[1.5, 2.5]))).unwrap();
         check_png(&dir.join("b.png"), WIDTH, PANEL_HEIGHT + 80);
-        distributions(&dir.join("d.png"), "dist", "v", &[("a".into(), vec![1.0, 2.0, 3.0, 4.0]), ("b".into(), vec![])]).unwrap();
+        distributions(&dir.join("d.png"), "dist", "v", &[("a".into(), vec![1.0, 2.0, 3.0, 4.0]), ("b".into(), vec![])], &[]).unwrap();
+        distributions(&dir.join("c.png"), "censored", "s", &[("a".into(), vec![1.0, 2.0, 20.0])], &[vec![false, false, true]]).unwrap();
         check_png(&dir.join("d.png"), WIDTH, PANEL_HEIGHT + 80);
         std::fs::remove_dir_all(&dir).unwrap();
     }

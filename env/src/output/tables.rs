@@ -208,8 +208,16 @@ pub fn figures(results: &[Evaluated], dir: &Path) -> Result<Vec<PathBuf>> {
         let rows: Vec<&Evaluated> = results.iter().filter(|r| r.env == env).collect();
         for (k, d) in rows[0].metrics.iter().enumerate() {
             let groups: Vec<(String, Vec<f64>)> = rows.iter().map(|r| (r.policy.clone(), r.values(k))).collect();
+            // A censored metric's values where its proportion metric is 0 (the event never happened).
+            let censored: Vec<Vec<bool>> = match d.stat {
+                Stat::CensoredUnless(flag) => match rows[0].metrics.iter().position(|m| m.name == flag) {
+                    Some(j) => rows.iter().map(|r| r.values(j).iter().map(|f| *f == 0.0).collect()).collect(),
+                    None => Vec::new(),
+                },
+                _ => Vec::new(),
+            };
             let path = dir.join(format!("{stem}_{}.png", d.name));
-            crate::output::plot::distributions(&path, &format!("{env}: {}", d.name), &axis_label(d), &groups)?;
+            crate::output::plot::distributions(&path, &format!("{env}: {}", d.name), &axis_label(d), &groups, &censored)?;
             out.push(path);
         }
     }

@@ -8,7 +8,7 @@ pub mod plant;
 
 pub use plant::{ArmPlant, BenchPlant, Body, Plant};
 
-use crate::error::{ActionError, Error, Result, StateError};
+use crate::error::{ActionError, ArgumentError, Error, Result, StateError};
 use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::ArmState;
 use crate::physics::pneumatics::controller::ActionMode;
@@ -284,6 +284,43 @@ impl Model {
     /// [`Model::reset`] with the arm's payload at reset overridden (the arm then starts in
     /// equilibrium under it; later payload events still apply).
     pub fn reset_with_payload(&self, seed: u64, env_index: u64, payload_kg: Option<f64>) -> Result<State> {
+        self.reset_inner(seed, env_index, payload_kg, None)
+    }
+
+    /// [`Model::reset`] with chamber i held at `gauge_kpa[i]` (kPa gauge, within its setpoint
+    /// range) instead of the initial pressure: the arm at rest in static equilibrium under
+    /// those pressures with its creep relaxed, the controller regulating to them. What an
+    /// experimenter has after holding pressures until the arm stopped moving.
+    pub fn reset_held(&self, seed: u64, env_index: u64, gauge_kpa: &[f64]) -> Result<State> {
+        let n = self.chambers();
+        let function = "Model::reset_held";
+        if gauge_kpa.len() != n {
+            return Err(Error::Argument(ArgumentError::invalid(
+                function,
+                "gauge_kpa",
+                format!("needs one pressure per chamber ({n}), got {}", gauge_kpa.len()),
+            )));
+        }
+        for (i, g) in gauge_kpa.iter().enumerate() {
+            let (lo, hi) = self.scenario.params.setpoint_range_of(i);
+            if !(lo..=hi).contains(g) {
+                return Err(Error::Argument(ArgumentError::invalid(
+                    function,
+                    "gauge_kpa",
+                    format!("chamber {i}'s {g} kPa is outside its setpoint range [{lo}, {hi}] kPa"),
+                )));
+            }
+        }
+        let mut abs = [0.0; MAX_CHAMBERS];
+        let p_atm = self.plant.pneu.p_atm;
+        for (a, g) in abs.iter_mut().zip(gauge_kpa) {
+            *a = p_atm + g * 1e3;
+        }
+        self.reset_inner(seed, env_index, None, Some(&abs))
+    }
+
+    /// The reset, chambers at `held_pa` (absolute, Pa) or at the initial pressure.
+    fn reset_inner(&self, seed: u64, env_index: u64, payload_kg: Option<f64>, held_pa: Option<&Chambers>) -> Result<State> {
         let mut rng = env_rng(seed, env_index);
         let sampled = self.scenario.draw(&mut rng);
         let derived = Derived::default();
@@ -297,7 +334,12 @@ impl Model {
                 (None, Vec::new())
             }
             Body::Arm(ap) => {
-                let gauge = [pm.p_initial - pm.p_atm; MAX_CHAMBERS];
+                let mut gauge = [pm.p_initial - pm.p_atm; MAX_CHAMBERS];
+                if let Some(p) = held_pa {
+                    for (g, p) in gauge.iter_mut().zip(p) {
+                        *g = p - pm.p_atm;
+                    }
+                }
                 let st = ap.arm.init_state(&gauge[..pm.n], payload_kg);
                 ap.arm.volumes(&st.q, &st.qd, &mut v, &mut dv);
                 let pose = ap.arm.pose(&st);
@@ -315,7 +357,10 @@ impl Model {
                 (Some(st), sensors)
             }
         };
-        let pneu = pm.init_state(&v);
+        let pneu = match held_pa {
+            Some(p) => pm.init_state_at(&v, p),
+            None => pm.init_state(&v),
+        };
         if let Some(e) = episode {
             // Set on a fresh cell: cannot already hold a value.
             let _ = derived.plant.set(e);

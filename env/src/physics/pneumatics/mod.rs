@@ -461,24 +461,33 @@ impl PneumaticModel {
     /// A state at rest: every chamber at the initial pressure with volume `v_var[i]` (m³,
     /// excluding dead volume), valves shut, sensors settled on the true pressure.
     pub fn init_state(&self, v_var: &Chambers) -> PneumaticState {
+        self.init_state_at(v_var, &[self.p_initial; MAX_CHAMBERS])
+    }
+
+    /// A state at rest as [`PneumaticModel::init_state`], chamber i (and its line) at the
+    /// absolute pressure `p_abs[i]`, Pa, its controller regulating to it.
+    pub fn init_state_at(&self, v_var: &Chambers, p_abs: &Chambers) -> PneumaticState {
         let mut gas = GasState::zero();
+        let mut gauge = [self.p_initial - self.p_atm; MAX_CHAMBERS];
         for i in 0..self.n {
-            gas.p[i] = self.p_initial;
-            gas.m[i] = self.p_initial * (self.v_dead_m3 + v_var[i]) / self.rt;
+            gas.p[i] = p_abs[i];
+            gas.m[i] = p_abs[i] * (self.v_dead_m3 + v_var[i]) / self.rt;
+            gauge[i] = p_abs[i] - self.p_atm;
         }
         gas.p_supply = self.supply.p_set;
         gas.p_vacuum = self.vacuum.p_set;
-        let g0 = self.p_initial - self.p_atm;
+        let mut p_reg = [self.p_initial; MAX_CHAMBERS];
+        p_reg[..self.n].copy_from_slice(&p_abs[..self.n]);
         PneumaticState {
             gas,
             valves: (0..2 * self.n).map(|_| ValveHistory::new(&self.timing)).collect(),
-            p_ref: [g0; MAX_CHAMBERS],
-            p_reg: [self.p_initial; MAX_CHAMBERS],
-            p_ref_prev: [g0; MAX_CHAMBERS],
+            p_ref: gauge,
+            p_reg,
+            p_ref_prev: gauge,
             ref_changed_s: 0.0,
-            sensors: (0..self.n).map(|_| self.sensor.init(g0)).collect(),
+            sensors: (0..self.n).map(|i| self.sensor.init(gauge[i])).collect(),
             lines: if self.tube_model == TubeModel::Segmented {
-                vec![LineState::at_rest(self.line.n, self.p_initial); self.n].into_boxed_slice()
+                (0..self.n).map(|i| LineState::at_rest(self.line.n, p_abs[i])).collect()
             } else {
                 Box::new([])
             },

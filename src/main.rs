@@ -105,10 +105,18 @@ enum Command {
         #[arg(long = "set", value_name = "FIELD=VALUE")]
         overrides: Vec<String>,
     },
-    /// Print the parameter reference (every field, default, unit, range) as a Markdown table.
+    /// Print the parameter reference (every field, default, unit, range) as a Markdown table;
+    /// with --scenario, a rig's values beside the defaults.
     Params {
         /// Only fields under these dotted prefixes (e.g. `arm` `task`).
         prefixes: Vec<String>,
+        /// A scenario file whose resolved values (includes and overrides applied) to show beside
+        /// the defaults: the shipped rigs differ from the generic defaults.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Override a field of --scenario (repeatable).
+        #[arg(long = "set", value_name = "FIELD=VALUE", requires = "scenario")]
+        overrides: Vec<String>,
     },
     /// Run built-in baselines on the same episodes of one or more tasks; write a Markdown and a
     /// CSV table, every episode's record and PNG figures of the metric distributions.
@@ -133,9 +141,8 @@ fn main() {
         }
         Command::Run { scenario, out, seed, overrides, policy, quiet } => run(&scenario, &out, seed, &overrides, policy.as_deref(), quiet),
         Command::Check { scenario, overrides } => check(&scenario, &overrides),
-        Command::Params { prefixes } => {
-            print!("{}", params_markdown(&prefixes));
-            Ok(())
+        Command::Params { prefixes, scenario, overrides } => {
+            scenario.map(|p| load(&p, &overrides)).transpose().map(|s| print!("{}", params_markdown(&prefixes, s.as_ref())))
         }
         Command::Compare(args) => compare::run(&args),
         Command::Sweep(args) => sweep::run(&args),
@@ -162,13 +169,54 @@ fn check(path: &Path, overrides: &[String]) -> Result<()> {
     Ok(())
 }
 
-fn params_markdown(prefixes: &[String]) -> String {
-    let mut s = String::from("| field | default | unit | range | meaning |\n|---|---|---|---|---|\n");
-    let wanted = |path: &str| prefixes.is_empty() || prefixes.iter().any(|p| path == p || path.starts_with(&format!("{p}.")));
+/// The parameter reference as a Markdown table: every field under `prefixes` (all when empty)
+/// with its default, unit, range and meaning, and with a scenario its resolved value beside the
+/// default and, for a randomised field, its distribution (an array of tables: its entries on
+/// the array's row; its elements' fields show only the element defaults).
+fn params_markdown(prefixes: &[String], scenario: Option<&Scenario>) -> String {
+    let wanted = |path: &str| {
+        prefixes.is_empty()
+            || prefixes.iter().any(|p| path == p || path.starts_with(&format!("{p}.")) || path.starts_with(&format!("{p}[]")))
+    };
+    let values: std::collections::HashMap<String, String> =
+        scenario.map(|s| s.values_reference().into_iter().map(|r| (r.path, r.default)).collect()).unwrap_or_default();
+    let mut s = match scenario {
+        Some(_) => String::from("| field | value | default | unit | range | meaning |\n|---|---|---|---|---|---|\n"),
+        None => String::from("| field | default | unit | range | meaning |\n|---|---|---|---|---|\n"),
+    };
     for r in Scenario::reference().into_iter().filter(|r| wanted(&r.path)) {
         // A `|` inside a cell (Σ|dλ|) would end the cell: escape it.
         let doc = r.doc.replace('|', "\\|");
-        let _ = writeln!(s, "| `{}` | `{}` | {} | {} | {doc} |", r.path, r.default, r.unit, r.range);
+        let cell = |v: &str| v.replace('|', "\\|");
+        match scenario {
+            Some(_) => {
+                // An element's fields have no one value (the array's row lists the entries).
+                let value = match values.get(&r.path) {
+                    Some(v) if !r.path.contains("[]") => format!("`{}`", cell(v)),
+                    _ => String::new(),
+                };
+                // Drawn per episode: the field itself, or (on an array's row) its entries' fields.
+                let drawn: String = scenario
+                    .map(|sc| {
+                        sc.randomized
+                            .iter()
+                            .filter_map(|d| match d.path.strip_prefix(&r.path) {
+                                Some("") => Some(format!(" ~ {:?}", d.dist)),
+                                Some(rest) if rest.starts_with('.') && !r.path.contains("[]") => {
+                                    Some(format!("; `{}` ~ {:?}", d.path, d.dist))
+                                }
+                                _ => None,
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let value = value + &drawn;
+                let _ = writeln!(s, "| `{}` | {value} | `{}` | {} | {} | {doc} |", r.path, cell(&r.default), r.unit, r.range);
+            }
+            None => {
+                let _ = writeln!(s, "| `{}` | `{}` | {} | {} | {doc} |", r.path, cell(&r.default), r.unit, r.range);
+            }
+        }
     }
     s
 }

@@ -94,7 +94,24 @@ fn check_and_params_print() {
     assert!(res.status.success());
     assert!(String::from_utf8_lossy(&res.stdout).contains("deadzone_kpa = 2.0"));
     let res = softpneu().arg("params").output().unwrap();
-    assert!(String::from_utf8_lossy(&res.stdout).contains("| `controller.deadzone_kpa` | `2.0` | kPa |"));
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(stdout.contains("| `controller.deadzone_kpa` | `2.0` | kPa |"));
+    // An array of tables lists its elements' fields.
+    assert!(stdout.contains("| `payload.events[].mass_kg` | `0.0` | kg |") && stdout.contains("| `hand.moves[].hold_s` |"), "{stdout}");
+    // A rig's values beside the defaults, its draws on their rows.
+    let res = softpneu()
+        .args(["params", "task", "payload", "--scenario"])
+        .arg(common::scenarios_dir().join("extensa_hold.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{stdout}");
+    assert!(stdout.starts_with("| field | value | default | unit | range | meaning |"), "{stdout}");
+    assert!(stdout.contains("| `task.episode_s` | `60.0` | `10.0` | s |"), "{stdout}");
+    assert!(stdout.contains("`payload.events.0.mass_kg` ~ Uniform"), "{stdout}");
+    assert!(!stdout.contains("| `arm."), "prefixes still filter");
+    let res = softpneu().args(["params", "--set", "task.episode_s=5"]).output().unwrap();
+    assert!(!res.status.success(), "--set needs --scenario");
 }
 
 /// Regression: `run scenarios/bha_reach.toml` simulated 10 s of the empty program, every

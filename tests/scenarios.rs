@@ -66,6 +66,23 @@ fn syntax_error_names_file() {
     assert!(matches!(err("[controller\ndeadzone_kpa = 1"), Error::Scenario(ScenarioError::Syntax { .. })));
 }
 
+/// A message quotes a little of what was wrong, never a 600 KB line or field name whole; the
+/// error's fields keep the whole name.
+#[test]
+fn errors_quote_long_lines_and_names_in_part() {
+    let long = "x".repeat(600_000);
+    let e = err(&format!("[scenario]\nname = \"{long}\" junk"));
+    let text = e.to_string();
+    assert!(matches!(e, Error::Scenario(ScenarioError::Syntax { .. })));
+    assert!(text.len() < 400 && text.contains("line 2, column 600011") && text.contains("junk"), "{text}");
+    let e = err(&format!("[sim]\n{long} = 1"));
+    let text = e.to_string();
+    assert!(text.len() < 400 && text.contains("…"), "{text}");
+    assert!(matches!(e, Error::Scenario(ScenarioError::UnknownField { path, .. }) if path.len() > 600_000));
+    let e = parse_override(&long).unwrap_err().to_string();
+    assert!(e.len() < 400, "{e}");
+}
+
 #[test]
 fn unknown_field_names_path_and_suggests() {
     match err("[controller]\ndeadzon_kpa = 1.0") {

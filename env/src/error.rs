@@ -65,22 +65,22 @@ pub enum ScenarioError {
     #[error("{file}: TOML syntax error: {message}")]
     Syntax { file: String, message: String },
     /// A field that the schema does not know.
-    #[error("{file}: unknown field `{path}`; {hint}")]
+    #[error("{file}: unknown field `{}`; {hint}", Clip(.path))]
     UnknownField { file: String, path: String, hint: String },
     /// A field whose TOML type is wrong (a string where a number belongs, …).
-    #[error("{file}: field `{path}` is {found}, expected {expected}")]
+    #[error("{file}: field `{}` is {found}, expected {expected}", Clip(.path))]
     WrongType { file: String, path: String, expected: String, found: String },
     /// A numeric field outside its documented range.
-    #[error("{file}: field `{path}` = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
+    #[error("{file}: field `{}` = {} outside {}..={} {unit}", Clip(.path), Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange { file: String, path: String, value: f64, min: f64, max: f64, unit: String },
     /// A string field whose value is not one of the allowed choices.
-    #[error("{file}: field `{path}` = \"{value}\" is not one of {allowed}")]
+    #[error("{file}: field `{}` = \"{}\" is not one of {allowed}", Clip(.path), Clip(.value))]
     UnknownVariant { file: String, path: String, value: String, allowed: String },
     /// Values that are each in range but contradict each other (vacuum above supply, …).
     #[error("{file}: inconsistent fields {fields:?}: {message}")]
     Inconsistent { file: String, fields: Vec<String>, message: String },
     /// A domain-randomisation distribution that is malformed or leaves the field's range.
-    #[error("{file}: field `{path}`: bad distribution: {message}")]
+    #[error("{file}: field `{}`: bad distribution: {message}", Clip(.path))]
     BadDistribution { file: String, path: String, message: String },
     /// An `include` that is missing, unreadable, circular, not a regular file, or too deep.
     #[error("{file}: include \"{include}\": {reason}")]
@@ -223,6 +223,24 @@ pub fn no_progress(_: u64) -> Result<()> {
 
 /// A number in an error message: as `{}` writes it, but in exponent form where that would be a
 /// long run of zeros (|x| < 10⁻⁴, or ≥ 10¹⁶), so a bound of 1e-300 reads `1e-300`.
+/// User text quoted in a message, cut to [`Clip::CHARS`] characters with an ellipsis (the
+/// error's field keeps it whole): a 600 KB field name is not echoed.
+pub(crate) struct Clip<'a>(pub(crate) &'a str);
+
+impl Clip<'_> {
+    /// Most characters quoted.
+    pub(crate) const CHARS: usize = 80;
+}
+
+impl std::fmt::Display for Clip<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0.char_indices().nth(Self::CHARS) {
+            Some((i, _)) => write!(f, "{}…", &self.0[..i]),
+            None => f.write_str(self.0),
+        }
+    }
+}
+
 struct Num(f64);
 
 impl std::fmt::Display for Num {

@@ -433,6 +433,18 @@ impl<T: ParamTable> TomlField for Vec<T> {
         let (first, tail) = rest.split_first()?;
         self.get_mut(first.parse::<usize>().ok()?)?.f64_at(tail)
     }
+    /// The array's own row (its default, usually empty), then one row per field of an element,
+    /// at `path[].field` with the element type's defaults.
+    fn doc_rows(&self, meta: &FieldMeta, path: &str, out: &mut Vec<DocRow>) {
+        out.push(DocRow {
+            path: path.to_string(),
+            default: self.write().to_string(),
+            unit: meta.unit.to_string(),
+            range: String::new(),
+            doc: first_sentence(meta.doc),
+        });
+        T::default().doc_rows(meta, &format!("{path}[]"), out);
+    }
 }
 
 /// Reads a table's entries, dispatching to the named fields.

@@ -269,6 +269,14 @@ impl Scenario {
         ScenarioParams::default().doc_rows(&ROOT_META, "", &mut rows);
         rows
     }
+
+    /// [`Scenario::reference`] with this scenario's resolved values in place of the defaults
+    /// (`DocRow::default` holds the value).
+    pub fn values_reference(&self) -> Vec<DocRow> {
+        let mut rows = Vec::new();
+        self.params.doc_rows(&ROOT_META, "", &mut rows);
+        rows
+    }
 }
 
 /// The value at a dotted path (numeric segments index arrays of tables).
@@ -287,7 +295,7 @@ pub fn parse_override(s: &str) -> Result<(String, Value)> {
     let (path, raw) = s.split_once('=').ok_or_else(|| {
         Error::Scenario(ScenarioError::Syntax {
             file: OVERRIDES.into(),
-            message: format!("override `{s}` is not of the form field.path=value"),
+            message: format!("override `{}` is not of the form field.path=value", crate::error::Clip(s)),
         })
     })?;
     let raw = raw.trim();
@@ -300,7 +308,29 @@ pub fn parse_override(s: &str) -> Result<(String, Value)> {
 
 fn parse_toml(text: &str, file: &str) -> Result<toml::Table> {
     text.parse::<toml::Table>()
-        .map_err(|e| Error::Scenario(ScenarioError::Syntax { file: file.to_string(), message: e.to_string().trim().replace('\n', " ") }))
+        .map_err(|e| Error::Scenario(ScenarioError::Syntax { file: file.to_string(), message: syntax_message(text, &e) }))
+}
+
+/// Most characters of a source line an error message quotes on each side of the fault.
+const EXCERPT_CHARS: usize = 40;
+
+/// A TOML syntax error as one line: where (line, column), what, and an excerpt of the line
+/// around the fault (at most 2 × [`EXCERPT_CHARS`] characters, so a 600 KB line is not echoed).
+fn syntax_message(text: &str, e: &toml::de::Error) -> String {
+    let what = e.message().trim().replace('\n', " ");
+    let Some(span) = e.span() else { return what };
+    let at = span.start.min(text.len());
+    let at = (0..=at).rev().find(|i| text.is_char_boundary(*i)).unwrap_or(0);
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+    let line_no = text[..line_start].matches('\n').count() + 1;
+    let before: Vec<char> = text[line_start..at].chars().collect();
+    let after: Vec<char> = text[at..line_end].chars().collect();
+    let column = before.len() + 1;
+    let head: String = before[before.len().saturating_sub(EXCERPT_CHARS)..].iter().collect();
+    let tail: String = after[..after.len().min(EXCERPT_CHARS)].iter().collect();
+    let (l, r) = (if before.len() > EXCERPT_CHARS { "…" } else { "" }, if after.len() > EXCERPT_CHARS { "…" } else { "" });
+    format!("line {line_no}, column {column}: {what} (at `{l}{}{r}`)", (head + &tail).trim_end_matches('\r'))
 }
 
 /// Reads a scenario file's text within the budget: only regular files (a FIFO would block, a

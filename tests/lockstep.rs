@@ -128,10 +128,12 @@ fn randomised_plants_step_alone_with_the_same_bits() {
 
 #[test]
 fn a_failing_lane_stops_as_the_single_plant_does_and_the_others_go_on() {
-    // A supply reservoir far too small for the valves (0.7 mL): each state diverges at a time of
-    // its own (its own actions), from 0 to 22 periods in; each must stop with the single
-    // plant's error and state.
-    let m = builtin("extensa_reach", &["supply.reservoir_volume_l=0.0007"]);
+    // A supply reservoir far too small for the valves (0.7 mL; a scenario asking for it is
+    // refused, so the plant is changed past the check): each state diverges at a time of its own
+    // (its own actions), from 0 to 22 periods in; each must stop with the single plant's error
+    // and state.
+    let mut m = builtin("extensa_reach", &["supply.reservoir_volume_l=1.0"]);
+    std::sync::Arc::make_mut(&mut m.plant.pneu).supply.volume_m3 = 0.7e-6;
     let (_, failed) = lockstep("diverging supply", &m, 10, 30, false);
     let mut when: Vec<usize> = failed.iter().flatten().copied().collect();
     when.sort_unstable();

@@ -682,3 +682,49 @@ fn a_manifold_sensor_converges_in_the_segments_with_the_valve_blocks_volume() {
     let e = Model::new(s).unwrap_err().to_string();
     assert!(e.contains("pressure_sensor.location") && e.contains("tube.manifold_volume_ml"), "{e}");
 }
+
+/// A reservoir that its valves empty faster than the explicit stages can follow is refused when
+/// the scenario is built: with every chamber's valve drawing choked flow (ISO 6358, ṁ = C ρ0 p),
+/// the isothermal reservoir relaxes at λ = n C ρ0 R T / V, and λ h ≤ 1 is asked of it as of the
+/// chambers (`PneumaticModel::reservoir_rate`). The bound is where the physics diverges: just
+/// inside it a full-range bang-bang holds for 2 s, while the plant changed past the check to a
+/// third of it goes to a negative pressure within milliseconds.
+#[test]
+fn reservoirs_too_small_for_the_substep_are_refused_where_they_would_diverge() {
+    use softpneu::error::ScenarioError;
+    use softpneu::scenario::parse_override;
+    use softpneu::Error;
+    use std::sync::Arc;
+    let build = |field: &str, v: f64| {
+        softpneu::Scenario::builtin("extensa_reach", &[parse_override(&format!("{field}={v}")).unwrap()]).and_then(Model::new)
+    };
+    let bang_bang = |m: &Model| -> Result<(), Error> {
+        let mut st = m.reset(0, 0)?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        for _ in 0..200 {
+            let sp: Vec<f64> = (0..m.chambers()).map(|_| if rng.random::<bool>() { -90.0 } else { 200.0 }).collect();
+            step(m, &mut st, &Action::Pressure(&sp))?;
+        }
+        Ok(())
+    };
+    for field in ["supply.reservoir_volume_l", "vacuum.reservoir_volume_l"] {
+        match build(field, 3e-4) {
+            Err(Error::Scenario(ScenarioError::Inconsistent { fields, message, .. })) => {
+                assert_eq!(fields, [field, "sim.substep_s"]);
+                assert!(message.contains("needs at least"), "{message}");
+            }
+            r => panic!("{field} = 0.3 mL: {:?}", r.map(|_| ())),
+        }
+        // λ h = 0.9 at 1 mL: accepted, and it simulates.
+        let m = build(field, 1e-3).unwrap();
+        bang_bang(&m).unwrap_or_else(|e| panic!("{field} = 1 mL: {e}"));
+        let mut past = build(field, 1e-3).unwrap();
+        let pm = Arc::make_mut(&mut past.plant.pneu);
+        if field.starts_with("supply") {
+            pm.supply.volume_m3 = 0.3e-6;
+        } else {
+            pm.vacuum.volume_m3 = 0.3e-6;
+        }
+        assert!(matches!(bang_bang(&past), Err(Error::Numerical(_))), "{field}: a third of the bound diverges");
+    }
+}

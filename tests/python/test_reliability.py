@@ -246,22 +246,36 @@ def test_a_vector_seed_that_would_wrap_and_a_fractional_fit_start_are_refused():
         softpneu.fit("extensa_reach", [], ["tube.length_m=0.5..5"], starts=2.7)
 
 
+def _with_arm_velocities(state: str, envs: bool, qd: float) -> str:
+    """A state whose arm (the first env's, in a vector env's state) moves at ``qd`` in every
+    coordinate: well-formed, so it is restored, but no arm moves so (a chamber's gas is
+    compressed past vacuum within a substep)."""
+    s = json.loads(state)
+    sim = (s["envs"][0] if envs else s)["sim"]
+    sim["arm"]["qd"] = [qd] * len(sim["arm"]["qd"])
+    return json.dumps(s)
+
+
 def test_a_numerical_error_carries_its_fields_and_in_a_vector_env_its_env():
     """``NumericalError`` has the documented ``time_s``, ``what`` and ``value`` (for a pressure
-    that is not physically possible too), and from a vector env ``what`` names the env."""
-    # A supply reservoir of 0.1 mL empties in a few ms under the valves.
-    scenario = {"supply.reservoir_volume_l": 1e-4}
-    env = gym.make("softpneu/ExtenSA-Reach-v1", scenario=scenario)
+    that is not physically possible too), and from a vector env ``what`` names the env. No
+    accepted scenario diverges (a too-small reservoir, say, is refused), so the arm is set
+    moving at 10 km/s."""
+    with pytest.raises(ex.ScenarioError, match="reservoir_volume_l"):
+        gym.make("softpneu/ExtenSA-Reach-v1", scenario={"supply.reservoir_volume_l": 1e-4})
+    env = gym.make("softpneu/ExtenSA-Reach-v1")
     env.reset(seed=0)
+    native = env.unwrapped._native
+    native.set_state(_with_arm_velocities(native.get_state(), False, 1e4))
     with pytest.raises(ex.NumericalError) as single:
         for _ in range(50):
             env.step(np.ones(6))
     e = single.value
     assert e.time_s > 0 and isinstance(e.what, str) and e.what and isinstance(e.value, float), vars(e)
-    vec = gym.make_vec(
-        "softpneu/ExtenSA-Reach-v1", num_envs=3, vectorization_mode="vector_entry_point", scenario=scenario
-    )
+    vec = gym.make_vec("softpneu/ExtenSA-Reach-v1", num_envs=3, vectorization_mode="vector_entry_point")
     vec.reset(seed=0)
+    vnative = vec.unwrapped._native if hasattr(vec.unwrapped, "_native") else vec._native
+    vnative.set_state(_with_arm_velocities(vnative.get_state(), True, 1e4))
     with pytest.raises(ex.NumericalError) as batched:
         for _ in range(50):
             vec.step(np.ones((3, 6)))

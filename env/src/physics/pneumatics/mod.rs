@@ -412,7 +412,53 @@ impl PneumaticModel {
                 ),
             }));
         }
+        // The reservoirs are integrated by the same explicit stages: the same bound on their rate
+        // (`reservoir_rate`: a tiny reservoir went negative within milliseconds).
+        for (name, src) in [("supply", &model.supply), ("vacuum", &model.vacuum)] {
+            let lambda = model.reservoir_rate(src);
+            let z = lambda * s.substep_s;
+            if z > 1.0 {
+                let f = format!("{name}.reservoir_volume_l");
+                return Err(Error::Scenario(ScenarioError::Inconsistent {
+                    file: file(&f),
+                    fields: vec![f.clone(), "sim.substep_s".into()],
+                    message: format!(
+                        "the {name} reservoir of {} L relaxes through its valves at {lambda:.0} /s, too fast for a {} s substep: \
+                         it needs at least {:.3e} L, or 0 for an ideal source",
+                        src.volume_m3 * 1e3,
+                        s.substep_s,
+                        src.volume_m3 * 1e3 * z
+                    ),
+                }));
+            }
+        }
         Ok(model)
+    }
+
+    /// The fastest pressure relaxation rate of a source's reservoir under the valves it feeds,
+    /// 1/s (0 for an ideal source): every chamber's valve on it open at once, drawing choked flow
+    /// (ISO 6358: ṁ = C ρ0 p_up, so ∂ṁ/∂p_up = C ρ0), into the isothermal reservoir
+    /// dp/dt = R T (ṁ_pump − ṁ_valves) / V: λ = n C ρ0 R T / V. That is when a reservoir empties
+    /// fastest (a chamber far from the source's pressure); near equal pressures the flow is small
+    /// and the chamber's own bound governs. The pump is left out: its flow is clamped between
+    /// off and full, so a small reservoir chatters across the switch band instead of diverging.
+    pub fn reservoir_rate(&self, src: &Source) -> f64 {
+        if src.is_ideal() {
+            return 0.0;
+        }
+        let feeds = match src.kind {
+            PumpKind::Supply => true,
+            PumpKind::Vacuum => self.exhaust == Exhaust::Vacuum,
+        };
+        if !feeds {
+            return 0.0;
+        }
+        let c = match (self.kind, src.kind) {
+            (ValveKind::Proportional, _) => self.prop.flow.c_m3_s_pa,
+            (ValveKind::OnOff, PumpKind::Supply) => self.flow.c_m3_s_pa,
+            (ValveKind::OnOff, PumpKind::Vacuum) => self.flow_out.c_m3_s_pa,
+        };
+        self.n as f64 * c * crate::consts::RHO0_ANR * self.rt / src.volume_m3
     }
 
     /// The fastest linearised chamber pressure relaxation rate λ = k R T |∂ṁ/∂p| / V_min, 1/s,

@@ -131,6 +131,29 @@ fn unknown_choice_lists_allowed() {
     }
 }
 
+/// An inconsistency names the field the user changed: the BHA's section count (its chambers
+/// follow from it), the paper model whose pressures make the Reach targets unreachable.
+#[test]
+fn inconsistencies_name_the_field_that_was_changed() {
+    let built = |name: &str, set: &str| {
+        let m = Model::new(Scenario::builtin(name, &[parse_override(set).unwrap()]).unwrap()).map(std::sync::Arc::new);
+        m.and_then(|m| softpneu::envs::Env::new(m, 0).map(|_| ()))
+    };
+    match built("bha", "arm.sections=1") {
+        Err(Error::Scenario(ScenarioError::Inconsistent { fields, message, .. })) => {
+            assert!(fields.contains(&"arm.sections".to_string()), "{fields:?}");
+            assert!(message.contains("1 section(s) × 3 bellows"), "{message}");
+        }
+        r => panic!("{r:?}"),
+    }
+    match built("extensa_reach", "paper_model.stiffness_n_m=100000") {
+        Err(Error::Scenario(ScenarioError::Inconsistent { fields, .. })) => {
+            assert!(fields.contains(&"paper_model.stiffness_n_m".to_string()), "{fields:?}");
+        }
+        r => panic!("{r:?}"),
+    }
+}
+
 #[test]
 fn inconsistent_values_name_both_fields() {
     match err("[vacuum]\npressure_kpa = 250.0") {

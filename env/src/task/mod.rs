@@ -249,10 +249,22 @@ impl Task {
         if params.kind == TaskKind::Reach && layout.family == ObsFamily::Extensa && !extensa::reach_range_has_targets(model, &params) {
             return Err(Error::Scenario(ScenarioError::Inconsistent {
                 file: model.scenario.file_of("task.reach_length_min_m"),
-                fields: ["task.reach_length_min_m", "task.reach_length_max_m", "task.reach_alpha_max_deg", "task.reach_margin_kpa"]
-                    .map(String::from)
-                    .to_vec(),
-                message: "fewer than 10 % of the Reach range's targets are reachable (the paper model's pressures for them leave the setpoint range less the margin): widen the range or lower the margin".into(),
+                fields: [
+                    "task.reach_length_min_m",
+                    "task.reach_length_max_m",
+                    "task.reach_alpha_max_deg",
+                    "task.reach_margin_kpa",
+                    "paper_model.stiffness_n_m",
+                    "paper_model.area_cm2",
+                    "paper_model.radius_m",
+                    "paper_model.free_length_m",
+                ]
+                .map(String::from)
+                .to_vec(),
+                message: "fewer than 10 % of the Reach range's targets are reachable: the paper model's (Eq. 5) pressures for \
+                          them leave the setpoint range less the margin. Widen the range or lower the margin, or check the paper \
+                          model: its stiffness, area, radius and free length decide those pressures"
+                    .into(),
             }));
         }
         Ok(Self { params, layout, affine })

@@ -57,10 +57,20 @@ impl ArmModel {
             ChamberSpan::OwnSection => nb * s,
         };
         if n_chambers != want {
+            // The layout's count: arm.bellows_per_section, times arm.sections when each section
+            // has its own chambers.
+            let mut fields = vec!["chamber.count".to_string(), "arm.bellows_per_section".into(), "arm.chamber_span".into()];
+            let layout = match a.chamber_span {
+                ChamberSpan::AllSections => format!("{nb} bellows per section, each chamber spanning all sections"),
+                ChamberSpan::OwnSection => {
+                    fields.insert(1, "arm.sections".into());
+                    format!("{s} section(s) × {nb} bellows, each section with its own chambers")
+                }
+            };
             return Err(Error::Scenario(ScenarioError::Inconsistent {
                 file: file("chamber.count"),
-                fields: vec!["chamber.count".into(), "arm.bellows_per_section".into(), "arm.chamber_span".into()],
-                message: format!("the arm's layout needs {want} chambers, the pneumatics have {n_chambers}"),
+                fields,
+                message: format!("the arm's layout ({layout}) needs {want} chambers, the pneumatics have {n_chambers}"),
             }));
         }
         if a.min_length_m >= a.free_length_m || a.max_length_m <= a.free_length_m {

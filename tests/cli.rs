@@ -62,7 +62,7 @@ fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
     let args = ["sweep", "ExtenSA-Reach-v1", "BHA-Reach-v2", "--policy", "model-ff", "--policy", "pid", "--episodes", "2"];
     let res = softpneu()
         .args(args)
-        .args(["--grid", "controller.deadzone_kpa=1,4", "--grid", "controller.rate_hz=100,200,300", "--num-threads", "2"])
+        .args(["--grid", "pressure_sensor.noise_std_kpa=0.1,0.5", "--grid", "controller.rate_hz=100,200,300", "--num-threads", "2"])
         .args(["--set", "task.episode_s=0.5", "--out"])
         .arg(out.path())
         .output()
@@ -70,12 +70,12 @@ fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
     assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
     let csv = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
-    assert!(rows[0].starts_with("env,controller.deadzone_kpa,controller.rate_hz,policy,episodes,return_mean"), "{}", rows[0]);
+    assert!(rows[0].starts_with("env,pressure_sensor.noise_std_kpa,controller.rate_hz,policy,episodes,return_mean"), "{}", rows[0]);
     assert_eq!(rows.len(), 1 + 2 * 3 * 2, "6 points × (model-ff on the ExtenSA, pid on the BHA)");
-    assert!(rows[1].starts_with("ExtenSA-Reach-v1,1,100,model-ff,2,") && rows[2].starts_with("BHA-Reach-v2,1,100,pid,2,"));
-    assert!(rows[12].starts_with("BHA-Reach-v2,4,300,pid,2,"));
+    assert!(rows[1].starts_with("ExtenSA-Reach-v1,0.1,100,model-ff,2,") && rows[2].starts_with("BHA-Reach-v2,0.1,100,pid,2,"));
+    assert!(rows[12].starts_with("BHA-Reach-v2,0.5,300,pid,2,"));
     let md = std::fs::read_to_string(out.path().join("sweep.md")).unwrap();
-    assert!(md.contains("### BHA-Reach-v2") && md.contains("| `controller.deadzone_kpa` | `controller.rate_hz` | policy |"));
+    assert!(md.contains("### BHA-Reach-v2") && md.contains("| `pressure_sensor.noise_std_kpa` | `controller.rate_hz` | policy |"));
     let pngs =
         std::fs::read_dir(out.path()).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "png")).count();
     assert_eq!(pngs, (12 + 7) * 2, "ExtenSA's 12 and the BHA's 7 metrics, against each of 2 fields");
@@ -83,9 +83,13 @@ fn sweep_writes_a_row_per_point_and_a_figure_per_metric_and_field() {
     let res = softpneu().args(args).args(["--grid", "controller.nope=1,2", "--out"]).arg(out.path()).output().unwrap();
     assert!(!res.status.success());
     assert!(String::from_utf8_lossy(&res.stderr).contains("controller.nope"));
-    let res = softpneu().args(args).args(["--grid", "controller.deadzone_kpa=1,-3", "--out"]).arg(out.path()).output().unwrap();
+    let res = softpneu().args(args).args(["--grid", "pressure_sensor.noise_std_kpa=0.1,-3", "--out"]).arg(out.path()).output().unwrap();
     let err = String::from_utf8_lossy(&res.stderr);
-    assert!(!res.status.success() && err.contains("controller.deadzone_kpa") && err.contains("-3"), "{err}");
+    assert!(!res.status.success() && err.contains("pressure_sensor.noise_std_kpa") && err.contains("-3"), "{err}");
+    // A field one of the rigs does not read would give it equal rows: refused, naming it.
+    let res = softpneu().args(args).args(["--grid", "controller.deadzone_kpa=1,4", "--out"]).arg(out.path()).output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && err.contains("controller.deadzone_kpa") && err.contains("would change nothing"), "{err}");
 }
 
 #[test]

@@ -335,6 +335,11 @@ fn randomising_a_field_the_rig_does_not_read_is_refused() {
         let e = Scenario::builtin(scenario, &[dist(field)]).unwrap_err().to_string();
         assert!(e.contains(field) && e.contains("would change nothing"), "{scenario} {field}: {e}");
     }
+    // Nor overridden with a fixed value: the override would change nothing.
+    for (scenario, set) in [("extensa_reach", "proportional_valve.lag_s=0.1"), ("bha_reach", "controller.deadzone_kpa=1")] {
+        let e = Scenario::builtin(scenario, &[parse_override(set).unwrap()]).unwrap_err().to_string();
+        assert!(e.contains(set.split('=').next().unwrap()) && e.contains("would change nothing"), "{scenario} {set}: {e}");
+    }
     // What the rig reads may be randomised.
     for (scenario, field) in [("extensa_reach", "valve.sonic_conductance_dm3_s_bar"), ("bha_reach", "proportional_valve.lag_s")] {
         let lo_hi = if field.starts_with("valve") {

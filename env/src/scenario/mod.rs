@@ -153,37 +153,51 @@ impl Scenario {
         ctx.take_errors()?;
         let s = Scenario { params, randomized: ctx.randomized, file, provenance: ctx.provenance };
         s.params.check(&|p: &str| s.file_of(p))?;
-        s.check_randomized_are_used()?;
+        s.check_unread(overrides)?;
         Ok(s)
     }
 
-    /// Refuses randomising a field this rig does not read (one robot's domain-randomisation
-    /// preset on the other): its draws would change nothing yet be reported as the episode's
-    /// randomised values. The on-off valves' fields and the deadzone are unread with
+    /// Why this rig does not read the field at `path`, if it does not: the field whose value
+    /// makes it unread and the reason. The on-off valves' fields and the deadzone are unread with
     /// proportional valves, the proportional valves' fields with on-off ones, the cable sensors'
     /// on an ExtenSA (its chambers have none).
-    fn check_randomized_are_used(&self) -> Result<()> {
+    fn unread(&self, path: &str) -> Option<(&'static str, String)> {
         use crate::physics::pneumatics::valve::ValveKind;
         let p = &self.params;
-        let (unused, because): (&[&str], &str) = match p.valve_kind {
-            ValveKind::Proportional => (&["valve.", "controller.deadzone_kpa"], "valve_kind"),
-            ValveKind::OnOff => (&["proportional_valve."], "valve_kind"),
+        let unused: &[&str] = match p.valve_kind {
+            ValveKind::Proportional => &["valve.", "controller.deadzone_kpa"],
+            ValveKind::OnOff => &["proportional_valve."],
         };
         let cables: &[&str] = if p.scenario.robot == schema::Robot::Extensa { &["cable_sensor."] } else { &[] };
+        let hit = |prefix: &&str| path.starts_with(*prefix) || path == prefix.trim_end_matches('.');
+        if unused.iter().any(hit) {
+            Some(("valve_kind", format!("valve_kind = \"{}\" does not read it", p.valve_kind.as_str())))
+        } else if cables.iter().any(hit) {
+            Some(("scenario.robot", "the ExtenSA has no cable sensors".to_string()))
+        } else {
+            None
+        }
+    }
+
+    /// Refuses randomising a field this rig does not read (one robot's domain-randomisation
+    /// preset on the other), and overriding one ([`Scenario::unread`]): its draws or value would
+    /// change nothing yet be reported as the episode's randomised values or the run's settings.
+    fn check_unread(&self, overrides: &[(String, Value)]) -> Result<()> {
         for r in &self.randomized {
-            let hit = |prefix: &&str| r.path.starts_with(*prefix) || r.path == prefix.trim_end_matches('.');
-            let reason = if unused.iter().any(hit) {
-                Some((because, format!("valve_kind = \"{}\" does not read it", p.valve_kind.as_str())))
-            } else if cables.iter().any(hit) {
-                Some(("scenario.robot", "the ExtenSA has no cable sensors".to_string()))
-            } else {
-                None
-            };
-            if let Some((other, why)) = reason {
+            if let Some((other, why)) = self.unread(&r.path) {
                 return Err(Error::Scenario(ScenarioError::Inconsistent {
                     file: self.file_of(&r.path),
                     fields: vec![r.path.clone(), other.into()],
                     message: format!("`{}` is randomised but {why}: its draws would change nothing", r.path),
+                }));
+            }
+        }
+        for (path, _) in overrides {
+            if let Some((other, why)) = self.unread(path) {
+                return Err(Error::Scenario(ScenarioError::Inconsistent {
+                    file: OVERRIDES.into(),
+                    fields: vec![path.clone(), other.into()],
+                    message: format!("`{path}` is overridden but {why}: the override would change nothing"),
                 }));
             }
         }

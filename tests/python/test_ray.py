@@ -59,7 +59,7 @@ def test_compare_and_sweep_on_ray_are_the_local_ones():
     local = softpneu.compare(policies, envs, **kw)
     remote = softpneu.compare(policies, envs, backend="ray", chunk_episodes=2, **kw)
     assert remote == local and remote.markdown == local.markdown and remote.csv == local.csv
-    grid = {"controller.deadzone_kpa": [1.0, 4.0]}
+    grid = {"pressure_sensor.noise_std_kpa": [0.1, 0.5]}  # a field both rigs read
     s_local = softpneu.sweep(["model-ff", "pid"], envs, grid=grid, **kw)
     s_ray = softpneu.sweep(["model-ff", "pid"], envs, grid=grid, backend="ray", chunk_episodes=1, **kw)
     assert s_ray == s_local and s_ray.csv == s_local.csv

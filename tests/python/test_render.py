@@ -74,3 +74,14 @@ def test_render_needs_no_pillow():
         "assert env.render().shape == (320, 480, 3)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_pressure_colour_scale_is_drawn_with_both_ends():
+    """The bellows are coloured by pressure; the frame carries the scale: a gradient from the
+    setpoint range's lowest (blue) to its highest pressure (red), bottom right of the top view."""
+    env, img = frame("softpneu/ExtenSA-Reach-v1", steps=1)
+    lo, hi = env.unwrapped._native.render_geometry(24)["pressure_range_kpa"]
+    h, w, _ = img.shape
+    corner = img[h - 20 :, w - 80 :]
+    for p in (lo, hi):
+        assert where(corner, render._colour(p, lo, hi)).any(), f"the scale's end at {p} kPa"

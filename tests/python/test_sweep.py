@@ -18,6 +18,7 @@ import pytest
 import softpneu
 from softpneu.exceptions import (
     ArgumentError,
+    InconsistentError,
     OutOfRangeError,
     ResourceError,
     UnknownArgumentChoiceError,
@@ -26,7 +27,8 @@ from softpneu.exceptions import (
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SHORT = {"task.episode_s": 0.5}
-GRID = {"controller.deadzone_kpa": [3.0, 1.0], "controller.rate_hz": np.array([100.0, 200.0])}
+# Fields both rigs read (the BHA's proportional valves have no deadzone).
+GRID = {"pressure_sensor.noise_std_kpa": [0.5, 0.1], "controller.rate_hz": np.array([100.0, 200.0])}
 
 
 def test_a_sweep_has_one_row_per_point_policy_and_env_each_the_evaluation_there(tmp_path):
@@ -35,20 +37,20 @@ def test_a_sweep_has_one_row_per_point_policy_and_env_each_the_evaluation_there(
     # 4 points (the first field slowest) × 2 envs × the one baseline that runs on each.
     assert len(s.rows) == 8
     assert [r.point for r in s.rows[:4:2]] == [
-        {"controller.deadzone_kpa": 3.0, "controller.rate_hz": 100.0},
-        {"controller.deadzone_kpa": 3.0, "controller.rate_hz": 200.0},
+        {"pressure_sensor.noise_std_kpa": 0.5, "controller.rate_hz": 100.0},
+        {"pressure_sensor.noise_std_kpa": 0.5, "controller.rate_hz": 200.0},
     ]
     assert [(r.result.policy, r.result.env_id) for r in s.rows[:2]] == [("model-ff", envs[0]), ("pid", envs[1])]
-    point = {"controller.deadzone_kpa": 1.0, "controller.rate_hz": 200.0}
+    point = {"pressure_sensor.noise_std_kpa": 0.1, "controller.rate_hz": 200.0}
     alone = softpneu.evaluate("model-ff", envs[0], episodes=2, seed=4, scenario={**SHORT, **point}, name="model-ff")
     assert s.result("model-ff", envs[0], **point) == alone
-    # The grid changes the numbers (a deadzone changes the valve switching) but never the episodes.
-    other = s.result("model-ff", envs[0], **{"controller.deadzone_kpa": 3.0, "controller.rate_hz": 200.0})
+    # The grid changes the numbers (the loop reads a noisier sensor) but never the episodes.
+    other = s.result("model-ff", envs[0], **{"pressure_sensor.noise_std_kpa": 0.5, "controller.rate_hz": 200.0})
     assert other != alone and other.conditions() == alone.conditions()
     rows = list(csv.DictReader(io.StringIO(s.csv)))
-    assert len(rows) == 8 and rows[0]["controller.deadzone_kpa"] == "3.0" and rows[0]["policy"] == "model-ff"
+    assert len(rows) == 8 and rows[0]["pressure_sensor.noise_std_kpa"] == "0.5" and rows[0]["policy"] == "model-ff"
     assert float(rows[6]["return_mean"]) == alone.summary["return"]["mean"]
-    assert "| `controller.deadzone_kpa` | `controller.rate_hz` | policy |" in s.markdown
+    assert "| `pressure_sensor.noise_std_kpa` | `controller.rate_hz` | policy |" in s.markdown
     assert (tmp_path / "sweep.md").read_text() == s.markdown and (tmp_path / "sweep.csv").read_text() == s.csv
     metrics = len(s.rows[0].result.metrics) + len(s.rows[1].result.metrics)
     assert len(s.figures) == metrics * len(GRID)
@@ -69,6 +71,15 @@ def test_bad_grids_are_the_scenarios_typed_errors_naming_the_field():
         with pytest.raises(ArgumentError) as info:
             run(bad)
         assert info.value.argument == "grid"
+    # A field one of the rigs does not read would give it equal rows.
+    with pytest.raises(InconsistentError, match="would change nothing"):
+        softpneu.sweep(
+            ["model-ff", "pid"],
+            ["ExtenSA-Reach-v1", "BHA-Reach-v2"],
+            grid={"controller.deadzone_kpa": [1.0, 2.0]},
+            episodes=1,
+            scenario=SHORT,
+        )
     with pytest.raises(UnknownArgumentChoiceError, match="backend"):
         softpneu.sweep(["model-ff"], "ExtenSA-Reach-v1", grid={"controller.deadzone_kpa": [1.0]}, backend="dask")
     # The Ray-only options are refused with the local backend rather than ignored.

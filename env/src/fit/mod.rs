@@ -442,13 +442,15 @@ impl<'a> Problem<'a> {
     /// off, and the controller's too in a noise-free replay), as a model.
     pub fn model(&self, values: &[f64]) -> Result<Model> {
         let mut ov = self.extra.clone();
-        for f in NOISE_FIELDS.iter().chain((self.samples == 0).then_some(&FEEDBACK_NOISE_FIELD)) {
+        // Only the sensors this rig has (an override of a field it does not read is refused).
+        let rig = Scenario::from_toml_str(&self.base, &self.label, Path::new("."), &self.extra)?;
+        for f in NOISE_FIELDS.iter().chain((self.samples == 0).then_some(&FEEDBACK_NOISE_FIELD)).filter(|f| rig.reads(f)) {
             ov.push(parse_override(&format!("{f}=0.0"))?);
         }
         if self.pressure_expect.is_some() {
             ov.push(parse_override("pressure_sensor.quantum_kpa=0.0")?);
         }
-        for f in QUANTUM_FIELDS {
+        for f in QUANTUM_FIELDS.iter().filter(|f| rig.reads(f)) {
             ov.push(parse_override(&format!("{f}=0.0"))?);
         }
         for (p, v) in self.params.iter().zip(values) {

@@ -157,6 +157,12 @@ impl Scenario {
         Ok(s)
     }
 
+    /// Whether this rig reads the field at `path` (an override of one it does not read is
+    /// refused; see [`Scenario::unread`]).
+    pub fn reads(&self, path: &str) -> bool {
+        self.unread(path).is_none()
+    }
+
     /// Why this rig does not read the field at `path`, if it does not: the field whose value
     /// makes it unread and the reason. The on-off valves' fields and the deadzone are unread with
     /// proportional valves, the proportional valves' fields with on-off ones, the cable sensors'

@@ -1,6 +1,6 @@
 """Pictures of the arm: side and top views, each scaled so the arm fills it, with a scale bar,
 view labels and the target (the ExtenSA's target tip, the BHA's target chamber lengths);
-chambers coloured by pressure, the payload drawn. NumPy only: the labels use a small built-in
+chambers coloured by pressure with the colour scale drawn, the payload drawn on its hook. NumPy only: the labels use a small built-in
 bitmap font, so ``env.render()`` needs no Pillow (``save_gif`` does: the ``render`` extra)."""
 
 from __future__ import annotations
@@ -201,6 +201,7 @@ def draw(
         y = y0 + h - 6
         _line(img, np.array([[x0 + 8, y], [x0 + 8 + bar_m * view.scale, y]]), _INK, 1)
         text(img, _length_text(bar_m), x0 + 8, y - 14)
+    _pressure_bar(img, lo, hi, top.box)
     base = side(np.array([[-0.03, 0.0], [0.03, 0.0]]))
     _line(img, base, np.array([60, 60, 60]), 2)
     if tip is not None:
@@ -208,6 +209,20 @@ def draw(
     if bars:
         _length_bars(img, target, height - BARS_H, BARS_H)
     return img
+
+
+def _pressure_bar(img: np.ndarray, lo: float, hi: float, box: tuple[int, int, int, int]) -> None:
+    """The bellows' colour scale, bottom right of the top view: a gradient from the setpoint
+    range's lowest pressure (blue) through atmosphere (grey) to its highest (red), with both
+    ends labelled in kPa gauge."""
+    x0, y0, w, h = box
+    width = 64
+    x1, y = x0 + w - width - 8, y0 + h - 8
+    for k in range(width):
+        img[y : y + 5, x1 + k] = _colour(lo + (hi - lo) * k / (width - 1), lo, hi)
+    text(img, f"{lo:.0f}", x1, y - 8, scale=1)
+    label = f"{hi:.0f} KPA"
+    text(img, label, x1 + width - 4 * len(label), y - 8, scale=1)
 
 
 def _length_bars(img: np.ndarray, target: dict[str, Any], y0: int, h: int) -> None:

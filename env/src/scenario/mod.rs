@@ -158,7 +158,7 @@ impl Scenario {
     }
 
     /// Whether this rig reads the field at `path` (an override of one it does not read is
-    /// refused; see [`Scenario::unread`]).
+    /// refused: the fields of valves, a deadzone or sensors the rig does not have).
     pub fn reads(&self, path: &str) -> bool {
         self.unread(path).is_none()
     }

@@ -246,7 +246,7 @@ pub fn interaction(
     }
     let mut sp: Vec<f64> = (0..n).map(|i| hold_fraction * model.scenario.params.setpoint_range_of(i).1).collect();
     let mut st = model.reset_held(seed, 0, &sp)?;
-    let out = model.observe(&st);
+    let mut out = model.observe(&st);
     let arm =
         out.arm.ok_or_else(|| Error::Argument(ArgumentError::invalid("experiments::bha::interaction", "scenario", "needs an arm")))?;
     let mut ctl = Compliant { control: length_controller(models.clone(), &model, &arm.cable_meas_m[..n]), threshold_mbar };
@@ -259,7 +259,6 @@ pub fn interaction(
     let mut max_error = 0.0f64;
     let mut samples: Vec<(f64, [f64; 3], f64)> = Vec::with_capacity(steps);
     let norm = |f: [f64; 3]| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-    let mut out = out;
     for k in 1..=steps {
         let a = out.arm.expect("arm checked");
         // The row shows what the controller saw and decided this period (every period: the
@@ -286,7 +285,7 @@ pub fn interaction(
     }
     report_rest(steps, progress)?;
     let moves: Vec<(f64, f64)> = match &model.plant_of(&st).body {
-        crate::sim::Body::Arm(ap) => ap.arm.hand.moves.iter().map(|m| (m.t0, m.t0 + m.grip + m.travel + m.hold + m.release)).collect(),
+        crate::sim::Body::Arm(ap) => ap.arm.hand.moves.iter().map(|m| (m.t0, m.end_s())).collect(),
         crate::sim::Body::Bench(_) => Vec::new(),
     };
     Ok(InteractionRun {

@@ -435,6 +435,18 @@ pub struct Problem<'a> {
     spreads: Vec<(Signal, f64, f64)>,
     /// Noise realisations averaged over (0: the noise-free replay).
     samples: usize,
+    /// The overrides that quiet the replay ([`quiet_overrides`]).
+    quiet: Vec<(String, toml::Value)>,
+}
+
+/// The overrides that zero the noise and quantum of the sensors no controller reads (and the
+/// controller's noise in a noise-free replay, the pressure quantum where the replay predicts the
+/// expected reading), for the sensors `scenario`'s rig has: an override of a field it does not
+/// read is refused.
+fn quiet_overrides(scenario: &Scenario, samples: usize, pressure_expect: bool) -> Result<Vec<(String, toml::Value)>> {
+    let noise = NOISE_FIELDS.iter().chain((samples == 0).then_some(&FEEDBACK_NOISE_FIELD));
+    let quantum = pressure_expect.then_some(&"pressure_sensor.quantum_kpa").into_iter().chain(QUANTUM_FIELDS);
+    noise.chain(quantum).filter(|f| scenario.reads(f)).map(|f| parse_override(&format!("{f}=0.0"))).collect()
 }
 
 impl<'a> Problem<'a> {
@@ -442,17 +454,7 @@ impl<'a> Problem<'a> {
     /// off, and the controller's too in a noise-free replay), as a model.
     pub fn model(&self, values: &[f64]) -> Result<Model> {
         let mut ov = self.extra.clone();
-        // Only the sensors this rig has (an override of a field it does not read is refused).
-        let rig = Scenario::from_toml_str(&self.base, &self.label, Path::new("."), &self.extra)?;
-        for f in NOISE_FIELDS.iter().chain((self.samples == 0).then_some(&FEEDBACK_NOISE_FIELD)).filter(|f| rig.reads(f)) {
-            ov.push(parse_override(&format!("{f}=0.0"))?);
-        }
-        if self.pressure_expect.is_some() {
-            ov.push(parse_override("pressure_sensor.quantum_kpa=0.0")?);
-        }
-        for f in QUANTUM_FIELDS.iter().filter(|f| rig.reads(f)) {
-            ov.push(parse_override(&format!("{f}=0.0"))?);
-        }
+        ov.extend(self.quiet.iter().cloned());
         for (p, v) in self.params.iter().zip(values) {
             ov.push(parse_override(&format!("{}={v:?}", p.field))?);
         }
@@ -484,6 +486,7 @@ impl<'a> Problem<'a> {
             pressure_expect: self.pressure_expect,
             spreads: self.spreads.clone(),
             samples: self.samples,
+            quiet: self.quiet.clone(),
         }
     }
 
@@ -883,6 +886,7 @@ fn fit_inner(
         }
     }
     let problem = Problem {
+        quiet: quiet_overrides(scenario, samples, pressure_expect.is_some())?,
         pressure_expect,
         spreads,
         samples,

@@ -189,27 +189,22 @@ fn params_markdown(prefixes: &[String], scenario: Option<&Scenario>) -> String {
         let doc = r.doc.replace('|', "\\|");
         let cell = |v: &str| v.replace('|', "\\|");
         match scenario {
-            Some(_) => {
+            Some(sc) => {
                 // An element's fields have no one value (the array's row lists the entries).
                 let value = match values.get(&r.path) {
                     Some(v) if !r.path.contains("[]") => format!("`{}`", cell(v)),
                     _ => String::new(),
                 };
                 // Drawn per episode: the field itself, or (on an array's row) its entries' fields.
-                let drawn: String = scenario
-                    .map(|sc| {
-                        sc.randomized
-                            .iter()
-                            .filter_map(|d| match d.path.strip_prefix(&r.path) {
-                                Some("") => Some(format!(" ~ {:?}", d.dist)),
-                                Some(rest) if rest.starts_with('.') && !r.path.contains("[]") => {
-                                    Some(format!("; `{}` ~ {:?}", d.path, d.dist))
-                                }
-                                _ => None,
-                            })
-                            .collect()
+                let drawn: String = sc
+                    .randomized
+                    .iter()
+                    .filter_map(|d| match d.path.strip_prefix(&r.path) {
+                        Some("") => Some(format!(" ~ {:?}", d.dist)),
+                        Some(rest) if rest.starts_with('.') && !r.path.contains("[]") => Some(format!("; `{}` ~ {:?}", d.path, d.dist)),
+                        _ => None,
                     })
-                    .unwrap_or_default();
+                    .collect();
                 let value = value + &drawn;
                 let _ = writeln!(s, "| `{}` | {value} | `{}` | {} | {} | {doc} |", r.path, cell(&r.default), r.unit, r.range);
             }

@@ -9,8 +9,20 @@
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-/// A real number or a pack of them, with the operations the kernels use.
-pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+/// A real number or a pack of them, with the operations the kernels use. A plain `f64` on the
+/// right of an operator acts on every lane (a model parameter shared by the pack).
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+{
     /// A lane mask.
     type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
     /// Every lane `x`.
@@ -43,6 +55,26 @@ pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
     fn any(m: Self::Mask) -> bool;
     /// For a finite, normal, positive value 2^e · m with m ∈ [1, 2): (e + 1023, m), both exact.
     fn biased_exponent_and_mantissa(self) -> (Self, Self);
+    /// (sin self, cos self), each lane as `f64::sin_cos` computes it.
+    fn sin_cos(self) -> (Self, Self);
+    /// Every lane 0.
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+}
+
+/// `a()` where `m`, else `b()`, for K values at once ([`when`] for arrays).
+#[inline(always)]
+pub fn pick<R: Real, const K: usize>(m: R::Mask, a: impl FnOnce() -> [R; K], b: impl FnOnce() -> [R; K]) -> [R; K] {
+    if R::all(m) {
+        a()
+    } else if !R::any(m) {
+        b()
+    } else {
+        let (a, b) = (a(), b());
+        std::array::from_fn(|k| R::select(m, a[k], b[k]))
+    }
 }
 
 /// `a()` where `m`, else `b()`: a branch when the whole pack (or the one `f64`) goes one way, a
@@ -155,6 +187,10 @@ impl Real for f64 {
     fn biased_exponent_and_mantissa(self) -> (Self, Self) {
         exponent_and_mantissa(self)
     }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
+    }
 }
 
 /// N lanes of f64, structure-of-arrays.
@@ -194,6 +230,22 @@ lane_op!(Add, add, +);
 lane_op!(Sub, sub, -);
 lane_op!(Mul, mul, *);
 lane_op!(Div, div, /);
+
+macro_rules! lane_scalar_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr<f64> for F64s<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: f64) -> Self {
+                Self(self.0.map(|a| a $op o))
+            }
+        }
+    };
+}
+lane_scalar_op!(Add, add, +);
+lane_scalar_op!(Sub, sub, -);
+lane_scalar_op!(Mul, mul, *);
+lane_scalar_op!(Div, div, /);
 
 impl<const N: usize> Neg for F64s<N> {
     type Output = Self;
@@ -304,6 +356,14 @@ impl<const N: usize> Real for F64s<N> {
             (e[k], m[k]) = exponent_and_mantissa(self.0[k]);
         }
         (Self(e), Self(m))
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (mut s, mut c) = ([0.0; N], [0.0; N]);
+        for k in 0..N {
+            (s[k], c[k]) = self.0[k].sin_cos();
+        }
+        (Self(s), Self(c))
     }
 }
 

@@ -308,7 +308,7 @@ fn step_arm_implicit(plant: &Plant, ap: &ArmPlant, state: &mut State) -> Result<
             pg[i] = state.pneu.gas.p[i] - pm.p_atm;
             stiff[i] = pm.gas_spring(state.pneu.gas.p[i], v0[i]);
         }
-        let gas = GasSpring { p_gauge: &pg[..n], rate: &ast.chamber_rate_pa_s[..n], stiffness: &stiff[..n], volume: &v0[..n] };
+        let gas = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &v0);
         arm.implicit_step(ast, &gas, t0, hm, &ap.creep_decay, &mut imp);
         let (qa, va) = (ast.q, ast.qd);
         let e = imp.end;

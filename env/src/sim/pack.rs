@@ -368,8 +368,7 @@ impl<'w> Packed<'w> {
                     pg[i] = gas.p[i] - pm.p_atm;
                     stiff[i] = pm.gas_spring(gas.p[i], at0[l].0[i]);
                 }
-                let spring =
-                    GasSpring { p_gauge: &pg[..n], rate: &ast.chamber_rate_pa_s[..n], stiffness: &stiff[..n], volume: &at0[l].0[..n] };
+                let spring = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &at0[l].0);
                 arm.implicit_step(ast, &spring, t0, hm, &ap.creep_decay, &mut imp[l]);
                 start[l] = Coords::of(ast);
                 let e = imp[l].end;

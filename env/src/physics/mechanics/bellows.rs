@@ -1,24 +1,22 @@
 //! Bellows material laws: a nonlinear spring with hard limits, visco-elastic creep
 //! (generalised Maxwell branches) and rate-independent hysteresis (Maxwell-slip elements).
+//! The laws the step evaluates are generic over the lane type ([`Real`]): one segment of one arm
+//! or the same segment of a pack of arms.
+
+use crate::lanes::{clamp, when, Real};
 
 /// A C¹ ramp: 0 for x ≤ 0, x²/(2w) on [0, w], x − w/2 beyond. Its slope goes from 0 to 1 over
 /// the width w, so stiffness changes smoothly and stays bounded (which bounds the stiffest
 /// mode the explicit integrator has to resolve).
-#[inline]
-pub fn ramp(x: f64, w: f64) -> f64 {
-    if x <= 0.0 {
-        0.0
-    } else if x < w {
-        x * x / (2.0 * w)
-    } else {
-        x - 0.5 * w
-    }
+#[inline(always)]
+pub fn ramp<R: Real>(x: R, w: f64) -> R {
+    when(x.le(R::zero()), R::zero, || when(x.lt(R::splat(w)), || x * x / (2.0 * w), || x - 0.5 * w))
 }
 
 /// Slope of [`ramp`].
-#[inline]
-pub fn ramp_slope(x: f64, w: f64) -> f64 {
-    (x / w).clamp(0.0, 1.0)
+#[inline(always)]
+pub fn ramp_slope<R: Real>(x: R, w: f64) -> R {
+    clamp(x / w, 0.0, 1.0)
 }
 
 /// Integral of [`ramp`] from 0 to x (for the spring's potential energy).
@@ -63,19 +61,19 @@ pub struct SpringLaw {
 
 impl SpringLaw {
     /// Force at extension x, N.
-    #[inline]
-    pub fn force(&self, x: f64) -> f64 {
-        self.k_c * x + (self.k_e - self.k_c) * ramp(x - self.x_k, self.w_t) + self.k_le * ramp(x - self.x_max, self.w_l)
-            - self.k_lc * ramp(self.x_min - x, self.w_l)
+    #[inline(always)]
+    pub fn force<R: Real>(&self, x: R) -> R {
+        x * self.k_c + ramp(x - self.x_k, self.w_t) * (self.k_e - self.k_c) + ramp(x - self.x_max, self.w_l) * self.k_le
+            - ramp(R::splat(self.x_min) - x, self.w_l) * self.k_lc
     }
 
     /// Tangent stiffness dF/dx, N/m.
-    #[inline]
-    pub fn stiffness(&self, x: f64) -> f64 {
-        self.k_c
-            + (self.k_e - self.k_c) * ramp_slope(x - self.x_k, self.w_t)
-            + self.k_le * ramp_slope(x - self.x_max, self.w_l)
-            + self.k_lc * ramp_slope(self.x_min - x, self.w_l)
+    #[inline(always)]
+    pub fn stiffness<R: Real>(&self, x: R) -> R {
+        R::splat(self.k_c)
+            + ramp_slope(x - self.x_k, self.w_t) * (self.k_e - self.k_c)
+            + ramp_slope(x - self.x_max, self.w_l) * self.k_le
+            + ramp_slope(R::splat(self.x_min) - x, self.w_l) * self.k_lc
     }
 
     /// The largest tangent stiffness anywhere, N/m.
@@ -96,8 +94,8 @@ impl SpringLaw {
 
 /// Exact update of a Maxwell branch's internal length ξ, dξ/dt = (λ − ξ)/τ, over a step h with
 /// λ moving linearly from `l0` to `l1` (exponential integrator: unconditionally stable).
-#[inline]
-pub fn creep_update(xi: f64, l0: f64, l1: f64, decay: f64, tau: f64, h: f64) -> f64 {
+#[inline(always)]
+pub fn creep_update<R: Real>(xi: R, l0: R, l1: R, decay: f64, tau: f64, h: f64) -> R {
     // ξ(h) = λ1 − (λ1 − ξ0)e^{−h/τ} − (λ1 − λ0)(τ/h)(1 − e^{−h/τ}) + (λ1 − λ0)e^{−h/τ}… written
     // for linear λ(t) = λ0 + (λ1 − λ0) t/h: ξ(h) = λ1 − r τ + (ξ0 − λ0 + r τ) e^{−h/τ}, r = (λ1 − λ0)/h.
     let r = (l1 - l0) / h;
@@ -106,9 +104,9 @@ pub fn creep_update(xi: f64, l0: f64, l1: f64, decay: f64, tau: f64, h: f64) -> 
 
 /// A Maxwell-slip (elasto-plastic) element: spring k in series with Coulomb slip at force f.
 /// Its anchor z moves only when |k (λ − z)| would exceed f; the force is rate independent.
-#[inline]
-pub fn slip_force(k: f64, f: f64, lambda: f64, z: f64) -> f64 {
-    (k * (lambda - z)).clamp(-f, f)
+#[inline(always)]
+pub fn slip_force<R: Real>(k: f64, f: f64, lambda: R, z: R) -> R {
+    clamp((lambda - z) * k, -f, f)
 }
 
 /// The anchor after the element has followed λ: projected so that |k (λ − z)| ≤ f.

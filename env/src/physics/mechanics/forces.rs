@@ -4,6 +4,94 @@
 //! equilibrium and energy built from them.
 
 use super::*;
+use crate::lanes::{F64s, Real};
+
+/// Segments an arm can have.
+pub(crate) const MAX_SEGMENTS: usize = MAX_SECTIONS * MAX_BELLOWS;
+
+/// What the equations of motion read of an arm's state besides its coordinates: the bellows'
+/// internal variables and what hangs on the hook; for one arm (`f64`) or lane by lane for a pack
+/// of arms of one body that hang the same structure (a body or none, its swing in one chart).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StateLanes<R = f64> {
+    /// Creep branch lengths, `[segment][branch]`.
+    pub creep: [R; 2 * MAX_SEGMENTS],
+    /// Loss branch lengths.
+    pub loss: [R; MAX_SEGMENTS],
+    /// Slip element anchors, `[segment][element]`.
+    pub slip: [R; 2 * MAX_SEGMENTS],
+    /// Material drift per segment.
+    pub drift: [R; MAX_SEGMENTS],
+    /// The hung body's mass, kg.
+    pub body_kg: R,
+    /// The hand-over's start weight, kg.
+    pub from_kg: R,
+    /// The attached payload (the hand-over's end weight), kg.
+    pub payload_kg: R,
+    /// The hand-over's start, s.
+    pub t0_s: R,
+    /// Whether a body hangs.
+    pub hung: bool,
+    /// The swing's chart.
+    pub chart: u8,
+}
+
+impl<R: Real> StateLanes<R> {
+    #[inline(always)]
+    fn empty(hung: bool, chart: u8) -> Self {
+        let z = R::zero();
+        Self {
+            creep: [z; 2 * MAX_SEGMENTS],
+            loss: [z; MAX_SEGMENTS],
+            slip: [z; 2 * MAX_SEGMENTS],
+            drift: [z; MAX_SEGMENTS],
+            body_kg: z,
+            from_kg: z,
+            payload_kg: z,
+            t0_s: z,
+            hung,
+            chart,
+        }
+    }
+}
+
+impl StateLanes {
+    /// One arm's.
+    #[inline]
+    pub(crate) fn of(arm: &ArmModel, st: &ArmState) -> Self {
+        let n = arm.s * arm.nb;
+        let mut out = Self::empty(st.load.body_kg > 0.0, st.load.chart);
+        out.creep[..2 * n].copy_from_slice(&st.creep[..2 * n]);
+        out.slip[..2 * n].copy_from_slice(&st.slip[..2 * n]);
+        out.loss[..n].copy_from_slice(&st.loss[..n]);
+        out.drift[..n].copy_from_slice(&st.drift[..n]);
+        (out.body_kg, out.from_kg, out.payload_kg, out.t0_s) = (st.load.body_kg, st.load.from_kg, st.payload_kg, st.load.t0_s);
+        out
+    }
+}
+
+impl<const N: usize> StateLanes<F64s<N>> {
+    /// Lane l from `states[l]`: arms of one body, all hanging a body in `chart` or none.
+    pub(crate) fn gather(arm: &ArmModel, states: &[&ArmState; N]) -> Self {
+        let n = arm.s * arm.nb;
+        let mut out = Self::empty(states[0].load.body_kg > 0.0, states[0].load.chart);
+        for (l, st) in states.iter().enumerate() {
+            for k in 0..2 * n {
+                out.creep[k].0[l] = st.creep[k];
+                out.slip[k].0[l] = st.slip[k];
+            }
+            for k in 0..n {
+                out.loss[k].0[l] = st.loss[k];
+                out.drift[k].0[l] = st.drift[k];
+            }
+            out.body_kg.0[l] = st.load.body_kg;
+            out.from_kg.0[l] = st.load.from_kg;
+            out.payload_kg.0[l] = st.payload_kg;
+            out.t0_s.0[l] = st.load.t0_s;
+        }
+        out
+    }
+}
 
 impl ArmModel {
     /// The external forces at each section end at time t (sums of the active pulses), N.
@@ -105,7 +193,9 @@ impl ArmModel {
     /// (overwritten).
     #[inline]
     pub fn write_bellows_forces(&self, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], p_gauge: &[f64], st: &ArmState, out: &mut [f64; MAX_Q]) {
-        self.bellows_forces(q, qd, p_gauge, st, None, out);
+        let mut pg = [0.0; MAX_SEGMENTS];
+        pg[..self.n_chambers].copy_from_slice(&p_gauge[..self.n_chambers]);
+        self.bellows_forces(q, qd, &pg, &StateLanes::of(self, st), None, out);
     }
 
     /// [`ArmModel::write_bellows_forces`] at a stage of a step whose start `adv` describes: the
@@ -124,27 +214,31 @@ impl ArmModel {
         adv: &inertia::InternalAdvance,
         out: &mut [f64; MAX_Q],
     ) {
-        self.bellows_forces(q, qd, p_gauge, st, Some(adv), out);
+        let mut pg = [0.0; MAX_SEGMENTS];
+        pg[..self.n_chambers].copy_from_slice(&p_gauge[..self.n_chambers]);
+        self.bellows_forces(q, qd, &pg, &StateLanes::of(self, st), Some(adv), out);
     }
 
-    #[inline]
-    pub(super) fn bellows_forces(
+    /// The bellows' generalised forces into `out` (overwritten), lane by lane; `adv` as for
+    /// [`ArmModel::write_bellows_forces_advanced`].
+    #[inline(always)]
+    pub(super) fn bellows_forces<R: Real>(
         &self,
-        q: &[f64; MAX_Q],
-        qd: &[f64; MAX_Q],
-        p_gauge: &[f64],
-        st: &ArmState,
-        adv: Option<&inertia::InternalAdvance>,
-        out: &mut [f64; MAX_Q],
+        q: &[R; MAX_Q],
+        qd: &[R; MAX_Q],
+        p_gauge: &[R; MAX_SEGMENTS],
+        st: &StateLanes<R>,
+        adv: Option<&inertia::InternalAdvance<R>>,
+        out: &mut [R; MAX_Q],
     ) {
-        *out = [0.0; MAX_Q];
+        *out = [R::zero(); MAX_Q];
         for si in 0..self.s {
             let (l, u, v) = (3 * si, 3 * si + 1, 3 * si + 2);
             for i in 0..self.nb {
                 let sg = &self.seg[si][i];
                 let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
-                let lam = q[l] - a * q[u] - b * q[v];
-                let lamd = qd[l] - a * qd[u] - b * qd[v];
+                let lam = q[l] - q[u] * a - q[v] * b;
+                let lamd = qd[l] - qd[u] * a - qd[v] * b;
                 let k = (si * self.nb + i) * 2;
                 let j = si * self.nb + i;
                 // The creep and loss branches' internal lengths: the state's, or advanced to q.
@@ -162,41 +256,55 @@ impl ArmModel {
                         (c0, c1, xl)
                     }
                 };
-                let tension = (1.0 - st.drift[j]) * sg.law.force(lam - sg.l0)
-                    + sg.damping * lamd
-                    + sg.creep_k[0] * (lam - c0)
-                    + sg.creep_k[1] * (lam - c1)
-                    + sg.loss_k * (lam - xl)
+                let tension = (R::splat(1.0) - st.drift[j]) * sg.law.force(lam - sg.l0)
+                    + lamd * sg.damping
+                    + (lam - c0) * sg.creep_k[0]
+                    + (lam - c1) * sg.creep_k[1]
+                    + (lam - xl) * sg.loss_k
                     + slip_force(sg.slip_k, sg.slip_f[0], lam, st.slip[k])
                     + slip_force(sg.slip_k, sg.slip_f[1], lam, st.slip[k + 1])
                     - p_gauge[sg.chamber] * sg.area;
                 // Q = −F ∂λ/∂q with ∂λ/∂(l, u, v) = (1, −a, −b).
-                out[l] -= tension;
-                out[u] += tension * a;
-                out[v] += tension * b;
+                out[l] = out[l] - tension;
+                out[u] = out[u] + tension * a;
+                out[v] = out[v] + tension * b;
             }
         }
     }
 
-    /// The bellows' tangent stiffness and damping in q at the state `st` (its coordinates),
-    /// for a step of `h`: each segment's spring slope (the stiffest within the step's reach), its creep and loss branches (their
+    /// The bellows' tangent stiffness and damping in q at coordinates (q, q̇) with the internal
+    /// variables `st`, for a step of `h`: each segment's spring slope (the stiffest within the step's reach), its creep and loss branches (their
     /// springs as the exact update over `h` sees them, k (τ/h)(1 − e^{−h/τ})) and its slip
     /// elements while stuck, along ∂λ/∂q = (1, −a, −b), plus each chamber's gas spring
     /// `gas_stiffness[c]` (Pa/m³, −∂p/∂V) along ∂V_c/∂q = Σ A ∂λ/∂q. `k` and `c` are written in
-    /// the first `nq` rows and columns (row stride [`MAX_Z`]); the rest is zeroed.
-    pub(crate) fn tangent(&self, st: &ArmState, gas_stiffness: &[f64], h: f64, k: &mut [f64; MAX_Z * MAX_Z], c: &mut [f64; MAX_Z * MAX_Z]) {
-        *k = [0.0; MAX_Z * MAX_Z];
+    /// the first `nq` rows and columns (row stride [`MAX_Z`]; the rest is not written; the
+    /// damping `c` is the model's own, the same in every lane).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn tangent<R: Real>(
+        &self,
+        q: &[R; MAX_Q],
+        qd: &[R; MAX_Q],
+        st: &StateLanes<R>,
+        gas_stiffness: &[R; MAX_SEGMENTS],
+        h: f64,
+        k: &mut [R; MAX_Z * MAX_Z],
+        c: &mut [f64; MAX_Z * MAX_Z],
+    ) {
+        let nq = self.nq;
+        for a in 0..nq {
+            k[a * MAX_Z..a * MAX_Z + nq].fill(R::zero());
+        }
         *c = [0.0; MAX_Z * MAX_Z];
-        let q = &st.q;
         let relaxed = |tau: f64| if tau.is_finite() { -(tau / h) * (-h / tau).exp_m1() } else { 1.0 };
         let (r0, r1, rl) = (relaxed(self.creep_tau[0]), relaxed(self.creep_tau[1]), relaxed(self.loss_tau));
-        let mut dv = [[0.0; MAX_Q]; MAX_SECTIONS * MAX_BELLOWS];
+        let mut dv = [[0.0; MAX_Q]; MAX_SEGMENTS];
         for si in 0..self.s {
             for i in 0..self.nb {
                 let sg = &self.seg[si][i];
                 let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
                 let lam = self.segment_length(q, si, i);
-                let lamd = st.qd[3 * si] - a * st.qd[3 * si + 1] - b * st.qd[3 * si + 2];
+                let lamd = qd[3 * si] - qd[3 * si + 1] * a - qd[3 * si + 2] * b;
                 let j = (si * self.nb + i) * 2;
                 // The spring's stiffest slope within its reach over the step (|λ̇| h and the limits'
                 // engagement width): a hard limit the segment may meet during the step is in the
@@ -204,26 +312,27 @@ impl ArmModel {
                 // matrix; a stiffer one only damps that direction more).
                 let (x, reach) = (lam - sg.l0, lamd.abs() * h + sg.law.w_l);
                 let spring = sg.law.stiffness(x).max(sg.law.stiffness(x - reach)).max(sg.law.stiffness(x + reach));
-                let mut kt = (1.0 - st.drift[si * self.nb + i]) * spring
+                let mut kt = (R::splat(1.0) - st.drift[si * self.nb + i]) * spring
                     + sg.creep_k[0] * r0
                     + sg.creep_k[1] * r1
                     + if sg.loss_k > 0.0 { sg.loss_k * rl } else { 0.0 };
-                for e in 0..2 {
-                    if sg.slip_k > 0.0 && (sg.slip_k * (lam - st.slip[j + e])).abs() < sg.slip_f[e] {
-                        kt += sg.slip_k;
+                if sg.slip_k > 0.0 {
+                    for e in 0..2 {
+                        let stuck = ((lam - st.slip[j + e]) * sg.slip_k).abs().lt(R::splat(sg.slip_f[e]));
+                        kt = R::select(stuck, kt + sg.slip_k, kt);
                     }
                 }
                 let g = [1.0, -a, -b];
                 for x in 0..3 {
                     dv[sg.chamber][3 * si + x] += sg.area * g[x];
                     for y in 0..3 {
-                        k[(3 * si + x) * MAX_Z + 3 * si + y] += kt * g[x] * g[y];
-                        c[(3 * si + x) * MAX_Z + 3 * si + y] += sg.damping * g[x] * g[y];
+                        let at = (3 * si + x) * MAX_Z + 3 * si + y;
+                        k[at] = k[at] + kt * g[x] * g[y];
+                        c[at] += sg.damping * g[x] * g[y];
                     }
                 }
             }
         }
-        let nq = self.nq;
         for (ch, dvc) in dv.iter().enumerate().take(self.n_chambers) {
             let kg = gas_stiffness[ch];
             for x in 0..nq {
@@ -231,7 +340,7 @@ impl ArmModel {
                     continue;
                 }
                 for y in 0..nq {
-                    k[x * MAX_Z + y] += kg * dvc[x] * dvc[y];
+                    k[x * MAX_Z + y] = k[x * MAX_Z + y] + kg * dvc[x] * dvc[y];
                 }
             }
         }

@@ -23,100 +23,142 @@
 //! mechanics; the pneumatics then integrate along the step's cubic Hermite dense output at their
 //! own substep, and the next step starts from the pressures they reached.
 
+use super::forces::StateLanes;
 use super::inertia::{Assembly, Coords, InternalAdvance, MAX_Z};
 use super::kinematics::V3;
-use super::linalg::{solve_spd, solve_spd_twice};
+use super::linalg::{cholesky, cholesky_solve};
 use super::{ArmModel, ArmState, MAX_BELLOWS, MAX_Q, MAX_SECTIONS};
+use crate::lanes::Real;
 
 /// γ of ROS2, 1 − 1/√2 (module docs).
 const GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
 
 /// Most chambers an arm can have.
-const MAX_ARM_CHAMBERS: usize = MAX_SECTIONS * MAX_BELLOWS;
+pub const MAX_ARM_CHAMBERS: usize = MAX_SECTIONS * MAX_BELLOWS;
 
-/// The chambers' pressures over a mechanics step, linearised at its start (module docs).
+/// The chambers' pressures over a mechanics step, linearised at its start (module docs), per
+/// chamber (the first `n_chambers` entries are read).
 #[derive(Debug, Clone, Copy)]
-pub struct GasSpring<'a> {
+pub struct GasSpring<R = f64> {
     /// Gauge pressures at the step's start, Pa.
-    pub p_gauge: &'a [f64],
+    pub p_gauge: [R; MAX_ARM_CHAMBERS],
     /// Their rate from the flows at fixed volume, Pa/s.
-    pub rate: &'a [f64],
+    pub rate: [R; MAX_ARM_CHAMBERS],
     /// −∂p/∂V of a fast compression, κ p/V (κ = γ for a chamber exchanging heat slowly, the
     /// polytropic exponent otherwise), Pa/m³.
-    pub stiffness: &'a [f64],
+    pub stiffness: [R; MAX_ARM_CHAMBERS],
     /// Variable volumes at the step's start, m³.
-    pub volume: &'a [f64],
+    pub volume: [R; MAX_ARM_CHAMBERS],
+}
+
+impl<R: Real> GasSpring<R> {
+    /// A gas that neither flows nor springs, held at zero gauge.
+    #[inline(always)]
+    pub fn zero() -> Self {
+        let z = [R::zero(); MAX_ARM_CHAMBERS];
+        Self { p_gauge: z, rate: z, stiffness: z, volume: z }
+    }
+}
+
+impl GasSpring {
+    /// The first `n` chambers' gauge pressures, rates, stiffnesses and volumes (slices of at
+    /// least `n`).
+    #[inline]
+    pub fn of(n: usize, p_gauge: &[f64], rate: &[f64], stiffness: &[f64], volume: &[f64]) -> Self {
+        let mut g = Self::zero();
+        g.p_gauge[..n].copy_from_slice(&p_gauge[..n]);
+        g.rate[..n].copy_from_slice(&rate[..n]);
+        g.stiffness[..n].copy_from_slice(&stiffness[..n]);
+        g.volume[..n].copy_from_slice(&volume[..n]);
+        g
+    }
 }
 
 /// What one linearly implicit step produces.
 #[derive(Debug, Clone, Copy)]
-pub struct ImplicitStep {
+pub struct ImplicitStep<R = f64> {
     /// Coordinates and rates at the step's end.
-    pub end: Coords,
+    pub end: Coords<R>,
     /// The payload's force on the hook at the step's start and end, N.
-    pub mount: [V3; 2],
+    pub mount: [V3<R>; 2],
 }
 
 /// Cubic Hermite interpolation of the coordinates and rates over a step of `h` from (q0, v0) to
 /// (q1, v1), at the fraction `s` ∈ [0, 1]: positions third order, rates second.
 #[allow(clippy::too_many_arguments)]
-#[inline]
-pub fn hermite(
-    q0: &[f64; MAX_Q],
-    v0: &[f64; MAX_Q],
-    q1: &[f64; MAX_Q],
-    v1: &[f64; MAX_Q],
+#[inline(always)]
+pub fn hermite<R: Real>(
+    q0: &[R; MAX_Q],
+    v0: &[R; MAX_Q],
+    q1: &[R; MAX_Q],
+    v1: &[R; MAX_Q],
     h: f64,
     s: f64,
-    q: &mut [f64; MAX_Q],
-    v: &mut [f64; MAX_Q],
+    q: &mut [R; MAX_Q],
+    v: &mut [R; MAX_Q],
 ) {
     let (s2, s3) = (s * s, s * s * s);
     let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
     let (d00, d10, d01, d11) = (6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s);
     for k in 0..MAX_Q {
-        q[k] = h00 * q0[k] + h * h10 * v0[k] + h01 * q1[k] + h * h11 * v1[k];
-        v[k] = (d00 * q0[k] + d01 * q1[k]) / h + d10 * v0[k] + d11 * v1[k];
+        q[k] = q0[k] * h00 + v0[k] * (h * h10) + q1[k] * h01 + v1[k] * (h * h11);
+        v[k] = (q0[k] * d00 + q1[k] * d01) / h + v0[k] * d10 + v1[k] * d11;
     }
+}
+
+/// Σ_b k[a][b] x[b] over the first `nq` rows and columns, summed as `Iterator::sum` sums.
+#[inline(always)]
+fn k_times<R: Real>(nq: usize, kk: &[R; MAX_Z * MAX_Z], x: &[R; MAX_Z]) -> [R; MAX_Z] {
+    let mut y = [R::zero(); MAX_Z];
+    for a in 0..nq {
+        let mut acc = R::splat(-0.0);
+        for b in 0..nq {
+            acc = acc + kk[a * MAX_Z + b] * x[b];
+        }
+        y[a] = acc;
+    }
+    y
 }
 
 impl ArmModel {
     /// The chambers' gauge pressures at coordinates `q`, `tau` into a step (module docs).
-    #[inline]
-    fn gauge_at(&self, gas: &GasSpring, q: &[f64; MAX_Q], tau: f64, out: &mut [f64; MAX_ARM_CHAMBERS]) {
-        let (mut v, mut dv) = ([0.0; MAX_ARM_CHAMBERS], [0.0; MAX_ARM_CHAMBERS]);
-        self.volumes(q, &[0.0; MAX_Q], &mut v, &mut dv);
+    #[inline(always)]
+    fn gauge_at<R: Real>(&self, gas: &GasSpring<R>, q: &[R; MAX_Q], tau: f64, out: &mut [R; MAX_ARM_CHAMBERS]) {
+        let zero = R::zero();
+        let (mut v, mut dv) = ([zero; MAX_ARM_CHAMBERS], [zero; MAX_ARM_CHAMBERS]);
+        self.volumes(q, &[zero; MAX_Q], &mut v, &mut dv);
         for c in 0..self.n_chambers {
-            out[c] = gas.p_gauge[c] + tau * gas.rate[c] - gas.stiffness[c] * (v[c] - gas.volume[c]);
+            out[c] = gas.p_gauge[c] + gas.rate[c] * tau - gas.stiffness[c] * (v[c] - gas.volume[c]);
         }
     }
 
     /// The equations of motion at `z`, time t + h, of a step that began at `q0` and `t`: the
-    /// pressures of `gas` there, the creep and loss branches advanced to `z`; their assembly
-    /// and the accelerations (NaN when M is not positive definite).
+    /// pressures of `gas` there, the creep and loss branches advanced to `z`, the external
+    /// forces `ext` gives there; their assembly into `a` (its matrix left factored) and the
+    /// accelerations (NaN where M is not positive definite).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn at_step_end(
+    #[inline(always)]
+    fn at_step_end<R: Real, E: Fn(R, &Coords<R>) -> [V3<R>; MAX_SECTIONS]>(
         &self,
-        st: &ArmState,
-        gas: &GasSpring,
-        z: &Coords,
-        q0: &[f64; MAX_Q],
-        t: f64,
+        st: &StateLanes<R>,
+        gas: &GasSpring<R>,
+        z: &Coords<R>,
+        q0: &[R; MAX_Q],
+        t: R,
         h: f64,
         decay: &[f64; 2],
-    ) -> (Assembly, [f64; MAX_Z]) {
-        let mut pg = [0.0; MAX_ARM_CHAMBERS];
+        ext: &E,
+        a: &mut Assembly<R>,
+    ) -> [R; MAX_Z] {
+        let mut pg = [R::zero(); MAX_ARM_CHAMBERS];
         self.gauge_at(gas, &z.q, h, &mut pg);
         let adv = InternalAdvance { q0: *q0, h, creep_decay: *decay, loss_decay: (-h / self.loss_tau).exp() };
-        let f = self.external_forces(t + h, &z.q, &z.qd, &st.hand);
-        let mut a = Assembly::ZERO;
-        self.assemble(z, &pg, st, &f, t + h, Some(&adv), &mut a);
+        let f = ext(t + h, z);
+        self.assemble(z, &pg, st, &f, t + h, Some(&adv), a);
         let mut zdd = a.rhs;
-        if !solve_spd(a.n, &a.m, &mut zdd) {
-            zdd = [f64::NAN; MAX_Z];
-        }
-        (a, zdd)
+        let ok = cholesky(a.n, &mut a.m);
+        cholesky_solve(a.n, &a.m, &mut zdd);
+        zdd.map(|x| R::select(ok, x, R::splat(f64::NAN)))
     }
 
     /// One linearly implicit (ROS2) step of `h` from `st` at time `t`, the chambers' pressures
@@ -124,110 +166,131 @@ impl ArmModel {
     /// caller commits the step and advances the internal variables). Returns false when a
     /// matrix is not positive definite (a state gone non-physical); the result is then NaN.
     pub fn implicit_step(&self, st: &ArmState, gas: &GasSpring, t: f64, h: f64, decay: &[f64; 2], out: &mut ImplicitStep) -> bool {
+        let ext = |t: f64, z: &Coords| self.external_forces(t, &z.q, &z.qd, &st.hand);
+        self.implicit_step_lanes(&Coords::of(st), &StateLanes::of(self, st), gas, t, h, decay, &ext, out)
+    }
+
+    /// [`ArmModel::implicit_step`] from coordinates `z0` with what the equations read of the
+    /// state in `st`, the external forces at (t, z) from `ext`, for one arm or, lane by lane, a
+    /// pack of arms of this body and one hung structure: the one source of the step. Returns
+    /// the lanes whose step succeeded (the others are NaN, as the single arm's would be).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn implicit_step_lanes<R: Real, E: Fn(R, &Coords<R>) -> [V3<R>; MAX_SECTIONS]>(
+        &self,
+        z0: &Coords<R>,
+        st: &StateLanes<R>,
+        gas: &GasSpring<R>,
+        t: R,
+        h: f64,
+        decay: &[f64; 2],
+        ext: &E,
+        out: &mut ImplicitStep<R>,
+    ) -> R::Mask {
+        let zero = R::zero();
         let nq = self.nq;
-        let z0 = Coords::of(st);
-        let mut pg = [0.0; MAX_ARM_CHAMBERS];
-        pg[..self.n_chambers].copy_from_slice(&gas.p_gauge[..self.n_chambers]);
         // Stage 1 at the step's start.
-        let mut a1 = Assembly::ZERO;
-        let f1 = self.external_forces(t, &z0.q, &z0.qd, &st.hand);
-        self.assemble(&z0, &pg, st, &f1, t, None, &mut a1);
+        let mut a1 = Assembly::zero();
+        let f1 = ext(t, z0);
+        self.assemble(z0, &gas.p_gauge, st, &f1, t, None, &mut a1);
         let n = a1.n;
-        let hung = a1.hung();
-        let (mut kk, mut cc) = ([0.0; MAX_Z * MAX_Z], [0.0; MAX_Z * MAX_Z]);
-        self.tangent(st, gas.stiffness, h, &mut kk, &mut cc);
+        let hung = a1.hung;
+        let (mut kk, mut cc) = ([zero; MAX_Z * MAX_Z], [0.0; MAX_Z * MAX_Z]);
+        self.tangent(&z0.q, &z0.qd, st, &gas.stiffness, h, &mut kk, &mut cc);
         let (gh, g2h2) = (GAMMA * h, GAMMA * GAMMA * h * h);
         let mut w = a1.m;
         for a in 0..nq {
             for b in 0..nq {
-                w[a * MAX_Z + b] += gh * cc[a * MAX_Z + b] + g2h2 * kk[a * MAX_Z + b];
+                let at = a * MAX_Z + b;
+                w[at] = w[at] + (kk[at] * g2h2 + gh * cc[at]);
             }
         }
-        let mut v0 = [0.0; MAX_Z];
+        let mut v0 = [zero; MAX_Z];
         v0[..nq].copy_from_slice(&z0.qd[..nq]);
         v0[nq..nq + 2].copy_from_slice(&z0.thd);
-        let k_times = |x: &[f64; MAX_Z]| -> [f64; MAX_Z] {
-            let mut y = [0.0; MAX_Z];
-            for a in 0..nq {
-                y[a] = (0..nq).map(|b| kk[a * MAX_Z + b] * x[b]).sum();
-            }
-            y
-        };
         if hung {
             let mut zdd = a1.rhs;
-            if !solve_spd(n, &a1.m, &mut zdd) {
-                zdd = [f64::NAN; MAX_Z];
-            }
+            let mut m = a1.m;
+            let ok = cholesky(n, &mut m);
+            cholesky_solve(n, &m, &mut zdd);
+            let zdd = zdd.map(|x| R::select(ok, x, R::splat(f64::NAN)));
             out.mount[0] = a1.mount(&zdd);
         } else {
-            out.mount[0] = [0.0; 3];
+            out.mount[0] = [zero; 3];
         }
         // (M + γhC + γ²h²K) k_ż = F − γhK ż for the first stage (M r_ż = F, r_z = ż).
-        let kv0 = k_times(&v0);
-        let mut kv1 = [0.0; MAX_Z];
+        let kv0 = k_times(nq, &kk, &v0);
+        let mut kv1 = [zero; MAX_Z];
         for a in 0..n {
-            kv1[a] = a1.rhs[a] - gh * kv0[a];
+            kv1[a] = a1.rhs[a] - kv0[a] * gh;
         }
-        let mut kq1 = [0.0; MAX_Z];
-        let mut rq2 = [0.0; MAX_Z];
-        let kv2 = solve_spd_twice(n, &w, &mut kv1, |kv1| {
-            for a in 0..n {
-                kq1[a] = v0[a] + gh * kv1[a];
+        let w_ok = cholesky(n, &mut w);
+        cholesky_solve(n, &w, &mut kv1);
+        let mut kq1 = [zero; MAX_Z];
+        for a in 0..n {
+            kq1[a] = v0[a] + kv1[a] * gh;
+        }
+        // Stage 2 at y + h k₁, time t + h.
+        let mut z2 = *z0;
+        for a in 0..nq {
+            z2.q[a] = z2.q[a] + kq1[a] * h;
+            z2.qd[a] = z2.qd[a] + kv1[a] * h;
+        }
+        if hung {
+            for a in 0..2 {
+                z2.th[a] = z2.th[a] + kq1[nq + a] * h;
+                z2.thd[a] = z2.thd[a] + kv1[nq + a] * h;
             }
-            // Stage 2 at y + h k₁, time t + h.
-            let mut z2 = z0;
-            for a in 0..nq {
-                z2.q[a] += h * kq1[a];
-                z2.qd[a] += h * kv1[a];
+        }
+        let mut a2 = Assembly::zero();
+        let zdd = self.at_step_end(st, gas, &z2, &z0.q, t, h, decay, ext, &mut a2);
+        // r = f(y + h k₁) − 2 k₁; the second stage's right-hand side is M r_ż − γhK r_z.
+        let (mut rq2, mut rv) = ([zero; MAX_Z], [zero; MAX_Z]);
+        for a in 0..n {
+            let v2 = if a < nq { z2.qd[a] } else { z2.thd[a - nq] };
+            rq2[a] = v2 - kq1[a] * 2.0;
+            rv[a] = zdd[a] - kv1[a] * 2.0;
+        }
+        let krq = k_times(nq, &kk, &rq2);
+        let mut kv2 = [zero; MAX_Z];
+        for a in 0..n {
+            let mut mrv = R::splat(-0.0);
+            for b in 0..n {
+                mrv = mrv + a1.m[a * MAX_Z + b] * rv[b];
             }
-            if hung {
-                for a in 0..2 {
-                    z2.th[a] += h * kq1[nq + a];
-                    z2.thd[a] += h * kv1[nq + a];
-                }
-            }
-            let (_, zdd) = self.at_step_end(st, gas, &z2, &z0.q, t, h, decay);
-            // r = f(y + h k₁) − 2 k₁; the second stage's right-hand side is M r_ż − γhK r_z.
-            let mut rv = [0.0; MAX_Z];
-            for a in 0..n {
-                let v2 = if a < nq { z2.qd[a] } else { z2.thd[a - nq] };
-                rq2[a] = v2 - 2.0 * kq1[a];
-                rv[a] = zdd[a] - 2.0 * kv1[a];
-            }
-            let krq = k_times(&rq2);
-            let mut rhs = [0.0; MAX_Z];
-            for a in 0..n {
-                let mrv: f64 = (0..n).map(|b| a1.m[a * MAX_Z + b] * rv[b]).sum();
-                rhs[a] = mrv - gh * krq[a];
-            }
-            rhs
-        });
-        out.mount[1] = [0.0; 3];
-        let Some(kv2) = kv2 else {
-            out.end = Coords { q: [f64::NAN; MAX_Q], qd: [f64::NAN; MAX_Q], th: [f64::NAN; 2], thd: [f64::NAN; 2] };
-            return false;
-        };
+            kv2[a] = mrv - krq[a] * gh;
+        }
+        cholesky_solve(n, &w, &mut kv2);
         // y_{n+1} = y_n + h (3/2 k₁ + 1/2 k₂), k₂ = (r_z + γh k_ż, k_ż).
-        let mut end = z0;
+        let mut end = *z0;
         for a in 0..n {
-            let kq2 = rq2[a] + gh * kv2[a];
-            let dq = h * (1.5 * kq1[a] + 0.5 * kq2);
-            let dv = h * (1.5 * kv1[a] + 0.5 * kv2[a]);
+            let kq2 = rq2[a] + kv2[a] * gh;
+            let dq = (kq1[a] * 1.5 + kq2 * 0.5) * h;
+            let dv = (kv1[a] * 1.5 + kv2[a] * 0.5) * h;
             if a < nq {
-                end.q[a] += dq;
-                end.qd[a] += dv;
+                end.q[a] = end.q[a] + dq;
+                end.qd[a] = end.qd[a] + dv;
             } else {
-                end.th[a - nq] += dq;
-                end.thd[a - nq] += dv;
+                end.th[a - nq] = end.th[a - nq] + dq;
+                end.thd[a - nq] = end.thd[a - nq] + dv;
             }
         }
+        // A lane whose step matrix is not positive definite ends in NaN with no hook force.
+        let nan = R::splat(f64::NAN);
+        let failed = |x: R| R::select(w_ok, x, nan);
+        end = Coords { q: end.q.map(failed), qd: end.qd.map(failed), th: end.th.map(failed), thd: end.thd.map(failed) };
         out.end = end;
+        out.mount[1] = [zero; 3];
         if hung {
             // The hook force at the step's end, from the accelerations there (the second stage's
             // point is only a first-order estimate of the end, and off in the stiff modes).
-            let (a, zdd) = self.at_step_end(st, gas, &end, &z0.q, t, h, decay);
-            out.mount[1] = a.mount(&zdd);
+            let zdd = self.at_step_end(st, gas, &end, &z0.q, t, h, decay, ext, &mut a2);
+            out.mount[1] = a2.mount(&zdd).map(|x| R::select(w_ok, x, zero));
         }
-        end.q.iter().chain(&end.qd).all(|x| x.is_finite())
+        let mut ok = w_ok;
+        for x in end.q.iter().chain(&end.qd) {
+            ok = ok & x.finite();
+        }
+        ok
     }
 }

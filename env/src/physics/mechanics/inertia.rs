@@ -22,9 +22,11 @@
 //! central difference of three position evaluations). M, the velocity products and the forces are
 //! evaluated at every stage of every substep, and M z̈ = Q is solved by Cholesky.
 
-use super::kinematics::{dot, mul, mv, SectionKin, SectionRates, I3, M3, V3};
+use super::forces::StateLanes;
+use super::kinematics::{dot, eye, mul, mv, SectionKin, SectionRates, I3, M3, V3};
 use super::linalg::solve_spd;
 use super::{ArmModel, ArmState, MAX_Q, MAX_SECTIONS};
+use crate::lanes::{clamp, Real};
 use serde::{Deserialize, Serialize};
 
 /// Most lumped points of the arm (four per section end).
@@ -78,17 +80,27 @@ pub struct LoadState {
     pub mount: V3,
 }
 
-/// A point of the generalised state: arm coordinates and velocities, swing angles and rates.
+/// A point of the generalised state: arm coordinates and velocities, swing angles and rates
+/// (of one arm, or of a pack of arms lane by lane).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Coords {
+pub struct Coords<R = f64> {
     /// Arm coordinates.
-    pub q: [f64; MAX_Q],
+    pub q: [R; MAX_Q],
     /// Arm velocities.
-    pub qd: [f64; MAX_Q],
+    pub qd: [R; MAX_Q],
     /// Swing angles.
-    pub th: [f64; 2],
+    pub th: [R; 2],
     /// Swing rates.
-    pub thd: [f64; 2],
+    pub thd: [R; 2],
+}
+
+impl<R: Real> Coords<R> {
+    /// Every coordinate `x`.
+    #[inline(always)]
+    pub fn splat(x: f64) -> Self {
+        let x = R::splat(x);
+        Self { q: [x; MAX_Q], qd: [x; MAX_Q], th: [x; 2], thd: [x; 2] }
+    }
 }
 
 /// The accelerations at a [`Coords`] and the payload's force on the hook there.
@@ -104,67 +116,69 @@ pub struct Accel {
 
 /// One evaluation of the equations of motion, unsolved ([`ArmModel::assemble`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Assembly {
-    /// M(z), n × n with row stride [`MAX_Z`], both triangles.
-    pub(crate) m: [f64; MAX_Z * MAX_Z],
+pub(crate) struct Assembly<R = f64> {
+    /// M(z), n × n with row stride [`MAX_Z`], both triangles (the rest is not read).
+    pub(crate) m: [R; MAX_Z * MAX_Z],
     /// Q − Σ m_i J_iᵀ J̇_i ż.
-    pub(crate) rhs: [f64; MAX_Z],
+    pub(crate) rhs: [R; MAX_Z],
     /// Coordinates in use: the arm's, and the swing's while a body hangs.
     pub(crate) n: usize,
+    /// Whether a body hangs (the swing's two coordinates are in use).
+    pub(crate) hung: bool,
     /// The payload's Jacobian columns (hook point, then the swing), base frame.
-    cols_p: [V3; MAX_Z],
+    cols_p: [V3<R>; MAX_Z],
     /// The payload's velocity-product acceleration J̇_P ż.
-    avp_p: V3,
+    avp_p: V3<R>,
     /// The hung body's mass, kg.
-    body: f64,
+    body: R,
     /// The weight the hand still holds, N.
-    support: f64,
+    support: R,
     /// Gravity, m/s².
     g: f64,
 }
 
-impl Assembly {
-    pub(crate) const ZERO: Self = Self {
-        m: [0.0; MAX_Z * MAX_Z],
-        rhs: [0.0; MAX_Z],
-        n: 0,
-        cols_p: [[0.0; 3]; MAX_Z],
-        avp_p: [0.0; 3],
-        body: 0.0,
-        support: 0.0,
-        g: 0.0,
-    };
-
-    /// Whether a body hangs (the swing's two coordinates are in use).
-    #[inline]
-    pub(crate) fn hung(&self) -> bool {
-        self.body > 0.0
+impl<R: Real> Assembly<R> {
+    /// An empty assembly.
+    #[inline(always)]
+    pub(crate) fn zero() -> Self {
+        let z = R::zero();
+        Self {
+            m: [z; MAX_Z * MAX_Z],
+            rhs: [z; MAX_Z],
+            n: 0,
+            hung: false,
+            cols_p: [[z; 3]; MAX_Z],
+            avp_p: [z; 3],
+            body: z,
+            support: z,
+            g: 0.0,
+        }
     }
 
     /// The payload's force on the hook for the accelerations `zdd` (its momentum balance: what
     /// the hook transmits is m_b (g e_z − a_P) less the hand's support, a_P = J_P z̈ + J̇_P ż).
-    #[inline]
-    pub(crate) fn mount(&self, zdd: &[f64; MAX_Z]) -> V3 {
-        if !self.hung() {
-            return [0.0; 3];
+    #[inline(always)]
+    pub(crate) fn mount(&self, zdd: &[R; MAX_Z]) -> V3<R> {
+        if !self.hung {
+            return [R::zero(); 3];
         }
         let body = self.body;
         let mut a_p = self.avp_p;
         for (k, col) in self.cols_p[..self.n].iter().enumerate() {
             for d in 0..3 {
-                a_p[d] += col[d] * zdd[k];
+                a_p[d] = a_p[d] + col[d] * zdd[k];
             }
         }
-        [-body * a_p[0], -body * a_p[1], body * (self.g - a_p[2]) - self.support]
+        [-body * a_p[0], -body * a_p[1], body * (R::splat(self.g) - a_p[2]) - self.support]
     }
 }
 
 /// How far the creep and loss branches have relaxed at a stage of a step: the step began at
 /// `q0`, `h` ago, and the branches' decays e^{−h/τ} over it.
 #[derive(Debug, Clone, Copy)]
-pub struct InternalAdvance {
+pub struct InternalAdvance<R = f64> {
     /// Coordinates at the step's start.
-    pub q0: [f64; MAX_Q],
+    pub q0: [R; MAX_Q],
     /// Time since the step's start, s.
     pub h: f64,
     /// e^{−h/τ} of the two creep branches.
@@ -213,11 +227,11 @@ impl Coords {
 }
 
 /// The rod's direction n(θ) and its derivatives ∂n/∂a, ∂n/∂b in `chart` (1: x and y exchanged).
-#[inline]
-fn swing_dir(th: &[f64; 2], chart: u8) -> (V3, V3, V3) {
+#[inline(always)]
+fn swing_dir<R: Real>(th: &[R; 2], chart: u8) -> (V3<R>, V3<R>, V3<R>) {
     let (sa, ca) = th[0].sin_cos();
     let (sb, cb) = th[1].sin_cos();
-    let (mut n, mut na, mut nb) = ([sa * cb, sb, ca * cb], [ca * cb, 0.0, -sa * cb], [-sa * sb, cb, -ca * sb]);
+    let (mut n, mut na, mut nb) = ([sa * cb, sb, ca * cb], [ca * cb, R::zero(), -sa * cb], [-sa * sb, cb, -ca * sb]);
     if chart == 1 {
         n.swap(0, 1);
         na.swap(0, 1);
@@ -226,31 +240,40 @@ fn swing_dir(th: &[f64; 2], chart: u8) -> (V3, V3, V3) {
     (n, na, nb)
 }
 
-#[inline]
-fn add(a: &V3, b: &V3) -> V3 {
+#[inline(always)]
+fn add<R: Real>(a: &V3<R>, b: &V3<R>) -> V3<R> {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-#[inline]
-fn cross(a: &V3, b: &V3) -> V3 {
+#[inline(always)]
+fn cross<R: Real>(a: &V3<R>, b: &V3<R>) -> V3<R> {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-#[inline]
-fn transpose(a: &M3) -> M3 {
+#[inline(always)]
+fn transpose<R: Real>(a: &M3<R>) -> M3<R> {
     [[a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], [a[0][2], a[1][2], a[2][2]]]
+}
+
+/// A model's vector in every lane.
+#[inline(always)]
+pub(crate) fn splat3<R: Real>(x: &V3) -> V3<R> {
+    x.map(R::splat)
 }
 
 /// The chain's kinematics at q: each section's transform and derivatives, and the rotation
 /// from the base to each section's start.
-pub(crate) struct Chain {
-    kin: [SectionKin; MAX_SECTIONS],
-    start: [M3; MAX_SECTIONS],
+pub(crate) struct Chain<R = f64> {
+    kin: [SectionKin<R>; MAX_SECTIONS],
+    start: [M3<R>; MAX_SECTIONS],
 }
 
-impl Chain {
+impl<R: Real> Chain<R> {
     /// Straight sections of zero length (filled by [`ArmModel::chain_and_bias`]).
-    pub(crate) const ZERO: Chain = Chain { kin: [SectionKin::ZERO; MAX_SECTIONS], start: [I3; MAX_SECTIONS] };
+    #[inline(always)]
+    pub(crate) fn zero() -> Self {
+        Chain { kin: [SectionKin::zero(); MAX_SECTIONS], start: [eye(); MAX_SECTIONS] }
+    }
 }
 
 impl ArmModel {
@@ -309,12 +332,13 @@ impl ArmModel {
     /// C̈_{t+1} = C̈_t R_t + 2 Ċ_t Ṙ_t + C_t R̈_t and ẍ_{t+1} = ẍ_t + C̈_t p_t + 2 Ċ_t ṗ_t + C_t p̈_t;
     /// a point at ρ in end e's frame has ẍ_e + C̈_e ρ, and the payload adds L σ n̈ along θ̇.
     #[inline(always)]
-    pub(crate) fn chain_and_bias(&self, z: &Coords, swing: Option<u8>, ch: &mut Chain, avp: &mut [V3; MAX_POINTS + 1]) {
+    pub(crate) fn chain_and_bias<R: Real>(&self, z: &Coords<R>, swing: Option<u8>, ch: &mut Chain<R>, avp: &mut [V3<R>; MAX_POINTS + 1]) {
         let q = &z.q;
         let qd = &z.qd;
-        let mut rates = [SectionRates::ZERO; MAX_SECTIONS];
-        let (mut rot, mut cd, mut cdd, mut xdd) = (I3, [[0.0; 3]; 3], [[0.0; 3]; 3], [0.0; 3]);
-        let (mut end_cdd, mut end_xdd) = ([[[0.0; 3]; 3]; MAX_SECTIONS], [[0.0; 3]; MAX_SECTIONS]);
+        let zero = R::zero();
+        let mut rates = [SectionRates::zero(); MAX_SECTIONS];
+        let (mut rot, mut cd, mut cdd, mut xdd) = (eye(), [[zero; 3]; 3], [[zero; 3]; 3], [zero; 3]);
+        let (mut end_cdd, mut end_xdd) = ([[[zero; 3]; 3]; MAX_SECTIONS], [[zero; 3]; MAX_SECTIONS]);
         for t in 0..self.s {
             let (k, r) = SectionKin::with_rates(q[3 * t], q[3 * t + 1], q[3 * t + 2], qd[3 * t], qd[3 * t + 1], qd[3 * t + 2]);
             ch.kin[t] = k;
@@ -322,12 +346,12 @@ impl ArmModel {
             ch.start[t] = rot;
             let (a, b, c) = (mv(&cdd, &k.p), mv(&cd, &r.pd), mv(&rot, &r.pdd));
             for d in 0..3 {
-                xdd[d] += a[d] + 2.0 * b[d] + c[d];
+                xdd[d] = xdd[d] + (a[d] + b[d] * 2.0 + c[d]);
             }
             let (cr, crd, cdr, cdrd, crdd) = (mul(&cdd, &k.r), mul(&rot, &r.rd), mul(&cd, &k.r), mul(&cd, &r.rd), mul(&rot, &r.rdd));
             for i in 0..3 {
                 for j in 0..3 {
-                    cdd[i][j] = cr[i][j] + 2.0 * cdrd[i][j] + crdd[i][j];
+                    cdd[i][j] = cr[i][j] + cdrd[i][j] * 2.0 + crdd[i][j];
                     cd[i][j] = cdr[i][j] + crd[i][j];
                 }
             }
@@ -336,25 +360,25 @@ impl ArmModel {
             end_xdd[t] = xdd;
         }
         for (i, p) in self.points[..4 * self.s].iter().enumerate() {
-            avp[i] = add(&end_xdd[p.end], &mv(&end_cdd[p.end], &p.rho));
+            avp[i] = add(&end_xdd[p.end], &mv(&end_cdd[p.end], &splat3(&p.rho)));
         }
         if let Some(chart) = swing {
             let e = self.s - 1;
-            let hook = add(&end_xdd[e], &mv(&end_cdd[e], &[0.0, 0.0, self.hook.offset]));
+            let hook = add(&end_xdd[e], &mv(&end_cdd[e], &splat3(&[0.0, 0.0, self.hook.offset])));
             // n̈ = n_aa ȧ² + 2 n_ab ȧ ḃ + n_bb ḃ² for n = (sin a cos b, sin b, cos a cos b).
             let (sa, ca) = z.th[0].sin_cos();
             let (sb, cb) = z.th[1].sin_cos();
             let (ad, bd) = (z.thd[0], z.thd[1]);
             let mut ndd = [
-                -sa * cb * (ad * ad + bd * bd) - 2.0 * ca * sb * ad * bd,
+                -sa * cb * (ad * ad + bd * bd) - ca * 2.0 * sb * ad * bd,
                 -sb * bd * bd,
-                -ca * cb * (ad * ad + bd * bd) + 2.0 * sa * sb * ad * bd,
+                -ca * cb * (ad * ad + bd * bd) + sa * 2.0 * sb * ad * bd,
             ];
             if chart == 1 {
                 ndd.swap(0, 1);
             }
             let l = self.hook.length * self.g.signum();
-            avp[4 * self.s] = [0, 1, 2].map(|d| hook[d] + l * ndd[d]);
+            avp[4 * self.s] = [0, 1, 2].map(|d| hook[d] + ndd[d] * l);
         }
     }
 
@@ -392,8 +416,8 @@ impl ArmModel {
 
     /// The columns ∂x/∂q of a point at offset `rho` in the frame of section end `end` (base
     /// frame); columns of later sections are left as they are (zero). Returns 3 (end + 1).
-    #[inline]
-    fn point_jacobian(ch: &Chain, end: usize, rho: &V3, cols: &mut [V3; MAX_Z]) -> usize {
+    #[inline(always)]
+    fn point_jacobian<R: Real>(ch: &Chain<R>, end: usize, rho: &V3<R>, cols: &mut [V3<R>; MAX_Z]) -> usize {
         // w: the point relative to the end of section t, in the frame after section t.
         let mut w = *rho;
         for t in (0..=end).rev() {
@@ -459,8 +483,14 @@ impl ArmModel {
     /// (3x² − 2x³) of `attach_s` from the last payload event.
     #[inline]
     pub fn hung_weight(&self, st: &ArmState, t: f64) -> f64 {
-        let x = if self.hook.attach_s > 0.0 { ((t - st.load.t0_s) / self.hook.attach_s).clamp(0.0, 1.0) } else { 1.0 };
-        st.load.from_kg + (st.payload_kg - st.load.from_kg) * x * x * (3.0 - 2.0 * x)
+        self.weight_on_hook(st.load.from_kg, st.payload_kg, st.load.t0_s, t)
+    }
+
+    /// [`ArmModel::hung_weight`] from the hand-over's start weight, end weight and start time.
+    #[inline(always)]
+    pub(crate) fn weight_on_hook<R: Real>(&self, from_kg: R, to_kg: R, t0_s: R, t: R) -> R {
+        let x = if self.hook.attach_s > 0.0 { clamp((t - t0_s) / self.hook.attach_s, 0.0, 1.0) } else { R::splat(1.0) };
+        from_kg + (to_kg - from_kg) * x * x * (R::splat(3.0) - x * 2.0)
     }
 
     /// Applies the payload events due by `t` (a hand-over begins at each) and ends a lift that
@@ -505,8 +535,10 @@ impl ArmModel {
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn accelerations(&self, z: &Coords, p_gauge: &[f64], st: &ArmState, f_ends: &[V3; MAX_SECTIONS], t: f64, out: &mut Accel) {
-        let mut asm = Assembly::ZERO;
-        self.assemble(z, p_gauge, st, f_ends, t, None, &mut asm);
+        let mut asm = Assembly::zero();
+        let mut pg = [0.0; MAX_SECTIONS * super::MAX_BELLOWS];
+        pg[..self.n_chambers].copy_from_slice(&p_gauge[..self.n_chambers]);
+        self.assemble(z, &pg, &StateLanes::of(self, st), f_ends, t, None, &mut asm);
         let (nq, n) = (self.nq, asm.n);
         let mut rhs = asm.rhs;
         if !solve_spd(n, &asm.m, &mut rhs) {
@@ -514,43 +546,45 @@ impl ArmModel {
         }
         out.qdd = [0.0; MAX_Q];
         out.qdd[..nq].copy_from_slice(&rhs[..nq]);
-        out.thdd = if asm.hung() { [rhs[nq], rhs[nq + 1]] } else { [0.0; 2] };
+        out.thdd = if asm.hung { [rhs[nq], rhs[nq + 1]] } else { [0.0; 2] };
         out.mount = asm.mount(&rhs);
     }
 
     /// The equations of motion at `z` as [`ArmModel::accelerations`] solves them: M(z) (upper
     /// and lower triangles) and the right-hand side Q − Σ m_i J_iᵀ J̇_i ż, with what the payload's
-    /// momentum balance needs. `internal`, when given, advances the creep and loss branches
-    /// from the step's start to `z` first ([`ArmModel::write_bellows_forces_advanced`]).
+    /// momentum balance needs, for one arm or a pack of arms of this body (`st`: what the
+    /// equations read of their states, one structure for the pack). `internal`, when given,
+    /// advances the creep and loss branches from the step's start to `z` first
+    /// ([`ArmModel::write_bellows_forces_advanced`]).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
-    pub(crate) fn assemble(
+    #[inline(always)]
+    pub(crate) fn assemble<R: Real>(
         &self,
-        z: &Coords,
-        p_gauge: &[f64],
-        st: &ArmState,
-        f_ends: &[V3; MAX_SECTIONS],
-        t: f64,
-        internal: Option<&InternalAdvance>,
-        out: &mut Assembly,
+        z: &Coords<R>,
+        p_gauge: &[R; MAX_SECTIONS * super::MAX_BELLOWS],
+        st: &StateLanes<R>,
+        f_ends: &[V3<R>; MAX_SECTIONS],
+        t: R,
+        internal: Option<&InternalAdvance<R>>,
+        out: &mut Assembly<R>,
     ) {
+        let zero = R::zero();
         let nq = self.nq;
-        let body = st.load.body_kg;
-        let hung = body > 0.0;
+        let body = st.body_kg;
+        let hung = st.hung;
         let n = nq + if hung { 2 } else { 0 };
         let np = 4 * self.s;
-        let mut ch = Chain::ZERO;
-        let mut avp = [[0.0; 3]; MAX_POINTS + 1];
-        self.chain_and_bias(z, hung.then_some(st.load.chart), &mut ch, &mut avp);
+        let mut ch = Chain::zero();
+        let mut avp = [[zero; 3]; MAX_POINTS + 1];
+        self.chain_and_bias(z, hung.then_some(st.chart), &mut ch, &mut avp);
         let m = &mut out.m;
-        *m = [0.0; MAX_Z * MAX_Z];
-        let rhs = &mut out.rhs;
-        *rhs = [0.0; MAX_Z];
-        let mut qb = [0.0; MAX_Q];
-        match internal {
-            None => self.write_bellows_forces(&z.q, &z.qd, p_gauge, st, &mut qb),
-            Some(adv) => self.write_bellows_forces_advanced(&z.q, &z.qd, p_gauge, st, adv, &mut qb),
+        for a in 0..n {
+            m[a * MAX_Z..a * MAX_Z + n].fill(zero);
         }
+        let rhs = &mut out.rhs;
+        *rhs = [zero; MAX_Z];
+        let mut qb = [zero; MAX_Q];
+        self.bellows_forces(&z.q, &z.qd, p_gauge, st, internal, &mut qb);
         rhs[..nq].copy_from_slice(&qb[..nq]);
         let g = self.g;
         // Each section end is a rigid body (its centre and its plate's ring points): with its
@@ -559,7 +593,7 @@ impl ArmModel {
         // moment about the centre) and Σ J_iᵀ f_i = J_cᵀ Σ f_i + J_ωᵀ Σ r_i × f_i: the same
         // sums as point by point, for one point Jacobian per end. ∂ω/∂q of a section's
         // coordinates is vee(∂R/∂q Rᵀ) in its start frame, shared by every body beyond it.
-        let mut jw = [[0.0; 3]; MAX_Z];
+        let mut jw = [[zero; 3]; MAX_Z];
         for t in 0..self.s {
             let k = &ch.kin[t];
             for j in 1..3 {
@@ -569,33 +603,33 @@ impl ArmModel {
                 jw[3 * t + j] = mv(&ch.start[t], &w);
             }
         }
-        let mut cols_p = [[0.0; 3]; MAX_Z];
-        let mut c_tip = I3;
+        let mut cols_p = [[zero; 3]; MAX_Z];
+        let mut c_tip = eye();
         for e in 0..self.s {
-            let mut jc = [[0.0; 3]; MAX_Z];
-            let nc = Self::point_jacobian(&ch, e, &[0.0; 3], &mut jc);
+            let mut jc = [[zero; 3]; MAX_Z];
+            let nc = Self::point_jacobian(&ch, e, &[zero; 3], &mut jc);
             let c_end = mul(&ch.start[e], &ch.kin[e].r);
             // The end's forces: gravity less the velocity-product inertia on each of its
             // points, the external force at its centre; their torque about the centre.
-            let (mut f_tot, mut tau) = (f_ends[e], [0.0; 3]);
+            let (mut f_tot, mut tau) = (f_ends[e], [zero; 3]);
             for i in 4 * e..4 * e + 4 {
                 let p = &self.points[i];
-                let f = [-p.m * avp[i][0], -p.m * avp[i][1], p.m * (g - avp[i][2])];
+                let f = [avp[i][0] * -p.m, avp[i][1] * -p.m, (R::splat(g) - avp[i][2]) * p.m];
                 f_tot = add(&f_tot, &f);
                 if i > 4 * e {
-                    tau = add(&tau, &cross(&mv(&c_end, &p.rho), &f));
+                    tau = add(&tau, &cross(&mv(&c_end, &splat3(&p.rho)), &f));
                 }
             }
-            let iw = mul(&mul(&c_end, &self.plate_inertia[e]), &transpose(&c_end));
-            let mut iwj = [[0.0; 3]; MAX_Z];
+            let iw = mul(&mul(&c_end, &self.plate_inertia[e].map(|r| splat3(&r))), &transpose(&c_end));
+            let mut iwj = [[zero; 3]; MAX_Z];
             for a in 0..nc {
                 iwj[a] = mv(&iw, &jw[a]);
             }
             let mass = self.m_end[e];
             for a in 0..nc {
-                rhs[a] += dot(&jc[a], &f_tot) + dot(&jw[a], &tau);
+                rhs[a] = rhs[a] + (dot(&jc[a], &f_tot) + dot(&jw[a], &tau));
                 for b in a..nc {
-                    m[a * MAX_Z + b] += mass * dot(&jc[a], &jc[b]) + dot(&jw[a], &iwj[b]);
+                    m[a * MAX_Z + b] = m[a * MAX_Z + b] + (dot(&jc[a], &jc[b]) * mass + dot(&jw[a], &iwj[b]));
                 }
             }
             if e + 1 == self.s {
@@ -603,33 +637,33 @@ impl ArmModel {
                 c_tip = c_end;
             }
         }
-        let mut support = 0.0;
+        let mut support = zero;
         if hung {
             // The hook is a point of the tip body: J_hook = J_c − [r]× J_ω.
-            let r_h = mv(&c_tip, &[0.0, 0.0, self.hook.offset]);
+            let r_h = mv(&c_tip, &splat3(&[0.0, 0.0, self.hook.offset]));
             for a in 0..nq {
                 cols_p[a] = add(&cols_p[a], &cross(&jw[a], &r_h));
             }
-            let (_, na, nb) = swing_dir(&z.th, st.load.chart);
+            let (_, na, nb) = swing_dir(&z.th, st.chart);
             let l = self.hook.length * g.signum();
-            cols_p[nq] = [l * na[0], l * na[1], l * na[2]];
-            cols_p[nq + 1] = [l * nb[0], l * nb[1], l * nb[2]];
+            cols_p[nq] = [na[0] * l, na[1] * l, na[2] * l];
+            cols_p[nq + 1] = [nb[0] * l, nb[1] * l, nb[2] * l];
             // The hand holds what the hook does not yet carry: (m_b − w) g against gravity.
-            support = (body - self.hung_weight(st, t)).max(0.0) * g;
+            support = (body - self.weight_on_hook(st.from_kg, st.payload_kg, st.t0_s, t)).max(zero) * g;
             let ap = &avp[np];
-            let f = [-body * ap[0], -body * ap[1], body * (g - ap[2]) - support];
+            let f = [-body * ap[0], -body * ap[1], body * (R::splat(g) - ap[2]) - support];
             for a in 0..n {
-                rhs[a] += dot(&cols_p[a], &f);
+                rhs[a] = rhs[a] + dot(&cols_p[a], &f);
                 for b in a..n {
-                    m[a * MAX_Z + b] += body * dot(&cols_p[a], &cols_p[b]);
+                    m[a * MAX_Z + b] = m[a * MAX_Z + b] + body * dot(&cols_p[a], &cols_p[b]);
                 }
             }
             // Friction at the hook damps the swing: a dashpot on the payload's velocity
             // relative to the hook, c = 2 ζ ω_p m_b with ω_p = √(|g|/L).
-            let c = 2.0 * self.hook.swing_damping_ratio * (g.abs() / self.hook.length).sqrt() * body;
+            let c = body * (2.0 * self.hook.swing_damping_ratio * (g.abs() / self.hook.length).sqrt());
             let v_rel = [0, 1, 2].map(|d| cols_p[nq][d] * z.thd[0] + cols_p[nq + 1][d] * z.thd[1]);
-            rhs[nq] -= c * dot(&cols_p[nq], &v_rel);
-            rhs[nq + 1] -= c * dot(&cols_p[nq + 1], &v_rel);
+            rhs[nq] = rhs[nq] - c * dot(&cols_p[nq], &v_rel);
+            rhs[nq + 1] = rhs[nq + 1] - c * dot(&cols_p[nq + 1], &v_rel);
         }
         for a in 0..n {
             for b in 0..a {
@@ -637,6 +671,7 @@ impl ArmModel {
             }
         }
         out.n = n;
+        out.hung = hung;
         out.cols_p = cols_p;
         out.avp_p = avp[np];
         out.body = body;

@@ -1,81 +1,124 @@
-//! The small dense linear algebra of the mechanics: Cholesky solves of the n × n SPD systems
-//! (mass matrix, the implicit step's matrix) stored with row stride [`MAX_Z`], by `nalgebra`'s
-//! fixed-size factorisation for each size an arm can have (static dispatch, no allocation).
+//! The small dense linear algebra of the mechanics: Cholesky factorisation and solves of the
+//! n × n SPD systems (mass matrix, the implicit step's matrix) stored with row stride
+//! [`MAX_Z`], generic over the lane type so that one source solves one arm's system (`f64`) or
+//! a pack's, lane by lane. The order of every operation is that of `nalgebra`'s `Cholesky`
+//! (left-looking column updates `y ← (−l)·x + y`, division of the column by the pivot's root,
+//! forward substitution, then back substitution with its eight-accumulator dot product), so
+//! the factors and solutions are bit for bit those `nalgebra` computes (tested below).
 
 use super::inertia::MAX_Z;
-use nalgebra::{SMatrix, SVector};
+use crate::lanes::Real;
 
-/// Solves the SPD system a x = b in place (a: n × n with row stride `MAX_Z`) by Cholesky, for a
-/// size fixed at compile time; false when a is not positive definite.
-fn solve_n<const N: usize>(a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
-    let m = SMatrix::<f64, N, N>::from_fn(|i, j| a[i * MAX_Z + j]);
-    let Some(ch) = m.cholesky() else { return false };
-    let x = ch.solve(&SVector::<f64, N>::from_fn(|i, _| b[i]));
-    b[..N].copy_from_slice(x.as_slice());
-    true
+/// Factors the SPD matrix `a` (n × n, row stride [`MAX_Z`], its lower triangle read) in place:
+/// its lower triangle becomes the Cholesky factor L (the upper is not touched). Returns the
+/// lanes in which `a` is positive definite (every pivot > 0); the others hold NaN.
+#[inline(always)]
+pub(crate) fn cholesky<R: Real>(n: usize, a: &mut [R; MAX_Z * MAX_Z]) -> R::Mask {
+    let zero = R::zero();
+    let mut ok = R::splat(1.0).gt(zero);
+    for j in 0..n {
+        for k in 0..j {
+            let f = -a[j * MAX_Z + k];
+            for r in j..n {
+                a[r * MAX_Z + j] = f * a[r * MAX_Z + k] + a[r * MAX_Z + j];
+            }
+        }
+        let d = a[j * MAX_Z + j];
+        ok = ok & d.gt(zero);
+        let root = d.sqrt();
+        a[j * MAX_Z + j] = root;
+        for r in j + 1..n {
+            a[r * MAX_Z + j] = a[r * MAX_Z + j] / root;
+        }
+    }
+    ok
 }
 
-/// [`solve_n`] for a size known at run time (static dispatch over the sizes an arm can have).
-pub(crate) fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
-    match n {
-        1 => solve_n::<1>(a, b),
-        2 => solve_n::<2>(a, b),
-        3 => solve_n::<3>(a, b),
-        4 => solve_n::<4>(a, b),
-        5 => solve_n::<5>(a, b),
-        6 => solve_n::<6>(a, b),
-        7 => solve_n::<7>(a, b),
-        8 => solve_n::<8>(a, b),
-        9 => solve_n::<9>(a, b),
-        10 => solve_n::<10>(a, b),
-        11 => solve_n::<11>(a, b),
-        12 => solve_n::<12>(a, b),
-        13 => solve_n::<13>(a, b),
-        14 => solve_n::<14>(a, b),
-        _ => false,
+/// Solves L Lᵀ x = b in place with the factor [`cholesky`] left in `l`.
+#[inline(always)]
+pub(crate) fn cholesky_solve<R: Real>(n: usize, l: &[R; MAX_Z * MAX_Z], b: &mut [R; MAX_Z]) {
+    for i in 0..n {
+        let c = b[i] / l[i * MAX_Z + i];
+        b[i] = c;
+        for r in i + 1..n {
+            b[r] = -c * l[r * MAX_Z + i] + b[r];
+        }
+    }
+    for i in (0..n).rev() {
+        // Σ_{r>i} L[r][i] b[r], summed as nalgebra's `dot` sums it.
+        let (start, len) = (i + 1, n - i - 1);
+        let term = |k: usize| l[(start + k) * MAX_Z + i] * b[start + k];
+        let mut acc = [R::zero(); 8];
+        let mut k = 0;
+        while len - k >= 8 {
+            for (x, a) in acc.iter_mut().enumerate() {
+                *a = *a + term(k + x);
+            }
+            k += 8;
+        }
+        let mut dot = R::zero();
+        for x in 0..4 {
+            dot = dot + (acc[x] + acc[x + 4]);
+        }
+        for k in k..len {
+            dot = dot + term(k);
+        }
+        b[i] = (b[i] - dot) / l[i * MAX_Z + i];
     }
 }
 
-/// Factors the SPD matrix a (n × n, row stride [`MAX_Z`]) once and solves a x = b for two
-/// right-hand sides in turn: `b` in place, then the one `second` makes from that solution
-/// (returned). None when a is not positive definite.
-fn solve_twice_n<const N: usize, F: FnOnce(&[f64; MAX_Z]) -> [f64; MAX_Z]>(
-    a: &[f64; MAX_Z * MAX_Z],
-    b: &mut [f64; MAX_Z],
-    second: F,
-) -> Option<[f64; MAX_Z]> {
-    let m = SMatrix::<f64, N, N>::from_fn(|i, j| a[i * MAX_Z + j]);
-    let ch = m.cholesky()?;
-    let x = ch.solve(&SVector::<f64, N>::from_fn(|i, _| b[i]));
-    b[..N].copy_from_slice(x.as_slice());
-    let mut b2 = second(b);
-    let x2 = ch.solve(&SVector::<f64, N>::from_fn(|i, _| b2[i]));
-    b2[..N].copy_from_slice(x2.as_slice());
-    Some(b2)
+/// Solves the SPD system a x = b in place by Cholesky (a: n × n, row stride [`MAX_Z`], left
+/// as it was); false when a is not positive definite (b is then NaN).
+pub(crate) fn solve_spd(n: usize, a: &[f64; MAX_Z * MAX_Z], b: &mut [f64; MAX_Z]) -> bool {
+    let mut l = *a;
+    let ok = cholesky(n, &mut l);
+    cholesky_solve(n, &l, b);
+    ok
 }
 
-/// [`solve_twice_n`] for a size known at run time.
-pub(crate) fn solve_spd_twice<F: FnOnce(&[f64; MAX_Z]) -> [f64; MAX_Z]>(
-    n: usize,
-    a: &[f64; MAX_Z * MAX_Z],
-    b: &mut [f64; MAX_Z],
-    second: F,
-) -> Option<[f64; MAX_Z]> {
-    match n {
-        1 => solve_twice_n::<1, F>(a, b, second),
-        2 => solve_twice_n::<2, F>(a, b, second),
-        3 => solve_twice_n::<3, F>(a, b, second),
-        4 => solve_twice_n::<4, F>(a, b, second),
-        5 => solve_twice_n::<5, F>(a, b, second),
-        6 => solve_twice_n::<6, F>(a, b, second),
-        7 => solve_twice_n::<7, F>(a, b, second),
-        8 => solve_twice_n::<8, F>(a, b, second),
-        9 => solve_twice_n::<9, F>(a, b, second),
-        10 => solve_twice_n::<10, F>(a, b, second),
-        11 => solve_twice_n::<11, F>(a, b, second),
-        12 => solve_twice_n::<12, F>(a, b, second),
-        13 => solve_twice_n::<13, F>(a, b, second),
-        14 => solve_twice_n::<14, F>(a, b, second),
-        _ => None,
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+    use rand::{Rng, SeedableRng};
+
+    /// The factor and the solution are nalgebra's, bit for bit, for every size an arm can have.
+    #[test]
+    fn cholesky_and_solve_are_nalgebras_bit_for_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in 1..=MAX_Z {
+            for _ in 0..50 {
+                // A random SPD matrix B Bᵀ + n I with entries of mixed scales.
+                let b = DMatrix::<f64>::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-3..3)));
+                let m = &b * b.transpose() + DMatrix::<f64>::identity(n, n) * 1e-3;
+                let rhs = DVector::<f64>::from_fn(n, |_, _| rng.random_range(-5.0..5.0));
+                let mut a = [0.0; MAX_Z * MAX_Z];
+                for i in 0..n {
+                    for j in 0..n {
+                        a[i * MAX_Z + j] = m[(i, j)];
+                    }
+                }
+                let mut x = [0.0; MAX_Z];
+                x[..n].copy_from_slice(rhs.as_slice());
+                assert!(solve_spd(n, &a, &mut x));
+                let ch = m.clone().cholesky().expect("SPD");
+                let want = ch.solve(&rhs);
+                for i in 0..n {
+                    assert_eq!(x[i].to_bits(), want[i].to_bits(), "n = {n}, x[{i}]");
+                }
+                let mut l = a;
+                cholesky(n, &mut l);
+                let lw = ch.l();
+                for i in 0..n {
+                    for j in 0..=i {
+                        assert_eq!(l[i * MAX_Z + j].to_bits(), lw[(i, j)].to_bits(), "n = {n}, L[{i}][{j}]");
+                    }
+                }
+            }
+        }
+        let mut a = [0.0; MAX_Z * MAX_Z];
+        a[0] = 1.0;
+        a[MAX_Z + 1] = -1.0;
+        assert!(!solve_spd(2, &a, &mut [1.0; MAX_Z]), "indefinite");
     }
 }

@@ -32,6 +32,7 @@ mod params;
 
 use crate::error::ScenarioError;
 use crate::error::{Error, Result};
+use crate::lanes::Real;
 use bellows::{creep_update, slip_force, slip_project, SpringLaw};
 use inertia::{Accel, Coords, Hook, LoadState, PointMass, MAX_POINTS, MAX_Z};
 use kinematics::{dot, mul, mv, tip_angles, vm, SectionKin, I3, M3, V3};
@@ -351,27 +352,27 @@ impl ArmModel {
         }
     }
 
-    /// Length of segment (s, i) at q.
-    #[inline]
-    pub fn segment_length(&self, q: &[f64; MAX_Q], si: usize, i: usize) -> f64 {
-        q[3 * si] - self.radius[si] * (q[3 * si + 1] * self.cos_t[i] + q[3 * si + 2] * self.sin_t[i])
+    /// Length of segment (s, i) at q (of one arm, or of a pack of arms lane by lane).
+    #[inline(always)]
+    pub fn segment_length<R: Real>(&self, q: &[R; MAX_Q], si: usize, i: usize) -> R {
+        q[3 * si] - (q[3 * si + 1] * self.cos_t[i] + q[3 * si + 2] * self.sin_t[i]) * self.radius[si]
     }
 
-    /// Chamber volumes (variable part, m³) and their rates at (q, q̇).
-    #[inline]
-    pub fn volumes(&self, q: &[f64; MAX_Q], qd: &[f64; MAX_Q], v: &mut [f64], dv: &mut [f64]) {
+    /// Chamber volumes (variable part, m³) and their rates at (q, q̇), of one arm or lane by lane.
+    #[inline(always)]
+    pub fn volumes<R: Real>(&self, q: &[R; MAX_Q], qd: &[R; MAX_Q], v: &mut [R], dv: &mut [R]) {
         for c in 0..self.n_chambers {
-            v[c] = 0.0;
-            dv[c] = 0.0;
+            v[c] = R::zero();
+            dv[c] = R::zero();
         }
         for si in 0..self.s {
             for i in 0..self.nb {
                 let sg = &self.seg[si][i];
                 let (a, b) = (self.radius[si] * self.cos_t[i], self.radius[si] * self.sin_t[i]);
-                let lam = q[3 * si] - a * q[3 * si + 1] - b * q[3 * si + 2];
-                let lamd = qd[3 * si] - a * qd[3 * si + 1] - b * qd[3 * si + 2];
-                v[sg.chamber] += sg.area * lam;
-                dv[sg.chamber] += sg.area * lamd;
+                let lam = q[3 * si] - q[3 * si + 1] * a - q[3 * si + 2] * b;
+                let lamd = qd[3 * si] - qd[3 * si + 1] * a - qd[3 * si + 2] * b;
+                v[sg.chamber] = v[sg.chamber] + lam * sg.area;
+                dv[sg.chamber] = dv[sg.chamber] + lamd * sg.area;
             }
         }
     }
@@ -423,8 +424,8 @@ impl ArmModel {
     /// time `t`; `decay` as for [`ArmModel::step_held`]. False when the step failed (a matrix
     /// not positive definite).
     pub fn step_held_implicit(&self, st: &mut ArmState, p_gauge: &[f64], t: f64, h: f64, decay: &[f64; 2]) -> bool {
-        let zero = [0.0; MAX_SECTIONS * MAX_BELLOWS];
-        let gas = implicit::GasSpring { p_gauge, rate: &zero, stiffness: &zero, volume: &zero };
+        let mut gas = implicit::GasSpring::zero();
+        gas.p_gauge[..self.n_chambers].copy_from_slice(&p_gauge[..self.n_chambers]);
         let mut out = implicit::ImplicitStep { end: Coords::of(st), mount: [[0.0; 3]; 2] };
         let ok = self.implicit_step(st, &gas, t, h, decay, &mut out);
         let q0 = st.q;

@@ -590,7 +590,7 @@ fn velocity_products_match_second_differences() {
     let st = moving_state(&m);
     for chart in [0u8, 1] {
         let z = inertia::Coords::of(&st);
-        let (mut ch, mut an) = (inertia::Chain::ZERO, [[0.0; 3]; inertia::MAX_POINTS + 1]);
+        let (mut ch, mut an) = (inertia::Chain::zero(), [[0.0; 3]; inertia::MAX_POINTS + 1]);
         m.chain_and_bias(&z, Some(chart), &mut ch, &mut an);
         let fd = m.bias_by_differences(&z, Some(chart));
         let big = fd.iter().flatten().fold(0.0_f64, |a, x| a.max(x.abs()));
@@ -602,7 +602,7 @@ fn velocity_products_match_second_differences() {
         }
     }
     let rest = m.init_state(&[0.0; 6], Some(0.6));
-    let (mut ch, mut an) = (inertia::Chain::ZERO, [[0.0; 3]; inertia::MAX_POINTS + 1]);
+    let (mut ch, mut an) = (inertia::Chain::zero(), [[0.0; 3]; inertia::MAX_POINTS + 1]);
     m.chain_and_bias(&inertia::Coords::of(&rest), Some(0), &mut ch, &mut an);
     assert!(an.iter().flatten().all(|x| *x == 0.0));
 }

@@ -1,7 +1,8 @@
 //! The packed kernel in lockstep with the single plant: states stepped as the lanes of a pack
 //! (`sim::pack::advance_pack`) hold the bits of the same states stepped one by one
 //! (`sim::advance`), on every registered id, on the bench, on the other valve and tube models, on
-//! lanes at different times in their episodes, on packs with empty lanes, on randomised plants
+//! lanes at different times in their episodes, on packs whose arms differ in what hangs on them
+//! and in their schedules (payloads, hand, pulses), on packs with empty lanes, on randomised plants
 //! (which step alone), and on lanes that fail at different substeps (each with the single
 //! plant's error and state, while the others go on).
 
@@ -117,6 +118,31 @@ fn packs_step_the_bench_and_the_other_valve_and_tube_models() {
         let (packed, failed) = lockstep(what, &m, 10, 30, true);
         assert!(failed.iter().all(Option::is_none), "{what}: {failed:?}");
         assert_eq!(packed, 10 * 30, "{what}: every lane-step packed");
+    }
+}
+
+#[test]
+fn packs_step_arms_that_differ_in_what_hangs_and_in_their_schedules() {
+    // Each episode draws its own schedule, so a pack holds arms with and without a payload (the
+    // mechanics step them as separate lane groups), a hand gripping some tips and not others,
+    // and pulses at each lane's own time.
+    for (what, name, ov) in [
+        (
+            "payloads hung and lifted at times of their own",
+            "extensa_estimate",
+            &["payload.events = [{ t_s = { uniform = [0.02, 0.25] }, mass_kg = { uniform = [0.2, 2.0] } }, { t_s = { uniform = [0.26, 0.4] }, mass_kg = 0.0 }]"][..],
+        ),
+        (
+            "a hand moving each tip on a schedule of its own",
+            "bha_compliant",
+            &["hand.moves = [{ t_s = { uniform = [0.02, 0.2] }, displacement_m = [0.05, 0.0, 0.0], grip_s = 0.05, move_s = 0.1, hold_s = 0.1, release_s = 0.05 }]"][..],
+        ),
+        ("force pulses", "extensa_hold", &["tip_force.pulses = [{ t_s = 0.05, duration_s = 0.2, force_n = [2.0, 0.0, 1.0], section = 2 }]"][..]),
+    ] {
+        let m = builtin(name, ov);
+        let (packed, failed) = lockstep(what, &m, 11, 45, true);
+        assert!(failed.iter().all(Option::is_none), "{what}: {failed:?}");
+        assert_eq!(packed, 11 * 45, "{what}: every lane-step packed");
     }
 }
 

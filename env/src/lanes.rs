@@ -199,6 +199,11 @@ impl Real for f64 {
 pub struct F64s<const N: usize>(pub [f64; N]);
 
 impl<const N: usize> F64s<N> {
+    /// Lane k is `f(k)`.
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Self(std::array::from_fn(f))
+    }
     /// Lanes `a[0..N]`.
     #[inline(always)]
     pub fn load(a: &[f64]) -> Self {

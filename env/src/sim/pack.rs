@@ -19,7 +19,7 @@ use crate::lanes::Real;
 use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
 use crate::physics::mechanics::inertia::Coords;
 use crate::physics::mechanics::kinematics::V3;
-use crate::physics::mechanics::{Integrator, MAX_Q};
+use crate::physics::mechanics::{ArmState, Integrator, StateLanes, MAX_Q, MAX_SECTIONS};
 use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
 use crate::physics::pneumatics::tube::TubeModel;
 use crate::physics::pneumatics::valve::{open_time_lanes, OpenWindow, WINDOW_SPANS};
@@ -354,13 +354,16 @@ impl<'w> Packed<'w> {
         let mut qs = [[0.0; MAX_Q]; PACK];
         let mut rate = [[0.0; MAX_CHAMBERS]; PACK];
         for _ in 0..self.substeps / m {
+            // Each lane's schedule, and its gas spring at the step's start.
+            let mut springs = [GasSpring::zero(); PACK];
+            let mut t0 = [0.0; PACK];
             for l in 0..PACK {
                 let Some(st) = states[l].as_deref_mut() else { continue };
                 let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
                 let arm = &ap.arm;
-                let t0 = st.substep as f64 * h;
+                t0[l] = st.substep as f64 * h;
                 let ast = st.arm.as_mut().expect("checked by prepare");
-                begin_step(arm, ast, t0);
+                begin_step(arm, ast, t0[l]);
                 arm.volumes(&ast.q, &ast.qd, &mut at0[l].0, &mut at0[l].1);
                 let gas = self.gas.lane(l);
                 let (mut pg, mut stiff) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
@@ -368,9 +371,16 @@ impl<'w> Packed<'w> {
                     pg[i] = gas.p[i] - pm.p_atm;
                     stiff[i] = pm.gas_spring(gas.p[i], at0[l].0[i]);
                 }
-                let spring = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &at0[l].0);
-                arm.implicit_step(ast, &spring, t0, hm, &ap.creep_decay, &mut imp[l]);
+                springs[l] = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &at0[l].0);
+            }
+            arm_steps(plant_of, states, &springs, &t0, hm, &mut imp);
+            for l in 0..PACK {
+                let Some(st) = states[l].as_deref_mut() else { continue };
+                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                let arm = &ap.arm;
+                let ast = st.arm.as_ref().expect("checked by prepare");
                 start[l] = Coords::of(ast);
+                let gas = self.gas.lane(l);
                 let e = imp[l].end;
                 let at = st.substep + m as u64;
                 let checked = check_predictor(&gas, &e.q[..arm.nq], n, at, h)
@@ -426,6 +436,73 @@ impl<'w> Packed<'w> {
                     self.fail(l, &gas, states, results, e);
                 }
             }
+        }
+    }
+}
+
+/// Each live lane's mechanics step from its state, its gas spring `springs[l]` and its clock
+/// `t0[l]`: in lanes for the lanes whose arms share one body and hang the same structure (a
+/// body with its swing in one chart, or none), two or more at a time, the other lanes of the
+/// pack repeating one of them; a lane with no such partner steps as the single arm does.
+fn arm_steps<'p>(
+    plant_of: &impl Fn(usize) -> &'p Plant,
+    states: &Lanes<'_>,
+    springs: &[GasSpring; PACK],
+    t0: &[f64; PACK],
+    hm: f64,
+    imp: &mut [ImplicitStep; PACK],
+) {
+    let arm_of = |l: usize| match &plant_of(l).body {
+        Body::Arm(ap) => &**ap,
+        Body::Bench(_) => unreachable!("a pack holds one body kind"),
+    };
+    let state = |l: usize| states[l].as_deref().and_then(|s| s.arm.as_ref());
+    let structure = |s: &ArmState| (s.load.body_kg > 0.0, s.load.chart);
+    let mut done: [bool; PACK] = std::array::from_fn(|l| state(l).is_none());
+    for l in 0..PACK {
+        let Some(st) = state(l).filter(|_| !done[l]) else { continue };
+        let ap = arm_of(l);
+        let members: [bool; PACK] = std::array::from_fn(|k| {
+            k >= l
+                && !done[k]
+                && state(k).is_some_and(|s| structure(s) == structure(st))
+                && Arc::ptr_eq(&arm_of(k).arm.body, &ap.arm.body)
+                && arm_of(k).creep_decay == ap.creep_decay
+        });
+        if members.iter().filter(|&&m| m).count() < 2 {
+            ap.arm.implicit_step(st, &springs[l], t0[l], hm, &ap.creep_decay, &mut imp[l]);
+            done[l] = true;
+            continue;
+        }
+        let src = |k: usize| if members[k] { k } else { l };
+        let arms: [&ArmState; PACK] = std::array::from_fn(|k| state(src(k)).expect("a live lane"));
+        let coords: [Coords; PACK] = std::array::from_fn(|k| Coords::of(arms[k]));
+        let z0 = Coords::<Pack>::gather(&std::array::from_fn(|k| &coords[k]));
+        let lanes = StateLanes::gather(&ap.arm, &arms);
+        let gas = GasSpring::<Pack>::gather(&std::array::from_fn(|k| &springs[src(k)]));
+        let t = Pack::from_fn(|k| t0[src(k)]);
+        // The pulses and the hand act lane by lane, each on its own schedule.
+        let forced = (0..PACK).any(|k| members[k] && (!arm_of(k).arm.pulses.is_empty() || !arm_of(k).arm.hand.is_empty()));
+        let ext = |t: Pack, z: &Coords<Pack>| {
+            let mut f = [[Pack::splat(0.0); 3]; MAX_SECTIONS];
+            if forced {
+                for k in (0..PACK).filter(|&k| members[k]) {
+                    let zk = z.lane(k);
+                    let fk = arm_of(k).arm.external_forces(t.0[k], &zk.q, &zk.qd, &arms[k].hand);
+                    for (e, fe) in fk.iter().enumerate() {
+                        for d in 0..3 {
+                            f[e][d].0[k] = fe[d];
+                        }
+                    }
+                }
+            }
+            f
+        };
+        let mut out = ImplicitStep { end: Coords::splat(0.0), mount: [[Pack::splat(0.0); 3]; 2] };
+        ap.arm.implicit_step_pack(&z0, &lanes, &gas, t, hm, &ap.creep_decay, &ext, &mut out);
+        for k in (0..PACK).filter(|&k| members[k]) {
+            imp[k] = out.lane(k);
+            done[k] = true;
         }
     }
 }

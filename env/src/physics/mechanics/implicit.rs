@@ -28,7 +28,7 @@ use super::inertia::{Assembly, Coords, InternalAdvance, MAX_Z};
 use super::kinematics::V3;
 use super::linalg::{cholesky, cholesky_solve};
 use super::{ArmModel, ArmState, MAX_BELLOWS, MAX_Q, MAX_SECTIONS};
-use crate::lanes::Real;
+use crate::lanes::{F64s, Lanes, Real};
 
 /// γ of ROS2, 1 − 1/√2 (module docs).
 const GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
@@ -74,6 +74,20 @@ impl GasSpring {
     }
 }
 
+impl<const N: usize> GasSpring<F64s<N>> {
+    /// Lane l from `g[l]`.
+    #[inline]
+    pub fn gather(g: &[&GasSpring; N]) -> Self {
+        let lanes = |f: &dyn Fn(&GasSpring) -> f64| F64s(std::array::from_fn(|l| f(g[l])));
+        Self {
+            p_gauge: std::array::from_fn(|c| lanes(&|g| g.p_gauge[c])),
+            rate: std::array::from_fn(|c| lanes(&|g| g.rate[c])),
+            stiffness: std::array::from_fn(|c| lanes(&|g| g.stiffness[c])),
+            volume: std::array::from_fn(|c| lanes(&|g| g.volume[c])),
+        }
+    }
+}
+
 /// What one linearly implicit step produces.
 #[derive(Debug, Clone, Copy)]
 pub struct ImplicitStep<R = f64> {
@@ -81,6 +95,14 @@ pub struct ImplicitStep<R = f64> {
     pub end: Coords<R>,
     /// The payload's force on the hook at the step's start and end, N.
     pub mount: [V3<R>; 2],
+}
+
+impl<const N: usize> ImplicitStep<F64s<N>> {
+    /// Lane l.
+    #[inline]
+    pub fn lane(&self, l: usize) -> ImplicitStep {
+        ImplicitStep { end: self.end.lane(l), mount: self.mount.map(|v| v.map(|x| x.0[l])) }
+    }
 }
 
 /// Cubic Hermite interpolation of the coordinates and rates over a step of `h` from (q0, v0) to
@@ -292,5 +314,70 @@ impl ArmModel {
             ok = ok & x.finite();
         }
         ok
+    }
+}
+
+/// The external forces at the section ends at (t, z), lane by lane.
+pub(crate) trait ExternalForces<R>: Fn(R, &Coords<R>) -> [V3<R>; MAX_SECTIONS] {}
+impl<R, E: Fn(R, &Coords<R>) -> [V3<R>; MAX_SECTIONS]> ExternalForces<R> for E {}
+
+impl ArmModel {
+    /// [`ArmModel::implicit_step_lanes`] over a pack of N arms, compiled for the instruction
+    /// set [`crate::isa::detected`] returns (the same bits on each).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn implicit_step_pack<const N: usize, E: ExternalForces<F64s<N>>>(
+        &self,
+        z0: &Coords<F64s<N>>,
+        st: &StateLanes<F64s<N>>,
+        gas: &GasSpring<F64s<N>>,
+        t: F64s<N>,
+        h: f64,
+        decay: &[f64; 2],
+        ext: &E,
+        out: &mut ImplicitStep<F64s<N>>,
+    ) -> Lanes<N> {
+        match crate::isa::detected() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
+            crate::isa::Isa::Avx512 => unsafe { self.implicit_step_avx512(z0, st, gas, t, h, decay, ext, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA (detected).
+            crate::isa::Isa::Avx2 => unsafe { self.implicit_step_avx2(z0, st, gas, t, h, decay, ext, out) },
+            _ => self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    fn implicit_step_avx2<const N: usize, E: ExternalForces<F64s<N>>>(
+        &self,
+        z0: &Coords<F64s<N>>,
+        st: &StateLanes<F64s<N>>,
+        gas: &GasSpring<F64s<N>>,
+        t: F64s<N>,
+        h: f64,
+        decay: &[f64; 2],
+        ext: &E,
+        out: &mut ImplicitStep<F64s<N>>,
+    ) -> Lanes<N> {
+        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    fn implicit_step_avx512<const N: usize, E: ExternalForces<F64s<N>>>(
+        &self,
+        z0: &Coords<F64s<N>>,
+        st: &StateLanes<F64s<N>>,
+        gas: &GasSpring<F64s<N>>,
+        t: F64s<N>,
+        h: f64,
+        decay: &[f64; 2],
+        ext: &E,
+        out: &mut ImplicitStep<F64s<N>>,
+    ) -> Lanes<N> {
+        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out)
     }
 }

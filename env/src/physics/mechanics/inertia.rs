@@ -26,7 +26,7 @@ use super::forces::StateLanes;
 use super::kinematics::{dot, eye, mul, mv, SectionKin, SectionRates, I3, M3, V3};
 use super::linalg::solve_spd;
 use super::{ArmModel, ArmState, MAX_Q, MAX_SECTIONS};
-use crate::lanes::{clamp, Real};
+use crate::lanes::{clamp, F64s, Real};
 use serde::{Deserialize, Serialize};
 
 /// Most lumped points of the arm (four per section end).
@@ -185,6 +185,26 @@ pub struct InternalAdvance<R = f64> {
     pub creep_decay: [f64; 2],
     /// e^{−h/τ} of the loss branch.
     pub loss_decay: f64,
+}
+
+impl<const N: usize> Coords<F64s<N>> {
+    /// Lane l from `c[l]`.
+    #[inline]
+    pub fn gather(c: &[&Coords; N]) -> Self {
+        let lanes = |f: &dyn Fn(&Coords) -> f64| F64s(std::array::from_fn(|l| f(c[l])));
+        Self {
+            q: std::array::from_fn(|k| lanes(&|c| c.q[k])),
+            qd: std::array::from_fn(|k| lanes(&|c| c.qd[k])),
+            th: std::array::from_fn(|k| lanes(&|c| c.th[k])),
+            thd: std::array::from_fn(|k| lanes(&|c| c.thd[k])),
+        }
+    }
+
+    /// Lane l.
+    #[inline]
+    pub fn lane(&self, l: usize) -> Coords {
+        Coords { q: self.q.map(|x| x.0[l]), qd: self.qd.map(|x| x.0[l]), th: self.th.map(|x| x.0[l]), thd: self.thd.map(|x| x.0[l]) }
+    }
 }
 
 impl Coords {

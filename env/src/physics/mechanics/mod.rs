@@ -42,6 +42,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+pub(crate) use forces::StateLanes;
 pub use params::*;
 
 /// Most sections in a chain.

@@ -9,6 +9,36 @@
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
+/// A mask of lanes (`bool` for one value).
+pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
+    /// Whether every lane is set.
+    fn all(self) -> bool;
+    /// Whether any lane is set.
+    fn any(self) -> bool;
+}
+
+impl Mask for bool {
+    #[inline(always)]
+    fn all(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+}
+
+impl<const N: usize> Mask for Lanes<N> {
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0.iter().all(|&b| b)
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().any(|&b| b)
+    }
+}
+
 /// A real number or a pack of them, with the operations the kernels use. A plain `f64` on the
 /// right of an operator acts on every lane (a model parameter shared by the pack).
 pub trait Real:
@@ -24,7 +54,7 @@ pub trait Real:
     + Div<f64, Output = Self>
 {
     /// A lane mask.
-    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
+    type Mask: Mask;
     /// Every lane `x`.
     fn splat(x: f64) -> Self;
     /// `self · a + b`, rounded once.
@@ -64,29 +94,63 @@ pub trait Real:
     }
 }
 
-/// `a()` where `m`, else `b()`, for K values at once ([`when`] for arrays).
+/// `a` where `m`, else `b` (expressions, evaluated only for the lanes that need them): a branch
+/// when the whole pack (or the one `f64`) goes one way, a select of both otherwise. Either way
+/// each lane gets the bits its own branch computes. A macro rather than a function of two
+/// closures, so that each branch is compiled in place, into the kernel that uses it and for
+/// that kernel's instruction set.
+macro_rules! when {
+    ($m:expr, $a:expr, $b:expr) => {{
+        let m = $m;
+        let x = if $crate::lanes::Mask::any(m) { Some($a) } else { None };
+        let y = if $crate::lanes::Mask::all(m) { None } else { Some($b) };
+        $crate::lanes::merge(m, x, y)
+    }};
+}
+pub(crate) use when;
+
+/// [`when!`] for a pair of values.
+macro_rules! when2 {
+    ($m:expr, $a:expr, $b:expr) => {{
+        let m = $m;
+        let x = if $crate::lanes::Mask::any(m) { Some(<[_; 2]>::from($a)) } else { None };
+        let y = if $crate::lanes::Mask::all(m) { None } else { Some(<[_; 2]>::from($b)) };
+        let [a, b] = $crate::lanes::merge_array(m, x, y);
+        (a, b)
+    }};
+}
+pub(crate) use when2;
+
+/// [`when!`] for arrays of values.
+macro_rules! pick {
+    ($m:expr, $a:expr, $b:expr) => {{
+        let m = $m;
+        let x = if $crate::lanes::Mask::any(m) { Some($a) } else { None };
+        let y = if $crate::lanes::Mask::all(m) { None } else { Some($b) };
+        $crate::lanes::merge_array(m, x, y)
+    }};
+}
+pub(crate) use pick;
+
+/// The value of [`when!`] from its branches' values (None: not evaluated, no lane needs it).
 #[inline(always)]
-pub fn pick<R: Real, const K: usize>(m: R::Mask, a: impl FnOnce() -> [R; K], b: impl FnOnce() -> [R; K]) -> [R; K] {
-    if R::all(m) {
-        a()
-    } else if !R::any(m) {
-        b()
-    } else {
-        let (a, b) = (a(), b());
-        std::array::from_fn(|k| R::select(m, a[k], b[k]))
+pub fn merge<R: Real>(m: R::Mask, x: Option<R>, y: Option<R>) -> R {
+    match (x, y) {
+        (Some(x), Some(y)) => R::select(m, x, y),
+        (Some(x), None) => x,
+        (None, Some(y)) => y,
+        (None, None) => unreachable!("a mask is all set or not all set"),
     }
 }
 
-/// `a()` where `m`, else `b()`: a branch when the whole pack (or the one `f64`) goes one way, a
-/// select of both otherwise. Either way each lane gets the bits its own branch computes.
+/// [`merge`] for arrays.
 #[inline(always)]
-pub fn when<R: Real>(m: R::Mask, a: impl FnOnce() -> R, b: impl FnOnce() -> R) -> R {
-    if R::all(m) {
-        a()
-    } else if !R::any(m) {
-        b()
-    } else {
-        R::select(m, a(), b())
+pub fn merge_array<R: Real, const K: usize>(m: R::Mask, x: Option<[R; K]>, y: Option<[R; K]>) -> [R; K] {
+    match (x, y) {
+        (Some(x), Some(y)) => std::array::from_fn(|k| R::select(m, x[k], y[k])),
+        (Some(x), None) => x,
+        (None, Some(y)) => y,
+        (None, None) => unreachable!("a mask is all set or not all set"),
     }
 }
 
@@ -95,19 +159,6 @@ pub fn when<R: Real>(m: R::Mask, a: impl FnOnce() -> R, b: impl FnOnce() -> R) -
 pub fn clamp<R: Real>(x: R, lo: f64, hi: f64) -> R {
     let x = R::select(x.lt(R::splat(lo)), R::splat(lo), x);
     R::select(x.gt(R::splat(hi)), R::splat(hi), x)
-}
-
-/// [`when`] for a pair of values.
-#[inline(always)]
-pub fn when2<R: Real>(m: R::Mask, a: impl FnOnce() -> (R, R), b: impl FnOnce() -> (R, R)) -> (R, R) {
-    if R::all(m) {
-        a()
-    } else if !R::any(m) {
-        b()
-    } else {
-        let ((a0, a1), (b0, b1)) = (a(), b());
-        (R::select(m, a0, b0), R::select(m, a1, b1))
-    }
 }
 
 #[inline(always)]

@@ -10,7 +10,7 @@ use crate::lanes::{clamp, when, Real};
 /// mode the explicit integrator has to resolve).
 #[inline(always)]
 pub fn ramp<R: Real>(x: R, w: f64) -> R {
-    when(x.le(R::zero()), R::zero, || when(x.lt(R::splat(w)), || x * x / (2.0 * w), || x - 0.5 * w))
+    when!(x.le(R::zero()), R::zero(), when!(x.lt(R::splat(w)), x * x / (2.0 * w), x - 0.5 * w))
 }
 
 /// Slope of [`ramp`].

@@ -21,16 +21,16 @@ pub type M3<R = f64> = [[R; 3]; 3];
 #[inline(always)]
 pub fn cc_funcs<R: Real>(s: R) -> (R, R, R, R) {
     let one = R::splat(1.0);
-    let [f1, f2, d1, d2] = pick(
+    let [f1, f2, d1, d2] = pick!(
         s.lt(R::splat(1e-2)),
-        || {
+        {
             let f1 = one - s / 6.0 * (one - s / 20.0 * (one - s / 42.0 * (one - s / 72.0)));
             let f2 = R::splat(0.5) - s / 24.0 * (one - s / 30.0 * (one - s / 56.0 * (one - s / 90.0)));
             let d1 = R::splat(-1.0 / 6.0) + s / 60.0 - s * s / 1680.0 + s * s * s / 90720.0;
             let d2 = R::splat(-1.0 / 24.0) + s / 360.0 - s * s / 13440.0 + s * s * s / 907200.0;
             [f1, f2, d1, d2]
         },
-        || {
+        {
             let a = s.sqrt();
             let (sn, cs) = a.sin_cos();
             let f1 = sn / a;
@@ -38,7 +38,7 @@ pub fn cc_funcs<R: Real>(s: R) -> (R, R, R, R) {
             let d1 = (a * cs - sn) / (a * 2.0 * s);
             let d2 = (a * 0.5 * sn - (one - cs)) / (s * s);
             [f1, f2, d1, d2]
-        },
+        }
     );
     (f1, f2, d1, d2)
 }
@@ -49,14 +49,14 @@ pub fn cc_funcs<R: Real>(s: R) -> (R, R, R, R) {
 #[inline(always)]
 pub fn cc_funcs2<R: Real>(s: R) -> (R, R, R, R, R, R) {
     let (f1, f2, d1, d2) = cc_funcs(s);
-    let [e1, e2] = pick(
+    let [e1, e2] = pick!(
         s.lt(R::splat(1e-2)),
-        || {
+        {
             let e1 = R::splat(1.0 / 60.0) - s / 840.0 + s * s / 30240.0 - s * s * s / 1995840.0;
             let e2 = R::splat(1.0 / 360.0) - s / 6720.0 + s * s / 302400.0 - s * s * s / 23950080.0;
             [e1, e2]
         },
-        || [-(f1 + d1 * 6.0) / (s * 4.0), (d1 * 0.5 - d2 * 2.0) / s],
+        [-(f1 + d1 * 6.0) / (s * 4.0), (d1 * 0.5 - d2 * 2.0) / s]
     );
     (f1, f2, d1, d2, e1, e2)
 }

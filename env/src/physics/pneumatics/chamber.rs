@@ -100,7 +100,7 @@ impl ChamberGas {
     /// d(p V)/dt /(γ − 1) = c_p (T_w ṁ_in − T ṁ_out) − p dV/dt + Q̇, with T = p V/(m R) and
     /// Q̇ = m c_v (T_w − T)/τ, gives dP/dt = (γ R/V)(T_w ṁ_in − T ṁ_out) − γ P/V dV/dt
     /// + (m R T_w/V − P)/τ: a closed rigid chamber relaxes exponentially to its isothermal pressure.
-    #[inline]
+    #[inline(always)]
     pub fn dp_dt_energy<R: Real>(&self, p: R, v: R, dv_dt: R, m: R, inflow: R, outflow: R) -> R {
         match self.thermal {
             ThermalModel::Polytropic => self.dp_dt(p, v, dv_dt, inflow, outflow),
@@ -127,7 +127,7 @@ impl ChamberGas {
 
     /// dP/dt = (R T / V)(k_in ṁ_in − k_out ṁ_out) − k P / V · dV/dt (Richer & Hurmuzlu 2000,
     /// Eq. 25), with `inflow` ≥ 0 and `outflow` ≥ 0 the summed mass flows in and out, kg/s.
-    #[inline]
+    #[inline(always)]
     pub fn dp_dt<R: Real>(&self, p: R, v: R, dv_dt: R, inflow: R, outflow: R) -> R {
         (R::splat(self.rt) * (R::splat(self.k_in) * inflow - R::splat(self.k_out) * outflow) - R::splat(self.k_volume) * p * dv_dt) / v
     }

@@ -36,86 +36,70 @@ impl Iso6358 {
     }
 
     /// The flow factor φ(r) ∈ [0, 1] for a pressure ratio r ∈ [0, 1].
-    #[inline]
+    #[inline(always)]
     pub fn phi<R: Real>(&self, r: R) -> R {
-        when(
-            r.le(R::splat(self.b)),
-            || R::splat(1.0),
-            || {
-                when(
-                    r.le(R::splat(self.r_lin)),
-                    || {
-                        let x = (r - R::splat(self.b)) / R::splat(1.0 - self.b);
-                        (R::splat(1.0) - x * x).sqrt()
-                    },
-                    || R::splat(self.phi_lin) * (R::splat(1.0) - r) / R::splat(1.0 - self.r_lin),
-                )
-            },
-        )
+        when!(r.le(R::splat(self.b)), R::splat(1.0), {
+            when!(
+                r.le(R::splat(self.r_lin)),
+                {
+                    let x = (r - R::splat(self.b)) / R::splat(1.0 - self.b);
+                    (R::splat(1.0) - x * x).sqrt()
+                },
+                R::splat(self.phi_lin) * (R::splat(1.0) - r) / R::splat(1.0 - self.r_lin)
+            )
+        })
     }
 
     /// Mass flow from node a to node b, kg/s (negative when it runs from b to a). Pressures are
     /// absolute (Pa), temperatures in K.
-    #[inline]
+    #[inline(always)]
     pub fn mass_flow<R: Real>(&self, p_a: R, t_a: f64, p_b: R, t_b: f64) -> R {
-        when(p_a.ge(p_b), || self.forward(p_a, t_a, p_b), || -self.forward(p_b, t_b, p_a))
+        when!(p_a.ge(p_b), self.forward(p_a, t_a, p_b), -self.forward(p_b, t_b, p_a))
     }
 
-    #[inline]
+    #[inline(always)]
     fn forward<R: Real>(&self, p_up: R, t_up: f64, p_down: R) -> R {
-        when(
-            p_up.le(R::splat(0.0)),
-            || R::splat(0.0),
-            || {
-                let r = p_down / p_up;
-                R::splat(self.c_m3_s_pa * RHO0_ANR) * p_up * R::splat((T0_ANR / t_up).sqrt()) * self.phi(r)
-            },
-        )
+        when!(p_up.le(R::splat(0.0)), R::splat(0.0), {
+            let r = p_down / p_up;
+            R::splat(self.c_m3_s_pa * RHO0_ANR) * p_up * R::splat((T0_ANR / t_up).sqrt()) * self.phi(r)
+        })
     }
 
     /// dφ/dr for a pressure ratio r ∈ [0, 1] (0 when choked).
-    #[inline]
+    #[inline(always)]
     pub fn dphi_dr<R: Real>(&self, r: R) -> R {
-        when(
-            r.le(R::splat(self.b)),
-            || R::splat(0.0),
-            || {
-                when(
-                    r.le(R::splat(self.r_lin)),
-                    || {
-                        let x = (r - R::splat(self.b)) / R::splat(1.0 - self.b);
-                        -x / (R::splat(1.0 - self.b) * (R::splat(1.0) - x * x).max(R::splat(1e-300)).sqrt())
-                    },
-                    || R::splat(-self.phi_lin / (1.0 - self.r_lin)),
-                )
-            },
-        )
+        when!(r.le(R::splat(self.b)), R::splat(0.0), {
+            when!(
+                r.le(R::splat(self.r_lin)),
+                {
+                    let x = (r - R::splat(self.b)) / R::splat(1.0 - self.b);
+                    -x / (R::splat(1.0 - self.b) * (R::splat(1.0) - x * x).max(R::splat(1e-300)).sqrt())
+                },
+                R::splat(-self.phi_lin / (1.0 - self.r_lin))
+            )
+        })
     }
 
     /// Mass flow from node a to node b (as [`Iso6358::mass_flow`]) and its derivative with
     /// respect to p_b, kg/(s·Pa) (≤ 0): what a linearly implicit update of node b needs.
-    #[inline]
+    #[inline(always)]
     pub fn mass_flow_and_slope<R: Real>(&self, p_a: R, t_a: f64, p_b: R, t_b: f64) -> (R, R) {
         let zero = R::splat(0.0);
-        when2(
+        when2!(
             p_a.ge(p_b),
-            || {
-                when2(
-                    p_a.le(zero),
-                    || (zero, zero),
-                    || {
-                        let r = p_b / p_a;
-                        let k = R::splat(self.c_m3_s_pa * RHO0_ANR * (T0_ANR / t_a).sqrt());
-                        (k * p_a * self.phi(r), k * self.dphi_dr(r))
-                    },
-                )
+            {
+                when2!(p_a.le(zero), (zero, zero), {
+                    let r = p_b / p_a;
+                    let k = R::splat(self.c_m3_s_pa * RHO0_ANR * (T0_ANR / t_a).sqrt());
+                    (k * p_a * self.phi(r), k * self.dphi_dr(r))
+                })
             },
-            || {
+            {
                 // Reverse flow: ṁ = −k p_b φ(p_a/p_b); d/dp_b = −k (φ − r φ').
                 let r = p_a / p_b;
                 let k = R::splat(self.c_m3_s_pa * RHO0_ANR * (T0_ANR / t_b).sqrt());
                 (-k * p_b * self.phi(r), -k * (self.phi(r) - r * self.dphi_dr(r)))
-            },
+            }
         )
     }
 

@@ -584,7 +584,7 @@ impl PneumaticModel {
     }
 
     /// The exhaust pressure outlets vent to, absolute Pa.
-    #[inline]
+    #[inline(always)]
     fn p_exhaust<R: Real>(&self, y: &GasState<R>) -> R {
         match self.exhaust {
             Exhaust::Vacuum => y.p_vacuum,
@@ -727,8 +727,8 @@ impl PneumaticModel {
                 let (lifted_in, lifted_out) = (li.gt(o_in), lo.gt(o_out));
                 let (oi, doi) = (R::select(lifted_in, li, o_in), R::select(lifted_in, dli, zero));
                 let (oo, doo) = (R::select(lifted_out, lo, o_out), R::select(lifted_out, -dlo, zero));
-                let (qi, si) = when2(oi.gt(zero), || self.flow.mass_flow_and_slope(p_sup, t, p0, t), || (zero, zero));
-                let (qe, se) = when2(oo.gt(zero), || self.flow_out.mass_flow_and_slope(p_exh, t, p0, t), || (zero, zero));
+                let (qi, si) = when2!(oi.gt(zero), self.flow.mass_flow_and_slope(p_sup, t, p0, t), (zero, zero));
+                let (qe, se) = when2!(oo.gt(zero), self.flow_out.mass_flow_and_slope(p_exh, t, p0, t), (zero, zero));
                 (oi * qi, oi * si + qi * doi, oo * qe, oo * se + qe * doo)
             }
             ValveKind::Proportional => {
@@ -736,8 +736,8 @@ impl PneumaticModel {
                 let x = self.prop.opening(p_reg, p0);
                 let dx = R::select(x.abs().lt(R::splat(1.0)), R::splat(-1.0 / e), zero);
                 let (filling, venting) = (x.gt(zero), x.lt(zero));
-                let (qi, si) = when2(filling, || self.prop.flow.mass_flow_and_slope(p_sup, t, p0, t), || (zero, zero));
-                let (qe, se) = when2(venting, || self.prop.flow.mass_flow_and_slope(p_exh, t, p0, t), || (zero, zero));
+                let (qi, si) = when2!(filling, self.prop.flow.mass_flow_and_slope(p_sup, t, p0, t), (zero, zero));
+                let (qe, se) = when2!(venting, self.prop.flow.mass_flow_and_slope(p_exh, t, p0, t), (zero, zero));
                 (
                     R::select(filling, x * qi, zero),
                     R::select(filling, x * si + qi * dx, zero),
@@ -801,7 +801,7 @@ impl PneumaticModel {
     /// Time derivative of the gas state for chamber volumes `vol` (m³, excluding dead volume)
     /// and their rates `dvol` (m³/s), with the valves acting as `drive`: of one plant or of a
     /// pack of plants, one per lane.
-    #[inline]
+    #[inline(always)]
     pub fn deriv<R: Real>(
         &self,
         y: &GasState<R>,
@@ -843,16 +843,16 @@ impl PneumaticModel {
                     let lift = |dp: R| clamp((dp - R::splat(self.reverse_crack_pa)) / R::splat(REVERSE_LIFT_PA), 0.0, 1.0);
                     let o_in = drive.open_in[i].max(lift(p - y.p_supply));
                     let o_out = drive.open_out[i].max(lift(p_exh - p));
-                    let q_in = when(o_in.gt(zero), || o_in * self.flow.mass_flow(y.p_supply, t, p, t), || zero);
-                    let q_out = when(o_out.gt(zero), || o_out * self.flow_out.mass_flow(p, t, p_exh, t), || zero);
+                    let q_in = when!(o_in.gt(zero), o_in * self.flow.mass_flow(y.p_supply, t, p, t), zero);
+                    let q_out = when!(o_out.gt(zero), o_out * self.flow_out.mass_flow(p, t, p_exh, t), zero);
                     (q_in, q_out)
                 }
                 ValveKind::Proportional => {
                     let x = self.prop.opening(drive.p_reg[i], p);
                     let filling = x.gt(zero);
                     (
-                        when(filling, || x * self.prop.flow.mass_flow(y.p_supply, t, p, t), || zero),
-                        when(filling, || zero, || -x * self.prop.flow.mass_flow(p, t, p_exh, t)),
+                        when!(filling, x * self.prop.flow.mass_flow(y.p_supply, t, p, t), zero),
+                        when!(filling, zero, -x * self.prop.flow.mass_flow(p, t, p_exh, t)),
                     )
                 }
             };
@@ -880,7 +880,7 @@ impl PneumaticModel {
 
     /// The gas spring of a chamber at absolute pressure `p` and variable volume `vol` (m³):
     /// −∂P/∂V = κ P/V at fixed mass and fast compression, Pa/m³ (κ: [`ChamberGas::volume_exponent`]).
-    #[inline]
+    #[inline(always)]
     pub fn gas_spring<R: Real>(&self, p: R, vol: R) -> R {
         R::splat(self.gas.volume_exponent()) * p / (R::splat(self.v_dead_m3) + vol)
     }
@@ -889,7 +889,7 @@ impl PneumaticModel {
     /// cannot fall below atmosphere (an expanding chamber draws ambient air in). Applied after
     /// each substep to chambers of volume `vol` (variable part); the air drawn in is booked as
     /// negative exhaust, so the mass balance still closes.
-    #[inline]
+    #[inline(always)]
     pub fn anti_vacuum<R: Real>(&self, gas: &mut GasState<R>, vol: &[R; MAX_CHAMBERS]) {
         if self.kind != ValveKind::Proportional {
             return;

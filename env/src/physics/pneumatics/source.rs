@@ -88,7 +88,7 @@ impl Source {
     /// pressure `p`. The compressor draws ambient air (density p_atm / RT) at its displacement;
     /// the vacuum pump draws reservoir air (density p / RT). Both taper linearly to zero across
     /// the switch band below their setpoint, the continuous stand-in for a pressure switch.
-    #[inline]
+    #[inline(always)]
     pub fn pump_mass_flow<R: Real>(&self, p: R, p_atm: f64, rt: f64) -> R {
         let unit = |x: R| clamp(x, 0.0, 1.0);
         match self.kind {
@@ -104,7 +104,7 @@ impl Source {
     }
 
     /// dp/dt of the (isothermal) reservoir with `demand` kg/s drawn by the valves.
-    #[inline]
+    #[inline(always)]
     pub fn dp_dt<R: Real>(&self, p: R, demand: R, p_atm: f64, rt: f64) -> R {
         if self.is_ideal() {
             R::splat(0.0)

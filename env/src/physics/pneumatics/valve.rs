@@ -302,7 +302,7 @@ pub struct ProportionalValve {
 impl ProportionalValve {
     /// Spool opening in [−1, 1] for a regulated setpoint and the valve's outlet pressure:
     /// positive connects supply → chamber, negative chamber → exhaust.
-    #[inline]
+    #[inline(always)]
     pub fn opening<R: Real>(&self, p_reg: R, p_out: R) -> R {
         clamp((p_reg - p_out) / R::splat(self.full_open_error_pa), -1.0, 1.0)
     }

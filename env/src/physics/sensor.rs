@@ -88,7 +88,7 @@ impl Sampler {
         if self.quantum > 0.0 {
             // A step so fine that x/q overflows quantises nothing (found by the scenario fuzzer:
             // quantum_kpa = 1e-320 turned every reading into NaN).
-            let k = (x / self.quantum).round();
+            let k = round_half_away(x / self.quantum);
             if k.is_finite() {
                 k * self.quantum
             } else {
@@ -103,7 +103,7 @@ impl Sampler {
     /// current substep end: sample instants resolve to the substep, documented in docs/pneumatics.md).
     #[inline]
     pub fn update<R: Rng + ?Sized>(&self, s: &mut SamplerState, t: f64, truth: f64, rng: &mut R) {
-        let due = (t * self.rate_hz + 1e-9).floor() as u64 + 1;
+        let due = samples_by(t * self.rate_hz + 1e-9);
         while s.next_sample < due {
             let noise = if self.noise_std > 0.0 {
                 let z: f64 = StandardNormal.sample(rng);
@@ -125,7 +125,7 @@ impl Sampler {
         if s.ring.len() != self.capacity {
             return Err(format!("a sensor ring holds {} readings where this sensor keeps {}", s.ring.len(), self.capacity));
         }
-        let due = (t * self.rate_hz + 1e-9).floor() as u64 + 1;
+        let due = samples_by(t * self.rate_hz + 1e-9);
         if s.next_sample > due || s.next_sample + 1 < due {
             return Err(format!("a sensor has taken {} samples at t = {t} s, where {due} are due", s.next_sample));
         }
@@ -135,14 +135,14 @@ impl Sampler {
     /// Whether a sample is due at or before `t` (so the caller can skip computing the truth).
     #[inline]
     pub fn due(&self, s: &SamplerState, t: f64) -> bool {
-        s.next_sample < (t * self.rate_hz + 1e-9).floor() as u64 + 1
+        s.next_sample < samples_by(t * self.rate_hz + 1e-9)
     }
 
     /// The reading available at time `t`: the newest sample taken at or before t − delay.
     #[inline]
     pub fn read(&self, s: &SamplerState, t: f64) -> f64 {
         let newest = s.next_sample as i64 - 1;
-        let k = (((t - self.delay_s) * self.rate_hz + 1e-9).floor() as i64).min(newest);
+        let k = floor_i64((t - self.delay_s) * self.rate_hz + 1e-9).min(newest);
         let oldest = newest - self.capacity as i64 + 1;
         let k = k.max(oldest).max(0);
         if newest < 0 {
@@ -152,9 +152,67 @@ impl Sampler {
     }
 }
 
+/// ⌊x⌋ + 1 as a count (0 for x < 0 or NaN, saturating): the samples due by a time x sample
+/// periods in. A float-to-integer conversion truncates and saturates, which for a count is
+/// ⌊x⌋ (no libm `floor` call on the per-substep path).
+#[inline(always)]
+fn samples_by(x: f64) -> u64 {
+    (x as u64).saturating_add(1)
+}
+
+/// ⌊x⌋ as an integer, exactly as `x.floor() as i64` (saturating; NaN gives 0), without a libm call.
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
+/// `y.round()` (half away from zero, the sign of zero kept), exactly, without a libm call: below
+/// 2⁵² in magnitude y − trunc(y) is exact, above it every float is an integer.
+#[inline(always)]
+fn round_half_away(y: f64) -> f64 {
+    if y.is_nan() || y.abs() >= 4_503_599_627_370_496.0 {
+        return y;
+    }
+    let t = (y as i64) as f64;
+    let r = if (y - t).abs() >= 0.5 { t + 1f64.copysign(y) } else { t };
+    r.copysign(y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn integer_helpers_are_libms_floor_and_round() {
+        let mut xs = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994, 1e-300, -1e-300];
+        xs.extend([
+            4503599627370495.5,
+            -4503599627370495.5,
+            4503599627370497.0,
+            1e19,
+            -1e19,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ]);
+        let mut x = 1e-3;
+        while x < 1e17 {
+            xs.extend([x, -x, x * 1.37, -x * 1.37]);
+            x *= 1.7;
+        }
+        for &x in &xs {
+            assert_eq!(round_half_away(x).to_bits(), x.round().to_bits(), "round({x})");
+            assert_eq!(floor_i64(x), x.floor() as i64, "floor({x})");
+            assert_eq!(samples_by(x), (x.floor() as u64).saturating_add(1), "count({x})");
+        }
+    }
     use rand::SeedableRng;
 
     #[test]

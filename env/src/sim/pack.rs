@@ -15,25 +15,28 @@ use super::integrate::{begin_step, check_predictor, check_substep, prepare, samp
 use super::plant::{Body, Plant};
 use super::{Action, Model, State};
 use crate::error::Result;
+use crate::lanes::F64s;
 use crate::lanes::Real;
-use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep};
+use crate::physics::mechanics::implicit::{hermite, GasSpring, ImplicitStep, StepScratch};
 use crate::physics::mechanics::inertia::Coords;
 use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::{ArmState, Integrator, StateLanes, MAX_Q, MAX_SECTIONS};
 use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
 use crate::physics::pneumatics::tube::TubeModel;
 use crate::physics::pneumatics::valve::{open_time_lanes, OpenWindow, WINDOW_SPANS};
-use crate::physics::pneumatics::{Chambers, Drive, GasStages, GasState, LineSteps, PneumaticModel, MAX_CHAMBERS};
+use crate::physics::pneumatics::{Drive, GasStages, GasState, LineSteps, PneumaticModel, MAX_CHAMBERS};
 use std::sync::Arc;
 
 pub use crate::physics::pneumatics::pack::PACK;
 
-/// A pack's reusable scratch: its lines and its valves' open fractions, sized at first use.
+/// A pack's reusable scratch: its lines, its valves' open fractions and its mechanics step's
+/// matrices, sized at first use.
 #[derive(Debug, Default, Clone)]
 pub struct PackScratch {
     p: Vec<Pack>,
     q: Vec<Pack>,
     open: Vec<[Pack; 2]>,
+    mech: Option<Box<StepScratch<Pack>>>,
 }
 
 /// One lane of a pack stepping: its state, while it is alive.
@@ -99,7 +102,7 @@ pub fn advance_pack(
     let mut pack = Packed::gather(lead, &states, scratch);
     match &lead.body {
         Body::Bench(_) => pack.step_bench(&plant_of, &mut states, results),
-        Body::Arm(_) => pack.step_arm(&plant_of, &mut states, results),
+        Body::Arm(_) => pack.step_arm_detected(&plant_of, &mut states, results),
     }
     pack.scatter(&mut states);
     packed
@@ -114,6 +117,7 @@ struct Packed<'w> {
     p: &'w mut [Pack],
     q: &'w mut [Pack],
     open: &'w mut [[Pack; 2]],
+    mech: &'w mut StepScratch<Pack>,
     segments: usize,
     ws: GasStages<Pack>,
 }
@@ -150,6 +154,7 @@ impl<'w> Packed<'w> {
             p: &mut scratch.p[..cells],
             q: &mut scratch.q[..cells],
             open: &mut scratch.open[..],
+            mech: scratch.mech.get_or_insert_with(|| Box::new(StepScratch::zero())),
             segments,
             ws: GasStages::zero(),
         }
@@ -186,38 +191,26 @@ impl<'w> Packed<'w> {
     /// One substep of the pack's gas, the chambers' volumes and rates given lane by lane at the
     /// substep's start and end: the [`super::integrate`] `gas_substep` of each lane, the
     /// per-plant parts plant by plant and the numeric kernels packed.
-    fn gas_substep(
-        &mut self,
-        states: &mut Lanes<'_>,
-        results: &mut [Result<()>; PACK],
-        at0: &[(Chambers, Chambers); PACK],
-        at1: &[(Chambers, Chambers); PACK],
-    ) {
+    #[inline(always)]
+    fn gas_substep(&mut self, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK], at0: &PackVolumes, at1: &PackVolumes) {
         let pm = self.pm;
         let (n, h) = (pm.n, self.h);
         let k = pm.line_substeps.max(1);
         let mut drive = Drive::<Pack>::shut();
         let (mut t0, mut t1) = (Pack::splat(0.0), Pack::splat(h));
-        let (mut v0, mut dv0, mut v1, mut dv1) = (
-            [Pack::splat(0.0); MAX_CHAMBERS],
-            [Pack::splat(0.0); MAX_CHAMBERS],
-            [Pack::splat(0.0); MAX_CHAMBERS],
-            [Pack::splat(0.0); MAX_CHAMBERS],
-        );
+        let ((mut v0, mut dv0), (mut v1, mut dv1)) = (*at0, *at1);
         let lead = states.iter().position(Option::is_some).expect("a live lane");
         let lines_open = self.segments > 0 && pm.kind == crate::physics::pneumatics::ValveKind::OnOff;
         let mut spans = [[[(Pack::splat(0.0), Pack::splat(0.0)); WINDOW_SPANS]; 2]; MAX_CHAMBERS];
         let (mut most, mut overflow) = (0, [false; PACK]);
         for l in 0..PACK {
-            // An empty lane repeats the lead's inputs.
-            let src = if states[l].is_some() { l } else { lead };
-            for i in 0..n {
-                v0[i].0[l] = at0[src].0[i];
-                dv0[i].0[l] = at0[src].1[i];
-                v1[i].0[l] = at1[src].0[i];
-                dv1[i].0[l] = at1[src].1[i];
-            }
-            let Some(st) = states[l].as_deref_mut() else { continue };
+            let Some(st) = states[l].as_deref_mut() else {
+                // An empty lane repeats the lead's inputs.
+                for i in 0..n {
+                    (v0[i].0[l], dv0[i].0[l], v1[i].0[l], dv1[i].0[l]) = (v0[i].0[lead], dv0[i].0[lead], v1[i].0[lead], dv1[i].0[lead]);
+                }
+                continue;
+            };
             let (a, b) = (st.substep as f64 * h, (st.substep + 1) as f64 * h);
             (t0.0[l], t1.0[l]) = (a, b);
             pm.events(&mut st.pneu, a, b);
@@ -318,14 +311,16 @@ impl<'w> Packed<'w> {
     fn step_bench<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
         let n = self.pm.n;
         let h = self.h;
-        let mut at0 = [([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]); PACK];
-        let mut at1 = at0;
+        let (mut at0, mut at1) = (PACK_VOLUMES_ZERO, PACK_VOLUMES_ZERO);
         for _ in 0..self.substeps {
             for l in 0..PACK {
                 let Some(st) = states[l].as_deref() else { continue };
                 let Body::Bench(b) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
-                b.volumes(st.substep as f64 * h, n, &mut at0[l].0, &mut at0[l].1);
-                b.volumes((st.substep + 1) as f64 * h, n, &mut at1[l].0, &mut at1[l].1);
+                let (mut v, mut dv) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+                b.volumes(st.substep as f64 * h, n, &mut v, &mut dv);
+                set_lane(&mut at0, l, &v, &dv);
+                b.volumes((st.substep + 1) as f64 * h, n, &mut v, &mut dv);
+                set_lane(&mut at1, l, &v, &dv);
             }
             self.gas_substep(states, results, &at0, &at1);
             if states.iter().all(Option::is_none) {
@@ -334,20 +329,49 @@ impl<'w> Packed<'w> {
         }
     }
 
+    /// [`Packed::step_arm`] compiled for the instruction set [`crate::isa::detected`] returns
+    /// (its lane arithmetic packed on it; the same bits on each).
+    fn step_arm_detected<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
+        match crate::isa::detected() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
+            crate::isa::Isa::Avx512 => unsafe { self.step_arm_avx512(plant_of, states, results) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA (detected).
+            crate::isa::Isa::Avx2 => unsafe { self.step_arm_avx2(plant_of, states, results) },
+            _ => self.step_arm(plant_of, states, results),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_arm_avx2<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
+        self.step_arm(plant_of, states, results)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn step_arm_avx512<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
+        self.step_arm(plant_of, states, results)
+    }
+
     /// [`super::integrate`]'s `step_arm_implicit`, packed: each lane's mechanics step, then
-    /// the pack's gas substeps along each lane's dense output.
+    /// the pack's gas substeps along each lane's dense output (interpolated in lanes when the
+    /// arms share one body, lane by lane otherwise).
+    #[inline(always)]
     fn step_arm<'p>(&mut self, plant_of: &impl Fn(usize) -> &'p Plant, states: &mut Lanes<'_>, results: &mut [Result<()>; PACK]) {
         let pm = self.pm;
         let n = pm.n;
         let h = self.h;
-        let m = match &plant_of(states.iter().position(Option::is_some).expect("a live lane")).body {
-            Body::Arm(a) => a.mech_substeps,
+        let arm_of = |l: usize| match &plant_of(l).body {
+            Body::Arm(a) => &**a,
             Body::Bench(_) => unreachable!("a pack holds one body kind"),
         };
+        let lead = states.iter().position(Option::is_some).expect("a live lane");
+        let m = arm_of(lead).mech_substeps;
+        let one_body = (0..PACK).filter(|&l| states[l].is_some()).all(|l| Arc::ptr_eq(&arm_of(l).arm.body, &arm_of(lead).arm.body));
         let hm = h * m as f64;
-        let zero = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
-        let mut at0 = [zero; PACK];
-        let mut at1 = at0;
+        let (mut at0, mut at1) = (PACK_VOLUMES_ZERO, PACK_VOLUMES_ZERO);
         let rest = Coords { q: [0.0; MAX_Q], qd: [0.0; MAX_Q], th: [0.0; 2], thd: [0.0; 2] };
         let mut imp = [ImplicitStep { end: rest, mount: [[0.0; 3]; 2] }; PACK];
         let mut start = [rest; PACK];
@@ -359,25 +383,25 @@ impl<'w> Packed<'w> {
             let mut t0 = [0.0; PACK];
             for l in 0..PACK {
                 let Some(st) = states[l].as_deref_mut() else { continue };
-                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
-                let arm = &ap.arm;
+                let arm = &arm_of(l).arm;
                 t0[l] = st.substep as f64 * h;
                 let ast = st.arm.as_mut().expect("checked by prepare");
                 begin_step(arm, ast, t0[l]);
-                arm.volumes(&ast.q, &ast.qd, &mut at0[l].0, &mut at0[l].1);
+                let (mut v, mut dv) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+                arm.volumes(&ast.q, &ast.qd, &mut v, &mut dv);
+                set_lane(&mut at0, l, &v, &dv);
                 let gas = self.gas.lane(l);
                 let (mut pg, mut stiff) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
                 for i in 0..n {
                     pg[i] = gas.p[i] - pm.p_atm;
-                    stiff[i] = pm.gas_spring(gas.p[i], at0[l].0[i]);
+                    stiff[i] = pm.gas_spring(gas.p[i], v[i]);
                 }
-                springs[l] = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &at0[l].0);
+                springs[l] = GasSpring::of(n, &pg, &ast.chamber_rate_pa_s, &stiff, &v);
             }
-            arm_steps(plant_of, states, &springs, &t0, hm, &mut imp);
+            arm_steps(plant_of, states, &springs, &t0, hm, self.mech, &mut imp);
             for l in 0..PACK {
                 let Some(st) = states[l].as_deref_mut() else { continue };
-                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
-                let arm = &ap.arm;
+                let arm = &arm_of(l).arm;
                 let ast = st.arm.as_ref().expect("checked by prepare");
                 start[l] = Coords::of(ast);
                 let gas = self.gas.lane(l);
@@ -390,36 +414,57 @@ impl<'w> Packed<'w> {
                     self.fail(l, &gas, states, results, e);
                 }
             }
+            // The dense output's ends in lanes (an empty lane repeats the lead's).
+            let src = |l: usize| if states[l].is_some() { l } else { lead };
+            let (z0, z1) = if one_body {
+                (
+                    Coords::<Pack>::gather(&std::array::from_fn(|l| &start[src(l)])),
+                    Coords::<Pack>::gather(&std::array::from_fn(|l| &imp[src(l)].end)),
+                )
+            } else {
+                (Coords::splat(0.0), Coords::splat(0.0))
+            };
             for j in 0..m {
-                for l in 0..PACK {
-                    if states[l].is_none() {
-                        continue;
+                let x = (j + 1) as f64 / m as f64;
+                if one_body {
+                    let (mut qp, mut vp) = ([Pack::splat(0.0); MAX_Q], [Pack::splat(0.0); MAX_Q]);
+                    hermite(&z0.q, &z0.qd, &z1.q, &z1.qd, hm, x, &mut qp, &mut vp);
+                    arm_of(lead).arm.volumes(&qp, &vp, &mut at1.0, &mut at1.1);
+                    for l in (0..PACK).filter(|&l| states[l].is_some()) {
+                        qs[l] = qp.map(|v| v.0[l]);
                     }
-                    let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
-                    let (e, s) = (&imp[l].end, &start[l]);
-                    let mut vs = [0.0; MAX_Q];
-                    hermite(&s.q, &s.qd, &e.q, &e.qd, hm, (j + 1) as f64 / m as f64, &mut qs[l], &mut vs);
-                    ap.arm.volumes(&qs[l], &vs, &mut at1[l].0, &mut at1[l].1);
+                } else {
+                    for l in (0..PACK).filter(|&l| states[l].is_some()) {
+                        let (e, s) = (&imp[l].end, &start[l]);
+                        let mut vs = [0.0; MAX_Q];
+                        hermite(&s.q, &s.qd, &e.q, &e.qd, hm, x, &mut qs[l], &mut vs);
+                        let (mut v, mut dv) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+                        arm_of(l).arm.volumes(&qs[l], &vs, &mut v, &mut dv);
+                        set_lane(&mut at1, l, &v, &dv);
+                    }
                 }
                 self.gas_substep(states, results, &at0, &at1);
+                // The flows' share of the rate at tb: the second stage's less its volume term.
+                let mut r = [Pack::splat(0.0); MAX_CHAMBERS];
+                for i in 0..n {
+                    r[i] = self.ws.k[1].p[i] + pm.gas_spring(self.ws.predicted.p[i], at1.0[i]) * at1.1[i];
+                }
                 for l in 0..PACK {
                     let Some(st) = states[l].as_deref_mut() else { continue };
-                    let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
-                    // The flows' share of the rate at tb: the second stage's less its volume term.
                     for i in 0..n {
-                        rate[l][i] = self.ws.k[1].p[i].0[l] + pm.gas_spring(self.ws.predicted.p[i].0[l], at1[l].0[i]) * at1[l].1[i];
+                        rate[l][i] = r[i].0[l];
                     }
                     let mount = mount_at(&imp[l], (j as f64 + 0.5) / m as f64);
-                    sample_arm(ap, n, &mut st.arm_sensors, &mut st.rng, st.substep as f64 * h, &qs[l], &mount);
-                    at0[l] = at1[l];
+                    sample_arm(arm_of(l), n, &mut st.arm_sensors, &mut st.rng, st.substep as f64 * h, &qs[l], &mount);
                 }
+                at0 = at1;
                 if states.iter().all(Option::is_none) {
                     return;
                 }
             }
             for l in 0..PACK {
                 let Some(st) = states[l].as_deref_mut() else { continue };
-                let Body::Arm(ap) = &plant_of(l).body else { unreachable!("a pack holds one body kind") };
+                let ap = arm_of(l);
                 let ast = st.arm.as_mut().expect("checked by prepare");
                 let e = imp[l].end;
                 let q0 = ast.q;
@@ -444,12 +489,14 @@ impl<'w> Packed<'w> {
 /// `t0[l]`: in lanes for the lanes whose arms share one body and hang the same structure (a
 /// body with its swing in one chart, or none), two or more at a time, the other lanes of the
 /// pack repeating one of them; a lane with no such partner steps as the single arm does.
+#[inline(always)]
 fn arm_steps<'p>(
     plant_of: &impl Fn(usize) -> &'p Plant,
     states: &Lanes<'_>,
     springs: &[GasSpring; PACK],
     t0: &[f64; PACK],
     hm: f64,
+    scratch: &mut StepScratch<Pack>,
     imp: &mut [ImplicitStep; PACK],
 ) {
     let arm_of = |l: usize| match &plant_of(l).body {
@@ -499,11 +546,25 @@ fn arm_steps<'p>(
             f
         };
         let mut out = ImplicitStep { end: Coords::splat(0.0), mount: [[Pack::splat(0.0); 3]; 2] };
-        ap.arm.implicit_step_pack(&z0, &lanes, &gas, t, hm, &ap.creep_decay, &ext, &mut out);
+        ap.arm.implicit_step_pack(&z0, &lanes, &gas, t, hm, &ap.creep_decay, &ext, scratch, &mut out);
         for k in (0..PACK).filter(|&k| members[k]) {
             imp[k] = out.lane(k);
             done[k] = true;
         }
+    }
+}
+
+/// The chambers' volumes and their rates, each a pack of lanes.
+type PackVolumes = ([Pack; MAX_CHAMBERS], [Pack; MAX_CHAMBERS]);
+
+const PACK_VOLUMES_ZERO: PackVolumes = ([F64s([0.0; PACK]); MAX_CHAMBERS], [F64s([0.0; PACK]); MAX_CHAMBERS]);
+
+/// Writes lane l of `at`.
+#[inline]
+fn set_lane(at: &mut PackVolumes, l: usize, v: &[f64; MAX_CHAMBERS], dv: &[f64; MAX_CHAMBERS]) {
+    for i in 0..MAX_CHAMBERS {
+        at.0[i].0[l] = v[i];
+        at.1[i].0[l] = dv[i];
     }
 }
 

@@ -88,6 +88,41 @@ impl<const N: usize> GasSpring<F64s<N>> {
     }
 }
 
+/// The working storage of a step: its assemblies and matrices (only their first n rows and
+/// columns are written and read, so a scratch is reused from step to step without clearing).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepScratch<R = f64> {
+    a1: Assembly<R>,
+    a2: Assembly<R>,
+    kk: [R; MAX_Z * MAX_Z],
+    w: [R; MAX_Z * MAX_Z],
+    m: [R; MAX_Z * MAX_Z],
+}
+
+impl<R: Real> StepScratch<R> {
+    /// A fresh scratch.
+    pub(crate) fn zero() -> Self {
+        let z = [R::zero(); MAX_Z * MAX_Z];
+        Self { a1: Assembly::zero(), a2: Assembly::zero(), kk: z, w: z, m: z }
+    }
+}
+
+/// `x` where `ok`, else `or`, lane by lane, in place.
+#[inline(always)]
+fn keep<R: Real, const K: usize>(ok: R::Mask, x: &mut [R; K], or: R) {
+    for v in x.iter_mut() {
+        *v = R::select(ok, *v, or);
+    }
+}
+
+/// Copies the first `n` rows and columns of a matrix of row stride [`MAX_Z`].
+#[inline(always)]
+fn copy_block<R: Real>(n: usize, from: &[R; MAX_Z * MAX_Z], to: &mut [R; MAX_Z * MAX_Z]) {
+    for a in 0..n {
+        to[a * MAX_Z..a * MAX_Z + n].copy_from_slice(&from[a * MAX_Z..a * MAX_Z + n]);
+    }
+}
+
 /// What one linearly implicit step produces.
 #[derive(Debug, Clone, Copy)]
 pub struct ImplicitStep<R = f64> {
@@ -180,7 +215,8 @@ impl ArmModel {
         let mut zdd = a.rhs;
         let ok = cholesky(a.n, &mut a.m);
         cholesky_solve(a.n, &a.m, &mut zdd);
-        zdd.map(|x| R::select(ok, x, R::splat(f64::NAN)))
+        keep(ok, &mut zdd, R::splat(f64::NAN));
+        zdd
     }
 
     /// One linearly implicit (ROS2) step of `h` from `st` at time `t`, the chambers' pressures
@@ -189,7 +225,8 @@ impl ArmModel {
     /// matrix is not positive definite (a state gone non-physical); the result is then NaN.
     pub fn implicit_step(&self, st: &ArmState, gas: &GasSpring, t: f64, h: f64, decay: &[f64; 2], out: &mut ImplicitStep) -> bool {
         let ext = |t: f64, z: &Coords| self.external_forces(t, &z.q, &z.qd, &st.hand);
-        self.implicit_step_lanes(&Coords::of(st), &StateLanes::of(self, st), gas, t, h, decay, &ext, out)
+        let mut scratch = StepScratch::zero();
+        self.implicit_step_lanes(&Coords::of(st), &StateLanes::of(self, st), gas, t, h, decay, &ext, &mut scratch, out)
     }
 
     /// [`ArmModel::implicit_step`] from coordinates `z0` with what the equations read of the
@@ -207,20 +244,21 @@ impl ArmModel {
         h: f64,
         decay: &[f64; 2],
         ext: &E,
+        scratch: &mut StepScratch<R>,
         out: &mut ImplicitStep<R>,
     ) -> R::Mask {
         let zero = R::zero();
         let nq = self.nq;
+        let StepScratch { a1, a2, kk, w, m } = scratch;
         // Stage 1 at the step's start.
-        let mut a1 = Assembly::zero();
         let f1 = ext(t, z0);
-        self.assemble(z0, &gas.p_gauge, st, &f1, t, None, &mut a1);
+        self.assemble(z0, &gas.p_gauge, st, &f1, t, None, a1);
         let n = a1.n;
         let hung = a1.hung;
-        let (mut kk, mut cc) = ([zero; MAX_Z * MAX_Z], [0.0; MAX_Z * MAX_Z]);
-        self.tangent(&z0.q, &z0.qd, st, &gas.stiffness, h, &mut kk, &mut cc);
+        let mut cc = [0.0; MAX_Z * MAX_Z];
+        self.tangent(&z0.q, &z0.qd, st, &gas.stiffness, h, kk, &mut cc);
         let (gh, g2h2) = (GAMMA * h, GAMMA * GAMMA * h * h);
-        let mut w = a1.m;
+        copy_block(n, &a1.m, w);
         for a in 0..nq {
             for b in 0..nq {
                 let at = a * MAX_Z + b;
@@ -232,22 +270,22 @@ impl ArmModel {
         v0[nq..nq + 2].copy_from_slice(&z0.thd);
         if hung {
             let mut zdd = a1.rhs;
-            let mut m = a1.m;
-            let ok = cholesky(n, &mut m);
-            cholesky_solve(n, &m, &mut zdd);
-            let zdd = zdd.map(|x| R::select(ok, x, R::splat(f64::NAN)));
+            copy_block(n, &a1.m, m);
+            let ok = cholesky(n, m);
+            cholesky_solve(n, m, &mut zdd);
+            keep(ok, &mut zdd, R::splat(f64::NAN));
             out.mount[0] = a1.mount(&zdd);
         } else {
             out.mount[0] = [zero; 3];
         }
         // (M + γhC + γ²h²K) k_ż = F − γhK ż for the first stage (M r_ż = F, r_z = ż).
-        let kv0 = k_times(nq, &kk, &v0);
+        let kv0 = k_times(nq, kk, &v0);
         let mut kv1 = [zero; MAX_Z];
         for a in 0..n {
             kv1[a] = a1.rhs[a] - kv0[a] * gh;
         }
-        let w_ok = cholesky(n, &mut w);
-        cholesky_solve(n, &w, &mut kv1);
+        let w_ok = cholesky(n, w);
+        cholesky_solve(n, w, &mut kv1);
         let mut kq1 = [zero; MAX_Z];
         for a in 0..n {
             kq1[a] = v0[a] + kv1[a] * gh;
@@ -264,8 +302,7 @@ impl ArmModel {
                 z2.thd[a] = z2.thd[a] + kv1[nq + a] * h;
             }
         }
-        let mut a2 = Assembly::zero();
-        let zdd = self.at_step_end(st, gas, &z2, &z0.q, t, h, decay, ext, &mut a2);
+        let zdd = self.at_step_end(st, gas, &z2, &z0.q, t, h, decay, ext, a2);
         // r = f(y + h k₁) − 2 k₁; the second stage's right-hand side is M r_ż − γhK r_z.
         let (mut rq2, mut rv) = ([zero; MAX_Z], [zero; MAX_Z]);
         for a in 0..n {
@@ -273,7 +310,7 @@ impl ArmModel {
             rq2[a] = v2 - kq1[a] * 2.0;
             rv[a] = zdd[a] - kv1[a] * 2.0;
         }
-        let krq = k_times(nq, &kk, &rq2);
+        let krq = k_times(nq, kk, &rq2);
         let mut kv2 = [zero; MAX_Z];
         for a in 0..n {
             let mut mrv = R::splat(-0.0);
@@ -282,7 +319,7 @@ impl ArmModel {
             }
             kv2[a] = mrv - krq[a] * gh;
         }
-        cholesky_solve(n, &w, &mut kv2);
+        cholesky_solve(n, w, &mut kv2);
         // y_{n+1} = y_n + h (3/2 k₁ + 1/2 k₂), k₂ = (r_z + γh k_ż, k_ż).
         let mut end = *z0;
         for a in 0..n {
@@ -299,15 +336,18 @@ impl ArmModel {
         }
         // A lane whose step matrix is not positive definite ends in NaN with no hook force.
         let nan = R::splat(f64::NAN);
-        let failed = |x: R| R::select(w_ok, x, nan);
-        end = Coords { q: end.q.map(failed), qd: end.qd.map(failed), th: end.th.map(failed), thd: end.thd.map(failed) };
+        keep(w_ok, &mut end.q, nan);
+        keep(w_ok, &mut end.qd, nan);
+        keep(w_ok, &mut end.th, nan);
+        keep(w_ok, &mut end.thd, nan);
         out.end = end;
         out.mount[1] = [zero; 3];
         if hung {
             // The hook force at the step's end, from the accelerations there (the second stage's
             // point is only a first-order estimate of the end, and off in the stiff modes).
-            let zdd = self.at_step_end(st, gas, &end, &z0.q, t, h, decay, ext, &mut a2);
-            out.mount[1] = a2.mount(&zdd).map(|x| R::select(w_ok, x, zero));
+            let zdd = self.at_step_end(st, gas, &end, &z0.q, t, h, decay, ext, a2);
+            out.mount[1] = a2.mount(&zdd);
+            keep(w_ok, &mut out.mount[1], zero);
         }
         let mut ok = w_ok;
         for x in end.q.iter().chain(&end.qd) {
@@ -334,16 +374,17 @@ impl ArmModel {
         h: f64,
         decay: &[f64; 2],
         ext: &E,
+        scratch: &mut StepScratch<F64s<N>>,
         out: &mut ImplicitStep<F64s<N>>,
     ) -> Lanes<N> {
         match crate::isa::detected() {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the CPU has AVX-512F, AVX2 and FMA (detected).
-            crate::isa::Isa::Avx512 => unsafe { self.implicit_step_avx512(z0, st, gas, t, h, decay, ext, out) },
+            crate::isa::Isa::Avx512 => unsafe { self.implicit_step_avx512(z0, st, gas, t, h, decay, ext, scratch, out) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the CPU has AVX2 and FMA (detected).
-            crate::isa::Isa::Avx2 => unsafe { self.implicit_step_avx2(z0, st, gas, t, h, decay, ext, out) },
-            _ => self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out),
+            crate::isa::Isa::Avx2 => unsafe { self.implicit_step_avx2(z0, st, gas, t, h, decay, ext, scratch, out) },
+            _ => self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, scratch, out),
         }
     }
 
@@ -359,9 +400,10 @@ impl ArmModel {
         h: f64,
         decay: &[f64; 2],
         ext: &E,
+        scratch: &mut StepScratch<F64s<N>>,
         out: &mut ImplicitStep<F64s<N>>,
     ) -> Lanes<N> {
-        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out)
+        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, scratch, out)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -376,8 +418,9 @@ impl ArmModel {
         h: f64,
         decay: &[f64; 2],
         ext: &E,
+        scratch: &mut StepScratch<F64s<N>>,
         out: &mut ImplicitStep<F64s<N>>,
     ) -> Lanes<N> {
-        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, out)
+        self.implicit_step_lanes(z0, st, gas, t, h, decay, ext, scratch, out)
     }
 }

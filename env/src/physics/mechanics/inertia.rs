@@ -278,7 +278,7 @@ fn transpose<R: Real>(a: &M3<R>) -> M3<R> {
 /// A model's vector in every lane.
 #[inline(always)]
 pub(crate) fn splat3<R: Real>(x: &V3) -> V3<R> {
-    x.map(R::splat)
+    [R::splat(x[0]), R::splat(x[1]), R::splat(x[2])]
 }
 
 /// The chain's kinematics at q: each section's transform and derivatives, and the rotation
@@ -398,7 +398,7 @@ impl ArmModel {
                 ndd.swap(0, 1);
             }
             let l = self.hook.length * self.g.signum();
-            avp[4 * self.s] = [0, 1, 2].map(|d| hook[d] + ndd[d] * l);
+            avp[4 * self.s] = [hook[0] + ndd[0] * l, hook[1] + ndd[1] * l, hook[2] + ndd[2] * l];
         }
     }
 
@@ -640,7 +640,8 @@ impl ArmModel {
                     tau = add(&tau, &cross(&mv(&c_end, &splat3(&p.rho)), &f));
                 }
             }
-            let iw = mul(&mul(&c_end, &self.plate_inertia[e].map(|r| splat3(&r))), &transpose(&c_end));
+            let pi = &self.plate_inertia[e];
+            let iw = mul(&mul(&c_end, &[splat3(&pi[0]), splat3(&pi[1]), splat3(&pi[2])]), &transpose(&c_end));
             let mut iwj = [[zero; 3]; MAX_Z];
             for a in 0..nc {
                 iwj[a] = mv(&iw, &jw[a]);
@@ -681,7 +682,8 @@ impl ArmModel {
             // Friction at the hook damps the swing: a dashpot on the payload's velocity
             // relative to the hook, c = 2 ζ ω_p m_b with ω_p = √(|g|/L).
             let c = body * (2.0 * self.hook.swing_damping_ratio * (g.abs() / self.hook.length).sqrt());
-            let v_rel = [0, 1, 2].map(|d| cols_p[nq][d] * z.thd[0] + cols_p[nq + 1][d] * z.thd[1]);
+            let (ca, cb) = (cols_p[nq], cols_p[nq + 1]);
+            let v_rel = [ca[0] * z.thd[0] + cb[0] * z.thd[1], ca[1] * z.thd[0] + cb[1] * z.thd[1], ca[2] * z.thd[0] + cb[2] * z.thd[1]];
             rhs[nq] = rhs[nq] - c * dot(&cols_p[nq], &v_rel);
             rhs[nq + 1] = rhs[nq + 1] - c * dot(&cols_p[nq + 1], &v_rel);
         }

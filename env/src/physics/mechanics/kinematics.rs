@@ -133,8 +133,8 @@ impl<R: Real> SectionKin<R> {
         let g = [f2 * u, f2 * v, f1];
         let gd = [f2d * u + f2 * ud, f2d * v + f2 * vd, f1d];
         let gdd = [f2dd * u + f2d * 2.0 * ud, f2dd * v + f2d * 2.0 * vd, f1dd];
-        let pd = [0, 1, 2].map(|i| ld * g[i] + l * gd[i]);
-        let pdd = [0, 1, 2].map(|i| ld * 2.0 * gd[i] + l * gdd[i]);
+        let pd = [ld * g[0] + l * gd[0], ld * g[1] + l * gd[1], ld * g[2] + l * gd[2]];
+        let pdd = [ld * 2.0 * gd[0] + l * gdd[0], ld * 2.0 * gd[1] + l * gdd[1], ld * 2.0 * gd[2] + l * gdd[2]];
         let w = [[z, z, u], [z, z, v], [-u, -v, z]];
         let wd = [[z, z, ud], [z, z, vd], [-ud, -vd, z]];
         let w2 = [[-u * u, -u * v, z], [-u * v, -v * v, z], [z, z, -s]];

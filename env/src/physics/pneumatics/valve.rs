@@ -118,8 +118,11 @@ impl PwmTiming {
         let first = (h.last_period - n + 1).max(0);
         let mut cur: Option<(f64, f64)> = None;
         let mut prev_full = false;
+        // The ring index of period j, advanced with j (one division per call, not per period).
+        let mut slot = (first % n) as usize;
         for j in first..=h.last_period {
-            let on = h.on_times[(j % n) as usize];
+            let on = h.on_times[slot];
+            slot = if slot + 1 == n as usize { 0 } else { slot + 1 };
             // A command held high across the period boundary has no edge there.
             let continues = prev_full;
             prev_full = on >= self.period_s;

@@ -134,7 +134,7 @@ pub(crate) use pick;
 
 /// The value of [`when!`] from its branches' values (None: not evaluated, no lane needs it).
 #[inline(always)]
-pub fn merge<R: Real>(m: R::Mask, x: Option<R>, y: Option<R>) -> R {
+pub(crate) fn merge<R: Real>(m: R::Mask, x: Option<R>, y: Option<R>) -> R {
     match (x, y) {
         (Some(x), Some(y)) => R::select(m, x, y),
         (Some(x), None) => x,
@@ -145,7 +145,7 @@ pub fn merge<R: Real>(m: R::Mask, x: Option<R>, y: Option<R>) -> R {
 
 /// [`merge`] for arrays.
 #[inline(always)]
-pub fn merge_array<R: Real, const K: usize>(m: R::Mask, x: Option<[R; K]>, y: Option<[R; K]>) -> [R; K] {
+pub(crate) fn merge_array<R: Real, const K: usize>(m: R::Mask, x: Option<[R; K]>, y: Option<[R; K]>) -> [R; K] {
     match (x, y) {
         (Some(x), Some(y)) => std::array::from_fn(|k| R::select(m, x[k], y[k])),
         (Some(x), None) => x,

@@ -88,6 +88,28 @@ def test_baseline_sizes_are_checked_against_memory_not_allocated_blindly():
     assert baselines.LoadEstimator(model, window=50) is not None
 
 
+def test_baseline_counts_of_the_wrong_type_are_typed_errors_that_name_the_argument():
+    # pyo3's own conversion raised an untyped TypeError or OverflowError; a bool was a count.
+    import numpy as np
+
+    model = baselines.PaperModel()
+    for bad in (2.5, "3", True, [3]):
+        with pytest.raises(ex.InvalidArgumentError, match=r"LoadEstimator.*`window`"):
+            baselines.LoadEstimator(model, window=bad)
+    with pytest.raises(ex.ArgumentOutOfRangeError, match=r"`window`"):
+        baselines.LoadEstimator(model, window=-1)
+    with pytest.raises(ex.InvalidArgumentError, match=r"`window`.*out of range"):
+        baselines.LoadEstimator(model, window=10**40)
+    with pytest.raises(ex.InvalidArgumentError, match=r"PaperModel.*`bellows`"):
+        baselines.PaperModel(bellows=6.0)
+    with pytest.raises(ex.InvalidArgumentError, match=r"`hidden`"):
+        baselines.InverseEquilibriumModel.fit("celm", *_bha_data(), hidden=20.5)
+    # Whole numbers of other types are counts.
+    assert baselines.LoadEstimator(model, window=np.int64(4)) is not None
+    assert baselines.LoadEstimator(model, window=None) is not None
+    assert baselines.PaperModel(bellows=np.int32(6)) is not None
+
+
 def test_set_state_refuses_foreign_and_tampered_states():
     extensa = softpneu.envs.ExtenSAReach()
     bha = softpneu.envs.BHAReach()

@@ -17,6 +17,37 @@ use softpneu::paper_models::extensa::{LoadEstimator as RustEstimator, PaperModel
 use softpneu::{Error, Scenario};
 use std::sync::{Arc, OnceLock};
 
+/// A count argument of `function` from any Python value (None: `default`): a whole number (an
+/// `int` or anything with `__index__`, such as NumPy's integers, but not a `bool`) of at least
+/// `min`, as a typed `ArgumentError` that names the argument otherwise (pyo3's own conversion
+/// raises an untyped `TypeError` or `OverflowError`). Large counts pass: the callee's memory
+/// estimate refuses what would not fit.
+fn count(py: Python<'_>, function: &str, argument: &str, value: Option<&Bound<'_, PyAny>>, default: usize, min: usize) -> PyResult<usize> {
+    let Some(v) = value else { return Ok(default) };
+    let shown = || {
+        let r = v.repr().map(|r| r.to_string()).unwrap_or_else(|_| "the value".into());
+        match r.char_indices().nth(80) {
+            Some((i, _)) => format!("{}…", &r[..i]),
+            None => r,
+        }
+    };
+    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(invalid(format!("{} is a bool, not a count", shown())));
+    }
+    match v.extract::<i128>() {
+        Ok(n) if n >= min as i128 && n <= usize::MAX as i128 => Ok(n as usize),
+        Ok(n) => Err(errors::to_py(
+            py,
+            Error::Argument(ArgumentError::out_of_range(function, argument, n as f64, min as f64, usize::MAX as f64, "")),
+        )),
+        Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) => Err(invalid(format!("{} is out of range", shown()))),
+        Err(_) => {
+            Err(invalid(format!("{} ({}) is not a whole number", shown(), v.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
+        }
+    }
+}
+
 /// A pickled `what` that does not fit together.
 fn corrupt(what: &str, reason: String) -> Error {
     Error::State(softpneu::error::StateError::Corrupt { reason: format!("a pickled {what}: {reason}") })
@@ -52,8 +83,12 @@ impl PaperModel {
         stiffness_n_m: Option<f64>,
         radius_m: Option<f64>,
         free_length_m: Option<f64>,
-        bellows: Option<usize>,
+        bellows: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let bellows = match bellows {
+            Some(b) if !b.is_none() => Some(count(py, "PaperModel", "bellows", Some(b), 0, 0)?),
+            _ => None,
+        };
         let d = PaperModelParams::default();
         let p = PaperModelParams {
             area_cm2: area_cm2.unwrap_or(d.area_cm2),
@@ -121,8 +156,9 @@ pub struct LoadEstimator {
 impl LoadEstimator {
     /// A moving window of `window` measurements (1: none); `g` defaults to standard gravity.
     #[new]
-    #[pyo3(signature = (model, window = 1, g = None))]
-    fn new(py: Python<'_>, model: &PaperModel, window: usize, g: Option<f64>) -> PyResult<Self> {
+    #[pyo3(signature = (model, window = None, g = None))]
+    fn new(py: Python<'_>, model: &PaperModel, window: Option<&Bound<'_, PyAny>>, g: Option<f64>) -> PyResult<Self> {
+        let window = count(py, "LoadEstimator", "window", window.filter(|w| !w.is_none()), 1, 0)?;
         let m = model.inner;
         Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g.unwrap_or(G), window))? })
     }
@@ -542,11 +578,15 @@ impl InverseEquilibriumModel {
         lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
         pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
         p_max_mbar: Option<f64>,
-        hidden: Option<usize>,
+        hidden: Option<&Bound<'_, PyAny>>,
         ridge: Option<f64>,
         seed: Option<u64>,
     ) -> PyResult<Self> {
         const F: &str = "InverseEquilibriumModel.fit";
+        let hidden = match hidden {
+            Some(h) if !h.is_none() => Some(count(py, F, "hidden", Some(h), 0, 0)?),
+            _ => None,
+        };
         // Copies: another Python thread could write the arrays while the GIL is released.
         let (l, p) = (lengths_m.as_array().to_owned(), pressures_mbar.as_array().to_owned());
         let inner = guard::run(py, F, |_| {

@@ -728,3 +728,40 @@ fn reservoirs_too_small_for_the_substep_are_refused_where_they_would_diverge() {
         assert!(matches!(bang_bang(&past), Err(Error::Numerical(_))), "{field}: a third of the bound diverges");
     }
 }
+
+/// A segmented line whose chamber rings against the line's last segment faster than the
+/// linearly implicit mechanics step can follow is refused when the scenario is built
+/// (`sim::plant::check_chamber_resonance`: ω = √((A/dx) γ R T / V) at the chambers' free length,
+/// ω h ≤ 1.5 for a staggered coupling stable to ω h < 2). The BHA with a 50 mm × 50 m line at
+/// 32 segments (ω ≈ 780 rad/s) went NaN at 9.3 s under its 5 ms step; at a 1 ms step it is
+/// accepted and simulates, and the BHA's own 4 mm line made segmented (ω h ≈ 1.3) stays accepted.
+#[test]
+fn a_chamber_resonance_the_mechanics_step_cannot_follow_is_refused() {
+    use softpneu::error::ScenarioError;
+    use softpneu::scenario::parse_override;
+    use softpneu::Error;
+    let build = |extra: &[&str]| {
+        let mut ov = vec!["tube.model=\"segmented\""];
+        ov.extend_from_slice(extra);
+        let ov: Vec<_> = ov.iter().map(|o| parse_override(o).unwrap()).collect();
+        softpneu::Scenario::builtin("bha_reach", &ov).and_then(Model::new)
+    };
+    let wide = ["tube.length_m=50.0", "tube.inner_diameter_mm=50.0", "tube.segments=32"];
+    match build(&wide) {
+        Err(Error::Scenario(ScenarioError::Inconsistent { fields, message, .. })) => {
+            for f in ["sim.mechanics_substep_s", "tube.segments", "tube.inner_diameter_mm", "tube.length_m"] {
+                assert!(fields.iter().any(|x| x == f), "{f} in {fields:?}");
+            }
+            assert!(message.contains("rings against its line's last segment") && message.contains("ω h ≤ 1.5"), "{message}");
+        }
+        r => panic!("50 mm × 50 m at 32 segments and 5 ms: {:?}", r.map(|_| ())),
+    }
+    let m = build(&[&wide[..], &["sim.mechanics_substep_s=0.001"]].concat()).expect("a 1 ms mechanics step resolves it");
+    let mut st = m.reset(0, 0).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..100 {
+        let sp: Vec<f64> = (0..m.chambers()).map(|_| rng.random_range(0.0..60.0)).collect();
+        step(&m, &mut st, &Action::Pressure(&sp)).expect("simulates");
+    }
+    build(&[]).expect("the BHA's own line, segmented, at its 5 ms step");
+}

@@ -2,9 +2,11 @@
 //! (the pneumatic chain and what its chambers drive). Built once per model, and once per
 //! episode when the scenario randomises parameters; never part of the serialised state.
 
-use crate::error::Result;
-use crate::physics::mechanics::{ArmModel, Integrator};
-use crate::physics::pneumatics::{Chambers, PneumaticModel};
+use crate::error::{Error, Result, ScenarioError};
+use crate::physics::mechanics::{ArmModel, Integrator, MAX_Q};
+use crate::physics::pneumatics::chamber::GAMMA_AIR;
+use crate::physics::pneumatics::tube::TubeModel;
+use crate::physics::pneumatics::{Chambers, PneumaticModel, MAX_CHAMBERS};
 use crate::physics::sensor::Sampler;
 use crate::scenario::{Robot, ScenarioParams};
 use serde::{Deserialize, Serialize};
@@ -86,6 +88,49 @@ pub struct Plant {
     pub substeps_per_control: u32,
 }
 
+/// The largest ω h of the chamber–line resonance a linearly implicit mechanics step may meet
+/// at its free length ([`check_chamber_resonance`]).
+pub const MAX_CHAMBER_RESONANCE_OMEGA_H: f64 = 1.5;
+
+/// Refuses a linearly implicit mechanics step too long for the fastest mode that moves a
+/// chamber's pressure under a segmented line: the chamber's gas against the line's last
+/// element, a Helmholtz resonator of the element's inertance dx/A and the chamber's
+/// compliance V/(γ R T), ω = √((A/dx) γ R T / V). The mechanics take each chamber's pressure
+/// as linear over their step and the pneumatics then follow the step's volumes: a staggered
+/// coupling, stable for that mode only while ω h < 2 (the Störmer–Verlet bound for an
+/// oscillator). ω is taken at the chambers' free length, and ω h ≤ 1.5 keeps ω h < 2 down to a
+/// chamber compressed to (1.5/2)² = 56 % of that volume. Measured on the BHA with a 50 mm ×
+/// 50 m segmented tube against the Heun mechanics (chamber lengths over a 20 s reach): ω h =
+/// 1.95 agreed to 0.02 mm, 2.76 was 116 mm off, 3.9 went NaN at 9.3 s.
+fn check_chamber_resonance(pm: &PneumaticModel, a: &ArmPlant, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
+    if a.integrator != Integrator::Rosenbrock || pm.tube_model != TubeModel::Segmented {
+        return Ok(());
+    }
+    let arm = &a.arm;
+    let (mut v, mut dv) = ([0.0; MAX_CHAMBERS], [0.0; MAX_CHAMBERS]);
+    arm.volumes(&arm.rest_q(), &[0.0; MAX_Q], &mut v, &mut dv);
+    let v_smallest = v[..pm.n].iter().fold(f64::INFINITY, |m, &x| m.min(x)).max(0.0) + pm.v_dead_m3;
+    let line = &pm.line;
+    let omega = (line.area_m2 / line.dx_m * GAMMA_AIR * line.rt / v_smallest).sqrt();
+    if omega * h > MAX_CHAMBER_RESONANCE_OMEGA_H {
+        return Err(Error::Scenario(ScenarioError::Inconsistent {
+            file: file("sim.mechanics_substep_s"),
+            fields: vec![
+                "sim.mechanics_substep_s".into(),
+                "tube.inner_diameter_mm".into(),
+                "tube.length_m".into(),
+                "tube.segments".into(),
+                "chamber.dead_volume_ml".into(),
+            ],
+            message: format!(
+                "a chamber's gas rings against its line's last segment at ω = {omega:.0} rad/s, too fast for a {h} s mechanics step (needs ω h ≤ {MAX_CHAMBER_RESONANCE_OMEGA_H}: a mechanics step ≤ {:.2e} s, or sim.mechanics = \"heun\")",
+                MAX_CHAMBER_RESONANCE_OMEGA_H / omega
+            ),
+        }));
+    }
+    Ok(())
+}
+
 impl Plant {
     /// Derives a plant from (possibly sampled) scenario parameters.
     pub fn new(p: &ScenarioParams, file: &dyn Fn(&str) -> String) -> Result<Self> {
@@ -122,6 +167,9 @@ impl Plant {
             }
         };
         let pneu = Arc::new(PneumaticModel::new(&p.pneumatics(), v_min, file)?);
+        if let Body::Arm(a) = &body {
+            check_chamber_resonance(&pneu, a, p.sim.mechanics_step_s(), file)?;
+        }
         Ok(Self { pneu, body, substep_s: p.sim.substep_s, substeps_per_control: (p.sim.control_period_s / p.sim.substep_s).round() as u32 })
     }
 

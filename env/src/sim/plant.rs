@@ -89,7 +89,7 @@ pub struct Plant {
 }
 
 /// The largest ω h of the chamber–line resonance a linearly implicit mechanics step may meet
-/// at its free length ([`check_chamber_resonance`]).
+/// at its free length (see `check_chamber_resonance`).
 pub const MAX_CHAMBER_RESONANCE_OMEGA_H: f64 = 1.5;
 
 /// Refuses a linearly implicit mechanics step too long for the fastest mode that moves a

@@ -109,18 +109,6 @@ macro_rules! when {
 }
 pub(crate) use when;
 
-/// [`when!`] for a pair of values.
-macro_rules! when2 {
-    ($m:expr, $a:expr, $b:expr) => {{
-        let m = $m;
-        let x = if $crate::lanes::Mask::any(m) { Some(<[_; 2]>::from($a)) } else { None };
-        let y = if $crate::lanes::Mask::all(m) { None } else { Some(<[_; 2]>::from($b)) };
-        let [a, b] = $crate::lanes::merge_array(m, x, y);
-        (a, b)
-    }};
-}
-pub(crate) use when2;
-
 /// [`when!`] for arrays of values.
 macro_rules! pick {
     ($m:expr, $a:expr, $b:expr) => {{
@@ -131,6 +119,15 @@ macro_rules! pick {
     }};
 }
 pub(crate) use pick;
+
+/// [`when!`] for a pair of values ([`pick!`] of two).
+macro_rules! when2 {
+    ($m:expr, $a:expr, $b:expr) => {{
+        let [a, b] = $crate::lanes::pick!($m, <[_; 2]>::from($a), <[_; 2]>::from($b));
+        (a, b)
+    }};
+}
+pub(crate) use when2;
 
 /// The value of [`when!`] from its branches' values (None: not evaluated, no lane needs it).
 #[inline(always)]

@@ -141,9 +141,9 @@ fn main() {
         }
         Command::Run { scenario, out, seed, overrides, policy, quiet } => run(&scenario, &out, seed, &overrides, policy.as_deref(), quiet),
         Command::Check { scenario, overrides } => check(&scenario, &overrides),
-        Command::Params { prefixes, scenario, overrides } => {
+        Command::Params { prefixes, scenario, overrides } => check_prefixes(&prefixes).and_then(|()| {
             scenario.map(|p| load(&p, &overrides)).transpose().map(|s| print!("{}", params_markdown(&prefixes, s.as_ref())))
-        }
+        }),
         Command::Compare(args) => compare::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Fit(args) => fit::run(&args),
@@ -165,6 +165,22 @@ fn check(path: &Path, overrides: &[String]) -> Result<()> {
     println!("# {} is valid; resolved:\n{}", path.display(), s.to_toml_string());
     for r in &s.randomized {
         println!("# randomised per episode: {} ~ {:?}", r.path, r.dist);
+    }
+    Ok(())
+}
+
+/// Each of `params`' prefixes names a table or a field (an empty table would say nothing).
+fn check_prefixes(prefixes: &[String]) -> Result<()> {
+    let paths: Vec<String> = Scenario::reference().into_iter().map(|r| r.path).collect();
+    for p in prefixes {
+        let under = |path: &String| path == p || path.starts_with(&format!("{p}.")) || path.starts_with(&format!("{p}[]"));
+        if !paths.iter().any(under) {
+            let mut tables: Vec<&str> = paths.iter().map(|path| path.split(['.', '[']).next().unwrap_or(path)).collect();
+            tables.dedup();
+            let shown: String = p.chars().take(80).collect::<String>() + if p.chars().count() > 80 { "…" } else { "" };
+            let reason = format!("no field is `{shown}` or under it; the tables are {}", tables.join(", "));
+            return Err(softpneu::Error::Argument(softpneu::error::ArgumentError::invalid("params", "prefixes", reason)).into());
+        }
     }
     Ok(())
 }

@@ -323,3 +323,71 @@ fn a_run_waits_for_another_writing_into_the_same_folder() {
     assert!(status.success());
     assert!(written() >= 2, "the trace and the summary once the folder was free");
 }
+
+/// A fourth adversarial pass (docs/reliability.md): a program shorter than a control period, a
+/// `--set` value over two lines, program steps that set nothing or share a time, a sweep value
+/// given twice in two spellings and a `params` prefix that names nothing each exit 2 with the
+/// cause named, rather than running with NaN output or silently dropping text.
+#[test]
+fn mistakes_a_fourth_adversarial_pass_found_exit_2_naming_the_cause() {
+    let demo = common::scenarios_dir().join("pneumatic_demo.toml");
+    let text = std::fs::read_to_string(&demo).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let variant = |name: &str, from: &str, to: &str| {
+        assert!(text.contains(from), "{from}");
+        let p = dir.path().join(name);
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        p.to_string_lossy().into_owned()
+    };
+    let demo = demo.to_string_lossy().into_owned();
+    let empty = variant("empty.toml", "pressure_kpa = [120.0]", "pressure_kpa = []");
+    let same_time = variant("same.toml", "t_s = 10.0", "t_s = 5.0");
+    let out = dir.path().join("out").to_string_lossy().into_owned();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["check", &demo, "--set", "program.duration_s=0"], "shorter than one control period"),
+        (vec!["check", &demo, "--set", "program.duration_s=5e-324"], "shorter than one control period"),
+        (vec!["check", &demo, "--set", "controller.deadzone_kpa=1\nsim.seed=3"], "spans several lines"),
+        (vec!["check", &empty], "give 1 or"),
+        (vec!["check", &same_time], "must increase"),
+        (vec!["params", "zzz"], "no field is `zzz`"),
+        (
+            vec![
+                "sweep",
+                "ExtenSA-Reach-100ms-v0",
+                "--policy",
+                "zero",
+                "--episodes",
+                "1",
+                "--no-figures",
+                "--out",
+                &out,
+                "--grid",
+                "controller.deadzone_kpa=1.0,1",
+            ],
+            "twice",
+        ),
+        (
+            vec![
+                "sweep",
+                "ExtenSA-Reach-100ms-v0",
+                "--policy",
+                "zero",
+                "--episodes",
+                "1",
+                "--no-figures",
+                "--out",
+                &out,
+                "--grid",
+                "controller.deadzone_kpa=-0.0,0.0",
+            ],
+            "twice",
+        ),
+    ];
+    for (args, cause) in cases {
+        let res = softpneu().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(cause), "{args:?}: {stderr}");
+    }
+    assert!(softpneu().args(["params", "arm"]).output().unwrap().status.success());
+}

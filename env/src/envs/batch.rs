@@ -6,7 +6,7 @@ use super::single::{Env, EnvSnapshot};
 use crate::error::{ActionError, ArgumentError, Error, NumericalError, Result, StateError};
 use crate::sim::pack::{advance_pack, PackScratch, PACK};
 use crate::sim::{Action, Model, State};
-use crate::task::Info;
+use crate::task::{Info, ResetOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -199,6 +199,32 @@ impl BatchEnv {
     /// Resets the envs selected by `mask` (all when None). With a seed s, env i is seeded
     /// s + i (gymnasium's convention); without, each continues its own episode stream.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, obs: &mut [f32], infos: &mut [Info]) -> Result<()> {
+        self.reset_with(seed, mask, &ResetOptions::default(), obs, infos)
+    }
+
+    /// The options are checked against every selected env before any of them resets: an option
+    /// one of them refuses is an error that leaves the whole batch as it was.
+    fn check_options(&self, mask: Option<&[bool]>, options: &ResetOptions) -> Result<()> {
+        if *options == ResetOptions::default() {
+            return Ok(());
+        }
+        for (i, env) in self.envs.iter().enumerate() {
+            if mask.is_none_or(|m| m[i]) {
+                env.check_options(options)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// [`BatchEnv::reset`] with options ([`Env::reset_with`]), the same for every env it resets.
+    pub fn reset_with(
+        &mut self,
+        seed: Option<u64>,
+        mask: Option<&[bool]>,
+        options: &ResetOptions,
+        obs: &mut [f32],
+        infos: &mut [Info],
+    ) -> Result<()> {
         let n = self.envs.len();
         check_len("obs", obs.len(), n * self.obs_len)?;
         check_len("infos", infos.len(), n)?;
@@ -211,6 +237,7 @@ impl BatchEnv {
             let most = u64::MAX - (n as u64 - 1);
             return Err(Error::Argument(ArgumentError::out_of_range("BatchEnv::reset", "seed", s as f64, 0.0, most as f64, "")));
         }
+        self.check_options(mask, options)?;
         let ol = self.obs_len;
         let (envs, flags) = (&mut self.envs, &mut self.needs_reset);
         if matches!(self.threads, Threads::One) {
@@ -222,7 +249,7 @@ impl BatchEnv {
                     continue;
                 }
                 *flag = false;
-                let r = env.reset_into(seed.map(|s| s.wrapping_add(i as u64)), o, info);
+                let r = env.reset_with(seed.map(|s| s.wrapping_add(i as u64)), options, o, info);
                 if result.is_ok() {
                     result = r;
                 }
@@ -241,7 +268,7 @@ impl BatchEnv {
                             return Ok(());
                         }
                         *flag = false;
-                        env.reset_into(seed.map(|s| s.wrapping_add(i as u64)), o, info).map_err(|e| (i, e))
+                        env.reset_with(seed.map(|s| s.wrapping_add(i as u64)), options, o, info).map_err(|e| (i, e))
                     })
                     .reduce(|| Ok(()), first_error)
             };
@@ -255,14 +282,30 @@ impl BatchEnv {
 
     /// Resets with one explicit seed per env (gymnasium's list of seeds).
     pub fn reset_seeds(&mut self, seeds: &[u64], mask: Option<&[bool]>, obs: &mut [f32], infos: &mut [Info]) -> Result<()> {
+        self.reset_seeds_with(seeds, mask, &ResetOptions::default(), obs, infos)
+    }
+
+    /// [`BatchEnv::reset_seeds`] with options, the same for every env it resets.
+    pub fn reset_seeds_with(
+        &mut self,
+        seeds: &[u64],
+        mask: Option<&[bool]>,
+        options: &ResetOptions,
+        obs: &mut [f32],
+        infos: &mut [Info],
+    ) -> Result<()> {
         check_len("seeds", seeds.len(), self.envs.len())?;
+        if let Some(m) = mask {
+            check_len("reset_mask", m.len(), self.envs.len())?;
+        }
+        self.check_options(mask, options)?;
         let ol = self.obs_len;
         for (i, (env, (o, info))) in self.envs.iter_mut().zip(obs.chunks_mut(ol.max(1)).zip(infos.iter_mut())).enumerate() {
             if mask.is_some_and(|m| !m[i]) {
                 continue;
             }
             self.needs_reset[i] = false;
-            env.reset_into(Some(seeds[i]), o, info)?;
+            env.reset_with(Some(seeds[i]), options, o, info)?;
         }
         Ok(())
     }

@@ -113,7 +113,7 @@ impl Env {
         Ok(())
     }
 
-    fn check_options(&self, options: &ResetOptions) -> Result<()> {
+    pub(crate) fn check_options(&self, options: &ResetOptions) -> Result<()> {
         let bad = |field: &str, value: f64, min: f64, max: f64, unit: &str| {
             Error::Argument(ArgumentError::out_of_range("reset", field, value, min, max, unit))
         };
@@ -122,8 +122,8 @@ impl Env {
             // without resting on its hard limits (the scenario refuses a heavier payload).
             let p = &self.model.scenario.params;
             let max = match self.model.plant.arm() {
-                Some(ap) => ap.arm.payload_capacity_kg(&p.arm).min(20.0),
-                None => 20.0,
+                Some(ap) => ap.arm.payload_capacity_kg(&p.arm).min(crate::sim::MAX_PAYLOAD_KG),
+                None => crate::sim::MAX_PAYLOAD_KG,
             };
             if !(0.0..=max).contains(&m) {
                 return Err(bad("payload_kg", m, 0.0, max, "kg"));
@@ -146,8 +146,11 @@ impl Env {
                     layout: "target_lengths: one per chamber".into(),
                 }));
             }
-            if let Some(&v) = t.iter().find(|v| !(0.01..=5.0).contains(*v)) {
-                return Err(bad("target_lengths", v, 0.01, 5.0, "m"));
+            // Lengths a chamber can have: from 1 cm to twice the bellows' longest (a chamber
+            // is pressed a little past its hard limits, and a target may be taken from one).
+            let (lo, hi) = (0.01, 2.0 * self.model.scenario.params.arm.max_length_m);
+            if let Some(&v) = t.iter().find(|v| !(lo..=hi).contains(*v)) {
+                return Err(bad("target_lengths", v, lo, hi, "m"));
             }
         }
         Ok(())
@@ -273,6 +276,14 @@ impl Env {
         }
         if t.steps > self.episode_steps {
             return Err(corrupt(format!("task state is at step {}, past the episode's {} steps", t.steps, self.episode_steps)));
+        }
+        // After a reset, the targets within what `reset(options)` accepts (the BHA's per
+        // chamber); before the first, the task state is a placeholder no step reads.
+        if snap.ready {
+            let bha = self.model.scenario.params.scenario.robot == crate::scenario::Robot::Bha;
+            let lengths = bha.then(|| t.target_lengths[..self.model.chambers()].to_vec());
+            self.check_options(&ResetOptions { target: Some(t.target), target_lengths: lengths, payload_kg: None })
+                .map_err(|e| corrupt(format!("task state: {e}")))?;
         }
         self.snap = snap;
         Ok(())

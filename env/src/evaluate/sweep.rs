@@ -58,6 +58,11 @@ fn split_values(s: &str) -> Vec<String> {
     out
 }
 
+/// A grid value as the TOML value an override would give it (None: a bare word, a string).
+fn toml_value(v: &str) -> Option<toml::Value> {
+    toml::from_str::<toml::Table>(&format!("v = {v}")).ok().filter(|t| t.len() == 1).and_then(|mut t| t.remove("v"))
+}
+
 impl Grid {
     /// A grid of `axes`, checked: at least one axis, each field once and well formed, each with
     /// at least one value, at most [`MAX_POINTS`] points. An [`ArgumentError::Invalid`] on
@@ -79,7 +84,17 @@ impl Grid {
             if a.values.is_empty() || a.values.iter().any(|v| v.trim().is_empty()) {
                 return Err(invalid(function, format!("field `{}` has an empty value list or an empty value", a.field)));
             }
-            if let Some(v) = a.values.iter().enumerate().find(|(j, v)| a.values[..*j].contains(v)).map(|(_, v)| v) {
+            // Equal values, however spelled (`1`, `1.0`; `-0.0`, `0.0`), would be one grid point twice.
+            let same = |x: &str, y: &str| match (toml_value(x), toml_value(y)) {
+                (Some(a), Some(b)) => {
+                    match (a.as_float().or(a.as_integer().map(|i| i as f64)), b.as_float().or(b.as_integer().map(|i| i as f64))) {
+                        (Some(p), Some(q)) => p == q,
+                        _ => a == b,
+                    }
+                }
+                _ => x.trim() == y.trim(),
+            };
+            if let Some(v) = a.values.iter().enumerate().find(|(j, v)| a.values[..*j].iter().any(|w| same(w, v))).map(|(_, v)| v) {
                 return Err(invalid(function, format!("field `{}` has the value {v} twice: give each value once", a.field)));
             }
             points = points.saturating_mul(a.values.len());

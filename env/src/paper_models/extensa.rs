@@ -260,6 +260,16 @@ impl LoadEstimator {
         self.free = Some(self.mean());
     }
 
+    /// The model it estimates with.
+    pub fn model(&self) -> &PaperModel {
+        &self.model
+    }
+
+    /// Measurements in the window (at most its length).
+    pub fn measurements(&self) -> usize {
+        self.filled
+    }
+
     /// Whether a free state has been marked.
     pub fn has_free_state(&self) -> bool {
         self.free.is_some()

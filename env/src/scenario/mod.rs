@@ -319,8 +319,17 @@ pub fn parse_override(s: &str) -> Result<(String, Value)> {
         })
     })?;
     let raw = raw.trim();
+    // One value on one line: `1\nsim.seed=3` would parse as a value and a second assignment
+    // that is then dropped without a word.
+    if raw.contains(['\n', '\r']) {
+        return Err(Error::Scenario(ScenarioError::Syntax {
+            file: OVERRIDES.into(),
+            message: format!("override `{}`: the value spans several lines; give one TOML value", crate::error::Clip(s)),
+        }));
+    }
     let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
         .ok()
+        .filter(|t| t.len() == 1)
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| Value::String(raw.to_string()));
     Ok((path.trim().to_string(), value))

@@ -325,6 +325,15 @@ impl ScenarioParams {
                 format!("control period {} s is not a whole number of substeps of {} s", self.sim.control_period_s, self.sim.substep_s),
             ));
         }
+        if self.program.duration_s < self.sim.control_period_s {
+            return Err(inconsistent(
+                &["program.duration_s", "sim.control_period_s"],
+                format!(
+                    "a program of {} s is shorter than one control period of {} s (it runs whole control periods)",
+                    self.program.duration_s, self.sim.control_period_s
+                ),
+            ));
+        }
         let samples = self.pressure_sensor.delay_s * self.pressure_sensor.rate_hz;
         if samples > 4096.0 {
             return Err(inconsistent(
@@ -411,12 +420,13 @@ impl ScenarioParams {
         let mut prev_t = 0.0;
         for (i, step) in self.program.steps.iter().enumerate() {
             let base = format!("program.steps.{i}");
-            if step.t_s < prev_t {
+            // Two steps at one time would leave only the later in force: times strictly increase.
+            if i > 0 && step.t_s <= prev_t {
                 let f = format!("{base}.t_s");
                 return Err(Error::Scenario(ScenarioError::Inconsistent {
                     file: file(&f),
                     fields: vec![f],
-                    message: format!("step times must not decrease ({} after {prev_t})", step.t_s),
+                    message: format!("step times must increase ({} after {prev_t})", step.t_s),
                 }));
             }
             prev_t = step.t_s;
@@ -438,7 +448,8 @@ impl ScenarioParams {
             }
             for (field, values, want) in [("pressure_kpa", &step.pressure_kpa, n), ("duty", &step.duty, 2 * n)] {
                 let f = format!("{base}.{field}");
-                if !values.is_empty() && values.len() != 1 && values.len() != want {
+                // The field of the mode must hold 1 or `want` values (an empty list sets nothing).
+                if (field != unused || !values.is_empty()) && values.len() != 1 && values.len() != want {
                     return Err(Error::Scenario(ScenarioError::Inconsistent {
                         file: file(&f),
                         fields: vec![f],

@@ -20,6 +20,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, OnceLock};
 
+/// The heaviest payload a scenario can hang, kg (the range of `payload.mass_kg` and of its
+/// events' masses).
+pub const MAX_PAYLOAD_KG: f64 = 20.0;
+
 /// The per-env random stream for (seed, env index): ChaCha8 keyed by the seed, with the env
 /// index as its stream number, so streams never overlap and never depend on batch layout.
 pub fn env_rng(seed: u64, env_index: u64) -> ChaCha8Rng {
@@ -406,10 +410,28 @@ impl Model {
         let t = state.substep as f64 * plant.substep_s;
         let corrupt = |reason: String| Error::State(StateError::Corrupt { reason });
         plant.pneu.check_clock(&state.pneu, t).map_err(corrupt)?;
+        // The references are setpoints an action set: within the chambers' setpoint ranges, as
+        // `validate_action` holds them (a tolerance for the kPa → Pa conversion).
+        let params = &self.scenario.params;
+        for i in 0..plant.pneu.n {
+            let (lo, hi) = params.setpoint_range_of(i);
+            let slack = 1e-9 * lo.abs().max(hi.abs()).max(1.0);
+            for (name, v) in [("p_ref", state.pneu.p_ref[i]), ("p_ref_prev", state.pneu.p_ref_prev[i])] {
+                let kpa = v / 1e3;
+                if !(kpa >= lo - slack && kpa <= hi + slack) {
+                    return Err(corrupt(format!("{name} of chamber {i} is {kpa} kPa, outside its setpoint range {lo}..={hi} kPa")));
+                }
+            }
+        }
         match (&plant.body, &state.arm) {
             (Body::Arm(ap), Some(st)) => {
                 if state.arm_sensors.len() != 6 + plant.pneu.n || !st.fits(&ap.arm) {
                     return Err(Error::State(StateError::Mismatch { reason: "arm state made for another arm".into() }));
+                }
+                // Within what a scenario may hang (`payload.mass_kg`'s range, which its events
+                // share): no reset or event leaves a state outside it.
+                if !(0.0..=MAX_PAYLOAD_KG).contains(&st.payload_kg) {
+                    return Err(corrupt(format!("the payload is {} kg, outside 0..={MAX_PAYLOAD_KG} kg", st.payload_kg)));
                 }
                 let samplers =
                     [&ap.imu, &ap.imu, &ap.wire, &ap.force, &ap.force, &ap.force].into_iter().chain(std::iter::repeat(&ap.cable));

@@ -24,13 +24,7 @@ use std::sync::{Arc, OnceLock};
 /// estimate refuses what would not fit.
 fn count(py: Python<'_>, function: &str, argument: &str, value: Option<&Bound<'_, PyAny>>, default: usize, min: usize) -> PyResult<usize> {
     let Some(v) = value else { return Ok(default) };
-    let shown = || {
-        let r = v.repr().map(|r| r.to_string()).unwrap_or_else(|_| "the value".into());
-        match r.char_indices().nth(80) {
-            Some((i, _)) => format!("{}…", &r[..i]),
-            None => r,
-        }
-    };
+    let shown = || shown(v);
     let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
     if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(invalid(format!("{} is a bool, not a count", shown())));
@@ -47,6 +41,101 @@ fn count(py: Python<'_>, function: &str, argument: &str, value: Option<&Bound<'_
         }
     }
 }
+
+/// `repr(v)`, cut to 80 characters (a message never echoes a huge value whole).
+fn shown(v: &Bound<'_, PyAny>) -> String {
+    let r = v.repr().map(|r| r.to_string()).unwrap_or_else(|_| "the value".into());
+    match r.char_indices().nth(80) {
+        Some((i, _)) => format!("{}…", &r[..i]),
+        None => r,
+    }
+}
+
+/// A number argument of `function` from any Python value: an `int`, a `float` or a NumPy
+/// scalar (not a `bool`, a string or a sequence), as a typed `ArgumentError` that names the
+/// argument otherwise (pyo3's own conversion raises an untyped `TypeError`, and takes `True`
+/// for 1.0).
+fn number(py: Python<'_>, function: &str, argument: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
+    let type_name = || v.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+    if v.is_instance_of::<pyo3::types::PyBool>()
+        || v.is_instance_of::<pyo3::types::PyString>()
+        || v.is_instance_of::<pyo3::types::PyBytes>()
+        || v.getattr("dtype").is_ok_and(|d| d.getattr("kind").is_ok_and(|k| k.to_string() == "b"))
+    {
+        return Err(invalid(format!("{} is a {}, expected a number", shown(v), type_name())));
+    }
+    v.extract::<f64>().map_err(|_| invalid(format!("{} ({}) is not a number a float holds", shown(v), type_name())))
+}
+
+/// [`number`], finite and within [lo, hi] (`unit`): an `ArgumentOutOfRangeError` otherwise
+/// (NaN included).
+fn real(py: Python<'_>, function: &str, argument: &str, v: &Bound<'_, PyAny>, lo: f64, hi: f64, unit: &str) -> PyResult<f64> {
+    let x = number(py, function, argument, v)?;
+    if !(x.is_finite() && (lo..=hi).contains(&x)) {
+        return Err(errors::to_py(py, Error::Argument(ArgumentError::out_of_range(function, argument, x, lo, hi, unit))));
+    }
+    Ok(x)
+}
+
+/// [`real`] of an optional argument (None: `default`).
+#[allow(clippy::too_many_arguments)]
+fn real_or(
+    py: Python<'_>,
+    function: &str,
+    argument: &str,
+    v: Option<&Bound<'_, PyAny>>,
+    default: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> PyResult<f64> {
+    match v {
+        Some(v) if !v.is_none() => real(py, function, argument, v, lo, hi, unit),
+        _ => Ok(default),
+    }
+}
+
+/// A 1-D sequence argument of numbers (a list, a tuple, a 1-D array), each as [`real`] (named
+/// `argument[k]`; as [`number`] when `lo` is NaN, for a caller that checks the values itself),
+/// of `len` entries where given.
+#[allow(clippy::too_many_arguments)]
+fn reals(
+    py: Python<'_>,
+    function: &str,
+    argument: &str,
+    v: &Bound<'_, PyAny>,
+    len: Option<usize>,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> PyResult<Vec<f64>> {
+    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
+    if v.is_instance_of::<pyo3::types::PyString>() || v.is_instance_of::<pyo3::types::PyBytes>() {
+        return Err(invalid(format!("{} is a string, expected a sequence of numbers", shown(v))));
+    }
+    let items = v.try_iter().map_err(|_| invalid(format!("{} is not a sequence of numbers", shown(v))))?;
+    let mut out = Vec::new();
+    for (k, item) in items.enumerate() {
+        let (item, name) = (item?, format!("{argument}[{k}]"));
+        out.push(if lo.is_nan() { number(py, function, &name, &item)? } else { real(py, function, &name, &item, lo, hi, unit)? });
+    }
+    if let Some(n) = len.filter(|&n| n != out.len()) {
+        return Err(invalid(format!("{} values, expected {n}", out.len())));
+    }
+    Ok(out)
+}
+
+/// Gauge pressures (kPa) a model takes: above vacuum, below 10 MPa.
+const GAUGE_KPA: (f64, f64) = (-101.325, 1e4);
+/// Bending angles (rad) of the ExtenSA's models: 0 (straight) to π.
+const ALPHA_RAD: (f64, f64) = (0.0, std::f64::consts::PI);
+/// Bending directions (rad).
+const BETA_RAD: (f64, f64) = (-2.0 * std::f64::consts::PI, 2.0 * std::f64::consts::PI);
+/// Lengths (m): positive, at most 10 m.
+const LENGTH_M: (f64, f64) = (1e-6, 10.0);
+/// Gravity (m/s²).
+const GRAVITY: (f64, f64) = (1e-6, 100.0);
 
 /// A pickled `what` that does not fit together.
 fn corrupt(what: &str, reason: String) -> Error {
@@ -79,22 +168,28 @@ impl PaperModel {
     #[pyo3(signature = (area_cm2 = None, stiffness_n_m = None, radius_m = None, free_length_m = None, bellows = None))]
     fn new(
         py: Python<'_>,
-        area_cm2: Option<f64>,
-        stiffness_n_m: Option<f64>,
-        radius_m: Option<f64>,
-        free_length_m: Option<f64>,
+        area_cm2: Option<&Bound<'_, PyAny>>,
+        stiffness_n_m: Option<&Bound<'_, PyAny>>,
+        radius_m: Option<&Bound<'_, PyAny>>,
+        free_length_m: Option<&Bound<'_, PyAny>>,
         bellows: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        const F: &str = "PaperModel";
         let bellows = match bellows {
-            Some(b) if !b.is_none() => Some(count(py, "PaperModel", "bellows", Some(b), 0, 0)?),
+            Some(b) if !b.is_none() => Some(count(py, F, "bellows", Some(b), 0, 0)?),
             _ => None,
         };
         let d = PaperModelParams::default();
+        // Numbers here; `PaperModel::checked` holds each to its range.
+        let any = |name: &str, v: Option<&Bound<'_, PyAny>>, default: f64| match v {
+            Some(v) if !v.is_none() => number(py, F, name, v),
+            _ => Ok(default),
+        };
         let p = PaperModelParams {
-            area_cm2: area_cm2.unwrap_or(d.area_cm2),
-            stiffness_n_m: stiffness_n_m.unwrap_or(d.stiffness_n_m),
-            radius_m: radius_m.unwrap_or(d.radius_m),
-            free_length_m: free_length_m.unwrap_or(d.free_length_m),
+            area_cm2: any("area_cm2", area_cm2, d.area_cm2)?,
+            stiffness_n_m: any("stiffness_n_m", stiffness_n_m, d.stiffness_n_m)?,
+            radius_m: any("radius_m", radius_m, d.radius_m)?,
+            free_length_m: any("free_length_m", free_length_m, d.free_length_m)?,
         };
         let inner = guard::run(py, "PaperModel", |_| {
             let n = match bellows {
@@ -106,29 +201,68 @@ impl PaperModel {
         Ok(Self { inner })
     }
 
-    /// Eq. 5: (α rad, β rad, L m) for gauge pressures in kPa.
-    fn configuration(&self, pressures_kpa: Vec<f64>) -> (f64, f64, f64) {
-        self.inner.configuration(&pa(&pressures_kpa))
+    /// Eq. 5: (α rad, β rad, L m) for gauge pressures in kPa, one per bellows (each above
+    /// vacuum and below 10 MPa).
+    fn configuration(&self, py: Python<'_>, pressures_kpa: &Bound<'_, PyAny>) -> PyResult<(f64, f64, f64)> {
+        let p = reals(py, "PaperModel.configuration", "pressures_kpa", pressures_kpa, Some(self.inner.n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+        Ok(self.inner.configuration(&pa(&p)))
     }
 
-    /// Eq. 8: the minimum-norm gauge pressures (kPa) for (α rad, β rad, L m).
-    fn pressures<'py>(&self, py: Python<'py>, alpha: f64, beta: f64, length: f64) -> Bound<'py, PyArray1<f64>> {
+    /// Eq. 8: the minimum-norm gauge pressures (kPa) for (α rad in [0, π], β rad in [−2π, 2π],
+    /// L m in (0, 10]).
+    fn pressures<'py>(
+        &self,
+        py: Python<'py>,
+        alpha: &Bound<'py, PyAny>,
+        beta: &Bound<'py, PyAny>,
+        length: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        const F: &str = "PaperModel.pressures";
+        let alpha = real(py, F, "alpha", alpha, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
+        let beta = real(py, F, "beta", beta, BETA_RAD.0, BETA_RAD.1, "rad")?;
+        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
         let mut out = vec![0.0; self.inner.n];
         self.inner.pressures(alpha, beta, length, &mut out);
-        out.iter().map(|x| x / 1e3).collect::<Vec<f64>>().into_pyarray(py)
+        Ok(out.iter().map(|x| x / 1e3).collect::<Vec<f64>>().into_pyarray(py))
     }
 
-    /// Eq. 11 (can go negative): mass from measured gauge pressures (kPa), α (rad) and L (m);
-    /// `g` defaults to standard gravity.
+    /// Eq. 11 (can go negative): mass from measured gauge pressures (kPa, one per bellows), α
+    /// (rad, in (0, π]: the equation divides by 1 − cos α) and L (m); `g` defaults to standard
+    /// gravity.
     #[pyo3(signature = (pressures_kpa, alpha, length, g = None))]
-    fn direct_mass(&self, pressures_kpa: Vec<f64>, alpha: f64, length: f64, g: Option<f64>) -> f64 {
-        self.inner.direct_mass(&pa(&pressures_kpa), alpha, length, g.unwrap_or(G))
+    fn direct_mass(
+        &self,
+        py: Python<'_>,
+        pressures_kpa: &Bound<'_, PyAny>,
+        alpha: &Bound<'_, PyAny>,
+        length: &Bound<'_, PyAny>,
+        g: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<f64> {
+        const F: &str = "PaperModel.direct_mass";
+        let p = reals(py, F, "pressures_kpa", pressures_kpa, Some(self.inner.n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+        let alpha = real(py, F, "alpha", alpha, f64::MIN_POSITIVE, ALPHA_RAD.1, "rad")?;
+        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
+        let g = real_or(py, F, "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
+        Ok(self.inner.direct_mass(&pa(&p), alpha, length, g))
     }
 
-    /// Eq. 16: mass from the free and loaded bending angles (rad) and the free length (m).
+    /// Eq. 16: mass from the free and loaded bending angles (rad; the loaded one in (0, π]: the
+    /// equation divides by it) and the free length (m).
     #[pyo3(signature = (alpha0, alpha_loaded, length0, g = None))]
-    fn state_change_mass(&self, alpha0: f64, alpha_loaded: f64, length0: f64, g: Option<f64>) -> f64 {
-        self.inner.state_change_mass(alpha0, alpha_loaded, length0, g.unwrap_or(G))
+    fn state_change_mass(
+        &self,
+        py: Python<'_>,
+        alpha0: &Bound<'_, PyAny>,
+        alpha_loaded: &Bound<'_, PyAny>,
+        length0: &Bound<'_, PyAny>,
+        g: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<f64> {
+        const F: &str = "PaperModel.state_change_mass";
+        let alpha0 = real(py, F, "alpha0", alpha0, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
+        let alpha_loaded = real(py, F, "alpha_loaded", alpha_loaded, f64::MIN_POSITIVE, ALPHA_RAD.1, "rad")?;
+        let length0 = real(py, F, "length0", length0, LENGTH_M.0, LENGTH_M.1, "m")?;
+        let g = real_or(py, F, "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
+        Ok(self.inner.state_change_mass(alpha0, alpha_loaded, length0, g))
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
@@ -157,29 +291,51 @@ impl LoadEstimator {
     /// A moving window of `window` measurements (1: none); `g` defaults to standard gravity.
     #[new]
     #[pyo3(signature = (model, window = None, g = None))]
-    fn new(py: Python<'_>, model: &PaperModel, window: Option<&Bound<'_, PyAny>>, g: Option<f64>) -> PyResult<Self> {
+    fn new(py: Python<'_>, model: &PaperModel, window: Option<&Bound<'_, PyAny>>, g: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let window = count(py, "LoadEstimator", "window", window.filter(|w| !w.is_none()), 1, 0)?;
+        let g = real_or(py, "LoadEstimator", "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
         let m = model.inner;
-        Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g.unwrap_or(G), window))? })
+        Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g, window))? })
     }
 
-    /// Adds a measurement: α (rad), L (m), gauge pressures (kPa).
-    fn push(&mut self, alpha: f64, length: f64, pressures_kpa: Vec<f64>) {
-        self.inner.push(alpha, length, &pa(&pressures_kpa));
+    /// Adds a measurement: α (rad, in [0, π]), L (m), gauge pressures (kPa, one per bellows).
+    fn push(
+        &mut self,
+        py: Python<'_>,
+        alpha: &Bound<'_, PyAny>,
+        length: &Bound<'_, PyAny>,
+        pressures_kpa: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        const F: &str = "LoadEstimator.push";
+        let alpha = real(py, F, "alpha", alpha, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
+        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
+        let n = self.inner.model().n;
+        let p = reals(py, F, "pressures_kpa", pressures_kpa, Some(n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+        self.inner.push(alpha, length, &pa(&p));
+        Ok(())
     }
 
-    /// Takes the current window mean as the free state.
-    fn mark_free(&mut self) {
+    /// Takes the current window mean as the free state (an `InvalidArgumentError` before any
+    /// measurement: the window has no mean).
+    fn mark_free(&mut self, py: Python<'_>) -> PyResult<()> {
+        if self.inner.measurements() == 0 {
+            let e = ArgumentError::invalid("LoadEstimator.mark_free", "self", "no measurement pushed yet: push the free state first");
+            return Err(errors::to_py(py, Error::Argument(e)));
+        }
         self.inner.mark_free();
+        Ok(())
     }
 
     /// {"direct_kg", "delta_a_kg", "delta_e_kg"} against the free state, or None before it.
+    /// An estimate the equations leave undefined (a window of a straight arm, α = 0, which
+    /// Eq. 11 and 16 divide by) is None.
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(e) = self.inner.estimates() else { return Ok(None) };
         let d = PyDict::new(py);
-        d.set_item("direct_kg", e.direct_kg)?;
-        d.set_item("delta_a_kg", e.delta_a_kg)?;
-        d.set_item("delta_e_kg", e.delta_e_kg)?;
+        let finite = |x: f64| x.is_finite().then_some(x);
+        d.set_item("direct_kg", finite(e.direct_kg))?;
+        d.set_item("delta_a_kg", finite(e.delta_a_kg))?;
+        d.set_item("delta_e_kg", finite(e.delta_e_kg))?;
         Ok(Some(d))
     }
 
@@ -231,6 +387,12 @@ fn samples(
             return Err(invalid(name, format!("row {k}, column {d} = {x} is not finite")));
         }
     }
+    // Physical magnitudes only: a fit's normal equations square them (1e300 would overflow).
+    for (name, a, (lo, hi), unit) in [("lengths_m", l.view(), SEGMENT_LENGTH_M, "m"), ("pressures_mbar", p.view(), SEGMENT_MBAR, "mbar")] {
+        if let Some(((k, d), x)) = a.indexed_iter().find(|(_, x)| !(lo..=hi).contains(*x)) {
+            return Err(invalid(name, format!("row {k}, column {d} = {x} {unit} outside {lo}..={hi} {unit}")));
+        }
+    }
     Ok((0..l.shape()[0])
         .map(|k| bha::Sample {
             trial: trials.map_or(0, |t| t[k]),
@@ -238,6 +400,31 @@ fn samples(
             pressure_mbar: [p[[k, 0]], p[[k, 1]], p[[k, 2]]],
         })
         .collect())
+}
+
+/// Chamber lengths a BHA model takes, m.
+const SEGMENT_LENGTH_M: (f64, f64) = (0.0, 10.0);
+/// Chamber pressures a BHA model takes, mbar gauge (above vacuum, below 100 bar).
+const SEGMENT_MBAR: (f64, f64) = (-1013.25, 1e5);
+
+/// A fitted model whose predictions are not finite on its own data (data that do not
+/// determine it, such as lengths that never vary) is refused.
+fn determined(function: &str, model: Fitted, data: &[bha::Sample]) -> softpneu::Result<Fitted> {
+    let finite = data.iter().all(|d| {
+        let y = match &model {
+            Fitted::Linear(m) => m.predict(&d.length_m),
+            Fitted::Celm(m) => m.predict(&d.length_m),
+        };
+        y.iter().all(|v| v.is_finite())
+    });
+    if !finite {
+        return Err(Error::Argument(ArgumentError::invalid(
+            function,
+            "lengths_m",
+            "the data do not determine the model (its predictions are not finite): do the lengths vary?",
+        )));
+    }
+    Ok(model)
 }
 
 /// A model kind that is not one of the two.
@@ -331,6 +518,47 @@ impl ControllerState {
     }
 }
 
+/// Longest control step a controller takes, s.
+const MAX_DT_S: f64 = 1e3;
+
+/// The per-chamber and gain arguments of a BHA controller as numbers (typed errors naming the
+/// argument); the gains finite and ≥ 0, `kd` by default 0.
+#[allow(clippy::type_complexity)]
+fn controller_args(
+    py: Python<'_>,
+    function: &str,
+    target_m: &Bound<'_, PyAny>,
+    low_kpa: &Bound<'_, PyAny>,
+    high_kpa: &Bound<'_, PyAny>,
+    gains: (Option<&Bound<'_, PyAny>>, Option<&Bound<'_, PyAny>>, Option<&Bound<'_, PyAny>>),
+) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>, (Option<f64>, Option<f64>, f64))> {
+    let target = reals(py, function, "target_m", target_m, None, LENGTH_M.0, LENGTH_M.1, "m")?;
+    let low = reals(py, function, "low_kpa", low_kpa, None, GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+    let high = reals(py, function, "high_kpa", high_kpa, None, GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+    let gain = |name: &str, v: Option<&Bound<'_, PyAny>>| -> PyResult<Option<f64>> {
+        match v {
+            Some(v) if !v.is_none() => real(py, function, name, v, 0.0, f64::MAX, "").map(Some),
+            _ => Ok(None),
+        }
+    };
+    let (kp, ki, kd) = (gain("kp", gains.0)?, gain("ki", gains.1)?, gain("kd", gains.2)?.unwrap_or(0.0));
+    Ok((target, low, high, (kp, ki, kd)))
+}
+
+/// Trial labels (one per row): whole numbers ≥ 0 as typed errors that name the entry.
+fn trial_labels(py: Python<'_>, function: &str, trials: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
+    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, "trials", reason)));
+    if trials.is_instance_of::<pyo3::types::PyString>() || trials.is_instance_of::<pyo3::types::PyBytes>() {
+        return Err(invalid(format!("{} is a string, expected one trial label per row", shown(trials))));
+    }
+    let items = trials.try_iter().map_err(|_| invalid(format!("{} is not a sequence of trial labels", shown(trials))))?;
+    let mut out = Vec::new();
+    for (k, t) in items.enumerate() {
+        out.push(count(py, function, &format!("trials[{k}]"), Some(&t?), 0, 0)?);
+    }
+    Ok(out)
+}
+
 /// The controller of `function` (checked): gains default to the paper's PID (`PID_KP`,
 /// `PID_KI`, no derivative).
 fn length_controller(
@@ -373,18 +601,20 @@ impl LengthController {
     /// `high_kpa`: one value per chamber; gains in mbar per m (kp), per m·s (ki), m/s (kd),
     /// kp and ki by default the paper's.
     #[new]
-    #[pyo3(signature = (models, target_m, low_kpa, high_kpa, kp = None, ki = None, kd = 0.0))]
+    #[pyo3(signature = (models, target_m, low_kpa, high_kpa, kp = None, ki = None, kd = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         models: Option<Vec<PyRef<'_, InverseEquilibriumModel>>>,
-        target_m: Vec<f64>,
-        low_kpa: Vec<f64>,
-        high_kpa: Vec<f64>,
-        kp: Option<f64>,
-        ki: Option<f64>,
-        kd: f64,
+        target_m: &Bound<'_, PyAny>,
+        low_kpa: &Bound<'_, PyAny>,
+        high_kpa: &Bound<'_, PyAny>,
+        kp: Option<&Bound<'_, PyAny>>,
+        ki: Option<&Bound<'_, PyAny>>,
+        kd: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let (target_m, low_kpa, high_kpa, (kp, ki, kd)) =
+            controller_args(py, "LengthController", target_m, low_kpa, high_kpa, (kp, ki, kd))?;
         let fitted: Vec<Fitted> = models.unwrap_or_default().iter().map(|m| m.inner.clone()).collect();
         let models: Vec<_> = fitted.iter().map(Fitted::shared).collect();
         let inner = guard::run(py, "LengthController", |_| {
@@ -394,7 +624,9 @@ impl LengthController {
     }
 
     /// Setpoints (kPa gauge, one per chamber) for measured lengths (m) over a step of `dt` s.
-    fn act<'py>(&mut self, py: Python<'py>, lengths_m: Vec<f64>, dt: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn act<'py>(&mut self, py: Python<'py>, lengths_m: &Bound<'py, PyAny>, dt: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let lengths_m = reals(py, "LengthController.act", "lengths_m", lengths_m, None, SEGMENT_LENGTH_M.0, SEGMENT_LENGTH_M.1, "m")?;
+        let dt = real(py, "LengthController.act", "dt", dt, f64::MIN_POSITIVE, MAX_DT_S, "s")?;
         let inner = &mut self.inner;
         let out = guard::run(py, "LengthController.act", |_| {
             let n = inner.target_m.len();
@@ -413,8 +645,9 @@ impl LengthController {
     }
 
     #[setter]
-    fn set_target_m(&mut self, py: Python<'_>, target: Vec<f64>) -> PyResult<()> {
+    fn set_target_m(&mut self, py: Python<'_>, target: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.inner.target_m.len();
+        let target = reals(py, "LengthController", "target_m", target, Some(n), LENGTH_M.0, LENGTH_M.1, "m")?;
         guard::run(py, "LengthController.target_m", |_| chambers("LengthController", "target_m", &target, n))?;
         self.inner.target_m = target;
         Ok(())
@@ -462,20 +695,22 @@ pub struct CompliantController {
 impl CompliantController {
     /// As [`LengthController`], with one model per segment (required) and the threshold T, mbar.
     #[new]
-    #[pyo3(signature = (models, target_m, low_kpa, high_kpa, threshold_mbar, kp = None, ki = None, kd = 0.0))]
+    #[pyo3(signature = (models, target_m, low_kpa, high_kpa, threshold_mbar, kp = None, ki = None, kd = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         models: Vec<PyRef<'_, InverseEquilibriumModel>>,
-        target_m: Vec<f64>,
-        low_kpa: Vec<f64>,
-        high_kpa: Vec<f64>,
-        threshold_mbar: f64,
-        kp: Option<f64>,
-        ki: Option<f64>,
-        kd: f64,
+        target_m: &Bound<'_, PyAny>,
+        low_kpa: &Bound<'_, PyAny>,
+        high_kpa: &Bound<'_, PyAny>,
+        threshold_mbar: &Bound<'_, PyAny>,
+        kp: Option<&Bound<'_, PyAny>>,
+        ki: Option<&Bound<'_, PyAny>>,
+        kd: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         const F: &str = "CompliantController";
+        let (target_m, low_kpa, high_kpa, (kp, ki, kd)) = controller_args(py, F, target_m, low_kpa, high_kpa, (kp, ki, kd))?;
+        let threshold_mbar = real(py, F, "threshold_mbar", threshold_mbar, f64::MIN_POSITIVE, f64::MAX, "mbar")?;
         let fitted: Vec<Fitted> = models.iter().map(|m| m.inner.clone()).collect();
         let models: Vec<_> = fitted.iter().map(Fitted::shared).collect();
         let control = guard::run(py, F, |_| {
@@ -502,11 +737,14 @@ impl CompliantController {
     fn act<'py>(
         &mut self,
         py: Python<'py>,
-        lengths_m: Vec<f64>,
-        pressures_kpa: Vec<f64>,
-        dt: f64,
+        lengths_m: &Bound<'py, PyAny>,
+        pressures_kpa: &Bound<'py, PyAny>,
+        dt: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool)> {
         const F: &str = "CompliantController.act";
+        let lengths_m = reals(py, F, "lengths_m", lengths_m, None, SEGMENT_LENGTH_M.0, SEGMENT_LENGTH_M.1, "m")?;
+        let pressures_kpa = reals(py, F, "pressures_kpa", pressures_kpa, None, GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
+        let dt = real(py, F, "dt", dt, f64::MIN_POSITIVE, MAX_DT_S, "s")?;
         let inner = &mut self.inner;
         let (out, adapted) = guard::run(py, F, |_| {
             let n = inner.control.target_m.len();
@@ -591,11 +829,12 @@ impl InverseEquilibriumModel {
         let (l, p) = (lengths_m.as_array().to_owned(), pressures_mbar.as_array().to_owned());
         let inner = guard::run(py, F, |_| {
             let data = samples(F, l.view(), p.view(), None)?;
-            match kind {
-                "linear" => Ok(Fitted::Linear(bha::LinearModel::fit(&data)?)),
-                "celm" => Ok(Fitted::Celm(bha::Celm::fit(&data, &celm_params(p_max_mbar, hidden, ridge, seed))?)),
-                other => Err(unknown_kind(F, other)),
-            }
+            let model = match kind {
+                "linear" => Fitted::Linear(bha::LinearModel::fit(&data)?),
+                "celm" => Fitted::Celm(bha::Celm::fit(&data, &celm_params(p_max_mbar, hidden, ridge, seed))?),
+                other => return Err(unknown_kind(F, other)),
+            };
+            determined(F, model, &data)
         })?;
         Ok(Self { inner })
     }
@@ -611,6 +850,15 @@ impl InverseEquilibriumModel {
         if let Some(((k, d), x)) = l.indexed_iter().find(|(_, x)| !x.is_finite()) {
             let e =
                 ArgumentError::invalid("InverseEquilibriumModel.predict", "lengths_m", format!("row {k}, column {d} = {x} is not finite"));
+            return Err(errors::to_py(py, Error::Argument(e)));
+        }
+        let (lo, hi) = SEGMENT_LENGTH_M;
+        if let Some(((k, d), x)) = l.indexed_iter().find(|(_, x)| !(lo..=hi).contains(*x)) {
+            let e = ArgumentError::invalid(
+                "InverseEquilibriumModel.predict",
+                "lengths_m",
+                format!("row {k}, column {d} = {x} m is not a chamber length in {lo}..={hi} m"),
+            );
             return Err(errors::to_py(py, Error::Argument(e)));
         }
         let n = l.shape()[0];
@@ -658,10 +906,11 @@ pub fn cross_validate(
     kind: &str,
     lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
     pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
-    trials: Vec<usize>,
+    trials: &Bound<'_, PyAny>,
     p_max_mbar: Option<f64>,
 ) -> PyResult<(f64, f64, f64, f64)> {
     const F: &str = "cross_validate";
+    let trials = trial_labels(py, F, trials)?;
     let (l, p) = (lengths_m.as_array().to_owned(), pressures_mbar.as_array().to_owned());
     guard::run(py, F, |_| {
         let data = samples(F, l.view(), p.view(), Some(&trials))?;
@@ -700,20 +949,25 @@ pub fn convergence_time(py: Python<'_>, times: Vec<f64>, lengths: Vec<Vec<f64>>,
     if !(eps.is_finite() && eps > 0.0) {
         return bad("eps", format!("{eps}, expected a positive tube width"));
     }
+    if let Some(k) = (1..times.len()).find(|&k| times[k] <= times[k - 1]) {
+        return bad("times", format!("entry {k} = {} after {}: times must increase", times[k], times[k - 1]));
+    }
     Ok(bha::convergence_time(&times, &lengths, &target, eps))
 }
 
 /// T = mean + 2σ of resting model errors (mbar). An `InvalidArgumentError` for fewer than two
 /// errors (σ needs two) or a non-finite or negative one.
 #[pyfunction]
-pub fn threshold_from_resting_errors(py: Python<'_>, errors: Vec<f64>) -> PyResult<f64> {
+pub fn threshold_from_resting_errors(py: Python<'_>, errors: &Bound<'_, PyAny>) -> PyResult<f64> {
     const F: &str = "threshold_from_resting_errors";
+    let errors = reals(py, F, "errors", errors, None, f64::NAN, f64::NAN, "mbar")?;
     let bad = |reason: String| Err(errors::to_py(py, Error::Argument(ArgumentError::invalid(F, "errors", reason))));
     if errors.len() < 2 {
         return bad(format!("{} resting errors, need at least two (T = mean + 2σ)", errors.len()));
     }
-    if let Some((k, x)) = errors.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-        return bad(format!("entry {k} = {x}, expected a finite error ≥ 0 mbar"));
+    // At most 1e100 mbar, so that the errors' sum of squares stays finite.
+    if let Some((k, x)) = errors.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0 && **x <= 1e100)) {
+        return bad(format!("entry {k} = {x}, expected a finite error in 0..=1e100 mbar"));
     }
     Ok(bha::threshold_from_resting_errors(&errors))
 }

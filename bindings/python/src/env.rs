@@ -220,7 +220,9 @@ impl NativeEnv {
     }
 
     /// Restores a state from [`NativeEnv::get_state`].
-    fn set_state(&mut self, py: Python<'_>, state: &str) -> PyResult<()> {
+    fn set_state(&mut self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text = crate::pickle::state_text(py, "set_state", state)?;
+        let state = text.as_str();
         let env = &mut self.env;
         guard::run(py, "set_state", |_| {
             let snap: EnvSnapshot = serde_json::from_str(state).map_err(corrupt)?;

@@ -28,3 +28,19 @@ pub fn py_state_of<T: Serialize>(py: Python<'_>, what: &str, x: &T) -> PyResult<
 pub fn reduce<'py, T: PyClass>(slf: &Bound<'py, T>, state: String) -> PyResult<(Bound<'py, PyAny>, (String,))> {
     Ok((slf.as_any().get_type().getattr("_from_state")?.into_any(), (state,)))
 }
+
+/// The text of a state argument of `function`: a `str` of valid Unicode, or an
+/// `InvalidArgumentError` naming `state` (pyo3's conversion raises an untyped `TypeError` for a
+/// number or bytes and a `UnicodeEncodeError` for a lone surrogate).
+pub fn state_text(py: Python<'_>, function: &str, state: &Bound<'_, PyAny>) -> PyResult<String> {
+    let invalid = |reason: String| {
+        crate::errors::to_py(py, softpneu::Error::Argument(softpneu::error::ArgumentError::invalid(function, "state", reason)))
+    };
+    let s = state.cast::<pyo3::types::PyString>().map_err(|_| {
+        invalid(format!(
+            "a {}, expected the str that get_state returned",
+            state.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
+    })?;
+    s.extract::<String>().map_err(|_| invalid("the text is not valid Unicode (a lone surrogate)".into()))
+}

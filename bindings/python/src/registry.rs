@@ -122,7 +122,17 @@ pub fn builtin_scenarios() -> Vec<&'static str> {
 
 /// The text of a built-in scenario.
 #[pyfunction]
-pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<&'static str> {
+pub fn builtin_scenario(py: Python<'_>, name: &Bound<'_, PyAny>) -> PyResult<&'static str> {
+    let name = name.cast::<pyo3::types::PyString>().map_err(|_| {
+        let e = softpneu::error::ArgumentError::invalid(
+            "builtin_scenario",
+            "name",
+            format!("a {}, expected a str (one of builtin_scenarios())", name.get_type().name().map(|n| n.to_string()).unwrap_or_default()),
+        );
+        errors::to_py(py, Error::Argument(e))
+    })?;
+    let name = name.to_string_lossy().into_owned();
+    let name = name.as_str();
     softpneu::scenario::builtin(name).ok_or_else(|| {
         errors::to_py(py, Error::Scenario(ScenarioError::File { file: name.into(), reason: "no such built-in scenario".into() }))
     })

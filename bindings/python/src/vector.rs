@@ -88,7 +88,9 @@ impl NativeBatch {
     }
 
     /// Restores a state from [`NativeBatch::get_state`] (of as many envs).
-    fn set_state(&mut self, py: Python<'_>, state: &str) -> PyResult<()> {
+    fn set_state(&mut self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text = crate::pickle::state_text(py, "NativeBatch.set_state", state)?;
+        let state = text.as_str();
         let batch = &mut self.batch;
         guard::run(py, "NativeBatch.set_state", |_| {
             let snap: BatchSnapshot = crate::pickle::from_state("vector env", state)?;
@@ -100,6 +102,12 @@ impl NativeBatch {
     #[getter]
     fn num_threads(&self) -> usize {
         self.batch.threads().count()
+    }
+
+    /// The robot: "extensa", "bha" or "bench".
+    #[getter]
+    fn robot(&self) -> &'static str {
+        self.robot.as_str()
     }
 
     /// Number of envs.
@@ -143,20 +151,26 @@ impl NativeBatch {
         info::matrix(py, self.batch.len(), cols, out)
     }
 
-    /// Resets env i with `seed + i` or `seeds[i]` (only where `mask` is true, if given).
-    #[pyo3(signature = (seed = None, seeds = None, mask = None))]
+    /// Resets env i with `seed + i` or `seeds[i]` (only where `mask` is true, if given), each
+    /// with the same options (target, target lengths, payload) when given.
+    #[pyo3(signature = (seed = None, seeds = None, mask = None, target = None, target_lengths = None, payload_kg = None))]
+    #[allow(clippy::too_many_arguments)]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         seed: Option<u64>,
         seeds: Option<Vec<u64>>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
+        target: Option<(f64, f64, f64)>,
+        target_lengths: Option<Vec<f64>>,
+        payload_kg: Option<f64>,
     ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
         let mask: Option<Vec<bool>> = mask.map(|m| m.as_array().to_vec());
+        let options = softpneu::task::ResetOptions { target, target_lengths, payload_kg };
         let (batch, obs, infos) = (&mut self.batch, &mut self.obs, &mut self.infos);
         guard::run(py, "reset", |_| match &seeds {
-            Some(list) => batch.reset_seeds(list, mask.as_deref(), obs, infos),
-            None => batch.reset(seed, mask.as_deref(), obs, infos),
+            Some(list) => batch.reset_seeds_with(list, mask.as_deref(), &options, obs, infos),
+            None => batch.reset_with(seed, mask.as_deref(), &options, obs, infos),
         })?;
         let (n, ol) = (self.batch.len(), self.batch.obs_len());
         Ok((info::matrix(py, n, ol, self.obs.clone())?, info::batch_info(py, self.robot, &self.infos)?))

@@ -112,7 +112,13 @@ def normalized_score(env_id: str, episode_return: float) -> float:
             "episode_return",
             f"{type(episode_return).__name__} {episode_return!r}, expected a real number",
         )
-    return _normalized_score(env_id, float(episode_return))
+    try:
+        value = float(episode_return)
+    except OverflowError:
+        raise _config.invalid_argument(
+            "normalized_score", "episode_return", f"{repr(episode_return)[:40]}… is beyond a float's range"
+        ) from None
+    return _normalized_score(env_id, value)
 
 
 def _retired(successor: str, why: str, **_: object) -> None:

@@ -10,6 +10,8 @@ import sys
 from collections.abc import Mapping
 from typing import Any, Union
 
+import numpy as np
+
 from ._softpneu import action_modes, max_threads
 from .exceptions import (
     ActionShapeError,
@@ -28,6 +30,12 @@ ACTION_MODES = tuple(action_modes())
 def toml_literal(value: Any) -> str:
     """A Python value as a TOML literal (for dotted overrides). NumPy scalars (``np.float64``,
     ``np.int32``, ``np.bool_``, …) and arrays count as the Python values they hold."""
+    if isinstance(value, np.generic):
+        # A NumPy scalar as the Python value it holds (``tolist`` keeps ``np.longdouble`` as it is).
+        for kind, convert in ((np.bool_, bool), (np.integer, int), (np.floating, float), (np.str_, str)):
+            if isinstance(value, kind):
+                return toml_literal(convert(value))
+        raise WrongTypeError(f"override value {value!r} of type {type(value).__name__} has no TOML form")
     if hasattr(value, "dtype") and hasattr(value, "tolist"):
         return toml_literal(value.tolist())
     if isinstance(value, bool):
@@ -142,6 +150,7 @@ def resolve(
             if not isinstance(key, str):
                 raise WrongTypeError(f"scenario override keys are dotted field paths, got {key!r}")
             overrides.append(f"{key}={toml_literal(value)}")
+        _once_each(function, scenario)
     elif isinstance(scenario, (str, os.PathLike)):
         source = os.fspath(scenario)
     else:
@@ -160,6 +169,81 @@ def resolve(
         overrides.append(f'task.observation="{"normalized" if normalize_observations else "raw"}"')
     assert source is not None  # the check above
     return source, overrides
+
+
+def _once_each(function: str, scenario: Mapping[str, Any]) -> None:
+    """Refuses a scenario dict that sets a field twice: as a dotted key and inside a table
+    (``{"a.b": 1, "a": {"b": 2}}``), or under two spellings of one path (``"a.b"``, ``"a.b "``);
+    otherwise the last would silently win."""
+    paths: dict[tuple[str, ...], str] = {}
+
+    def visit(path: tuple[str, ...], spelled: str, value: Any) -> None:
+        if isinstance(value, Mapping) and value:
+            for k, v in value.items():
+                if isinstance(k, str):
+                    visit(path + tuple(p.strip() for p in k.split(".")), f"{spelled}.{k}", v)
+            return
+        for other, where in paths.items():
+            shorter = min(len(other), len(path))
+            if other[:shorter] == path[:shorter]:
+                raise invalid_argument(
+                    function,
+                    "scenario",
+                    f"the field `{'.'.join(path[:shorter])}` is set twice ({where!r} and {spelled!r})",
+                )
+        paths[path] = spelled
+
+    for key, value in scenario.items():
+        visit(tuple(p.strip() for p in key.split(".")), key, value)
+
+
+def reset_options(options: dict[str, Any] | None, robot: str) -> dict[str, Any]:
+    """gymnasium ``reset(options=...)`` → the native reset's keyword arguments (the single env's
+    and, applied alike to every env reset, the vector env's)."""
+    if not options:
+        return {}
+    allowed = {"payload_kg"} | (
+        {"target_chamber_length_m"} if robot == "bha" else {"target_alpha_deg", "target_beta_deg", "target_length_m"}
+    )
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise unknown_argument_choice("reset", "options", unknown[0], sorted(allowed))
+    out: dict[str, Any] = {}
+
+    def number(key: str) -> float:
+        value = options[key]
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+            raise invalid_argument("reset", f"options['{key}']", f"{type(value).__name__} {value!r}, expected a number")
+        return float(value)
+
+    if "payload_kg" in options:
+        out["payload_kg"] = number("payload_kg")
+    if robot == "bha" and "target_chamber_length_m" in options:
+        try:
+            raw = np.asarray(options["target_chamber_length_m"])
+            if raw.dtype.kind not in "iuf":
+                raise TypeError(raw.dtype)
+            lengths = raw.astype(np.float64).ravel()
+        except (TypeError, ValueError):
+            raise invalid_argument(
+                "reset", "options['target_chamber_length_m']", "expected a list of numbers"
+            ) from None
+        out["target_lengths"] = [float(x) for x in lengths]
+    keys = ("target_alpha_deg", "target_beta_deg", "target_length_m")
+    if any(k in options for k in keys):
+        missing = [k for k in keys if k not in options]
+        if missing:
+            raise invalid_argument("reset", "options", f"a target needs all of {list(keys)}; missing {missing}")
+        out["target"] = (np.deg2rad(number(keys[0])), np.deg2rad(number(keys[1])), number(keys[2]))
+    return out
+
+
+def flag(function: str, argument: str, value: Any) -> bool:
+    """A bool argument: ``True``/``False`` or a NumPy bool, never a truthy stand-in (``None``,
+    ``"no"``, ``2``), which would silently pick a mode."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise invalid_argument(function, argument, f"{type(value).__name__} {value!r}, expected True or False")
+    return bool(value)
 
 
 def check_shape(action: Any, shape: tuple[int, ...]) -> None:

@@ -42,6 +42,13 @@ def feed_forward(alpha: float, beta: float, length: float, env: Any, model: Pape
     """The paper's model-based feed-forward (Eq. 8) for a configuration command (α, β in rad, L in
     m), as physical setpoints (kPa) clipped per bellows to ``env``'s physical action range; a
     command that needs more gets the nearest feasible pressure per bellows."""
+    from . import _config
+
+    robot = getattr(getattr(env, "unwrapped", None), "robot", None)
+    if robot != "extensa":
+        raise _config.invalid_argument(
+            "feed_forward", "env", f"{type(env).__name__} (robot {robot!r}): the paper's model drives the ExtenSA"
+        )
     space = getattr(env.unwrapped, "physical_action_space", env.unwrapped.action_space)
     p = (model or PaperModel()).pressures(alpha, beta, length)
     return np.clip(p, space.low[: p.size], space.high[: p.size])

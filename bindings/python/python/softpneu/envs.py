@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import numbers
 import threading
 from typing import Any
 
@@ -15,51 +14,12 @@ from gymnasium.envs.registration import EnvSpec
 
 from . import _augment, _config
 from ._softpneu import NativeEnv, env_specs
-from .exceptions import StateError
+from .exceptions import CorruptStateError, StateError
 
 
 def _box(bounds: tuple[list[float], list[float], list[str], list[str]], dtype: Any) -> spaces.Box:
     low, high, _, _ = bounds
     return spaces.Box(low=np.asarray(low, dtype=dtype), high=np.asarray(high, dtype=dtype), dtype=dtype)
-
-
-def _reset_options(options: dict[str, Any] | None, robot: str) -> dict[str, Any]:
-    """gymnasium ``reset(options=...)`` → the native reset's keyword arguments."""
-    if not options:
-        return {}
-    allowed = {"payload_kg"} | (
-        {"target_chamber_length_m"} if robot == "bha" else {"target_alpha_deg", "target_beta_deg", "target_length_m"}
-    )
-    unknown = sorted(set(options) - allowed)
-    if unknown:
-        raise _config.unknown_argument_choice("reset", "options", unknown[0], sorted(allowed))
-    out: dict[str, Any] = {}
-
-    def number(key: str) -> float:
-        value = options[key]
-        if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-            raise _config.invalid_argument(
-                "reset", f"options['{key}']", f"{type(value).__name__} {value!r}, expected a number"
-            )
-        return float(value)
-
-    if "payload_kg" in options:
-        out["payload_kg"] = number("payload_kg")
-    if robot == "bha" and "target_chamber_length_m" in options:
-        try:
-            lengths = np.asarray(options["target_chamber_length_m"], dtype=np.float64).ravel()
-        except (TypeError, ValueError):
-            raise _config.invalid_argument(
-                "reset", "options['target_chamber_length_m']", "expected a list of numbers"
-            ) from None
-        out["target_lengths"] = [float(x) for x in lengths]
-    keys = ("target_alpha_deg", "target_beta_deg", "target_length_m")
-    if any(k in options for k in keys):
-        missing = [k for k in keys if k not in options]
-        if missing:
-            raise _config.invalid_argument("reset", "options", f"a target needs all of {list(keys)}; missing {missing}")
-        out["target"] = (np.deg2rad(number(keys[0])), np.deg2rad(number(keys[1])), number(keys[2]))
-    return out
 
 
 class SoftpneuEnv(gym.Env):
@@ -121,11 +81,12 @@ class SoftpneuEnv(gym.Env):
     ):
         super().__init__()
         history, last_action = _augment.check(type(self).__name__, history, last_action)
-        for name, flag in (("clip_actions", clip_actions), ("privileged_info", privileged_info)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise _config.invalid_argument(
-                    type(self).__name__, name, f"{type(flag).__name__} {flag!r}, expected a bool"
-                )
+        for name, flag in (
+            ("normalize_actions", normalize_actions),
+            ("clip_actions", clip_actions),
+            ("privileged_info", privileged_info),
+        ):
+            _config.flag(type(self).__name__, name, flag)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise _config.unknown_argument_choice(
                 type(self).__name__, "render_mode", render_mode, [*self.metadata["render_modes"], None]
@@ -134,7 +95,7 @@ class SoftpneuEnv(gym.Env):
             type(self).__name__, self._SCENARIO, scenario, action_mode, normalize_observations
         )
         native = NativeEnv(source, overrides, self._env())
-        args = (scenario, action_mode, render_mode, normalize_actions, bool(clip_actions), bool(privileged_info))
+        args = (scenario, action_mode, render_mode, bool(normalize_actions), bool(clip_actions), bool(privileged_info))
         self._setup((*args, history, last_action), native)
 
     @classmethod
@@ -202,7 +163,7 @@ class SoftpneuEnv(gym.Env):
             # Gymnasium's convention: an unseeded first reset draws its seed from np_random.
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
-        kwargs = _reset_options(options, self.robot)
+        kwargs = _config.reset_options(options, self.robot)
         with self._lock:
             out = self._native.reset(seed, **kwargs)
             if self._privileged:
@@ -252,7 +213,8 @@ class SoftpneuEnv(gym.Env):
 
         info = self._native.last_info
         if not info:
-            return None
+            # A copy (pickle, deepcopy) before its first step draws the target its original drew.
+            return getattr(self, "_copied_target", None)
         if "target_chamber_length_m" in info:
             return {
                 "chamber_length_m": info["chamber_length_m"],
@@ -281,13 +243,23 @@ class SoftpneuEnv(gym.Env):
             "closed": self._closed,
             "spec": getattr(self, "spec", None),
             "augment": self._augment.state(),
+            "render_target": self._render_target(),
         }
 
     def __setstate__(self, d: dict[str, Any]) -> None:
+        try:
+            args = tuple(d["args"])
+            if len(args) != 8 or not isinstance(d["scenario"], str):
+                raise ValueError(len(args))
+        except (KeyError, TypeError, ValueError):
+            err = CorruptStateError("a pickled softpneu env whose state is not one __getstate__ wrote")
+            err.reason = "its arguments or scenario do not fit together"
+            raise err from None
         gym.Env.__init__(self)
-        self._setup(tuple(d["args"]), NativeEnv.from_resolved(d["scenario"]))
+        self._setup(args, NativeEnv.from_resolved(d["scenario"]))
         self._native.set_state(d["state"])
         self._augment.restore(d["augment"])
+        self._copied_target = d.get("render_target")
         self._np_random = d["np_random"]
         self._seeded = d["seeded"]
         self._closed = d["closed"]

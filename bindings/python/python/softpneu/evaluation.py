@@ -503,6 +503,7 @@ def evaluate(
     >>> r.summary["rmse_alpha_deg"]["mean"]  # doctest: +SKIP
     """
     label = _label("evaluate", env_id)
+    normalize_actions = _config.flag("evaluate", "normalize_actions", normalize_actions)
     episodes = _integer("evaluate", "episodes", episodes, 1, MAX_EPISODES)
     seed = _integer("evaluate", "seed", seed, 0, _MAX_SEED)
     num_envs = _integer("evaluate", "num_envs", num_envs, 1, MAX_NUM_ENVS)
@@ -518,6 +519,8 @@ def evaluate(
     threads = _threads_arg("evaluate", num_threads)
     backend = _backend("evaluate", backend, chunk_episodes, ray_options)
     source, overrides, own = _source(label, scenario)
+    if name is not None and not isinstance(name, str):
+        raise _config.invalid_argument("evaluate", "name", f"{type(name).__name__} {name!r}, expected a str")
     pname = name or _name_of(policy)
     if backend == "ray":
         from . import cluster
@@ -659,6 +662,9 @@ def compare(
     Comparison
         The results, the Markdown and CSV tables and the figure paths.
     """
+    figures = _config.flag("compare", "figures", figures)
+    if out is not None and not isinstance(out, (str, os.PathLike)):
+        raise _config.invalid_argument("compare", "out", f"{type(out).__name__} {out!r}, expected a folder path")
     backend = _backend("compare", backend, chunk_episodes, ray_options)
     jobs, settings = _plan(
         "compare",
@@ -752,7 +758,12 @@ def _plan(
         named = {p: p for p in policies}
     if not named:
         raise invalid_argument(function, "policies", "no policies given: compare needs at least one")
+    normalize_actions = _config.flag(function, "normalize_actions", normalize_actions)
     for pname, p in named.items():
+        if not isinstance(pname, str):
+            raise invalid_argument(
+                function, "policies", f"the name {pname!r} is a {type(pname).__name__}, expected a str"
+            )
         if isinstance(p, Mapping):
             stray = [k for k in p if not isinstance(k, str) or _label(function, k) not in labels]
             if stray:

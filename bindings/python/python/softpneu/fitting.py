@@ -6,9 +6,12 @@
 from __future__ import annotations
 
 import json
+import numbers
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+import numpy as np
 
 from . import _config
 from ._softpneu import fit_json
@@ -92,17 +95,56 @@ def fit(
     [2.98, 3.02]
     """
     text = fit_json(
-        os.fspath(scenario),
-        [os.fspath(p) for p in logs],
-        list(params),
-        list(overrides),
+        _path("scenario", scenario),
+        [_path(f"logs[{k}]", p) for k, p in enumerate(_sequence("logs", logs))],
+        _strings("params", params),
+        _strings("overrides", overrides),
         None if starts is None else _config.integer("fit", "starts", starts, 1, 1000),
         _config.seed("fit", seed),
-        str(loss),
-        [(str(k), float(v)) for k, v in (weights or {}).items()],
-        None if signals is None else list(signals),
+        _string("loss", loss),
+        _weights(weights),
+        None if signals is None else _strings("signals", signals),
         None if noise_samples is None else _config.integer("fit", "noise_samples", noise_samples, 0, 1024),
         _config.integer("fit", "bootstrap", bootstrap, 0, 1000),
     )
     result: dict[str, Any] = json.loads(text)
     return result
+
+
+def _path(argument: str, value: Any) -> str:
+    if not isinstance(value, (str, os.PathLike)):
+        raise _config.invalid_argument("fit", argument, f"{type(value).__name__} {value!r}, expected a path")
+    return os.fspath(value)
+
+
+def _sequence(argument: str, value: Any) -> list[Any]:
+    if isinstance(value, (str, bytes, os.PathLike)) or not isinstance(value, Sequence):
+        raise _config.invalid_argument("fit", argument, f"{type(value).__name__} {value!r}, expected a list")
+    return list(value)
+
+
+def _string(argument: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise _config.invalid_argument("fit", argument, f"{type(value).__name__} {value!r}, expected a str")
+    return value
+
+
+def _strings(argument: str, value: Any) -> list[str]:
+    return [_string(f"{argument}[{k}]", v) for k, v in enumerate(_sequence(argument, value))]
+
+
+def _weights(weights: Any) -> list[tuple[str, float]]:
+    """``weights``: a mapping of signal names to finite numbers (not bools)."""
+    if weights is None:
+        return []
+    if not isinstance(weights, Mapping):
+        raise _config.invalid_argument(
+            "fit", "weights", f"{type(weights).__name__} {weights!r}, expected a dict of signal: weight"
+        )
+    out = []
+    for k, v in weights.items():
+        name = _string("weights", k)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (numbers.Real, np.floating, np.integer)):
+            raise _config.invalid_argument("fit", f"weights[{name!r}]", f"{type(v).__name__} {v!r}, expected a number")
+        out.append((name, float(v)))
+    return out

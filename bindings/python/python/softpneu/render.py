@@ -5,10 +5,15 @@ bitmap font, so ``env.render()`` needs no Pillow (``save_gif`` does: the ``rende
 
 from __future__ import annotations
 
+import numbers
+import os
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from . import _config
+from .exceptions import OutputError
 
 WIDTH, HEIGHT = 480, 320
 
@@ -249,23 +254,53 @@ def _length_bars(img: np.ndarray, target: dict[str, Any], y0: int, h: int) -> No
         img[max(0, t - 1) : t + 1, x : int(x + slot)] = _TARGET
 
 
-def save_gif(frames: Sequence[np.ndarray], path: str, fps: float = 25.0) -> None:
-    """Writes frames (``H×W×3`` ``uint8``) as an animated GIF (needs Pillow: the ``render`` extra, ``pip install "./bindings/python[render]"``)."""
+def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike[str], fps: float = 25.0) -> None:
+    """Writes frames (``H×W×3`` ``uint8``, all of one size) as an animated GIF at ``fps`` frames per
+    second (0 < fps ≤ 1000; needs Pillow: the ``render`` extra, ``pip install
+    "./bindings/python[render]"``). Bad arguments raise ``InvalidArgumentError``; a file that
+    cannot be written raises ``OutputError``."""
     try:
         from PIL import Image
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("save_gif needs Pillow: pip install pillow (or the softpneu[render] extra)") from e
-    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    if not images:
-        raise ValueError("no frames to write")
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    if not isinstance(path, (str, os.PathLike)):
+        raise _config.invalid_argument("save_gif", "path", f"{type(path).__name__} {path!r}, expected a file path")
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 0 < float(fps) <= 1000:
+        raise _config.invalid_argument("save_gif", "fps", f"{fps!r}, expected a number in (0, 1000]")
+    arrays = [np.asarray(f) for f in frames]
+    if not arrays:
+        raise _config.invalid_argument("save_gif", "frames", "no frames to write")
+    for i, a in enumerate(arrays):
+        if a.ndim != 3 or a.shape[2] != 3 or a.shape != arrays[0].shape or a.dtype != np.uint8:
+            raise _config.invalid_argument(
+                "save_gif",
+                f"frames[{i}]",
+                f"shape {a.shape} {a.dtype}, expected H×W×3 uint8 like frames[0] {arrays[0].shape}",
+            )
+    images = [Image.fromarray(a) for a in arrays]
+    try:
+        images[0].save(path, save_all=True, append_images=images[1:], duration=max(1, round(1000 / float(fps))), loop=0)
+    except OSError as e:
+        err = OutputError(f"{os.fspath(path)}: cannot write the GIF: {e.strerror or e}")
+        err.file = os.fspath(path)
+        raise err from None
 
 
 def record_episode(
     env: Any, policy: Any, path: str, seed: int | None = None, max_steps: int | None = None, every: int = 4
 ) -> int:
     """Runs ``policy(obs) -> action`` on an env made with ``render_mode="rgb_array"`` and writes
-    every ``every``-th frame to an animated GIF; returns the number of steps taken."""
+    every ``every``-th frame (an integer ≥ 1) to an animated GIF, for at most ``max_steps`` steps
+    (None: to the episode's end); returns the number of steps taken."""
+    if getattr(env, "render_mode", None) != "rgb_array":
+        raise _config.invalid_argument(
+            "record_episode",
+            "env",
+            f'render_mode {getattr(env, "render_mode", None)!r}: make it with render_mode="rgb_array"',
+        )
+    every = _config.integer("record_episode", "every", every, 1, 2**31 - 1)
+    if max_steps is not None:
+        max_steps = _config.integer("record_episode", "max_steps", max_steps, 0, 2**63 - 1)
     obs, _ = env.reset(seed=seed)
     frames = [env.render()]
     steps = 0

@@ -92,9 +92,12 @@ class SoftpneuVectorEnv(VectorEnv):
             if steps < round(self._episode_s(source, overrides) / dt):
                 overrides = overrides + [f"task.episode_s={steps * dt!r}"]
                 self._native = NativeBatch(source, num_envs, overrides, num_threads, env)
-        for name, flag in (("clip_actions", clip_actions), ("privileged_info", privileged_info)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise _config.invalid_argument("make_vec", name, f"{type(flag).__name__} {flag!r}, expected a bool")
+        for name, flag in (
+            ("normalize_actions", normalize_actions),
+            ("clip_actions", clip_actions),
+            ("privileged_info", privileged_info),
+        ):
+            _config.flag("make_vec", name, flag)
         self._clip = bool(clip_actions)
         self._privileged = bool(privileged_info)
         #: The names of ``privileged()``'s columns, in order.
@@ -104,7 +107,7 @@ class SoftpneuVectorEnv(VectorEnv):
         self.max_episode_steps = int(self._native.episode_steps)
         self._history = _augment.check("make_vec", history, last_action)
         self.num_envs = num_envs
-        self._normalize_actions = normalize_actions
+        self._normalize_actions = bool(normalize_actions)
         self._setup()
         self._closed = False
         self._seeded = False
@@ -137,18 +140,17 @@ class SoftpneuVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         self._check_open()
         mask = None
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=bool)
-            if mask.shape != (self.num_envs,):
-                raise _config.invalid_argument(
-                    "reset", "options['reset_mask']", f"shape {mask.shape}, expected ({self.num_envs},)"
-                )
+        options = dict(options or {})
+        if "reset_mask" in options:
+            mask = _reset_mask(options.pop("reset_mask"), self.num_envs)
+        # The other options are the single env's, applied alike to every env this call resets.
+        kwargs = _config.reset_options(options, self._native.robot)
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
                 raise _config.invalid_argument("reset", "seed", f"{len(seed)} seeds for {self.num_envs} envs")
             seeds = [_config.seed("reset", s) for s in seed]
             with self._lock:
-                obs, infos = self._native.reset(seeds=seeds, mask=mask)
+                obs, infos = self._native.reset(seeds=seeds, mask=mask, **kwargs)
         else:
             if seed is None and not self._seeded:
                 # Env i takes seed + i, which must not pass 2**64 - 1.
@@ -156,7 +158,7 @@ class SoftpneuVectorEnv(VectorEnv):
                 seed = drawn % (_config.MAX_SEED - self.num_envs + 2)
             seed = None if seed is None else _config.seed("reset", seed)
             with self._lock:
-                obs, infos = self._native.reset(seed=seed, mask=mask)
+                obs, infos = self._native.reset(seed=seed, mask=mask, **kwargs)
         self._seeded = True
         self._add_privileged(infos)
         if self._augment.active:
@@ -231,6 +233,22 @@ class SoftpneuVectorEnv(VectorEnv):
     def _check_open(self) -> None:
         if self._closed:
             raise StateError("the vector env is closed")
+
+
+def _reset_mask(value: Any, n: int) -> np.ndarray:
+    """``options["reset_mask"]``: n booleans (a bool array, or integers or floats that are each
+    0 or 1); anything else, NaN included, would reset envs the caller did not mean to."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raise _config.invalid_argument("reset", "options['reset_mask']", f"{value!r}: expected {n} booleans") from None
+    if raw.shape != (n,):
+        raise _config.invalid_argument("reset", "options['reset_mask']", f"shape {raw.shape}, expected ({n},)")
+    if raw.dtype.kind != "b" and not (raw.dtype.kind in "iuf" and np.all((raw == 0) | (raw == 1))):
+        raise _config.invalid_argument(
+            "reset", "options['reset_mask']", f"{raw.tolist()!r}: expected booleans (or entries 0 and 1)"
+        )
+    return raw.astype(bool)
 
 
 def _vector(name: str, scenario: str, env_id: str) -> type[SoftpneuVectorEnv]:

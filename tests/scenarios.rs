@@ -351,3 +351,27 @@ fn randomising_a_field_the_rig_does_not_read_is_refused() {
         assert_eq!(s.randomized.len(), 1 + Scenario::builtin(scenario, &[]).unwrap().randomized.len());
     }
 }
+
+/// A randomised field whose draws could cross a cross-field limit (a supply drawn below
+/// atmosphere, a vacuum drawn above the supply) is refused when the scenario is built, naming
+/// the field and the draw; before, 22 of 300 resets failed inside a vector env's autoreset. The
+/// supports' corners are checked jointly, so two fields that only clash together are refused too.
+#[test]
+fn randomised_ranges_that_cross_a_cross_field_limit_are_refused_at_build() {
+    let set = |s: &str| parse_override(s).unwrap();
+    let e = Scenario::builtin("extensa_reach", &[set("supply.pressure_kpa={uniform=[-100.0,1000.0]}")]).unwrap_err();
+    assert!(matches!(e, softpneu::Error::Scenario(softpneu::error::ScenarioError::BadDistribution { .. })), "{e}");
+    let e = e.to_string();
+    assert!(e.contains("supply.pressure_kpa") && e.contains("-100") && e.contains("above atmosphere"), "{e}");
+    // A normal's support is its mean ± 6σ within the field's range.
+    let e = Scenario::builtin("extensa_reach", &[set("supply.pressure_kpa={normal=[300.0,100.0]}")]).unwrap_err().to_string();
+    assert!(e.contains("supply.pressure_kpa"), "{e}");
+    assert!(Scenario::builtin("extensa_reach", &[set("supply.pressure_kpa={normal=[300.0,20.0]}")]).is_ok());
+    // Two fields that clash only together: a pulse of 1.2 ms at 500 Hz is over half the PWM
+    // period, while each bound with the other field at its nominal (400 Hz; 0.75 ms) is not.
+    let (pulse, rate) = (set("valve.min_pulse_s={uniform=[0.0003,0.0012]}"), set("valve.max_switching_hz={uniform=[300.0,500.0]}"));
+    assert!(Scenario::builtin("extensa_reach", &[pulse.clone(), set("valve.max_switching_hz=400.0")]).is_ok());
+    assert!(Scenario::builtin("extensa_reach", &[set("valve.min_pulse_s=0.00075"), rate.clone()]).is_ok());
+    let e = Scenario::builtin("extensa_reach", &[pulse, rate]).unwrap_err().to_string();
+    assert!(e.contains("valve.min_pulse_s = 0.0012") && e.contains("valve.max_switching_hz = 500"), "{e}");
+}

@@ -186,3 +186,12 @@ def test_a_copy_renders_the_frame_its_original_renders():
     fresh = object.__new__(type(e.unwrapped))
     with pytest.raises(ex.CorruptStateError):
         fresh.__setstate__(tampered)
+
+
+def test_a_randomised_range_across_a_cross_field_limit_is_refused_before_any_reset():
+    crossing = {"supply.pressure_kpa": {"uniform": [-100.0, 1000.0]}}
+    with pytest.raises(ex.BadDistributionError, match="supply.pressure_kpa"):
+        gym.make_vec(REACH, num_envs=4, scenario=crossing)
+    v = gym.make_vec(REACH, num_envs=4, scenario={"supply.pressure_kpa": {"uniform": [150.0, 250.0]}})
+    for s in range(20):
+        v.reset(seed=4 * s)

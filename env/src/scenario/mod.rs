@@ -154,7 +154,61 @@ impl Scenario {
         let s = Scenario { params, randomized: ctx.randomized, file, provenance: ctx.provenance };
         s.params.check(&|p: &str| s.file_of(p))?;
         s.check_unread(overrides)?;
+        s.check_support()?;
         Ok(s)
+    }
+
+    /// Refuses randomised fields whose draws could make the scenario inconsistent (a supply
+    /// drawn below atmosphere, a vacuum above the supply): every corner of the distributions'
+    /// supports, jointly for up to [`MAX_JOINT_CORNERS`] fields and one field at a time beyond,
+    /// goes through the checks a reset's draw does. A support is [lo, hi] for the uniform laws
+    /// and mean ± 6σ within the field's range for a normal (a draw beyond has odds of 2·10⁻⁹;
+    /// such a reset fails with its typed error and leaves the env as it was).
+    fn check_support(&self) -> Result<()> {
+        let bounds: Vec<(f64, f64)> = self
+            .randomized
+            .iter()
+            .map(|r| match r.dist {
+                crate::params::Distribution::Uniform { lo, hi } | crate::params::Distribution::LogUniform { lo, hi } => (lo, hi),
+                crate::params::Distribution::Normal { mean, std } => ((mean - 6.0 * std).max(r.min), (mean + 6.0 * std).min(r.max)),
+            })
+            .collect();
+        let nominal: Vec<f64> = self.randomized.iter().map(|r| r.dist.nominal()).collect();
+        let k = bounds.len();
+        if k == 0 {
+            return Ok(());
+        }
+        let corners: Vec<Vec<f64>> = if k <= MAX_JOINT_CORNERS {
+            (0..1usize << k).map(|c| (0..k).map(|i| if c >> i & 1 == 0 { bounds[i].0 } else { bounds[i].1 }).collect()).collect()
+        } else {
+            (0..2 * k)
+                .map(|c| {
+                    let mut v = nominal.clone();
+                    v[c / 2] = if c % 2 == 0 { bounds[c / 2].0 } else { bounds[c / 2].1 };
+                    v
+                })
+                .collect()
+        };
+        for values in corners {
+            if let Err(Error::Scenario(e)) = self.apply(&values) {
+                // The randomised fields the refusal names (all of them if it names none).
+                let named: Vec<String> = match &e {
+                    ScenarioError::Inconsistent { fields, .. } => fields.clone(),
+                    ScenarioError::OutOfRange { path, .. } => vec![path.clone()],
+                    _ => Vec::new(),
+                };
+                let drawn: Vec<(&str, f64)> = self.randomized.iter().zip(&values).map(|(r, &x)| (r.path.as_str(), x)).collect();
+                let culprits: Vec<(&str, f64)> = drawn.iter().copied().filter(|(p, _)| named.iter().any(|n| n == p)).collect();
+                let shown = if culprits.is_empty() { drawn } else { culprits };
+                let at: Vec<String> = shown.iter().map(|(p, x)| format!("{p} = {x}")).collect();
+                return Err(Error::Scenario(ScenarioError::BadDistribution {
+                    file: self.file_of(shown[0].0),
+                    path: shown.iter().map(|(p, _)| *p).collect::<Vec<_>>().join(", "),
+                    message: format!("a reset could draw {}, which the scenario refuses: {e}", at.join(", ")),
+                }));
+            }
+        }
+        Ok(())
     }
 
     /// Whether this rig reads the field at `path` (an override of one it does not read is
@@ -309,6 +363,10 @@ fn value_at<'a>(v: &'a mut Value, segs: &[&str]) -> Option<&'a mut Value> {
     };
     value_at(next, rest)
 }
+
+/// Most randomised fields whose supports' corners [`Scenario::check_support`] checks jointly
+/// (2^8 = 256 corners); beyond, one field at a time.
+pub const MAX_JOINT_CORNERS: usize = 8;
 
 /// Parses an override of the form `path=value` (the value in TOML syntax; bare words are strings).
 pub fn parse_override(s: &str) -> Result<(String, Value)> {

@@ -175,7 +175,9 @@ def _once_each(function: str, scenario: Mapping[str, Any]) -> None:
     """Refuses a scenario dict that sets a field twice: as a dotted key and inside a table
     (``{"a.b": 1, "a": {"b": 2}}``), or under two spellings of one path (``"a.b"``, ``"a.b "``);
     otherwise the last would silently win."""
-    paths: dict[tuple[str, ...], str] = {}
+    leaves: dict[tuple[str, ...], str] = {}
+    # Every proper prefix of a leaf, with the leaf's spelling (a linear-time check).
+    inner: dict[tuple[str, ...], str] = {}
 
     def visit(path: tuple[str, ...], spelled: str, value: Any) -> None:
         if isinstance(value, Mapping) and value:
@@ -183,15 +185,16 @@ def _once_each(function: str, scenario: Mapping[str, Any]) -> None:
                 if isinstance(k, str):
                     visit(path + tuple(p.strip() for p in k.split(".")), f"{spelled}.{k}", v)
             return
-        for other, where in paths.items():
-            shorter = min(len(other), len(path))
-            if other[:shorter] == path[:shorter]:
-                raise invalid_argument(
-                    function,
-                    "scenario",
-                    f"the field `{'.'.join(path[:shorter])}` is set twice ({where!r} and {spelled!r})",
-                )
-        paths[path] = spelled
+        clash = next((path[:n] for n in range(1, len(path) + 1) if path[:n] in leaves), None)
+        where = leaves.get(clash) if clash is not None else inner.get(path)
+        if where is not None:
+            field = ".".join(clash if clash is not None else path)
+            raise invalid_argument(
+                function, "scenario", f"the field `{field}` is set twice ({where!r} and {spelled!r})"
+            )
+        leaves[path] = spelled
+        for n in range(1, len(path)):
+            inner.setdefault(path[:n], spelled)
 
     for key, value in scenario.items():
         visit(tuple(p.strip() for p in key.split(".")), key, value)

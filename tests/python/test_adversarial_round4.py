@@ -195,3 +195,23 @@ def test_a_randomised_range_across_a_cross_field_limit_is_refused_before_any_res
     v = gym.make_vec(REACH, num_envs=4, scenario={"supply.pressure_kpa": {"uniform": [150.0, 250.0]}})
     for s in range(20):
         v.reset(seed=4 * s)
+
+
+def test_what_the_rerun_of_the_pass_still_found_is_refused():
+    with pytest.raises(ex.InvalidArgumentError, match="bellows"):
+        baselines.PaperModel(bellows=2)
+    for model in (None, "x"):
+        with pytest.raises(ex.InvalidArgumentError, match="model"):
+            baselines.LoadEstimator(model)
+    with pytest.raises(ex.InvalidArgumentError, match="column 0"):
+        baselines.InverseEquilibriumModel.fit("linear", np.ones((10, 3)), np.ones((10, 3)))
+    rng = np.random.default_rng(1)
+    model = baselines.InverseEquilibriumModel.fit(
+        "linear", rng.uniform(0.17, 0.3, (10, 3)), rng.uniform(0, 900, (10, 3))
+    )
+    with pytest.raises(ex.InvalidArgumentError, match="lengths_m"):
+        model.predict(np.zeros(3))
+    with pytest.raises(ex.InvalidArgumentError, match="rows"):
+        baselines.cross_validate("linear", np.zeros((0, 3)), np.zeros((0, 3)), [])
+    with pytest.raises(ex.UnknownArgumentChoiceError, match="bogus"):
+        baselines.length_controller(gym.make("softpneu/BHA-Reach-v2"), None, [0.2] * 9, bogus=1)

@@ -291,10 +291,14 @@ impl LoadEstimator {
     /// A moving window of `window` measurements (1: none); `g` defaults to standard gravity.
     #[new]
     #[pyo3(signature = (model, window = None, g = None))]
-    fn new(py: Python<'_>, model: &PaperModel, window: Option<&Bound<'_, PyAny>>, g: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn new(py: Python<'_>, model: &Bound<'_, PyAny>, window: Option<&Bound<'_, PyAny>>, g: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let model = model.cast::<PaperModel>().map_err(|_| {
+            let reason = format!("{} is not a PaperModel", shown(model));
+            errors::to_py(py, Error::Argument(ArgumentError::invalid("LoadEstimator", "model", reason)))
+        })?;
         let window = count(py, "LoadEstimator", "window", window.filter(|w| !w.is_none()), 1, 0)?;
         let g = real_or(py, "LoadEstimator", "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
-        let m = model.inner;
+        let m = model.borrow().inner;
         Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g, window))? })
     }
 
@@ -380,12 +384,19 @@ fn samples(
     if let Some(t) = trials.filter(|t| t.len() != l.shape()[0]) {
         return Err(invalid("trials", format!("{} trials for {} rows", t.len(), l.shape()[0])));
     }
+    if l.shape()[0] < 2 {
+        return Err(invalid("lengths_m", format!("{} rows: a model needs data at two lengths at least", l.shape()[0])));
+    }
     // A NaN in the data would make the fit iterate without converging (holding the thread
     // beyond Ctrl-C's reach): refused here, naming the row.
     for (name, a) in [("lengths_m", l.view()), ("pressures_mbar", p.view())] {
         if let Some(((k, d), x)) = a.indexed_iter().find(|(_, x)| !x.is_finite()) {
             return Err(invalid(name, format!("row {k}, column {d} = {x} is not finite")));
         }
+    }
+    // A length that never varies leaves its slope undetermined.
+    if let Some(d) = (0..3).find(|&d| l.column(d).iter().all(|&x| x == l[[0, d]])) {
+        return Err(invalid("lengths_m", format!("column {d} holds one length throughout: the data do not determine the model")));
     }
     // Physical magnitudes only: a fit's normal equations square them (1e300 would overflow).
     for (name, a, (lo, hi), unit) in [("lengths_m", l.view(), SEGMENT_LENGTH_M, "m"), ("pressures_mbar", p.view(), SEGMENT_MBAR, "mbar")] {
@@ -425,6 +436,19 @@ fn determined(function: &str, model: Fitted, data: &[bha::Sample]) -> softpneu::
         )));
     }
     Ok(model)
+}
+
+/// A 2-D array argument of numbers (an array of any float or integer dtype, or nested lists),
+/// copied (another Python thread could write it while the GIL is released); anything else is
+/// an `InvalidArgumentError` naming the argument.
+fn table(py: Python<'_>, function: &str, argument: &str, v: &Bound<'_, PyAny>) -> PyResult<Array2<f64>> {
+    match v.extract::<PyArrayLike2<'_, f64, AllowTypeChange>>() {
+        Ok(a) => Ok(a.as_array().to_owned()),
+        Err(_) => {
+            let reason = format!("{} is not a 2-D array of numbers, shape (N, 3)", shown(v));
+            Err(errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason))))
+        }
+    }
 }
 
 /// A model kind that is not one of the two.
@@ -813,8 +837,8 @@ impl InverseEquilibriumModel {
     fn fit(
         py: Python<'_>,
         kind: &str,
-        lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
-        pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
+        lengths_m: &Bound<'_, PyAny>,
+        pressures_mbar: &Bound<'_, PyAny>,
         p_max_mbar: Option<f64>,
         hidden: Option<&Bound<'_, PyAny>>,
         ridge: Option<f64>,
@@ -825,8 +849,7 @@ impl InverseEquilibriumModel {
             Some(h) if !h.is_none() => Some(count(py, F, "hidden", Some(h), 0, 0)?),
             _ => None,
         };
-        // Copies: another Python thread could write the arrays while the GIL is released.
-        let (l, p) = (lengths_m.as_array().to_owned(), pressures_mbar.as_array().to_owned());
+        let (l, p) = (table(py, F, "lengths_m", lengths_m)?, table(py, F, "pressures_mbar", pressures_mbar)?);
         let inner = guard::run(py, F, |_| {
             let data = samples(F, l.view(), p.view(), None)?;
             let model = match kind {
@@ -840,8 +863,8 @@ impl InverseEquilibriumModel {
     }
 
     /// Pressures (mbar) for lengths (m), shape (N, 3) → (N, 3).
-    fn predict<'py>(&self, py: Python<'py>, lengths_m: PyArrayLike2<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let l = lengths_m.as_array();
+    fn predict<'py>(&self, py: Python<'py>, lengths_m: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let l = table(py, "InverseEquilibriumModel.predict", "lengths_m", lengths_m)?;
         if l.shape()[1] != 3 {
             let e =
                 ArgumentError::invalid("InverseEquilibriumModel.predict", "lengths_m", format!("shape {:?}, expected (N, 3)", l.shape()));
@@ -904,14 +927,14 @@ impl InverseEquilibriumModel {
 pub fn cross_validate(
     py: Python<'_>,
     kind: &str,
-    lengths_m: PyArrayLike2<'_, f64, AllowTypeChange>,
-    pressures_mbar: PyArrayLike2<'_, f64, AllowTypeChange>,
+    lengths_m: &Bound<'_, PyAny>,
+    pressures_mbar: &Bound<'_, PyAny>,
     trials: &Bound<'_, PyAny>,
     p_max_mbar: Option<f64>,
 ) -> PyResult<(f64, f64, f64, f64)> {
     const F: &str = "cross_validate";
     let trials = trial_labels(py, F, trials)?;
-    let (l, p) = (lengths_m.as_array().to_owned(), pressures_mbar.as_array().to_owned());
+    let (l, p) = (table(py, F, "lengths_m", lengths_m)?, table(py, F, "pressures_mbar", pressures_mbar)?);
     guard::run(py, F, |_| {
         let data = samples(F, l.view(), p.view(), Some(&trials))?;
         match kind {

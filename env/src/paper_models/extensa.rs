@@ -60,11 +60,13 @@ impl PaperModel {
                 }));
             }
         }
-        if n == 0 {
+        // Eq. 8's closed form takes AAᵀ = diag(N, N/2, N/2), which equally spaced bellows give
+        // from three on (with one or two, a bending direction has no bellows to act on).
+        if n < 3 {
             return Err(Error::Argument(ArgumentError::Invalid {
                 function: function.into(),
                 argument: "bellows".into(),
-                reason: "needs at least one bellows".into(),
+                reason: format!("{n} bellows: the model needs at least three, equally spaced"),
             }));
         }
         crate::resources::check_fits("bellows", n as f64, "bellows", n as u64, 4 * 8)?;

@@ -364,7 +364,7 @@ fn value_at<'a>(v: &'a mut Value, segs: &[&str]) -> Option<&'a mut Value> {
     value_at(next, rest)
 }
 
-/// Most randomised fields whose supports' corners [`Scenario::check_support`] checks jointly
+/// Most randomised fields whose supports' corners a scenario's build checks jointly
 /// (2^8 = 256 corners); beyond, one field at a time.
 pub const MAX_JOINT_CORNERS: usize = 8;
 

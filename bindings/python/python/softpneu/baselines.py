@@ -54,6 +54,16 @@ def feed_forward(alpha: float, beta: float, length: float, env: Any, model: Pape
     return np.clip(p, space.low[: p.size], space.high[: p.size])
 
 
+def _gains(function: str, gains: dict[str, Any]) -> dict[str, Any]:
+    """The PID gains a controller takes (``kp``, ``ki``, ``kd``); another name is refused."""
+    from . import _config
+
+    for name in gains:
+        if name not in ("kp", "ki", "kd"):
+            raise _config.unknown_argument_choice(function, "gains", name, ["kp", "ki", "kd"])
+    return gains
+
+
 def _ranges(env: Any) -> tuple[list[float], list[float]]:
     space = getattr(env.unwrapped, "physical_action_space", env.unwrapped.action_space)
     return [float(x) for x in space.low], [float(x) for x in space.high]
@@ -67,7 +77,7 @@ def length_controller(
     chamber, m), its setpoints (kPa) clipped to the env's physical action range. ``gains``:
     ``kp``, ``ki``, ``kd`` in mbar per m, per m·s and per m/s."""
     low, high = _ranges(env)
-    return LengthController(models, [float(x) for x in target_m], low, high, **gains)
+    return LengthController(models, target_m, low, high, **_gains("length_controller", gains))
 
 
 def compliant_controller(
@@ -77,7 +87,9 @@ def compliant_controller(
     measured pressures depart from its model's equilibrium by more than ``threshold_mbar`` takes
     its measured lengths as the new target."""
     low, high = _ranges(env)
-    return CompliantController(models, [float(x) for x in target_m], low, high, threshold_mbar, **gains)
+    return CompliantController(
+        models, list(target_m), low, high, threshold_mbar, **_gains("compliant_controller", gains)
+    )
 
 
 __all__ = [

@@ -851,6 +851,10 @@ impl InverseEquilibriumModel {
         };
         let (l, p) = (table(py, F, "lengths_m", lengths_m)?, table(py, F, "pressures_mbar", pressures_mbar)?);
         let inner = guard::run(py, F, |_| {
+            // The kind first: it is the first argument, and its error does not depend on the data.
+            if !matches!(kind, "linear" | "celm") {
+                return Err(unknown_kind(F, kind));
+            }
             let data = samples(F, l.view(), p.view(), None)?;
             let model = match kind {
                 "linear" => Fitted::Linear(bha::LinearModel::fit(&data)?),
@@ -936,6 +940,9 @@ pub fn cross_validate(
     let trials = trial_labels(py, F, trials)?;
     let (l, p) = (table(py, F, "lengths_m", lengths_m)?, table(py, F, "pressures_mbar", pressures_mbar)?);
     guard::run(py, F, |_| {
+        if !matches!(kind, "linear" | "celm") {
+            return Err(unknown_kind(F, kind));
+        }
         let data = samples(F, l.view(), p.view(), Some(&trials))?;
         match kind {
             "linear" => bha::cross_validate(&data, bha::LinearModel::fit),

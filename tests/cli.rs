@@ -343,6 +343,21 @@ fn mistakes_a_fourth_adversarial_pass_found_exit_2_naming_the_cause() {
     let empty = variant("empty.toml", "pressure_kpa = [120.0]", "pressure_kpa = []");
     let same_time = variant("same.toml", "t_s = 10.0", "t_s = 5.0");
     let out = dir.path().join("out").to_string_lossy().into_owned();
+    let sweep = |grid: &'static str| {
+        vec![
+            "sweep",
+            "ExtenSA-Reach-100ms-v0",
+            "--policy",
+            "zero",
+            "--episodes",
+            "1",
+            "--no-figures",
+            "--out",
+            out.as_str(),
+            "--grid",
+            grid,
+        ]
+    };
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["check", &demo, "--set", "program.duration_s=0"], "shorter than one control period"),
         (vec!["check", &demo, "--set", "program.duration_s=5e-324"], "shorter than one control period"),
@@ -350,38 +365,8 @@ fn mistakes_a_fourth_adversarial_pass_found_exit_2_naming_the_cause() {
         (vec!["check", &empty], "give 1 or"),
         (vec!["check", &same_time], "must increase"),
         (vec!["params", "zzz"], "no field is `zzz`"),
-        (
-            vec![
-                "sweep",
-                "ExtenSA-Reach-100ms-v0",
-                "--policy",
-                "zero",
-                "--episodes",
-                "1",
-                "--no-figures",
-                "--out",
-                &out,
-                "--grid",
-                "controller.deadzone_kpa=1.0,1",
-            ],
-            "twice",
-        ),
-        (
-            vec![
-                "sweep",
-                "ExtenSA-Reach-100ms-v0",
-                "--policy",
-                "zero",
-                "--episodes",
-                "1",
-                "--no-figures",
-                "--out",
-                &out,
-                "--grid",
-                "controller.deadzone_kpa=-0.0,0.0",
-            ],
-            "twice",
-        ),
+        (sweep("controller.deadzone_kpa=1.0,1"), "twice"),
+        (sweep("controller.deadzone_kpa=-0.0,0.0"), "twice"),
     ];
     for (args, cause) in cases {
         let res = softpneu().args(&args).output().unwrap();

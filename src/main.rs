@@ -44,6 +44,14 @@ enum Command {
         /// Base seed; each experiment derives its own from it.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Run the ExtenSA experiments on this rig file in place of the shipped
+        /// scenarios/extensa.toml (a copy with your rig's values; it may set no experiment
+        /// protocol: task, program, payload.events, hand, tip_force, collect).
+        #[arg(long = "extensa-rig", value_name = "FILE")]
+        extensa_rig: Option<PathBuf>,
+        /// Run the BHA experiments on this rig file in place of the shipped scenarios/bha.toml.
+        #[arg(long = "bha-rig", value_name = "FILE")]
+        bha_rig: Option<PathBuf>,
         /// Override a field of every ExtenSA scenario, e.g. controller.deadzone_kpa=1 (repeatable).
         #[arg(long = "extensa-set", value_name = "FIELD=VALUE")]
         extensa_set: Vec<String>,
@@ -135,8 +143,10 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, quick, seed, extensa_set, bha_set, only, quiet, doc, num_threads } => {
-            let opts = reproduce::Options { out, quick, seed, extensa_set, bha_set, only, quiet, doc };
+        Command::Reproduce { out, quick, seed, extensa_rig, bha_rig, extensa_set, bha_set, only, quiet, doc, num_threads } => {
+            let extensa = softpneu::scenario::Rig { file: extensa_rig, overrides: extensa_set };
+            let bha = softpneu::scenario::Rig { file: bha_rig, overrides: bha_set };
+            let opts = reproduce::Options { out, quick, seed, extensa, bha, only, quiet, doc };
             parallel::with_threads(num_threads, || reproduce::run(&opts)).and_then(|r| r)
         }
         Command::Run { scenario, out, seed, overrides, policy, quiet } => run(&scenario, &out, seed, &overrides, policy.as_deref(), quiet),
@@ -277,6 +287,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     let scenario = load(path, overrides)?;
     let seed = seed.unwrap_or(scenario.params.sim.seed);
     let model = Arc::new(Model::new(scenario)?);
+    let (model, identified) = identified_for_loads(path, overrides, model, seed, quiet)?;
     let name = model.scenario.params.scenario.name.clone();
     // The scenario's name comes from a file that may come from anyone: the output files take a
     // plain file name made from it, always inside `out_dir`.
@@ -307,12 +318,26 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
         bar.finish_and_clear();
         return write_collection(&model, &samples, out_dir, &name, &file_stem, seed, started.elapsed().as_secs_f64());
     }
+    // A paper's load experiment (a held or tracking ExtenSA whose payload changes) reads its
+    // estimators as the run goes.
+    let window = softpneu::experiments::extensa::load_experiment_window_s(&model);
+    let mut readout = window.map(|w| softpneu::experiments::extensa::LoadReadout::new(&model, w)).transpose()?;
+    let mut moves = Vec::new();
     let trace = match built.take() {
-        Some(policy) => run_policy(model.clone(), policy, seed, &|k| bar.inc(k))?,
-        None => protocol::run(model.clone(), seed, &|k| {
-            bar.inc(k);
-            Ok(())
-        })?,
+        Some(policy) => {
+            let (trace, m) = run_policy(model.clone(), policy, seed, &|k| bar.inc(k))?;
+            moves = m;
+            trace
+        }
+        None => protocol::run_observed(
+            model.clone(),
+            seed,
+            &|k| {
+                bar.inc(k);
+                Ok(())
+            },
+            &mut |out| readout.as_mut().map_or(Ok(()), |r| r.push(out)),
+        )?,
     };
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
@@ -331,6 +356,17 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     };
     let mut summary = summarise(&model, &trace, policy.as_deref(), seed, wall);
     summary.policy_build_s = policy.is_some().then_some(prepare_s);
+    summary.load_estimates = readout.map(|r| LoadSummary::new(&model, r, identified));
+    summary.hand_moves = moves
+        .iter()
+        .map(|m| HandMove {
+            grip_s: m.t_s[0],
+            let_go_s: m.t_s[1],
+            moved_cm: m.moved_cm,
+            kept_pct: m.kept_pct,
+            drift_after_mm: m.drift_after_mm,
+        })
+        .collect();
     let json_path = out_dir.join(format!("{file_stem}.summary.json"));
     softpneu::output::files::write(&json_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
     print_summary(&model, &summary);
@@ -342,10 +378,57 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     Ok(())
 }
 
+/// A paper's load experiment (§4.2–4.3) runs its controller and estimators on a paper model
+/// identified on the rig beforehand, as the paper's were and as `softpneu reproduce` does (§4.1's
+/// pressure loop; `softpneu::experiments::identify`), unless the scenario or `--set` gives the
+/// model's stiffness itself. Returns the model on the identified stiffness, and the
+/// identification with its wall time; the model as it was for any other run.
+fn identified_for_loads(
+    path: &Path,
+    overrides: &[String],
+    model: Arc<Model>,
+    seed: u64,
+    quiet: bool,
+) -> Result<(Arc<Model>, Option<Identified>)> {
+    const STIFFNESS: &str = "paper_model.stiffness_n_m";
+    if softpneu::experiments::extensa::load_experiment_window_s(&model).is_none() || !model.scenario.set_under(&[STIFFNESS]).is_empty() {
+        return Ok((model, None));
+    }
+    if !quiet {
+        eprintln!("identifying the paper model's k on the twin first (Eq. 5 on a pressure loop, as `softpneu reproduce` does; --set {STIFFNESS}=K skips it)…");
+    }
+    let t0 = Instant::now();
+    // The rig without the scenario's protocol, whose payload changes would disturb the holds.
+    let bare: Vec<String> = overrides.iter().cloned().chain(["payload.events = []".to_string()]).collect();
+    let rig = Model::new(load(path, &bare)?)?;
+    let spec = softpneu::experiments::identify::IdentifySpec::standard();
+    let id = softpneu::experiments::identify::paper_stiffness_of(&rig, &spec, seed, &softpneu::error::no_progress)?;
+    let with_k: Vec<String> = std::iter::once(id.override_string()).chain(overrides.iter().cloned()).collect();
+    let model = Arc::new(Model::new(load(path, &with_k)?)?);
+    let identified = Identified { stiffness_n_m: id.stiffness_n_m, ci95_n_m: id.stiffness_ci95_n_m, seconds: t0.elapsed().as_secs_f64() };
+    Ok((model, Some(identified)))
+}
+
+/// The paper model's k identified before a load experiment.
+#[derive(serde::Serialize, Clone, Copy)]
+struct Identified {
+    stiffness_n_m: f64,
+    ci95_n_m: [f64; 2],
+    /// Wall time of the identification, s (not in the run's `wall_s`).
+    seconds: f64,
+}
+
 /// One episode of a task scenario under the baseline `name`, recorded as a trace: the
 /// commanded, true and measured pressures, the true and target chamber lengths (BHA), the push,
 /// reward and convergence, valve openings and air, one row per control period.
-fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, seed: u64, progress: &dyn Fn(u64)) -> Result<Trace> {
+/// Also returns what each of the hand's moves did to the tip (Fig. 8's measure; none without a
+/// hand).
+fn run_policy(
+    model: Arc<Model>,
+    mut policy: Box<dyn softpneu::policy::Policy>,
+    seed: u64,
+    progress: &dyn Fn(u64),
+) -> Result<(Trace, Vec<softpneu::experiments::bha::PushOutcome>)> {
     let mut env = Env::new(model.clone(), 0)?;
     let n = model.chambers();
     let bha = model.scenario.params.scenario.robot == Robot::Bha;
@@ -375,10 +458,15 @@ fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, 
     policy.reset(&obs);
     let mut action = vec![0.0; env.action_space().len()];
     let pressures = env.layout().pressures();
+    let norm = |f: [f64; 3]| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+    let mut tip = Vec::with_capacity(steps as usize);
     for k in 0..steps {
         policy.act(&obs, &mut action);
         let (reward, terminated, truncated) = env.step_into(&action, &mut obs, &mut info)?;
         let out = model.observe(&env.snap.sim);
+        if let Some(a) = out.arm {
+            tip.push((out.time_s, a.tip_m, norm(a.push_force_n)));
+        }
         let mut row = vec![info.time_s];
         row.extend_from_slice(&action);
         for i in 0..n {
@@ -415,7 +503,8 @@ fn run_policy(model: Arc<Model>, mut policy: Box<dyn softpneu::policy::Policy>, 
             break;
         }
     }
-    Ok(trace)
+    let moves = softpneu::experiments::bha::move_outcomes(&tip, &softpneu::experiments::bha::hand_moves(&model, &env.snap.sim));
+    Ok((trace, moves))
 }
 
 /// Writes a data collection as `<name>_data.csv` and `<name>_data.npz`, and summarises it.
@@ -560,6 +649,87 @@ struct Summary {
     /// `wall_s`.
     #[serde(skip_serializing_if = "Option::is_none")]
     policy_build_s: Option<f64>,
+    /// The load estimators' readings of a payload experiment (§4.2–4.3).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    load_estimates: Option<LoadSummary>,
+    /// What each of the hand's moves did to the tip (the BHA paper's Fig. 8), in a run under a
+    /// baseline.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    hand_moves: Vec<HandMove>,
+}
+
+/// One move of the hand, measured as `softpneu reproduce`'s interaction experiment measures it
+/// (`experiments::bha::move_outcomes`).
+#[derive(serde::Serialize)]
+struct HandMove {
+    /// The hand grips, s.
+    grip_s: f64,
+    /// The hand lets go (the end of its release), s.
+    let_go_s: f64,
+    /// How far the move carried the tip, cm.
+    moved_cm: f64,
+    /// The share of that displacement still there when the next move starts or the run ends,
+    /// %: 100 holds the new posture, 0 returns to the old one.
+    kept_pct: f64,
+    /// How far the tip moved from 3 s after the let-go to the next move or the end, mm.
+    drift_after_mm: f64,
+}
+
+/// The three load estimators read as the ExtenSA paper reads them (§4.2–4.3): the moving
+/// window before the payload's first change is the free state; the window before each later
+/// change, and the one at the end, is read against it.
+#[derive(serde::Serialize)]
+struct LoadSummary {
+    /// The paper model's k the estimators and the feed-forward used, identified on the twin
+    /// before the run (null when the scenario or `--set` gave it).
+    identified_paper_model: Option<Identified>,
+    /// The averaging window, s.
+    window_s: f64,
+    /// How long the free state's window actually averaged, s (less than `window_s` when the
+    /// first change came within one window of the start; 0 when the payload never changed).
+    free_window_s: f64,
+    readings: Vec<LoadReading>,
+}
+
+#[derive(serde::Serialize)]
+struct LoadReading {
+    /// When the reading was taken (the end of its window), s.
+    t_s: f64,
+    /// The payload hanging in the window, kg (what Eq. 11, the direct estimator, estimates).
+    payload_kg: f64,
+    /// The mass hung since the free state, kg (what the state-change estimators estimate).
+    hung_kg: f64,
+    direct_kg: f64,
+    delta_a_kg: f64,
+    delta_e_kg: f64,
+    /// |m̂ − m| / m, %, each against what it estimates (null when that is 0 kg).
+    direct_error_pct: Option<f64>,
+    delta_a_error_pct: Option<f64>,
+    delta_e_error_pct: Option<f64>,
+}
+
+impl LoadSummary {
+    fn new(model: &Model, readout: softpneu::experiments::extensa::LoadReadout, identified: Option<Identified>) -> Self {
+        let window_s = readout.estimator().window() as f64 * model.control_period_s();
+        let free_window_s = readout.free_samples() as f64 * model.control_period_s();
+        let pct = |estimate: f64, truth: f64| (truth != 0.0).then(|| 100.0 * (estimate - truth).abs() / truth.abs());
+        let readings = readout
+            .finish()
+            .iter()
+            .map(|r| LoadReading {
+                t_s: r.t_s,
+                payload_kg: r.mass_kg,
+                hung_kg: r.change_kg(),
+                direct_kg: r.direct_kg,
+                delta_a_kg: r.delta_a_kg,
+                delta_e_kg: r.delta_e_kg,
+                direct_error_pct: pct(r.direct_kg, r.mass_kg),
+                delta_a_error_pct: pct(r.delta_a_kg, r.change_kg()),
+                delta_e_error_pct: pct(r.delta_e_kg, r.change_kg()),
+            })
+            .collect();
+        Self { identified_paper_model: identified, window_s, free_window_s, readings }
+    }
 }
 
 /// BHA headline numbers: the chamber lengths the cable potentiometers measure.
@@ -695,6 +865,8 @@ fn summarise(model: &Model, trace: &Trace, policy: Option<&str>, seed: u64, wall
         chambers,
         episode,
         policy_build_s: None,
+        load_estimates: None,
+        hand_moves: Vec::new(),
     }
 }
 
@@ -751,4 +923,62 @@ fn print_summary(model: &Model, s: &Summary) {
         ),
         ValveKind::Proportional => writeln!(out, "valves: proportional pressure regulators; {air}"),
     };
+    if let Some(l) = &s.load_estimates {
+        print_loads(&mut out, l);
+    }
+    for (k, m) in s.hand_moves.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "hand move {} ({:.2}–{:.2} s): moved the tip {:.1} cm; {:.0} % of it kept until {}; drift {:.1} mm from 3 s after the let-go",
+            k + 1,
+            m.grip_s,
+            m.let_go_s,
+            m.moved_cm,
+            m.kept_pct,
+            if k + 1 < s.hand_moves.len() { "the next move" } else { "the end" },
+            m.drift_after_mm
+        );
+    }
+}
+
+/// The load estimators' readings, as the ExtenSA paper's Fig. 8–9 reads them.
+fn print_loads(out: &mut impl std::io::Write, l: &LoadSummary) {
+    if l.readings.is_empty() {
+        let _ = writeln!(out, "load estimates: none (the payload changed once at most, so no window was read against a free state)");
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "load estimates (ExtenSA paper §4.2–4.3: means over {:.1} s against the free state's {:.1} s before the first change):",
+        l.window_s, l.free_window_s
+    );
+    if let Some(id) = &l.identified_paper_model {
+        let _ = writeln!(
+            out,
+            "  on the paper model identified first: k = {:.1} N/m [{:.1}, {:.1}] (Eq. 5 on a pressure loop, {:.1} s)",
+            id.stiffness_n_m, id.ci95_n_m[0], id.ci95_n_m[1], id.seconds
+        );
+    }
+    if l.free_window_s < l.window_s {
+        let _ =
+            writeln!(out, "  the first change came within one window of the start: the free state averages only {:.2} s", l.free_window_s);
+    }
+    let _ = writeln!(
+        out,
+        "{:>9} {:>11} {:>9} {:>17} {:>17} {:>17}",
+        "read s", "payload kg", "hung kg", "direct kg (err)", "ΔA kg (err)", "ΔE kg (err)"
+    );
+    let cell = |kg: f64, err: Option<f64>| format!("{kg:.3} ({})", err.map_or("-".into(), |e| format!("{e:.1} %")));
+    for r in &l.readings {
+        let _ = writeln!(
+            out,
+            "{:>9.2} {:>11.3} {:>9.3} {:>17} {:>17} {:>17}",
+            r.t_s,
+            r.payload_kg,
+            r.hung_kg,
+            cell(r.direct_kg, r.direct_error_pct),
+            cell(r.delta_a_kg, r.delta_a_error_pct),
+            cell(r.delta_e_kg, r.delta_e_error_pct)
+        );
+    }
 }

@@ -15,6 +15,7 @@ use softpneu::experiments::identify::{self, Identification, IdentifySpec};
 use softpneu::experiments::{mean_std, Trace};
 use softpneu::output::plot::{self, BarGroup, Mark, Panel, Series};
 use softpneu::protocol::Sample;
+use softpneu::scenario::Rig;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -31,10 +32,11 @@ pub struct Options {
     pub quick: bool,
     /// Base seed; each experiment derives its own from it.
     pub seed: u64,
-    /// Overrides on every ExtenSA scenario.
-    pub extensa_set: Vec<String>,
-    /// Overrides on every BHA scenario.
-    pub bha_set: Vec<String>,
+    /// The ExtenSA rig every ExtenSA experiment runs on: the shipped one or a user's rig file
+    /// (`--extensa-rig`), with overrides (`--extensa-set`).
+    pub extensa: Rig,
+    /// The BHA rig of the BHA experiments (`--bha-rig`, `--bha-set`).
+    pub bha: Rig,
     /// Only these experiments (empty: all).
     pub only: Vec<String>,
     /// No progress bar.
@@ -51,6 +53,8 @@ struct Plan {
     static_load: StaticLoadSpec,
     sweep_load: StaticLoadSpec,
     sweep_seeds: u64,
+    /// Seeds of the static-load and sinusoid estimates' spread (the first is the run's own).
+    spread_seeds: u64,
     deadzones_kpa: Vec<f64>,
     payloads_kg: Vec<f64>,
     tradeoff: DeadzoneSpec,
@@ -70,6 +74,7 @@ impl Plan {
                 static_load: StaticLoadSpec { loads: vec![(15.0, 0.92), (25.0, 1.84)], end_s: 35.0, ..StaticLoadSpec::paper() },
                 sweep_load: StaticLoadSpec { loads: vec![(15.0, 0.92)], end_s: 25.0, ..StaticLoadSpec::paper() },
                 sweep_seeds: 1,
+                spread_seeds: 2,
                 deadzones_kpa: vec![0.0, 2.0, 4.0],
                 payloads_kg: vec![0.2, 1.0, 2.0],
                 // The trade-off is cheap (≈ 1 s of CPU for the full spec): the quick run keeps its protocol.
@@ -88,6 +93,7 @@ impl Plan {
                 // The first load of the paper's protocol: hung at 68 s, read before 103 s.
                 sweep_load: StaticLoadSpec { loads: vec![(68.0, 0.92)], end_s: 103.0, ..StaticLoadSpec::paper() },
                 sweep_seeds: 3,
+                spread_seeds: 5,
                 deadzones_kpa: (0..=8).map(|k| 0.5 * k as f64).collect(),
                 payloads_kg: (1..=10).map(|k| 0.2 * k as f64).collect(),
                 tradeoff: DeadzoneSpec::default(),
@@ -387,12 +393,18 @@ pub fn run(opts: &Options) -> Result<()> {
     }
     // Each experiment runs the robot and task of its paper's protocol: an override of either
     // would be ignored, so it is refused rather than recorded as applied.
-    for (flag, sets) in [("--extensa-set", &opts.extensa_set), ("--bha-set", &opts.bha_set)] {
-        for o in sets.iter() {
+    for (flag, rig) in [("--extensa-set", &opts.extensa), ("--bha-set", &opts.bha)] {
+        for o in rig.overrides.iter() {
             let (path, _) = softpneu::scenario::parse_override(o)?;
             if ["scenario.robot", "task.kind", "scenario", "task"].contains(&path.as_str()) {
                 bail!("{flag} {o}: each experiment runs its own robot and task (of its paper's protocol); `{path}` cannot be overridden");
             }
+        }
+    }
+    // A rig file that cannot stand in for its robot fails before any experiment runs.
+    for (rig, shipped) in [(&opts.extensa, "extensa"), (&opts.bha, "bha")] {
+        if rig.file.is_some() {
+            rig.scenario(shipped)?;
         }
     }
     let plan = Plan::new(opts.quick);
@@ -410,8 +422,8 @@ pub fn run(opts: &Options) -> Result<()> {
     // held-out evidence about the shipped twin.
     for sec in &mut sections {
         sec.modified = match sec.robot {
-            "extensa" => !opts.extensa_set.is_empty(),
-            _ => !opts.bha_set.is_empty(),
+            "extensa" => opts.extensa.is_modified(),
+            _ => opts.bha.is_modified(),
         };
     }
     let elapsed = started.elapsed().as_secs_f64();
@@ -471,8 +483,7 @@ struct SensitivityRow {
 /// changed rig). Runs in parallel: the identifications, then every variant's static-load run
 /// and sinusoids as units of their own.
 fn sensitivity(opts: &Options, plan: &Plan) -> Result<Vec<SensitivityRow>> {
-    let parsed = opts.extensa_set.iter().map(|o| softpneu::scenario::parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
-    let base = softpneu::Scenario::builtin("extensa", &parsed)?.params;
+    let base = opts.extensa.scenario("extensa")?.params;
     let value_of = |field: &str| -> f64 {
         match field {
             "arm.slip_force_small_n" => base.arm.slip_force_small_n,
@@ -490,9 +501,9 @@ fn sensitivity(opts: &Options, plan: &Plan) -> Result<Vec<SensitivityRow>> {
         }
     }
     let no = &softpneu::error::no_progress;
-    let rigs: Vec<Vec<String>> = variants.iter().map(|v| opts.extensa_set.iter().chain(&v.3).cloned().collect()).collect();
+    let rigs: Vec<Rig> = variants.iter().map(|v| opts.extensa.with(v.3.iter().cloned())).collect();
     let ids = parallel::units(rigs.len(), |v| Ok(identify::paper_stiffness(&plan.identify, opts.seed + 4, &rigs[v], no)?))?;
-    let rigs: Vec<Vec<String>> = ids.iter().zip(rigs).map(|(id, rig)| std::iter::once(id.override_string()).chain(rig).collect()).collect();
+    let rigs: Vec<Rig> = ids.iter().zip(rigs).map(|(id, rig)| identified(&rig, id)).collect();
     // Per variant: the static loads, the 0.5 kg sinusoid, the 0.9 kg sinusoid.
     let runs = parallel::grid(rigs.len(), 3, |v, k| {
         let ov = &rigs[v];
@@ -694,8 +705,10 @@ fn summary_json(opts: &Options, sections: &[Section], checks: &[Check], elapsed:
     root.insert("softpneu_version".into(), json!(env!("CARGO_PKG_VERSION")));
     root.insert("quick".into(), json!(opts.quick));
     root.insert("seed".into(), json!(opts.seed));
-    root.insert("extensa_overrides".into(), json!(opts.extensa_set));
-    root.insert("bha_overrides".into(), json!(opts.bha_set));
+    root.insert("extensa_rig".into(), json!(opts.extensa.file.as_ref().map(|f| f.display().to_string())));
+    root.insert("extensa_overrides".into(), json!(opts.extensa.overrides));
+    root.insert("bha_rig".into(), json!(opts.bha.file.as_ref().map(|f| f.display().to_string())));
+    root.insert("bha_overrides".into(), json!(opts.bha.overrides));
     root.insert("wall_s".into(), json!(elapsed));
     let mut paper = Map::new();
     let mut labels = Map::new();
@@ -745,6 +758,12 @@ fn pct(x: f64) -> f64 {
 
 // ---------------------------------------------------------------- ExtenSA
 
+/// `rig` with the identified paper model first among its overrides (so that an explicit
+/// `--extensa-set paper_model.stiffness_n_m=…` comes after it, and wins).
+fn identified(rig: &Rig, id: &Identification) -> Rig {
+    Rig { file: rig.file.clone(), overrides: std::iter::once(id.override_string()).chain(rig.overrides.iter().cloned()).collect() }
+}
+
 /// The ExtenSA experiments: the runs in parallel, then each one's table, files and checks in
 /// a fixed order (so the summary does not depend on which run ends first).
 fn extensa_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
@@ -754,7 +773,7 @@ fn extensa_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
     // Every experiment's controller and estimators believe in the identified paper model (an
     // explicit `--extensa-set paper_model.stiffness_n_m=…` comes after, and wins).
     let mut rig = opts.clone();
-    rig.extensa_set = std::iter::once(id.override_string()).chain(opts.extensa_set.iter().cloned()).collect();
+    rig.extensa = identified(&opts.extensa, &id);
     let opts = &rig;
     let (((tracking, sinusoids), tradeoff), (static_run, (dz, pl))) = rayon::join(
         || {
@@ -787,8 +806,8 @@ fn extensa_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
     if let Some(runs) = sinusoids? {
         sections.push(sinusoid_section(&runs, plan, dir)?);
     }
-    if let Some(run) = static_run? {
-        sections.push(static_load_section(&run, dir, &mut checks)?);
+    if let Some(runs) = static_run? {
+        sections.push(static_load_section(&runs, dir, &mut checks)?);
     }
     if let Some(res) = dz? {
         sections.push(deadzone_section(&res, plan, dir, &mut checks)?);
@@ -812,7 +831,7 @@ fn run_identification(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<I
         return Ok(None);
     }
     let t0 = Instant::now();
-    let r = identify::paper_stiffness(&plan.identify, opts.seed + 4, &opts.extensa_set, &bar.sink());
+    let r = identify::paper_stiffness(&plan.identify, opts.seed + 4, &opts.extensa, &bar.sink());
     bar.done("ExtenSA identification of the paper model (Eq. 5 on a pressure loop)", t0);
     Ok(Some(r?))
 }
@@ -877,31 +896,53 @@ fn run_tracking(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<ex::Tra
         return Ok(None);
     }
     let t0 = Instant::now();
-    let r = ex::tracking(plan.tracking_s, opts.seed, &opts.extensa_set, &bar.sink());
+    let r = ex::tracking(plan.tracking_s, opts.seed, &opts.extensa, &bar.sink());
     bar.done("ExtenSA open-loop tracking (Fig. 6C)", t0);
     Ok(Some(r?))
 }
 
 /// §4.2: the sinusoid runs with 0.5 kg and 0.9 kg.
-fn run_sinusoids(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<LoadRun>>> {
+/// Per payload, the runs over [`Plan::spread_seeds`] seeds (the run's own seed first).
+fn run_sinusoids(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Vec<LoadRun>>>> {
     if !wanted(opts, "sinusoid") {
         return Ok(None);
     }
-    let (seed, ov, sink) = (opts.seed, &opts.extensa_set, bar.sink());
+    let (seed, ov, sink) = (opts.seed, &opts.extensa, bar.sink());
     let t0 = Instant::now();
     let runs = [0.5, 0.9].map(|m| (m, seed + if m < 0.7 { 1 } else { 2 }));
-    let r = parallel::units(runs.len(), |k| Ok(ex::sinusoid(runs[k].0, plan.sinusoid_period_s, 1, runs[k].1, ov, &sink)?));
+    let r = parallel::grid(runs.len(), plan.spread_seeds as usize, |k, j| {
+        Ok(ex::sinusoid(runs[k].0, plan.sinusoid_period_s, 1, spread_seed(runs[k].1, j), ov, &sink)?)
+    });
     bar.done("ExtenSA sinusoid estimation (Fig. 7)", t0);
     Ok(Some(r?))
 }
 
+/// The `j`-th seed of an experiment's spread over seeds: its own seed first, then seeds far from
+/// every other experiment's.
+fn spread_seed(seed: u64, j: usize) -> u64 {
+    seed.wrapping_add(1000 * j as u64)
+}
+
+/// Standard deviation over a run's seeds of one number of its results (NaN for one seed).
+fn spread(runs: &[LoadRun], f: impl Fn(&LoadRun) -> f64) -> f64 {
+    let xs: Vec<f64> = runs.iter().map(f).collect();
+    if xs.len() < 2 {
+        return f64::NAN;
+    }
+    mean_std(&xs).1
+}
+
 /// §4.3: the static-load run.
-fn run_static_load(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<LoadRun>> {
+/// Over [`Plan::spread_seeds`] seeds, the run's own seed first.
+fn run_static_load(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<LoadRun>>> {
     if !wanted(opts, "static-load") {
         return Ok(None);
     }
     let t0 = Instant::now();
-    let r = ex::static_load(&plan.static_load, opts.seed + 3, &opts.extensa_set, &bar.sink());
+    let sink = bar.sink();
+    let r = parallel::units(plan.spread_seeds as usize, |j| {
+        Ok(ex::static_load(&plan.static_load, spread_seed(opts.seed + 3, j), &opts.extensa, &sink)?)
+    });
     bar.done("ExtenSA static loads (Fig. 8–9)", t0);
     Ok(Some(r?))
 }
@@ -924,8 +965,7 @@ fn run_tradeoff(opts: &Options, plan: &Plan, bar: &Bar) -> Result<Option<Vec<Vec
     let widths = &plan.tradeoff.deadzones_kpa;
     let r = parallel::grid(TRADEOFF_LAWS.len(), widths.len(), |l, w| {
         let (_, law) = TRADEOFF_LAWS[l];
-        let mut ov = opts.extensa_set.clone();
-        ov.extend(law.iter().map(|s| s.to_string()));
+        let ov = opts.extensa.with(law.iter().map(|s| s.to_string()));
         let spec = DeadzoneSpec { deadzones_kpa: vec![widths[w]], ..plan.tradeoff.clone() };
         Ok(dzx::tradeoff(&spec, seed, &ov, &tenth)?[0])
     })?;
@@ -978,12 +1018,11 @@ fn run_sweep(
     if !wanted(opts, sweep.only) {
         return Ok(None);
     }
-    let (seed, ov, sink) = (opts.seed, &opts.extensa_set, bar.sink());
+    let (seed, ov, sink) = (opts.seed, &opts.extensa, bar.sink());
     let t0 = Instant::now();
     let r = parallel::grid(values.len(), plan.sweep_seeds as usize, |p, s| {
         let (extra, mass) = point(values[p]);
-        let mut o = ov.clone();
-        o.extend(extra);
+        let o = ov.with(extra);
         let spec = StaticLoadSpec { loads: vec![(plan.sweep_load.loads[0].0, mass)], ..plan.sweep_load.clone() };
         Ok(ex::static_load(&spec, seed + 100 + s as u64, &o, &sink)?.results[0])
     })?;
@@ -1045,21 +1084,66 @@ fn tracking_figure(t: &ex::TrackingResult, dir: &Path) -> Result<()> {
 }
 
 /// §4.2's table and traces.
-fn sinusoid_section(runs: &[LoadRun], plan: &Plan, dir: &Path) -> Result<Section> {
+/// §4.2, Fig. 7D: the ΔA error after one loaded period, %, by payload (kg).
+const PAPER_SINUSOID_DELTA_A_ERROR_PCT: [(f64, f64); 2] = [(0.5, 8.0), (0.9, 37.0)];
+
+/// §4.3, Fig. 8A, the paper's "around" values, deg: measured α free and with 0.92 kg, and the
+/// modelled (Eq. 5) α free and with 0.92 kg.
+const PAPER_STATIC_ALPHA_DEG: StaticAngles =
+    StaticAngles { measured_free: 60.0, model_free: 52.0, measured_loaded: 56.0, model_loaded: 55.0 };
+
+/// §4.3, Fig. 9B: the ΔA and ΔE errors at 0.92 kg, % ("around 60 %" and "around 20 %").
+const PAPER_STATIC_ERROR_PCT: [f64; 2] = [60.0, 20.0];
+
+/// Measured and modelled bending angles, free and loaded, deg.
+struct StaticAngles {
+    measured_free: f64,
+    model_free: f64,
+    measured_loaded: f64,
+    model_loaded: f64,
+}
+
+impl StaticAngles {
+    /// ΔA = α_L − α_0 and ΔE = (α_L − α_model,L) − (α_0 − α_model,0), deg (§4.3).
+    fn deltas(&self) -> (f64, f64) {
+        (self.measured_loaded - self.measured_free, (self.measured_loaded - self.model_loaded) - (self.measured_free - self.model_free))
+    }
+}
+
+fn sinusoid_section(seeded: &[Vec<LoadRun>], plan: &Plan, dir: &Path) -> Result<Section> {
+    let runs: Vec<LoadRun> = seeded.iter().map(|r| r[0].clone()).collect();
     let mut s = Section::new(
         "extensa",
         "sinusoid",
         format!("ExtenSA: state-change estimation on a sinusoid, period {} s (§4.2, Fig. 7)", plan.sinusoid_period_s),
     );
-    for (run, (tag, paper)) in runs.iter().zip([("05kg", 8.0), ("09kg", 37.0)]) {
+    let seeds = seeded.first().map_or(0, Vec::len);
+    for ((run, over), (tag, (_, paper))) in runs.iter().zip(seeded).zip(["05kg", "09kg"].into_iter().zip(PAPER_SINUSOID_DELTA_A_ERROR_PCT))
+    {
         let r = run.results[0];
         let m = r.mass_kg;
         s.rows.push(row(&format!("delta_a_kg_{tag}"), &format!("ΔA estimate, {m} kg, after one loaded period"), "kg", None, r.delta_a_kg));
         s.rows.push(row(&format!("delta_a_error_pct_{tag}"), &format!("ΔA error, {m} kg"), "%", Some(paper), pct(r.delta_a_error())));
         s.rows.push(row(&format!("delta_e_error_pct_{tag}"), &format!("ΔE error, {m} kg"), "%", None, pct(r.delta_e_error())));
+        let sd = |f: fn(&ex::EstimateResult) -> f64| spread(over, |x| pct(f(&x.results[0])));
+        s.rows.push(row(
+            &format!("delta_a_error_pct_sd_{tag}"),
+            &format!("ΔA error, {m} kg: std over {seeds} seeds"),
+            "%",
+            None,
+            sd(ex::EstimateResult::delta_a_error),
+        ));
+        s.rows.push(row(
+            &format!("delta_e_error_pct_sd_{tag}"),
+            &format!("ΔE error, {m} kg: std over {seeds} seeds"),
+            "%",
+            None,
+            sd(ex::EstimateResult::delta_e_error),
+        ));
         write_csv(&dir.join(format!("extensa_sinusoid_{tag}.csv")), &run.trace)?;
     }
-    sinusoid_figure(runs, dir)?;
+    s.note = format!("The spreads are over {seeds} seeds of the sensors' noise (the run's own first), on the same identified paper model.");
+    sinusoid_figure(&runs, dir)?;
     Ok(s)
 }
 
@@ -1075,6 +1159,9 @@ fn sinusoid_figure(runs: &[LoadRun], dir: &Path) -> Result<()> {
         est.push(Series::new(format!("ΔA estimate, {m} kg hung"), t.clone(), a.clone(), Mark::Line));
         est.push(Series::new(format!("true {m} kg"), t.clone(), col(&run.trace, "payload_kg"), Mark::Dashed));
         err.push(Series::new(format!("ΔA estimate, {m} kg hung"), t, a.iter().map(|x| 100.0 * (x - m).abs() / m).collect(), Mark::Line));
+        if let Some(&(_, paper)) = PAPER_SINUSOID_DELTA_A_ERROR_PCT.iter().find(|(pm, _)| (pm - m).abs() < 1e-9) {
+            err.push(Series::new(format!("paper, {m} kg (Fig. 7D)"), vec![run.results[0].t_s], vec![paper], Mark::Points));
+        }
     }
     plot::lines(
         &dir.join("fig_extensa_sinusoid.png"),
@@ -1110,16 +1197,31 @@ fn sinusoid_figure(runs: &[LoadRun], dir: &Path) -> Result<()> {
 }
 
 /// §4.3's table, trace and checks.
-fn static_load_section(run: &LoadRun, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
+fn static_load_section(seeded: &[LoadRun], dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
     let mut s = Section::new("extensa", "static_load", "ExtenSA: static loads at α = 57°, L = 0.35 m, 2 kPa deadzone (§4.3, Fig. 8–9)");
+    let run = &seeded[0];
+    let seeds = seeded.len();
     let r0 = run.results[0];
-    s.rows.push(row("alpha_free_deg", "measured α, free", "deg", Some(60.0), r0.alpha_free_deg));
-    s.rows.push(row("model_alpha_free_deg", "modelled α (Eq. 5), free", "deg", Some(52.0), r0.model_free_deg));
-    s.rows.push(row("alpha_loaded_deg", &format!("measured α with {} kg", r0.mass_kg), "deg", Some(56.0), r0.alpha_loaded_deg));
-    s.rows.push(row("model_alpha_loaded_deg", &format!("modelled α with {} kg", r0.mass_kg), "deg", Some(55.0), r0.model_loaded_deg));
+    let paper = PAPER_STATIC_ALPHA_DEG;
+    s.rows.push(row("alpha_free_deg", "measured α, free", "deg", Some(paper.measured_free), r0.alpha_free_deg));
+    s.rows.push(row("model_alpha_free_deg", "modelled α (Eq. 5), free", "deg", Some(paper.model_free), r0.model_free_deg));
+    s.rows.push(row(
+        "alpha_loaded_deg",
+        &format!("measured α with {} kg", r0.mass_kg),
+        "deg",
+        Some(paper.measured_loaded),
+        r0.alpha_loaded_deg,
+    ));
+    s.rows.push(row(
+        "model_alpha_loaded_deg",
+        &format!("modelled α with {} kg", r0.mass_kg),
+        "deg",
+        Some(paper.model_loaded),
+        r0.model_loaded_deg,
+    ));
     for (k, r) in run.results.iter().enumerate() {
         let tag = if k == 0 { String::new() } else { format!("_load{}", k + 1) };
-        let (pa, pe) = if k == 0 { (Some(60.0), Some(20.0)) } else { (None, None) };
+        let (pa, pe) = if k == 0 { (Some(PAPER_STATIC_ERROR_PCT[0]), Some(PAPER_STATIC_ERROR_PCT[1])) } else { (None, None) };
         let m = r.mass_kg;
         s.rows.push(row(&format!("delta_a_error_pct{tag}"), &format!("ΔA error, {m} kg"), "%", pa, pct(r.delta_a_error())));
         s.rows.push(row(&format!("delta_e_error_pct{tag}"), &format!("ΔE error, {m} kg"), "%", pe, pct(r.delta_e_error())));
@@ -1127,7 +1229,12 @@ fn static_load_section(run: &LoadRun, dir: &Path, checks: &mut Vec<Check>) -> Re
         s.rows.push(row(&format!("delta_a_kg{tag}"), &format!("ΔA estimate, {m} kg"), "kg", None, r.delta_a_kg));
         s.rows.push(row(&format!("delta_e_kg{tag}"), &format!("ΔE estimate, {m} kg"), "kg", None, r.delta_e_kg));
         s.rows.push(row(&format!("direct_kg{tag}"), &format!("direct estimate, {m} kg"), "kg", None, r.direct_kg));
+        for (key, what, f) in estimator_errors() {
+            let sd = spread(seeded, |x| pct(f(&x.results[k])));
+            s.rows.push(row(&format!("{key}_error_pct_sd{tag}"), &format!("{what} error, {m} kg: std over {seeds} seeds"), "%", None, sd));
+        }
     }
+    s.note = format!("The spreads are over {seeds} seeds of the sensors' noise (the run's own first), on the same identified paper model.");
     checks.push(Check {
         key: "delta_e_beats_delta_a",
         claim: "ExtenSA: ΔE estimates the load better than ΔA under the 2 kPa deadzone (static loads)",
@@ -1139,12 +1246,25 @@ fn static_load_section(run: &LoadRun, dir: &Path, checks: &mut Vec<Check>) -> Re
         holds: run.results.iter().all(|r| r.delta_a_kg > 0.0 && r.delta_e_kg > 0.0),
     });
     write_csv(&dir.join("extensa_static_load.csv"), &run.trace)?;
-    static_load_figures(run, dir)?;
+    static_load_figures(seeded, dir)?;
     Ok(s)
 }
 
+/// An estimator's relative error of one reading.
+type EstimatorError = fn(&ex::EstimateResult) -> f64;
+
+/// The three estimators' relative errors: key stem, name, error.
+fn estimator_errors() -> [(&'static str, &'static str, EstimatorError); 3] {
+    [
+        ("delta_a", "ΔA", ex::EstimateResult::delta_a_error),
+        ("delta_e", "ΔE", ex::EstimateResult::delta_e_error),
+        ("direct", "direct", ex::EstimateResult::direct_error),
+    ]
+}
+
 /// Fig. 8–9: the angles, ΔA and ΔE, the estimates over time and the errors by estimator.
-fn static_load_figures(run: &LoadRun, dir: &Path) -> Result<()> {
+fn static_load_figures(seeded: &[LoadRun], dir: &Path) -> Result<()> {
+    let run = &seeded[0];
     let r0 = run.results[0];
     let tr = &run.trace;
     let t = col(tr, "time_s");
@@ -1153,6 +1273,12 @@ fn static_load_figures(run: &LoadRun, dir: &Path) -> Result<()> {
     let (af, mf) = (r0.alpha_free_deg, r0.model_free_deg);
     let da: Vec<f64> = am.iter().zip(&free_ok).map(|(a, ok)| if *ok { a - af } else { f64::NAN }).collect();
     let de: Vec<f64> = am.iter().zip(&mm).zip(&free_ok).map(|((a, m), ok)| if *ok { (a - m) - (af - mf) } else { f64::NAN }).collect();
+    // The paper's "around" values (§4.3), drawn in the last second of the free state and of the
+    // first load's window.
+    let hung = t.iter().zip(col(tr, "payload_kg")).find(|(_, m)| *m > 0.0).map_or(f64::NAN, |(t, _)| *t);
+    let at = vec![hung - 1.0, r0.t_s - 1.0];
+    let paper = PAPER_STATIC_ALPHA_DEG;
+    let (paper_da, paper_de) = paper.deltas();
     plot::lines(
         &dir.join("fig_extensa_static_load.png"),
         &[
@@ -1165,6 +1291,8 @@ fn static_load_figures(run: &LoadRun, dir: &Path) -> Result<()> {
                     Series::new("command", t.clone(), col(tr, "alpha_cmd_deg"), Mark::Dashed),
                     Series::new("measured", t.clone(), col(tr, "alpha_meas_deg"), Mark::Line),
                     Series::new("modelled", t.clone(), col(tr, "alpha_model_deg"), Mark::Line),
+                    Series::new("paper, measured (≈)", at.clone(), vec![paper.measured_free, paper.measured_loaded], Mark::Points),
+                    Series::new("paper, modelled (≈)", at.clone(), vec![paper.model_free, paper.model_loaded], Mark::Points),
                 ],
             },
             Panel {
@@ -1172,7 +1300,12 @@ fn static_load_figures(run: &LoadRun, dir: &Path) -> Result<()> {
                 title: "change of angle ΔA and change of model error ΔE — Fig. 8B".into(),
                 x_label: "time (s)".into(),
                 y_label: "Δα (deg)".into(),
-                series: vec![Series::new("ΔA", t.clone(), da, Mark::Line), Series::new("ΔE", t.clone(), de, Mark::Line)],
+                series: vec![
+                    Series::new("ΔA", t.clone(), da, Mark::Line),
+                    Series::new("ΔE", t.clone(), de, Mark::Line),
+                    Series::new("paper ΔA (≈), 0.92 kg", vec![at[1]], vec![paper_da], Mark::Points),
+                    Series::new("paper ΔE (≈), 0.92 kg", vec![at[1]], vec![paper_de], Mark::Points),
+                ],
             },
             Panel {
                 y2_label: String::new(),
@@ -1192,19 +1325,20 @@ fn static_load_figures(run: &LoadRun, dir: &Path) -> Result<()> {
     let groups: Vec<BarGroup> = run
         .results
         .iter()
-        .map(|r| BarGroup {
-            errors: None,
+        .enumerate()
+        .map(|(k, r)| BarGroup {
+            errors: Some(estimator_errors().iter().map(|(_, _, f)| spread(seeded, |x| pct(f(&x.results[k])))).collect()),
             label: format!("softpneu, {} kg", r.mass_kg),
-            values: vec![pct(r.delta_a_error()), pct(r.delta_e_error()), pct(r.direct_error())],
+            values: estimator_errors().iter().map(|(_, _, f)| pct(f(r))).collect(),
         })
         .collect();
     plot::bars(
         &dir.join("fig_extensa_estimator_errors.png"),
-        "load-estimation error by estimator — Fig. 9B",
+        &format!("load-estimation error by estimator — Fig. 9B (bars: ± 1 std over {} seeds)", seeded.len()),
         "error (%)",
         &cats,
         &groups,
-        Some(("paper, 0.92 kg", &[60.0, 20.0, f64::NAN])),
+        Some(("paper, 0.92 kg", &[PAPER_STATIC_ERROR_PCT[0], PAPER_STATIC_ERROR_PCT[1], f64::NAN])),
     )?;
     Ok(())
 }
@@ -1520,7 +1654,7 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
     if !wanted(opts, "bha") {
         return Ok((Vec::new(), Vec::new()));
     }
-    let ov = &opts.bha_set;
+    let ov = &opts.bha;
     let seed = opts.seed;
     let sink = bar.sink();
     let dir = &opts.out;
@@ -1528,13 +1662,11 @@ fn bha_experiments(opts: &Options, plan: &Plan, bar: &Bar) -> Outcome {
 
     // Data collection (§V-A).
     let t0 = Instant::now();
-    let mut cov = ov.clone();
-    cov.extend(plan.collect.iter().cloned());
+    let cov = ov.with(plan.collect.iter().cloned());
     let samples = bx::collection(seed, &cov, &sink)?;
     bar.done(&format!("BHA data collection ({} samples)", samples.len()), t0);
     write_csv(&dir.join("bha_collection.csv"), &softpneu::protocol::samples_trace(&samples))?;
-    let parsed = ov.iter().map(|o| softpneu::scenario::parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
-    let reference = softpneu::Model::new(softpneu::Scenario::builtin("bha", &parsed)?)?;
+    let reference = softpneu::Model::new(ov.scenario("bha")?)?;
     sections.push(collection_section(&samples, &reference));
 
     // Table II.
@@ -1670,6 +1802,11 @@ fn table2_figure(cv: &[bx::CvRow], dir: &Path) -> Result<()> {
 
 /// Fig. 5: the convergence times per controller and tube, their CSVs and the check that the
 /// feed-forward helps.
+/// §V-C: CELM converges faster than LM in 68.25 % of the sample postures over all tube sizes,
+/// and in 82.22 % at ε = 0.35 cm (the paper gives Fig. 5 itself as a plot).
+const PAPER_CELM_FASTER_PCT: f64 = 68.25;
+const PAPER_CELM_FASTER_PCT_AT_0_35CM: f64 = 82.22;
+
 fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
     let c = &plan.convergence;
     let mut s = Section::new(
@@ -1699,7 +1836,7 @@ fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, ch
                 conv.converged[k][e] as f64,
             ));
         }
-        let paper = if (cm - 0.35).abs() < 1e-9 { Some(82.22) } else { None };
+        let paper = if (cm - 0.35).abs() < 1e-9 { Some(PAPER_CELM_FASTER_PCT_AT_0_35CM) } else { None };
         s.rows.push(row(
             &format!("celm_faster_pct_at_{}cm", fmt_key(cm)),
             &format!("CELM faster than LM, ε = {cm} cm"),
@@ -1709,7 +1846,7 @@ fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, ch
         ));
     }
     let overall = mean_std(&conv.celm_faster_pct).0;
-    s.rows.push(row("celm_faster_pct", "CELM faster than LM, all tube sizes", "% of runs", Some(68.25), overall));
+    s.rows.push(row("celm_faster_pct", "CELM faster than LM, all tube sizes", "% of runs", Some(PAPER_CELM_FASTER_PCT), overall));
     s.arrays = vec![("eps_m".into(), conv.eps_m.clone())];
     for (k, name) in CONTROLLERS.iter().enumerate() {
         s.arrays.push((format!("{name}_mean_s"), (0..conv.eps_m.len()).map(|e| conv.mean_s(k, e)).collect()));
@@ -1780,11 +1917,12 @@ fn convergence_figure(conv: &bx::ConvergenceResult, t_end_s: f64, dir: &Path) ->
             Panel {
                 y2_label: String::new(),
                 title: format!(
-                    "Fig. 5: convergence time against tube size; settled PID {}, LM {}, CELM {} of {}",
+                    "Fig. 5: convergence time against tube size; settled PID {}, LM {}, CELM {} of {}; CELM faster {:.0} % (paper {PAPER_CELM_FASTER_PCT} %)",
                     settled[0],
                     settled[1],
                     settled[2],
-                    runs * eps_cm.len()
+                    runs * eps_cm.len(),
+                    mean_std(&conv.celm_faster_pct).0
                 ),
                 x_label: "tube size ε (cm)".into(),
                 y_label: "time (s), mean ± 1 std of the runs".into(),

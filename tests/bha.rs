@@ -9,6 +9,7 @@ use softpneu::error::no_progress;
 use softpneu::experiments::bha::{convergence, interaction, resting_errors, ConvergenceSpec, ModelKind, Models};
 use softpneu::protocol::{collect, Sample};
 use softpneu::scenario::parse_override;
+use softpneu::scenario::Rig;
 use softpneu::task::Info;
 use softpneu::{step, Action, Model, Scenario};
 use std::sync::Arc;
@@ -294,7 +295,8 @@ fn fitted_models(kind: ModelKind) -> Models {
 #[test]
 fn feed_forward_plus_pid_converges_faster_than_pid_alone() {
     let spec = ConvergenceSpec { postures: 4, repetitions: 1, t_end_s: 20.0, eps_m: vec![0.01] };
-    let r = convergence(&spec, &fitted_models(ModelKind::Linear), &fitted_models(ModelKind::Celm), 100, &[], &no_progress).unwrap();
+    let r =
+        convergence(&spec, &fitted_models(ModelKind::Linear), &fitted_models(ModelKind::Celm), 100, &Rig::default(), &no_progress).unwrap();
     let (pid, lm, celm) = (r.mean_s(0, 0), r.mean_s(1, 0), r.mean_s(2, 0));
     println!("mean convergence time (ε = 1 cm, 4 postures): PID {pid:.1} s, LM+PID {lm:.1} s, CELM+PID {celm:.1} s");
     assert!(lm < pid && celm < pid, "feed-forward helps");
@@ -307,10 +309,10 @@ fn feed_forward_plus_pid_converges_faster_than_pid_alone() {
 #[test]
 fn compliant_mode_keeps_the_posture_a_hand_leaves() {
     let celm = fitted_models(ModelKind::Celm);
-    let rest = resting_errors(&celm, 4, 20.0, 3, &[], &no_progress).unwrap();
+    let rest = resting_errors(&celm, 4, 20.0, 3, &Rig::default(), &no_progress).unwrap();
     println!("resting errors {:?} → T = {:.1} mbar", rest.errors_mbar, rest.threshold_mbar);
-    let compliant = interaction(&celm, rest.threshold_mbar, 0.3, 0, &[], &no_progress).unwrap();
-    let plain = interaction(&celm, f64::INFINITY, 0.3, 0, &[], &no_progress).unwrap();
+    let compliant = interaction(&celm, rest.threshold_mbar, 0.3, 0, &Rig::default(), &no_progress).unwrap();
+    let plain = interaction(&celm, f64::INFINITY, 0.3, 0, &Rig::default(), &no_progress).unwrap();
     assert_eq!(compliant.pushes.len(), 2);
     for (c, p) in compliant.pushes.iter().zip(&plain.pushes) {
         println!(
@@ -333,7 +335,7 @@ fn an_err_from_progress_stops_the_parallel_resting_runs() {
         calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Err(softpneu::Error::Interrupted { during: "resting postures".into() })
     };
-    let e = resting_errors(&Models::new(), 4, 20.0, 0, &[], &interrupt).unwrap_err();
+    let e = resting_errors(&Models::new(), 4, 20.0, 0, &Rig::default(), &interrupt).unwrap_err();
     assert!(matches!(e, softpneu::Error::Interrupted { .. }), "{e}");
     // Each of the 4 runs stops at its first report: at most one call per run.
     assert!(calls.load(std::sync::atomic::Ordering::Relaxed) <= 4);

@@ -376,3 +376,82 @@ fn mistakes_a_fourth_adversarial_pass_found_exit_2_naming_the_cause() {
     }
     assert!(softpneu().args(["params", "arm"]).output().unwrap().status.success());
 }
+
+/// `softpneu run` of the paper's static-load scenario (§4.3) reports what the experiment
+/// measures: the three estimators read before each load change and at the end, on a paper
+/// model identified on the twin first. With the model given, its numbers are the experiment's
+/// (`experiments::extensa::static_load` at the same seed) to within the difference of their
+/// drivers; a user's copy with other payloads is read at its own changes.
+#[test]
+fn run_of_a_load_scenario_reports_its_estimates() {
+    use softpneu::experiments::extensa::{static_load, StaticLoadSpec};
+    let out = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let res = softpneu()
+            .args(["run", "--quiet", "--seed", "3", "--out"])
+            .arg(out.path())
+            .arg(common::scenarios_dir().join("extensa_static_load.toml"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&res.stdout);
+        assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
+        assert!(stdout.contains("load estimates") && stdout.contains("ΔE kg"), "{stdout}");
+        let text = std::fs::read_to_string(out.path().join("extensa_static_load.summary.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["load_estimates"].clone()
+    };
+    let identified = run(&[]);
+    let k = identified["identified_paper_model"]["stiffness_n_m"].as_f64().unwrap();
+    assert!((550.0..680.0).contains(&k), "identified k {k} N/m");
+    let readings = identified["readings"].as_array().unwrap();
+    let at: Vec<(f64, f64)> = readings.iter().map(|r| (r["t_s"].as_f64().unwrap(), r["payload_kg"].as_f64().unwrap())).collect();
+    assert_eq!(at, [(103.0, 0.92), (140.0, 1.84)]);
+
+    let given = run(&["--set", "paper_model.stiffness_n_m=610"]);
+    assert!(given["identified_paper_model"].is_null());
+    let rig = softpneu::scenario::Rig::shipped(&["paper_model.stiffness_n_m=610".to_string()]);
+    let experiment = static_load(&StaticLoadSpec::paper(), 3, &rig, &softpneu::error::no_progress).unwrap();
+    for (r, e) in given["readings"].as_array().unwrap().iter().zip(&experiment.results) {
+        for (key, want) in [("direct_kg", e.direct_kg), ("delta_a_kg", e.delta_a_kg), ("delta_e_kg", e.delta_e_kg)] {
+            let got = r[key].as_f64().unwrap();
+            assert!((got - want).abs() < 0.05 * e.mass_kg, "{key} at {} s: run {got} kg, experiment {want} kg", e.t_s);
+        }
+    }
+
+    let other = run(&[
+        "--set",
+        "payload.events=[{t_s = 20, mass_kg = 0.5}]",
+        "--set",
+        "task.episode_s=40",
+        "--set",
+        "paper_model.stiffness_n_m=610",
+    ]);
+    let r = &other["readings"][0];
+    assert_eq!((r["t_s"].as_f64(), r["payload_kg"].as_f64(), other["readings"].as_array().unwrap().len()), (Some(40.0), Some(0.5), 1));
+    assert!(r["delta_e_kg"].as_f64().unwrap() > 0.0 && r["delta_e_error_pct"].as_f64().unwrap().is_finite());
+}
+
+/// `softpneu run` of the compliant scenario (the BHA paper's Fig. 8) reports what each of the
+/// hand's moves did to the tip, measured as reproduce's interaction experiment measures it: a
+/// move the episode reaches, from grip to let-go (grip 0.3 s + move 1.5 s + hold 3.5 s + release
+/// 1.0 s), and none for a move drawn after the episode's end.
+#[test]
+fn run_of_the_compliant_scenario_reports_what_each_hand_move_did() {
+    let out = tempfile::tempdir().unwrap();
+    let res = softpneu()
+        .args(["run", "--quiet", "--set", "task.episode_s=25", "--out"])
+        .arg(out.path())
+        .arg(common::scenarios_dir().join("bha_compliant.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&res.stderr));
+    assert!(stdout.contains("hand move 1 (") && !stdout.contains("hand move 2"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("bha_compliant.summary.json")).unwrap()).unwrap();
+    let moves = summary["hand_moves"].as_array().unwrap();
+    assert_eq!(moves.len(), 1, "{summary}");
+    let (grip, let_go) = (moves[0]["grip_s"].as_f64().unwrap(), moves[0]["let_go_s"].as_f64().unwrap());
+    assert!((9.0..=13.01).contains(&grip) && (let_go - grip - 6.3).abs() < 0.02, "grip {grip} s, let go {let_go} s");
+    assert!(moves[0]["moved_cm"].as_f64().unwrap() > 1.0 && moves[0]["kept_pct"].as_f64().unwrap().is_finite(), "{moves:?}");
+}

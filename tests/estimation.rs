@@ -5,11 +5,12 @@
 use softpneu::error::no_progress;
 use softpneu::experiments::extensa::{sinusoid, static_load, EstimateResult, StaticLoadSpec};
 use softpneu::experiments::REPORT_EVERY;
+use softpneu::scenario::Rig;
 use softpneu::Error;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 fn single(mass: f64, overrides: &[String]) -> EstimateResult {
-    static_load(&StaticLoadSpec::single(mass, 30.0, 3.0), 1, overrides, &no_progress).unwrap().results[0]
+    static_load(&StaticLoadSpec::single(mass, 30.0, 3.0), 1, &Rig::shipped(overrides), &no_progress).unwrap().results[0]
 }
 
 #[test]
@@ -41,8 +42,8 @@ fn delta_e_beats_delta_a_under_the_deadzone_and_they_agree_without_it() {
 
 #[test]
 fn sinusoid_state_change_estimate_after_one_period() {
-    let light = sinusoid(0.5, 100.0, 1, 2, &[], &no_progress).unwrap().results[0];
-    let heavy = sinusoid(0.9, 100.0, 1, 2, &[], &no_progress).unwrap().results[0];
+    let light = sinusoid(0.5, 100.0, 1, 2, &Rig::default(), &no_progress).unwrap().results[0];
+    let heavy = sinusoid(0.9, 100.0, 1, 2, &Rig::default(), &no_progress).unwrap().results[0];
     println!(
         "sinusoid, ΔA after one loaded period: 0.5 kg → {:.3} kg ({:.0} %), 0.9 kg → {:.3} kg ({:.0} %)  [paper: 8 %, 37 %]",
         light.delta_a_kg,
@@ -62,7 +63,7 @@ fn an_err_from_progress_stops_an_experiment_at_its_next_report() {
         reported.fetch_add(n, Ordering::Relaxed);
         Err(Error::Interrupted { during: "sinusoid".into() })
     };
-    let e = sinusoid(0.5, 100.0, 1, 2, &[], &interrupt).unwrap_err();
+    let e = sinusoid(0.5, 100.0, 1, 2, &Rig::default(), &interrupt).unwrap_err();
     assert!(matches!(e, Error::Interrupted { .. }), "{e}");
     assert_eq!(reported.load(Ordering::Relaxed), REPORT_EVERY as u64, "stopped at the first report");
 }

@@ -5,12 +5,13 @@
 
 use softpneu::error::no_progress;
 use softpneu::experiments::identify::{equilibrium_bending_stiffness, paper_stiffness, IdentifySpec};
+use softpneu::scenario::Rig;
 
 #[test]
 fn identified_stiffness_matches_the_twins_effective_bending_stiffness() {
     let spec = IdentifySpec::standard();
-    let id = paper_stiffness(&spec, 0, &[], &no_progress).unwrap();
-    let eq = equilibrium_bending_stiffness(&spec, &[]).unwrap();
+    let id = paper_stiffness(&spec, 0, &Rig::default(), &no_progress).unwrap();
+    let eq = equilibrium_bending_stiffness(&spec, &Rig::default()).unwrap();
     eprintln!(
         "identified k = {:.1} N/m (ci95 {:.1}–{:.1}, rms {:.2}°), equilibrium k = {eq:.1} N/m, band {:.2}°, friction {:.2} N",
         id.stiffness_n_m,
@@ -26,8 +27,8 @@ fn identified_stiffness_matches_the_twins_effective_bending_stiffness() {
     // slip elements the two agree closely.
     assert!(id.stiffness_n_m > eq && id.stiffness_n_m < 1.10 * eq, "identified {} N/m vs equilibrium {eq} N/m", id.stiffness_n_m);
     let no_slip = ["arm.slip_force_small_n=0".to_string(), "arm.slip_force_large_n=0".to_string()];
-    let id0 = paper_stiffness(&spec, 0, &no_slip, &no_progress).unwrap();
-    let eq0 = equilibrium_bending_stiffness(&spec, &no_slip).unwrap();
+    let id0 = paper_stiffness(&spec, 0, &Rig::shipped(&no_slip), &no_progress).unwrap();
+    let eq0 = equilibrium_bending_stiffness(&spec, &Rig::shipped(&no_slip)).unwrap();
     assert!((id0.stiffness_n_m - eq0).abs() / eq0 < 0.02, "without slip: identified {} N/m vs equilibrium {eq0} N/m", id0.stiffness_n_m);
     assert!(id.stiffness_ci95_n_m[0] < id.stiffness_n_m && id.stiffness_n_m < id.stiffness_ci95_n_m[1]);
     // Not the bellows' own 540 N/m nor the old hand-set 660: the arm's weight, the stiffening in
@@ -36,8 +37,8 @@ fn identified_stiffness_matches_the_twins_effective_bending_stiffness() {
 
     // A stiffer rig is identified stiffer, by about as much as its equilibrium says.
     let stiff = ["arm.stiffness_compression_n_m=700".to_string()];
-    let id2 = paper_stiffness(&spec, 0, &stiff, &no_progress).unwrap();
-    let eq2 = equilibrium_bending_stiffness(&spec, &stiff).unwrap();
+    let id2 = paper_stiffness(&spec, 0, &Rig::shipped(&stiff), &no_progress).unwrap();
+    let eq2 = equilibrium_bending_stiffness(&spec, &Rig::shipped(&stiff)).unwrap();
     assert!(id2.stiffness_n_m > id.stiffness_n_m + 80.0, "{} vs {}", id2.stiffness_n_m, id.stiffness_n_m);
     assert!(id2.stiffness_n_m > eq2 && id2.stiffness_n_m < 1.10 * eq2, "{} vs {eq2}", id2.stiffness_n_m);
 }
@@ -47,7 +48,7 @@ fn the_loops_hysteresis_band_follows_the_slip_forces() {
     let spec = IdentifySpec::quick();
     let run = |ov: &[&str]| {
         let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
-        paper_stiffness(&spec, 0, &ov, &no_progress).unwrap()
+        paper_stiffness(&spec, 0, &Rig::shipped(&ov), &no_progress).unwrap()
     };
     let (none, base) = (run(&["arm.slip_force_small_n=0", "arm.slip_force_large_n=0"]), run(&[]));
     eprintln!(

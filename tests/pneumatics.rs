@@ -545,7 +545,7 @@ fn tradeoff(extra: &[&str], deadzones: &[f64]) -> Vec<softpneu::experiments::dea
     use softpneu::experiments::deadzone::{tradeoff, DeadzoneSpec};
     let spec = DeadzoneSpec { deadzones_kpa: deadzones.to_vec(), ..Default::default() };
     let ov: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
-    let points = tradeoff(&spec, 0, &ov, &softpneu::error::no_progress).unwrap();
+    let points = tradeoff(&spec, 0, &softpneu::scenario::Rig::shipped(&ov), &softpneu::error::no_progress).unwrap();
     for p in &points {
         println!(
             "{extra:?} deadzone {:.1} kPa: true p-p {:.2} kPa, {:.1} openings/s/chamber, steady error {:.2} kPa, mean {:.2} kPa",

@@ -329,6 +329,58 @@ fn a_changed_scenario_parameter_moves_the_numbers() {
     assert!(changed.get("extensa").unwrap().get("tracking").is_none(), "--only skips the other experiments");
 }
 
+/// `--extensa-rig` / `--bha-rig`: a rig file of the user's takes the shipped rig's place under
+/// every experiment. A copy of the shipped rigs with one value changed gives, number for number,
+/// what the same change as `--extensa-set` / `--bha-set` gives; a file with an experiment's
+/// protocol or of the other robot is refused before anything runs, naming the field.
+#[test]
+fn a_users_rig_file_stands_in_for_the_shipped_rig() {
+    let rigs = tempfile::tempdir().unwrap();
+    let shipped = |name: &str| std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)).unwrap();
+    let extensa = shipped("extensa.toml").replacen("[arm]\n", "[arm]\nstiffness_compression_n_m = 700.0\n", 1);
+    let bha = shipped("bha.toml").replacen("noise_std_mm = 0.8", "noise_std_mm = 3.0", 1);
+    assert!(extensa.contains("= 700.0") && bha.contains("noise_std_mm = 3.0"));
+    let (extensa_rig, bha_rig) = (rigs.path().join("my_extensa.toml"), rigs.path().join("my_bha.toml"));
+    std::fs::write(&extensa_rig, extensa).unwrap();
+    std::fs::write(&bha_rig, bha).unwrap();
+    let only = ["--only", "static-load", "--only", "bha"];
+    let by_file_dir = tempfile::tempdir().unwrap();
+    let mut args = only.to_vec();
+    let (e, b) = (extensa_rig.to_str().unwrap(), bha_rig.to_str().unwrap());
+    args.extend(["--extensa-rig", e, "--bha-rig", b]);
+    let by_file = reproduce(by_file_dir.path(), &args);
+    let by_set_dir = tempfile::tempdir().unwrap();
+    let mut args = only.to_vec();
+    args.extend(["--extensa-set", "arm.stiffness_compression_n_m=700", "--bha-set", "cable_sensor.noise_std_mm=3"]);
+    let by_set = reproduce(by_set_dir.path(), &args);
+    for robot in ["extensa", "bha"] {
+        assert_eq!(by_file[robot], by_set[robot], "{robot}: the rig file and the same overrides differ");
+        assert_eq!(by_file["labels"][robot], by_set["labels"][robot]);
+    }
+    assert_eq!(by_file["extensa_rig"], e);
+    assert_eq!(by_file["labels"]["extensa"]["static_load"]["delta_a_kg"], "modified-rig");
+    let base_dir = tempfile::tempdir().unwrap();
+    let base = reproduce(base_dir.path(), &only);
+    assert_ne!(base["extensa"], by_file["extensa"], "the rig file changed nothing");
+
+    let refused = |flag: &str, file: &Path| {
+        let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+            .args(["reproduce", "--quick", "--quiet", "--only", "static-load", "--out"])
+            .arg(by_file_dir.path())
+            .arg(flag)
+            .arg(file)
+            .output()
+            .unwrap();
+        assert_eq!(res.status.code(), Some(2));
+        String::from_utf8_lossy(&res.stderr).into_owned()
+    };
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let err = refused("--extensa-rig", &scenarios.join("extensa_static_load.toml"));
+    assert!(err.contains("payload.events") && err.contains("protocol"), "{err}");
+    let err = refused("--bha-rig", &extensa_rig);
+    assert!(err.contains("scenario.robot") && err.contains("my_extensa.toml"), "{err}");
+}
+
 #[test]
 fn unknown_experiment_and_bad_override_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();

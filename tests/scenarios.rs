@@ -375,3 +375,38 @@ fn randomised_ranges_that_cross_a_cross_field_limit_are_refused_at_build() {
     let e = Scenario::builtin("extensa_reach", &[pulse, rate]).unwrap_err().to_string();
     assert!(e.contains("valve.min_pulse_s = 0.0012") && e.contains("valve.max_switching_hz = 500"), "{e}");
 }
+
+/// A shipped experiment scenario on a user's rig file: the file takes the place of the rig the
+/// scenario includes (its values win over the shipped rig's, the scenario's own tables over the
+/// file's), or of the whole scenario when that is the rig; a file that sets an experiment's
+/// protocol, or describes the other robot, is refused naming the field and the file.
+#[test]
+fn a_shipped_scenario_runs_on_a_users_rig_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let bha = std::fs::read_to_string(scenarios_dir().join("bha.toml")).unwrap().replacen(
+        "stiffness_compression_n_m = 400.0",
+        "stiffness_compression_n_m = 450.0",
+        1,
+    );
+    let rig = dir.path().join("my_bha.toml");
+    std::fs::write(&rig, bha).unwrap();
+    let reach = Scenario::builtin_on_rig("bha_reach", &rig, &[parse_override("task.episode_s=7").unwrap()]).unwrap();
+    let shipped = Scenario::builtin("bha_reach", &[]).unwrap();
+    assert_eq!(reach.params.arm.stiffness_compression_n_m, 450.0);
+    assert_eq!(reach.params.task.kind, shipped.params.task.kind, "the scenario's own task");
+    assert_eq!(reach.params.task.tube_m, shipped.params.task.tube_m);
+    assert_eq!(reach.params.task.episode_s, 7.0, "overrides last");
+    assert!(reach.file_of("arm.stiffness_compression_n_m").contains("my_bha.toml"));
+    let whole = Scenario::builtin_on_rig("bha", &rig, &[]).unwrap();
+    assert_eq!(whole.params.arm.stiffness_compression_n_m, 450.0);
+
+    let with_task = dir.path().join("with_task.toml");
+    std::fs::write(&with_task, "include = \"bha.toml\"\n[task]\ntime_weight = 0.5\n").unwrap();
+    let e = Scenario::builtin_on_rig("bha_reach", &with_task, &[]).unwrap_err();
+    assert!(
+        matches!(&e, Error::Scenario(ScenarioError::Inconsistent { fields, file, .. }) if fields == &["task.time_weight"] && file.contains("with_task.toml")),
+        "{e}"
+    );
+    let e = Scenario::builtin_on_rig("extensa", &rig, &[]).unwrap_err();
+    assert!(e.to_string().contains("scenario.robot") && e.to_string().contains("describes the bha"), "{e}");
+}

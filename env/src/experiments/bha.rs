@@ -3,7 +3,7 @@
 //! (Fig. 5), the compliance threshold T from 25 resting postures (§VI-A) and the interaction
 //! with the active compliant mode (Fig. 8).
 
-use super::{builtin, mean_std, report, report_rest, Trace};
+use super::{builtin, mean_std, report, report_rest, Rig, Trace};
 use crate::envs::Env;
 use crate::error::ArgumentError;
 use crate::error::{Error, Progress, Result};
@@ -23,10 +23,10 @@ pub use crate::policy::bha::{
 };
 use crate::policy::bha::{copy_f64, lengths_of};
 
-/// Runs the collection protocol of the built-in `bha_collect` scenario (with `overrides`, e.g.
+/// Runs the collection protocol of the built-in `bha_collect` scenario (on `rig`, e.g. with
 /// `collect.trials=2`) from a reset with `seed`; an `Err` from `progress` stops it.
-pub fn collection(seed: u64, overrides: &[String], progress: Progress) -> Result<Vec<Sample>> {
-    let m = Arc::new(builtin("bha_collect", overrides)?);
+pub fn collection(seed: u64, rig: &Rig, progress: Progress) -> Result<Vec<Sample>> {
+    let m = Arc::new(builtin("bha_collect", rig)?);
     collect(m, seed, progress)
 }
 
@@ -104,7 +104,7 @@ impl ConvergenceResult {
 }
 
 /// Fig. 5: each controller drives the arm from its reset posture to random reachable target
-/// lengths (built-in `bha_reach`, with `overrides`); convergence is measured on the true lengths.
+/// lengths (built-in `bha_reach` on `rig`); convergence is measured on the true lengths.
 /// `lm` and `celm` are the fitted models. Runs go in parallel; the result does not depend on
 /// the thread count.
 pub fn convergence(
@@ -112,14 +112,12 @@ pub fn convergence(
     lm: &Models,
     celm: &Models,
     seed: u64,
-    overrides: &[String],
+    rig: &Rig,
     progress: Progress,
 ) -> Result<ConvergenceResult> {
-    let mut ov = overrides.to_vec();
-    ov.push(format!("task.episode_s = {}", spec.t_end_s));
     // The controllers read the observation in physical units.
-    ov.push("task.observation = \"raw\"".into());
-    let model = Arc::new(builtin("bha_reach", &ov)?);
+    let rig = rig.with([format!("task.episode_s = {}", spec.t_end_s), "task.observation = \"raw\"".into()]);
+    let model = Arc::new(builtin("bha_reach", &rig)?);
     let n = model.chambers();
     let dt = model.control_period_s();
     let steps = (spec.t_end_s / dt).round() as usize;
@@ -220,7 +218,7 @@ pub struct InteractionRun {
     pub trace: Trace,
 }
 
-/// Fig. 8: the built-in `bha_compliant` scenario (a hand moves the tip twice) with `overrides`.
+/// Fig. 8: the built-in `bha_compliant` scenario (a hand moves the tip twice) on `rig`.
 /// The arm starts at rest, settled in its equilibrium under `hold_fraction` of each chamber's
 /// pressure range (0: relaxed and deflated, as in the paper; [`crate::Model::reset_held`]), and
 /// the CELM length controller holds that posture from t = 0, in the active compliant mode with
@@ -230,10 +228,10 @@ pub fn interaction(
     threshold_mbar: f64,
     hold_fraction: f64,
     seed: u64,
-    overrides: &[String],
+    rig: &Rig,
     progress: Progress,
 ) -> Result<InteractionRun> {
-    let model = builtin("bha_compliant", overrides)?;
+    let model = builtin("bha_compliant", rig)?;
     let n = model.chambers();
     let dt = model.control_period_s();
     let steps = (model.scenario.params.task.episode_s / dt).round() as usize;
@@ -284,22 +282,28 @@ pub fn interaction(
         report(k, progress)?;
     }
     report_rest(steps, progress)?;
-    let moves: Vec<(f64, f64)> = match &model.plant_of(&st).body {
-        crate::sim::Body::Arm(ap) => ap.arm.hand.moves.iter().map(|m| (m.t0, m.end_s())).collect(),
-        crate::sim::Body::Bench(_) => Vec::new(),
-    };
     Ok(InteractionRun {
         threshold_mbar,
-        pushes: push_outcomes(&samples, &moves),
+        pushes: move_outcomes(&samples, &hand_moves(&model, &st)),
         adapting_s: adapting as f64 * dt,
         max_error_mbar: max_error,
         trace,
     })
 }
 
-/// Measures what each of the hand's moves did in (time, tip, force) samples; `moves` are the
-/// moves' (grip, let go) times, s.
-fn push_outcomes(samples: &[(f64, [f64; 3], f64)], moves: &[(f64, f64)]) -> Vec<PushOutcome> {
+/// The (grip, let go) times, s, of the hand's moves in the episode of `state` (its draws of the
+/// moves' times); none without a hand.
+pub fn hand_moves(model: &Model, state: &crate::sim::State) -> Vec<(f64, f64)> {
+    match &model.plant_of(state).body {
+        crate::sim::Body::Arm(ap) => ap.arm.hand.moves.iter().map(|m| (m.t0, m.end_s())).collect(),
+        crate::sim::Body::Bench(_) => Vec::new(),
+    }
+}
+
+/// Measures what each of the hand's moves did (Fig. 8) in a run's (time, tip position, push
+/// force) samples, one per control period after each step; `moves` are the moves' (grip, let go)
+/// times, s ([`hand_moves`]).
+pub fn move_outcomes(samples: &[(f64, [f64; 3], f64)], moves: &[(f64, f64)]) -> Vec<PushOutcome> {
     if samples.is_empty() {
         return Vec::new();
     }
@@ -349,7 +353,7 @@ mod tests {
                 (t, [x, 0.0, 0.0], if (1.0..2.0).contains(&t) { 1.0 } else { 0.0 })
             })
             .collect();
-        let p = push_outcomes(&samples, &[(1.0, 2.0)]);
+        let p = move_outcomes(&samples, &[(1.0, 2.0)]);
         assert_eq!(p.len(), 1);
         assert!((p[0].moved_cm - 10.0).abs() < 0.2, "{p:?}");
         assert!((p[0].kept_pct - 50.0).abs() < 2.0, "{p:?}");

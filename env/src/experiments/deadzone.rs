@@ -2,7 +2,7 @@
 //! error of the embedded pressure loop against the controller's deadzone width, on the default
 //! ExtenSA rig holding one setpoint in every chamber.
 
-use super::builtin;
+use super::{builtin, Rig};
 use crate::error::{ArgumentError, Error, Progress, Result};
 use crate::sim::{advance, Action};
 
@@ -41,16 +41,16 @@ impl Default for DeadzoneSpec {
 }
 
 /// Runs the ExtenSA rig (`extensa` built-in as shipped: segmented line, heat transfer, 1 kPa
-/// sensor quantum, on-off law; plus `overrides`, e.g. [`PROPORTIONAL_LAW`] or
+/// sensor quantum, on-off law; on `rig`, e.g. with [`PROPORTIONAL_LAW`] or
 /// [`EARLIER_CHAIN`]) holding `spec.setpoint_kpa` in every
 /// chamber once per deadzone width and measures the loop over the steady window. The true
 /// pressure is sampled every 1 ms (the control period is set to 1 ms so that limit cycles faster
 /// than the rig's 10 ms action period are seen; the controller and valves run as always).
-pub fn tradeoff(spec: &DeadzoneSpec, seed: u64, overrides: &[String], progress: Progress) -> Result<Vec<DeadzonePoint>> {
+pub fn tradeoff(spec: &DeadzoneSpec, seed: u64, rig: &Rig, progress: Progress) -> Result<Vec<DeadzonePoint>> {
     if spec.window_s <= 0.0 || spec.settle_s < 0.0 {
         return Err(Error::Argument(ArgumentError::invalid("deadzone::tradeoff", "spec", "settle_s must be ≥ 0 and window_s > 0")));
     }
-    spec.deadzones_kpa.iter().map(|&dz| point(dz, spec, seed, overrides, progress)).collect()
+    spec.deadzones_kpa.iter().map(|&dz| point(dz, spec, seed, rig, progress)).collect()
 }
 
 /// The earlier, cheaper pneumatic chain, as overrides of the ExtenSA rig: the tube as a pure
@@ -68,11 +68,8 @@ pub const ON_OFF_LAW: &[&str] = &["controller.min_duty=1.0", "controller.max_dut
 /// at 1). Not from the paper, which gives no duty law.
 pub const PROPORTIONAL_LAW: &[&str] = &["controller.min_duty=0.3", "controller.max_duty=1.0", "controller.gain_duty_per_kpa=0.05"];
 
-fn point(dz: f64, spec: &DeadzoneSpec, seed: u64, overrides: &[String], progress: Progress) -> Result<DeadzonePoint> {
-    let mut ov: Vec<String> = overrides.to_vec();
-    ov.push("sim.control_period_s=0.001".into());
-    ov.push(format!("controller.deadzone_kpa={dz}"));
-    let m = builtin("extensa", &ov)?;
+fn point(dz: f64, spec: &DeadzoneSpec, seed: u64, rig: &Rig, progress: Progress) -> Result<DeadzonePoint> {
+    let m = builtin("extensa", &rig.with(["sim.control_period_s=0.001".into(), format!("controller.deadzone_kpa={dz}")]))?;
     let mut st = m.reset(seed, 0)?;
     let n = m.chambers();
     let dt = m.control_period_s();
@@ -120,6 +117,6 @@ mod tests {
     #[test]
     fn rejects_an_empty_window() {
         let spec = DeadzoneSpec { window_s: 0.0, ..Default::default() };
-        assert!(matches!(tradeoff(&spec, 0, &[], &no_progress), Err(Error::Argument(_))));
+        assert!(matches!(tradeoff(&spec, 0, &Rig::default(), &no_progress), Err(Error::Argument(_))));
     }
 }

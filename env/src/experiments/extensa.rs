@@ -2,11 +2,12 @@
 //! controller (§4.1, Fig. 6C), the state-change load estimation on a sinusoid (§4.2, Fig. 7) and
 //! the static loads with the direct, ΔA and ΔE estimators (§4.3, Fig. 8–9).
 
-use super::{builtin, report, report_rest, rms, Trace};
+use super::{builtin, report, report_rest, rms, Rig, Trace};
 use crate::error::ArgumentError;
 use crate::error::{Error, Progress, Result};
 use crate::paper_models::extensa::{FeedForward, LoadEstimator};
-use crate::sim::{step, Action, StepOutput};
+use crate::scenario::{Robot, TaskKind};
+use crate::sim::{step, Action, Model, StepOutput};
 use std::f64::consts::TAU;
 
 /// Trace rows are recorded every this many control periods (0.1 s at the default 10 ms).
@@ -15,8 +16,11 @@ const RECORD_EVERY: usize = 10;
 /// Estimates and their relative errors for one applied payload.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimateResult {
-    /// The payload hung, kg.
+    /// The payload hanging when the estimate was read, kg.
     pub mass_kg: f64,
+    /// The payload that hung in the free state, kg (0 in the papers' protocols): the
+    /// state-change estimators (ΔA, ΔE) estimate `mass_kg − free_kg`, the direct one `mass_kg`.
+    pub free_kg: f64,
     /// When the estimate was read (the end of its averaging window), s.
     pub t_s: f64,
     /// Eq. 11, kg.
@@ -36,13 +40,17 @@ pub struct EstimateResult {
 }
 
 impl EstimateResult {
-    /// |m̂ − m| / m for ΔA.
-    pub fn delta_a_error(&self) -> f64 {
-        (self.delta_a_kg - self.mass_kg).abs() / self.mass_kg
+    /// The mass hung since the free state, kg: what ΔA and ΔE estimate.
+    pub fn change_kg(&self) -> f64 {
+        self.mass_kg - self.free_kg
     }
-    /// |m̂ − m| / m for ΔE.
+    /// |m̂ − Δm| / Δm for ΔA.
+    pub fn delta_a_error(&self) -> f64 {
+        (self.delta_a_kg - self.change_kg()).abs() / self.change_kg()
+    }
+    /// |m̂ − Δm| / Δm for ΔE.
     pub fn delta_e_error(&self) -> f64 {
-        (self.delta_e_kg - self.mass_kg).abs() / self.mass_kg
+        (self.delta_e_kg - self.change_kg()).abs() / self.change_kg()
     }
     /// |m̂ − m| / m for the direct estimator.
     pub fn direct_error(&self) -> f64 {
@@ -80,11 +88,12 @@ fn push(est: &mut LoadEstimator, out: &StepOutput, n: usize) -> Result<()> {
 }
 
 /// The result from the estimator's current window against the free state `free` (α, α_model).
-fn result(mass_kg: f64, t_s: f64, est: &LoadEstimator, free: [f64; 2]) -> EstimateResult {
+fn result(mass_kg: f64, free_kg: f64, t_s: f64, est: &LoadEstimator, free: [f64; 2]) -> EstimateResult {
     let e = est.estimates().unwrap_or_default();
     let mean = est.mean();
     EstimateResult {
         mass_kg,
+        free_kg,
         t_s,
         direct_kg: e.direct_kg,
         delta_a_kg: e.delta_a_kg,
@@ -94,6 +103,117 @@ fn result(mass_kg: f64, t_s: f64, est: &LoadEstimator, free: [f64; 2]) -> Estima
         model_free_deg: free[1].to_degrees(),
         model_loaded_deg: mean[1].to_degrees(),
     }
+}
+
+/// The averaging window of the static-load protocol (§4.3), s: the 2 s before each reading.
+pub const STATIC_WINDOW_S: f64 = 2.0;
+
+/// The papers' reading of the three load estimators over a run (§4.2–4.3), fed each control
+/// period's output in turn: the window that ends as the payload first changes is the free
+/// state; the window that ends as it changes again, and the one at the run's end, are each read
+/// against it, with the payload that hung in that window.
+pub struct LoadReadout {
+    est: LoadEstimator,
+    chambers: usize,
+    /// The payload of the last output pushed, kg.
+    hanging: Option<f64>,
+    /// The free state: its payload, kg, and its (α, α_model) means, rad.
+    free: Option<(f64, [f64; 2])>,
+    /// How many samples the free state's window averaged.
+    free_samples: usize,
+    last_t: f64,
+    results: Vec<EstimateResult>,
+}
+
+impl LoadReadout {
+    /// A readout over a moving window of `window_s` (at least one control period) on the
+    /// ExtenSA `model`, with its scenario's paper model and gravity.
+    pub fn new(model: &Model, window_s: f64) -> Result<Self> {
+        let dt = model.control_period_s();
+        if !(window_s.is_finite() && window_s >= dt) {
+            return Err(Error::Argument(ArgumentError::OutOfRange {
+                function: "experiments::extensa::LoadReadout".into(),
+                argument: "window_s".into(),
+                value: window_s,
+                min: dt,
+                max: f64::INFINITY,
+                unit: "s (at least one control period)".into(),
+            }));
+        }
+        if model.scenario.params.scenario.robot != Robot::Extensa {
+            return Err(Error::Argument(ArgumentError::invalid(
+                "experiments::extensa::LoadReadout",
+                "model",
+                "the load estimators are the ExtenSA's",
+            )));
+        }
+        let ff = FeedForward::for_scenario(&model.scenario.params);
+        let window = (window_s / dt).round().max(1.0) as usize;
+        let est = LoadEstimator::checked("experiments::extensa::LoadReadout", ff.model, model.scenario.params.arm.gravity_m_s2, window)?;
+        Ok(Self { est, chambers: model.chambers(), hanging: None, free: None, free_samples: 0, last_t: 0.0, results: Vec::new() })
+    }
+
+    /// Takes one control period's output (reading the window before it when its payload differs
+    /// from the last one's).
+    pub fn push(&mut self, out: &StepOutput) -> Result<()> {
+        let payload = out.arm.map_or(f64::NAN, |a| a.payload_kg);
+        if let Some(prev) = self.hanging {
+            if payload != prev {
+                self.read(prev);
+            }
+        }
+        push(&mut self.est, out, self.chambers)?;
+        self.hanging = Some(payload);
+        self.last_t = out.time_s;
+        Ok(())
+    }
+
+    fn read(&mut self, hanging_kg: f64) {
+        match self.free {
+            None => {
+                self.est.mark_free();
+                let mean = self.est.mean();
+                self.free = Some((hanging_kg, [mean[0], mean[1]]));
+                self.free_samples = self.est.measurements();
+            }
+            Some((free_kg, f)) => self.results.push(result(hanging_kg, free_kg, self.last_t, &self.est, f)),
+        }
+    }
+
+    /// The estimator, with its current window.
+    pub fn estimator(&self) -> &LoadEstimator {
+        &self.est
+    }
+
+    /// How many samples the free state averaged (0 before the payload first changed); fewer than
+    /// the window's when the first change came within one window of the start.
+    pub fn free_samples(&self) -> usize {
+        self.free_samples
+    }
+
+    /// The readings: one per payload change after the first, and one at the end (none when the
+    /// payload never changed).
+    pub fn finish(mut self) -> Vec<EstimateResult> {
+        if let (Some(h), Some(_)) = (self.hanging, self.free) {
+            self.read(h);
+        }
+        self.results
+    }
+}
+
+/// The averaging window of the load readout a scripted run of `model` (`softpneu run`)
+/// reports, as the papers' load experiments read it: the ExtenSA held or tracking under the
+/// feed-forward controller (the protocol's
+/// [`Driver::FeedForward`](crate::protocol::Driver::FeedForward)) while its payload changes.
+/// One reference period for a track task (§4.2's moving means over a period), else
+/// [`STATIC_WINDOW_S`] (§4.3). None for any other run.
+pub fn load_experiment_window_s(model: &Model) -> Option<f64> {
+    let p = &model.scenario.params;
+    let applies = p.scenario.robot == Robot::Extensa
+        && crate::protocol::driver_for(model) == crate::protocol::Driver::FeedForward
+        && matches!(p.task.kind, TaskKind::Hold | TaskKind::Track)
+        && !p.payload.events.is_empty();
+    applies.then_some(if p.task.kind == TaskKind::Track { p.task.track_period_s } else { STATIC_WINDOW_S })
 }
 
 fn estimation_trace() -> Trace {
@@ -163,7 +283,14 @@ pub struct StaticLoadSpec {
 impl StaticLoadSpec {
     /// §4.3: α = 57°, β = 0, L = 0.35 m; 0.92 kg at 68 s and another 0.92 kg at 103 s; 2 s windows.
     pub fn paper() -> Self {
-        Self { loads: vec![(68.0, 0.92), (103.0, 1.84)], end_s: 140.0, window_s: 2.0, alpha_deg: 57.0, beta_deg: 0.0, length_m: 0.35 }
+        Self {
+            loads: vec![(68.0, 0.92), (103.0, 1.84)],
+            end_s: 140.0,
+            window_s: STATIC_WINDOW_S,
+            alpha_deg: 57.0,
+            beta_deg: 0.0,
+            length_m: 0.35,
+        }
     }
 
     /// One payload hung after `settle_s`, read `settle_s` later, the paper's configuration.
@@ -196,13 +323,11 @@ impl StaticLoadSpec {
     }
 }
 
-/// §4.3: runs `spec` on the built-in `extensa` scenario with `overrides` on the rig (e.g.
+/// §4.3: runs `spec` on the built-in `extensa` scenario on `rig` (e.g. with
 /// `controller.deadzone_kpa=0`); the free state is the window before the first load.
-pub fn static_load(spec: &StaticLoadSpec, seed: u64, overrides: &[String], progress: Progress) -> Result<LoadRun> {
-    let mut ov = overrides.to_vec();
+pub fn static_load(spec: &StaticLoadSpec, seed: u64, rig: &Rig, progress: Progress) -> Result<LoadRun> {
     let events: Vec<String> = spec.loads.iter().map(|(t, m)| format!("{{t_s = {t}, mass_kg = {m}}}")).collect();
-    ov.push(format!("payload.events = [{}]", events.join(", ")));
-    let m = builtin("extensa", &ov)?;
+    let m = builtin("extensa", &rig.with([format!("payload.events = [{}]", events.join(", "))]))?;
     let dt = m.control_period_s();
     spec.validate(dt)?;
     let n = m.chambers();
@@ -210,41 +335,26 @@ pub fn static_load(spec: &StaticLoadSpec, seed: u64, overrides: &[String], progr
     let alpha = spec.alpha_deg.to_radians();
     let mut sp = [0.0; crate::physics::pneumatics::MAX_CHAMBERS];
     ff.setpoints(alpha, spec.beta_deg.to_radians(), spec.length_m, &mut sp[..n]);
-    let window = (spec.window_s / dt).round().max(1.0) as usize;
-    let mut est = LoadEstimator::new(ff.model, m.scenario.params.arm.gravity_m_s2, window);
+    let mut readout = LoadReadout::new(&m, spec.window_s)?;
     let mut st = m.reset(seed, 0)?;
-    let to_step = |t: f64| (t / dt).round() as usize;
-    let steps = to_step(spec.end_s);
-    let free_step = to_step(spec.loads[0].0);
-    let reads: Vec<(usize, f64)> =
-        spec.loads.iter().enumerate().map(|(k, &(_, mass))| (spec.loads.get(k + 1).map_or(steps, |next| to_step(next.0)), mass)).collect();
-    let mut free = [0.0; 2];
-    let mut results = Vec::with_capacity(reads.len());
+    let steps = (spec.end_s / dt).round() as usize;
     let mut trace = estimation_trace();
     for k in 1..=steps {
         let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
-        push(&mut est, &out, n)?;
-        if k == free_step {
-            est.mark_free();
-            let mean = est.mean();
-            free = [mean[0], mean[1]];
-        }
-        if let Some(&(_, mass)) = reads.iter().find(|(at, _)| *at == k) {
-            results.push(result(mass, out.time_s, &est, free));
-        }
+        readout.push(&out)?;
         if k % RECORD_EVERY == 0 {
-            record(&mut trace, &out, alpha, &est, n, &ff.model);
+            record(&mut trace, &out, alpha, readout.estimator(), n, &ff.model);
         }
         report(k, progress)?;
     }
     report_rest(steps, progress)?;
-    Ok(LoadRun { results, trace })
+    Ok(LoadRun { results: readout.finish(), trace })
 }
 
 /// §4.2: α follows 45° + 15° sin(2πt/T) at β = 0, L = 0.35 m under the feed-forward controller;
 /// the first period is the free state, then `mass_kg` is hung; quantities are moving means over
 /// one period, and the estimate is read after `periods` loaded periods.
-pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, overrides: &[String], progress: Progress) -> Result<LoadRun> {
+pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, rig: &Rig, progress: Progress) -> Result<LoadRun> {
     if !(period_s.is_finite() && period_s > 0.0 && periods >= 1 && mass_kg > 0.0) {
         return Err(Error::Argument(ArgumentError::Invalid {
             function: "experiments::extensa::sinusoid".into(),
@@ -252,39 +362,29 @@ pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, override
             reason: format!("need a period > 0 s ({period_s}), ≥ 1 loaded period ({periods}) and a mass > 0 kg ({mass_kg})"),
         }));
     }
-    let mut ov = overrides.to_vec();
-    ov.push(format!("payload.events = [{{t_s = {period_s}, mass_kg = {mass_kg}}}]"));
-    let m = builtin("extensa", &ov)?;
+    let m = builtin("extensa", &rig.with([format!("payload.events = [{{t_s = {period_s}, mass_kg = {mass_kg}}}]")]))?;
     let n = m.chambers();
     let ff = FeedForward::for_scenario(&m.scenario.params);
     let dt = m.control_period_s();
     let window = (period_s / dt).round().max(1.0) as usize;
-    let mut est = LoadEstimator::new(ff.model, m.scenario.params.arm.gravity_m_s2, window);
+    let mut readout = LoadReadout::new(&m, window as f64 * dt)?;
     let mut st = m.reset(seed, 0)?;
     let mut sp = [0.0; crate::physics::pneumatics::MAX_CHAMBERS];
-    let mut free = [0.0; 2];
     let mut trace = estimation_trace();
     let steps = window * (periods + 1);
-    let mut last = None;
     for k in 1..=steps {
         let t = k as f64 * dt;
         let alpha = (45.0 + 15.0 * (TAU * t / period_s).sin()).to_radians();
         ff.setpoints(alpha, 0.0, 0.35, &mut sp[..n]);
         let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
-        push(&mut est, &out, n)?;
-        if k == window {
-            est.mark_free();
-            let mean = est.mean();
-            free = [mean[0], mean[1]];
-        }
+        readout.push(&out)?;
         if k % RECORD_EVERY == 0 {
-            record(&mut trace, &out, alpha, &est, n, &ff.model);
+            record(&mut trace, &out, alpha, readout.estimator(), n, &ff.model);
         }
         report(k, progress)?;
-        last = Some(out.time_s);
     }
     report_rest(steps, progress)?;
-    Ok(LoadRun { results: vec![result(mass_kg, last.unwrap_or(0.0), &est, free)], trace })
+    Ok(LoadRun { results: readout.finish(), trace })
 }
 
 /// The Fig. 6 command: keyframes (fraction of the run, α deg, β deg, L m) as a joystick user
@@ -332,8 +432,8 @@ pub struct TrackingResult {
 }
 
 /// §4.1, Fig. 6C: the arm follows [`JOYSTICK`] over `duration_s` by Eq. 8 alone (open loop).
-pub fn tracking(duration_s: f64, seed: u64, overrides: &[String], progress: Progress) -> Result<TrackingResult> {
-    let m = builtin("extensa", overrides)?;
+pub fn tracking(duration_s: f64, seed: u64, rig: &Rig, progress: Progress) -> Result<TrackingResult> {
+    let m = builtin("extensa", rig)?;
     let n = m.chambers();
     let ff = FeedForward::for_scenario(&m.scenario.params);
     let dt = m.control_period_s();
@@ -422,12 +522,12 @@ mod tests {
     #[test]
     fn static_load_spec_is_validated() {
         let bad = StaticLoadSpec { loads: vec![(10.0, 0.5), (5.0, 1.0)], ..StaticLoadSpec::paper() };
-        let e = static_load(&bad, 0, &[], &crate::error::no_progress).unwrap_err();
+        let e = static_load(&bad, 0, &Rig::default(), &crate::error::no_progress).unwrap_err();
         assert!(
             matches!(e, Error::Scenario(crate::error::ScenarioError::Inconsistent { .. }) | Error::Argument(ArgumentError::Invalid { .. })),
             "{e}"
         );
-        assert!(static_load(&StaticLoadSpec::single(-1.0, 10.0, 1.0), 0, &[], &crate::error::no_progress).is_err());
-        assert!(sinusoid(0.5, 0.0, 1, 0, &[], &crate::error::no_progress).is_err());
+        assert!(static_load(&StaticLoadSpec::single(-1.0, 10.0, 1.0), 0, &Rig::default(), &crate::error::no_progress).is_err());
+        assert!(sinusoid(0.5, 0.0, 1, 0, &Rig::default(), &crate::error::no_progress).is_err());
     }
 }

@@ -12,11 +12,11 @@
 //!
 //! Nothing here reads the twin's parameters: the protocol sees only setpoints and sensor readings.
 
-use super::{builtin, report, report_rest};
+use super::{builtin, report, report_rest, Rig};
 use crate::error::{ArgumentError, Error, Progress, Result};
 use crate::paper_models::extensa::{PaperModel, PaperModelParams};
 use crate::physics::pneumatics::MAX_CHAMBERS;
-use crate::sim::{step, Action, Body};
+use crate::sim::{step, Action, Body, Model};
 use std::f64::consts::TAU;
 
 /// The identification protocol: for each bending direction, the differential pressure amplitude
@@ -161,10 +161,15 @@ pub fn fit_bending_stiffness(pm: &PaperModelParams, n: usize, points: &[(f64, f6
     (k, ci, (rss / points.len().max(1) as f64).sqrt())
 }
 
-/// Runs [`IdentifySpec`] on the built-in `extensa` scenario with `overrides` on the rig and fits
+/// Runs [`IdentifySpec`] on the built-in `extensa` scenario on `rig` and fits
 /// the paper model's k. The paper model's A, R and l0 are those of the scenario's `[paper_model]`.
-pub fn paper_stiffness(spec: &IdentifySpec, seed: u64, overrides: &[String], progress: Progress) -> Result<Identification> {
-    let m = builtin("extensa", overrides)?;
+pub fn paper_stiffness(spec: &IdentifySpec, seed: u64, rig: &Rig, progress: Progress) -> Result<Identification> {
+    paper_stiffness_of(&builtin("extensa", rig)?, spec, seed, progress)
+}
+
+/// [`paper_stiffness`] on an ExtenSA model of the caller's: the rig a scenario describes,
+/// without its own protocol (payload changes, pulses or a hand would disturb the holds).
+pub fn paper_stiffness_of(m: &Model, spec: &IdentifySpec, seed: u64, progress: Progress) -> Result<Identification> {
     let n = m.chambers();
     let params = &m.scenario.params;
     spec.validate(params.setpoint_range_kpa())?;
@@ -182,7 +187,7 @@ pub fn paper_stiffness(spec: &IdentifySpec, seed: u64, overrides: &[String], pro
         let unloading = h > 0 && order[h - 1].0 == d && order[h - 1].1 > a;
         let (mut alpha, mut length, mut phi) = (0.0, 0.0, 0.0);
         for k in 0..hold {
-            let out = step(&m, &mut st, &Action::Pressure(&sp[..n]))?;
+            let out = step(m, &mut st, &Action::Pressure(&sp[..n]))?;
             steps += 1;
             report(steps, progress)?;
             if k >= hold - window {
@@ -232,8 +237,8 @@ pub fn paper_stiffness(spec: &IdentifySpec, seed: u64, overrides: &[String], pro
 /// no sensors) under each pressure pattern of `spec`, and the k of Eq. 5 that gives the same α,
 /// by the same least squares. This reads the simulator's internals, so an experimenter cannot
 /// run it; it is the reference the identification is tested against.
-pub fn equilibrium_bending_stiffness(spec: &IdentifySpec, overrides: &[String]) -> Result<f64> {
-    let m = builtin("extensa", overrides)?;
+pub fn equilibrium_bending_stiffness(spec: &IdentifySpec, rig: &Rig) -> Result<f64> {
+    let m = builtin("extensa", rig)?;
     let n = m.chambers();
     let Body::Arm(ap) = &m.plant.body else {
         return Err(Error::Argument(ArgumentError::invalid(
@@ -280,6 +285,6 @@ mod tests {
         s.setpoints(0, 2, 6, &mut p);
         assert!((p[0] + 15.0 - 24.0).abs() < 1e-12 && (p[3] + 15.0 + 24.0).abs() < 1e-12);
         let bad = IdentifySpec { amplitudes_kpa: vec![16.0, 8.0], ..IdentifySpec::standard() };
-        assert!(paper_stiffness(&bad, 0, &[], &crate::error::no_progress).is_err());
+        assert!(paper_stiffness(&bad, 0, &Rig::default(), &crate::error::no_progress).is_err());
     }
 }

@@ -19,16 +19,15 @@ pub mod identify;
 
 use crate::error::Result;
 pub use crate::protocol::Trace;
-use crate::scenario::{parse_override, Scenario};
+pub use crate::scenario::Rig;
 use crate::sim::Model;
 
 pub use crate::protocol::REPORT_EVERY;
 pub(crate) use crate::protocol::{report, report_rest};
 
-/// A built-in scenario with `overrides` (`field=value` strings) applied.
-pub(crate) fn builtin(name: &str, overrides: &[String]) -> Result<Model> {
-    let ov = overrides.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
-    Model::new(Scenario::builtin(name, &ov)?)
+/// The shipped scenario `name` on `rig`, as a model.
+pub(crate) fn builtin(name: &str, rig: &Rig) -> Result<Model> {
+    Model::new(rig.scenario(name)?)
 }
 
 /// Root mean square of a sequence (NaN for an empty one).

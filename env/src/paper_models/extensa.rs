@@ -267,6 +267,11 @@ impl LoadEstimator {
         &self.model
     }
 
+    /// The window's length in samples.
+    pub fn window(&self) -> usize {
+        self.window
+    }
+
     /// Measurements in the window (at most its length).
     pub fn measurements(&self) -> usize {
         self.filled

@@ -12,7 +12,7 @@ use crate::paper_models::bha::{
 use crate::paper_models::mean_std;
 use crate::physics::pneumatics::MAX_CHAMBERS;
 use crate::protocol::{report, report_rest, Sample};
-use crate::scenario::{parse_override, Scenario};
+use crate::scenario::{parse_override, Rig, Scenario};
 use crate::sim::Model;
 use crate::task::{Info, ResetOptions};
 use crate::task::{ObsFamily, ObsLayout};
@@ -238,21 +238,11 @@ pub struct RestingResult {
 }
 
 /// §VI-A: the controller with `models` holds `postures` random reachable postures (built-in
-/// `bha_reach` draws) for `settle_s`; each posture's error is averaged over the last 2 s.
-pub fn resting_errors(
-    models: &Models,
-    postures: usize,
-    settle_s: f64,
-    seed: u64,
-    overrides: &[String],
-    progress: Progress,
-) -> Result<RestingResult> {
-    let mut ov = overrides.to_vec();
-    ov.push(format!("task.episode_s = {settle_s}"));
+/// `bha_reach` draws, on `rig`) for `settle_s`; each posture's error is averaged over the last 2 s.
+pub fn resting_errors(models: &Models, postures: usize, settle_s: f64, seed: u64, rig: &Rig, progress: Progress) -> Result<RestingResult> {
     // The controller below reads the observation in physical units.
-    ov.push("task.observation = \"raw\"".into());
-    let ov = ov.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
-    let model = Arc::new(Model::new(Scenario::builtin("bha_reach", &ov)?)?);
+    let rig = rig.with([format!("task.episode_s = {settle_s}"), "task.observation = \"raw\"".into()]);
+    let model = Arc::new(Model::new(rig.scenario("bha_reach")?)?);
     let n = model.chambers();
     let dt = model.control_period_s();
     let steps = (settle_s / dt).round() as usize;
@@ -311,7 +301,7 @@ pub fn twin_threshold_mbar() -> Result<f64> {
     }
     let models = bha_models(ModelKind::Celm)?;
     let (postures, settle_s) = BHA_RESTING;
-    let t = resting_errors(&models, postures, settle_s, 0, &[], &crate::error::no_progress)?.threshold_mbar;
+    let t = resting_errors(&models, postures, settle_s, 0, &Rig::default(), &crate::error::no_progress)?.threshold_mbar;
     *slot = Some(t);
     Ok(t)
 }

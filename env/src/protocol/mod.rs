@@ -6,7 +6,7 @@ pub mod collect;
 pub mod program;
 
 pub use collect::{collect, collection_steps, samples_trace, traversal, Sample};
-pub use program::{action_at, driver_for, duration_s, run, Driver};
+pub use program::{action_at, driver_for, duration_s, run, run_observed, Driver};
 
 use crate::error::{Progress, Result};
 

@@ -9,7 +9,7 @@ use crate::physics::pneumatics::controller::ActionMode;
 use crate::physics::pneumatics::valve::ValveScript;
 use crate::scenario::ProgramParams;
 use crate::scenario::TaskKind;
-use crate::sim::{step, Action, Model};
+use crate::sim::{step, Action, Model, StepOutput};
 use crate::task::Info;
 use std::sync::Arc;
 
@@ -87,6 +87,13 @@ pub fn duration_s(model: &Model) -> f64 {
 /// Runs the scenario from a reset with `seed`, reporting the control periods done to
 /// `progress` (an `Err` from it stops the run and is returned).
 pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
+    run_observed(model, seed, progress, &mut |_| Ok(()))
+}
+
+/// [`run`], handing each control period's output to `observe` as it is recorded (an `Err`
+/// from it stops the run and is returned): how a run measures what its experiment measures,
+/// such as the load estimates of a payload's changes (`experiments::extensa::LoadReadout`).
+pub fn run_observed(model: Arc<Model>, seed: u64, progress: Progress, observe: &mut dyn FnMut(&StepOutput) -> Result<()>) -> Result<Trace> {
     let dt = model.control_period_s();
     let steps = (duration_s(&model) / dt).round() as usize;
     let n = model.chambers();
@@ -144,8 +151,7 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
     let paper = PaperModel::new(&model.scenario.params.paper_model, n);
     let mut buf = Vec::new();
     let mut meas = vec![0.0; n];
-    let mut push_row = |st: &crate::sim::State, action: &[f64], info: Option<&Info>| {
-        let out = model.observe(st);
+    let mut push_row = |st: &crate::sim::State, out: &StepOutput, action: &[f64], info: Option<&Info>| {
         let mut row = vec![out.time_s];
         row.extend_from_slice(action);
         for i in 0..n {
@@ -194,8 +200,9 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
                     ActionMode::Pressure => Action::Pressure(&buf),
                     ActionMode::Valve => Action::Valve(&buf),
                 };
-                step(&model, &mut state, &action)?;
-                let row = push_row(&state, &buf, None);
+                let out = step(&model, &mut state, &action)?;
+                observe(&out)?;
+                let row = push_row(&state, &out, &buf, None);
                 trace.rows.push(row);
                 report(k + 1, progress)?;
             }
@@ -220,7 +227,9 @@ pub fn run(model: Arc<Model>, seed: u64, progress: Progress) -> Result<Trace> {
                     buf[n] = 0.0;
                 }
                 env.step_into(&buf, &mut obs, &mut info)?;
-                let row = push_row(&env.snap.sim, &buf[..n], Some(&info));
+                let out = model.observe(&env.snap.sim);
+                observe(&out)?;
+                let row = push_row(&env.snap.sim, &out, &buf[..n], Some(&info));
                 trace.rows.push(row);
                 report(k + 1, progress)?;
             }

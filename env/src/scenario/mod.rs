@@ -47,6 +47,49 @@ pub fn builtin(name: &str) -> Option<&'static str> {
     BUILTIN.iter().find(|(n, _)| *n == name || n.strip_suffix(".toml") == Some(name)).map(|(_, t)| *t)
 }
 
+/// The tables that make a scenario an experiment rather than a rig: what drives and disturbs
+/// it. A rig file given in place of a shipped rig may set none of them
+/// ([`Scenario::builtin_on_rig`]).
+pub const PROTOCOL_TABLES: &[&str] = &["task", "program", "collect", "hand", "tip_force", "payload.events"];
+
+/// The rig an experiment runs on: the shipped robot (`extensa.toml`, `bha.toml`) or a user's
+/// rig file in its place, with dotted overrides (`controller.deadzone_kpa=0`) applied after the
+/// rig and the experiment's own settings (`crate::experiments`, `softpneu reproduce`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Rig {
+    /// A rig file standing in for the shipped one ([`Scenario::builtin_on_rig`]); None: the
+    /// shipped rig.
+    pub file: Option<PathBuf>,
+    /// `field=value` overrides.
+    pub overrides: Vec<String>,
+}
+
+impl Rig {
+    /// The shipped rig with `overrides`.
+    pub fn shipped(overrides: &[String]) -> Self {
+        Self { file: None, overrides: overrides.to_vec() }
+    }
+
+    /// This rig with `more` overrides after its own.
+    pub fn with(&self, more: impl IntoIterator<Item = String>) -> Self {
+        Self { file: self.file.clone(), overrides: self.overrides.iter().cloned().chain(more).collect() }
+    }
+
+    /// Whether this is anything but the shipped rig as it is.
+    pub fn is_modified(&self) -> bool {
+        self.file.is_some() || !self.overrides.is_empty()
+    }
+
+    /// The shipped scenario `name` on this rig.
+    pub fn scenario(&self, name: &str) -> Result<Scenario> {
+        let ov = self.overrides.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
+        match &self.file {
+            None => Scenario::builtin(name, &ov),
+            Some(file) => Scenario::builtin_on_rig(name, file, &ov),
+        }
+    }
+}
+
 /// File name used in errors for values given as overrides rather than in a file.
 pub const OVERRIDES: &str = "<overrides>";
 
@@ -130,6 +173,63 @@ impl Scenario {
         })?;
         let label = format!("builtin:{}", if name.ends_with(".toml") { name.to_string() } else { format!("{name}.toml") });
         Self::from_toml_str(text, &label, Path::new("builtin:"), overrides)
+    }
+
+    /// A shipped scenario on a user's rig file: `rig` takes the place of the shipped rig the
+    /// scenario includes (`extensa.toml`, `bha.toml`), or of the whole scenario when it is that
+    /// rig; the scenario's own tables (its task, collection, hand) and then `overrides` apply on
+    /// top. The rig file must be of the same robot and describe only the robot: a field it sets
+    /// under a table of [`PROTOCOL_TABLES`] is refused, since the shipped scenario's protocol
+    /// would silently combine with it.
+    pub fn builtin_on_rig(name: &str, rig: &Path, overrides: &[(String, Value)]) -> Result<Self> {
+        let shipped = Self::builtin(name, &[])?;
+        let own = Self::from_file(rig)?;
+        let rig_label = rig.display().to_string();
+        if own.params.scenario.robot != shipped.params.scenario.robot {
+            return Err(Error::Scenario(ScenarioError::Inconsistent {
+                file: own.file_of("scenario.robot"),
+                fields: vec!["scenario.robot".into()],
+                message: format!(
+                    "the rig file describes the {}, and `{name}` runs on the {}",
+                    own.params.scenario.robot.as_str(),
+                    shipped.params.scenario.robot.as_str()
+                ),
+            }));
+        }
+        if let Some(path) = own.set_under(PROTOCOL_TABLES).into_iter().next() {
+            return Err(Error::Scenario(ScenarioError::Inconsistent {
+                file: own.file_of(&path),
+                fields: vec![path.clone()],
+                message: format!(
+                    "`{path}` belongs to an experiment's protocol ({}), which `{name}` sets itself: a rig file describes \
+                     only the robot (run a scenario of your own with `softpneu run`)",
+                    PROTOCOL_TABLES.join(", ")
+                ),
+            }));
+        }
+        let text = builtin(name).unwrap_or_default();
+        let mut table = parse_toml(text, name)?;
+        if !table.contains_key("include") {
+            return Self::load(Some(rig), overrides);
+        }
+        let absolute = std::path::absolute(rig)
+            .map_err(|e| Error::Scenario(ScenarioError::File { file: rig_label.clone(), reason: e.to_string() }))?;
+        table.insert("include".into(), Value::String(absolute.display().to_string()));
+        let label = format!("builtin:{} on {rig_label}", name.trim_end_matches(".toml"));
+        let text =
+            toml::to_string(&table).map_err(|e| Error::Scenario(ScenarioError::File { file: label.clone(), reason: e.to_string() }))?;
+        Self::from_toml_str(&text, &label, absolute.parent().unwrap_or(Path::new(".")), overrides)
+    }
+
+    /// The dotted fields that a file or an override set under any of `tables`, sorted; a table
+    /// is named only where no field below it is.
+    pub fn set_under(&self, tables: &[&str]) -> Vec<String> {
+        let under = |p: &str, t: &str| p == t || p.starts_with(&format!("{t}.")) || p.starts_with(&format!("{t}["));
+        let set: Vec<&String> = self.provenance.keys().filter(|p| tables.iter().any(|t| under(p, t))).collect();
+        let mut paths: Vec<String> =
+            set.iter().filter(|p| !set.iter().any(|q| q.len() > p.len() && under(q, p))).map(|p| p.to_string()).collect();
+        paths.sort();
+        paths
     }
 
     /// Parses a scenario from TOML text; `include`s resolve relative to `base_dir`, then

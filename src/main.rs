@@ -398,8 +398,9 @@ fn identified_for_loads(
         eprintln!("identifying the paper model's k on the twin first (Eq. 5 on a pressure loop, as `softpneu reproduce` does; --set {STIFFNESS}=K skips it)…");
     }
     let t0 = Instant::now();
-    // The rig without the scenario's protocol, whose payload changes would disturb the holds.
-    let bare: Vec<String> = overrides.iter().cloned().chain(["payload.events = []".to_string()]).collect();
+    // The rig without the scenario's protocol: a payload, pulses or a hand would disturb the holds.
+    let protocol = ["payload.mass_kg = 0", "payload.events = []", "tip_force.pulses = []", "hand.moves = []"];
+    let bare: Vec<String> = overrides.iter().cloned().chain(protocol.map(String::from)).collect();
     let rig = Model::new(load(path, &bare)?)?;
     let spec = softpneu::experiments::identify::IdentifySpec::standard();
     let id = softpneu::experiments::identify::paper_stiffness_of(&rig, &spec, seed, &softpneu::error::no_progress)?;

@@ -189,13 +189,32 @@ fn legend(panel: &Panel, labels: &[String]) -> Vec<LegendEntry> {
 
 /// Writes a figure of `panels` stacked vertically, sharing nothing but the width.
 pub fn lines(path: &Path, panels: &[Panel]) -> Result<()> {
+    figure(path, (WIDTH, PANEL_HEIGHT * panels.len().max(1) as u32), |root| draw_lines(root, panels).map_err(failed(path)))
+}
+
+/// Draws a `w` × `h` figure with `draw` into an RGB buffer and writes it to `path` as a PNG,
+/// through a staging file (a failure leaves no partial figure). The PNG is encoded by the `png`
+/// crate rather than plotters' encoder, which would bring in the `image` crate and its JPEG and
+/// BMP codecs, about 8 % of a clean build's compiling, which a figure writer does not need.
+fn figure(path: &Path, (w, h): (u32, u32), draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>) -> Result<()> {
     register_fonts();
-    let err = failed(path);
     let staged = crate::output::files::Staged::new(path)?;
-    let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT * panels.len().max(1) as u32)).into_drawing_area();
-    draw_lines(&root, panels).map_err(&err)?;
-    root.present().map_err(&err)?;
-    drop(root);
+    let mut buf = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(failed(path))?;
+    }
+    let file = std::fs::File::create(staged.temp_path()).map_err(|e| Error::Output(OutputError::write(path.display(), e.to_string())))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    // Per-row filter choice: figures are flat colour with thin lines, which it compresses to
+    // about half the size of a fixed filter.
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut writer = encoder.write_header().map_err(failed(path))?;
+    writer.write_image_data(&buf).map_err(failed(path))?;
+    writer.finish().map_err(failed(path))?;
     staged.commit()
 }
 
@@ -398,77 +417,72 @@ pub fn bars(
     groups: &[BarGroup],
     reference: Option<(&str, &[f64])>,
 ) -> Result<()> {
-    register_fonts();
-    let err = failed(path);
-    let staged = crate::output::files::Staged::new(path)?;
-    let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT + 80)).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let mut all: Vec<f64> = Vec::new();
-    for g in groups {
-        for (k, v) in g.values.iter().enumerate() {
-            let e = g.errors.as_ref().and_then(|e| e.get(k)).copied().filter(|e| e.is_finite()).unwrap_or(0.0);
-            all.extend([v - e, v + e]);
-        }
-    }
-    if let Some((_, r)) = reference {
-        all.extend_from_slice(r);
-    }
-    all.push(0.0);
-    let (y0, y1) = padded_range(all.into_iter());
-    let (plot, side) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
-    let draw = || -> DrawResult<()> {
-        let mut chart = categorical_chart(&plot, title, y_label, categories, (y0, y1))?;
-        let width = 0.8 / groups.len().max(1) as f64;
-        let mut entries = Vec::new();
-        for (g, group) in groups.iter().enumerate() {
-            let c = color(g);
-            let left = move |k: usize| k as f64 - 0.4 + g as f64 * width;
-            let rects = group
-                .values
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| v.is_finite())
-                .map(move |(k, v)| Rectangle::new([(left(k) + 0.05 * width, 0.0), (left(k) + 0.95 * width, *v)], c.filled()));
-            chart.draw_series(rects)?;
-            if let Some(errors) = &group.errors {
-                let whiskers = group.values.iter().zip(errors).enumerate().filter(|(_, (v, e))| v.is_finite() && e.is_finite());
-                chart.draw_series(whiskers.flat_map(|(k, (v, e))| {
-                    let mid = left(k) + 0.5 * width;
-                    [
-                        PathElement::new(vec![(mid, v - e), (mid, v + e)], BLACK.stroke_width(1)),
-                        PathElement::new(vec![(mid - 0.15 * width, v - e), (mid + 0.15 * width, v - e)], BLACK.stroke_width(1)),
-                        PathElement::new(vec![(mid - 0.15 * width, v + e), (mid + 0.15 * width, v + e)], BLACK.stroke_width(1)),
-                    ]
-                }))?;
+    figure(path, (WIDTH, PANEL_HEIGHT + 80), |root| {
+        let err = failed(path);
+        root.fill(&WHITE).map_err(&err)?;
+        let mut all: Vec<f64> = Vec::new();
+        for g in groups {
+            for (k, v) in g.values.iter().enumerate() {
+                let e = g.errors.as_ref().and_then(|e| e.get(k)).copied().filter(|e| e.is_finite()).unwrap_or(0.0);
+                all.extend([v - e, v + e]);
             }
-            entries.push(LegendEntry { label: group.label.clone(), colour: g, marks: vec![Mark::Line] });
         }
         if let Some((_, r)) = reference {
-            let ticks = r
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| v.is_finite())
-                .map(|(k, v)| PathElement::new(vec![(k as f64 - 0.45, *v), (k as f64 + 0.45, *v)], BLACK.stroke_width(3)));
-            chart.draw_series(ticks)?;
+            all.extend_from_slice(r);
         }
-        draw_legend(&side, &entries, 46)?;
-        if let Some((label, _)) = reference {
-            let y = 46 + 22 * entries.len() as i32;
-            side.draw(&Rectangle::new([(6, y - 1), (34, y + 1)], BLACK.filled()))?;
-            side.draw(&Text::new(label.to_string(), (42, y - 8), (FONT, 14).into_font()))?;
-        }
-        if groups.iter().any(|g| g.errors.is_some()) {
-            let y = 46 + 22 * (entries.len() + usize::from(reference.is_some())) as i32;
-            side.draw(&PathElement::new(vec![(20, y - 7), (20, y + 7)], BLACK.stroke_width(1)))?;
-            side.draw(&Text::new("± 1 std".to_string(), (42, y - 8), (FONT, 14).into_font()))?;
-        }
-        Ok(())
-    };
-    draw().map_err(&err)?;
-    drop((plot, side));
-    root.present().map_err(&err)?;
-    drop(root);
-    staged.commit()
+        all.push(0.0);
+        let (y0, y1) = padded_range(all.into_iter());
+        let (plot, side) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
+        let draw = || -> DrawResult<()> {
+            let mut chart = categorical_chart(&plot, title, y_label, categories, (y0, y1))?;
+            let width = 0.8 / groups.len().max(1) as f64;
+            let mut entries = Vec::new();
+            for (g, group) in groups.iter().enumerate() {
+                let c = color(g);
+                let left = move |k: usize| k as f64 - 0.4 + g as f64 * width;
+                let rects = group
+                    .values
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| v.is_finite())
+                    .map(move |(k, v)| Rectangle::new([(left(k) + 0.05 * width, 0.0), (left(k) + 0.95 * width, *v)], c.filled()));
+                chart.draw_series(rects)?;
+                if let Some(errors) = &group.errors {
+                    let whiskers = group.values.iter().zip(errors).enumerate().filter(|(_, (v, e))| v.is_finite() && e.is_finite());
+                    chart.draw_series(whiskers.flat_map(|(k, (v, e))| {
+                        let mid = left(k) + 0.5 * width;
+                        [
+                            PathElement::new(vec![(mid, v - e), (mid, v + e)], BLACK.stroke_width(1)),
+                            PathElement::new(vec![(mid - 0.15 * width, v - e), (mid + 0.15 * width, v - e)], BLACK.stroke_width(1)),
+                            PathElement::new(vec![(mid - 0.15 * width, v + e), (mid + 0.15 * width, v + e)], BLACK.stroke_width(1)),
+                        ]
+                    }))?;
+                }
+                entries.push(LegendEntry { label: group.label.clone(), colour: g, marks: vec![Mark::Line] });
+            }
+            if let Some((_, r)) = reference {
+                let ticks = r
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(k, v)| PathElement::new(vec![(k as f64 - 0.45, *v), (k as f64 + 0.45, *v)], BLACK.stroke_width(3)));
+                chart.draw_series(ticks)?;
+            }
+            draw_legend(&side, &entries, 46)?;
+            if let Some((label, _)) = reference {
+                let y = 46 + 22 * entries.len() as i32;
+                side.draw(&Rectangle::new([(6, y - 1), (34, y + 1)], BLACK.filled()))?;
+                side.draw(&Text::new(label.to_string(), (42, y - 8), (FONT, 14).into_font()))?;
+            }
+            if groups.iter().any(|g| g.errors.is_some()) {
+                let y = 46 + 22 * (entries.len() + usize::from(reference.is_some())) as i32;
+                side.draw(&PathElement::new(vec![(20, y - 7), (20, y + 7)], BLACK.stroke_width(1)))?;
+                side.draw(&Text::new("± 1 std".to_string(), (42, y - 8), (FONT, 14).into_font()))?;
+            }
+            Ok(())
+        };
+        draw().map_err(&err)
+    })
 }
 
 /// Quartiles by linear interpolation (NumPy's default), of finite values.
@@ -518,76 +532,72 @@ fn is_binary(groups: &[(String, Vec<f64>)]) -> bool {
 /// is labelled with how many of its values are censored, so a box of censored times does not
 /// read as measured ones.
 pub fn distributions(path: &Path, title: &str, y_label: &str, groups: &[(String, Vec<f64>)], censored: &[Vec<bool>]) -> Result<()> {
-    register_fonts();
-    let err = failed(path);
-    let staged = crate::output::files::Staged::new(path)?;
-    let root = BitMapBackend::new(staged.temp_path(), (WIDTH, PANEL_HEIGHT + 80)).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let binary = is_binary(groups);
-    let (y0, y1) = if binary { (-0.05, 1.05) } else { padded_range(groups.iter().flat_map(|(_, v)| v.iter().copied())) };
-    let y_label = if binary { format!("{y_label}: proportion, 95 % Wilson interval") } else { y_label.to_string() };
-    let draw = || -> DrawResult<()> {
-        let names: Vec<String> = groups.iter().map(|(g, _)| g.clone()).collect();
-        let mut chart = categorical_chart(&root, title, &y_label, &names, (y0, y1))?;
-        for (k, (_, values)) in groups.iter().enumerate() {
-            let c = color(k);
-            let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-            if v.is_empty() {
-                continue;
-            }
-            let x = k as f64;
-            if binary {
-                let ones = v.iter().filter(|x| **x == 1.0).count();
-                let p = ones as f64 / v.len() as f64;
-                let (lo, hi) = wilson(ones, v.len());
+    figure(path, (WIDTH, PANEL_HEIGHT + 80), |root| {
+        let err = failed(path);
+        root.fill(&WHITE).map_err(&err)?;
+        let binary = is_binary(groups);
+        let (y0, y1) = if binary { (-0.05, 1.05) } else { padded_range(groups.iter().flat_map(|(_, v)| v.iter().copied())) };
+        let y_label = if binary { format!("{y_label}: proportion, 95 % Wilson interval") } else { y_label.to_string() };
+        let draw = || -> DrawResult<()> {
+            let names: Vec<String> = groups.iter().map(|(g, _)| g.clone()).collect();
+            let mut chart = categorical_chart(root, title, &y_label, &names, (y0, y1))?;
+            for (k, (_, values)) in groups.iter().enumerate() {
+                let c = color(k);
+                let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+                if v.is_empty() {
+                    continue;
+                }
+                let x = k as f64;
+                if binary {
+                    let ones = v.iter().filter(|x| **x == 1.0).count();
+                    let p = ones as f64 / v.len() as f64;
+                    let (lo, hi) = wilson(ones, v.len());
+                    chart.draw_series([
+                        PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(2)),
+                        PathElement::new(vec![(x - 0.1, lo), (x + 0.1, lo)], c.stroke_width(2)),
+                        PathElement::new(vec![(x - 0.1, hi), (x + 0.1, hi)], c.stroke_width(2)),
+                    ])?;
+                    chart.draw_series(std::iter::once(Circle::new((x, p), 6, c.filled())))?;
+                    chart.draw_series(std::iter::once(Text::new(format!("{ones}/{}", v.len()), (x + 0.12, p), (FONT, 14).into_font())))?;
+                    continue;
+                }
+                v.sort_by(f64::total_cmp);
+                let (q1, med, q3) = (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75));
+                let (lo, hi) = (v[0], v[v.len() - 1]);
+                chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.mix(0.25).filled())))?;
+                chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.stroke_width(2))))?;
                 chart.draw_series([
-                    PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(2)),
-                    PathElement::new(vec![(x - 0.1, lo), (x + 0.1, lo)], c.stroke_width(2)),
-                    PathElement::new(vec![(x - 0.1, hi), (x + 0.1, hi)], c.stroke_width(2)),
+                    PathElement::new(vec![(x - 0.25, med), (x + 0.25, med)], c.stroke_width(3)),
+                    PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(1)),
+                    PathElement::new(vec![(x, q1), (x, lo)], c.stroke_width(1)),
+                    PathElement::new(vec![(x - 0.1, hi), (x + 0.1, hi)], c.stroke_width(1)),
+                    PathElement::new(vec![(x - 0.1, lo), (x + 0.1, lo)], c.stroke_width(1)),
                 ])?;
-                chart.draw_series(std::iter::once(Circle::new((x, p), 6, c.filled())))?;
-                chart.draw_series(std::iter::once(Text::new(format!("{ones}/{}", v.len()), (x + 0.12, p), (FONT, 14).into_font())))?;
-                continue;
+                // Values in their original order, spread over ±0.2 by a fixed low-discrepancy offset.
+                let cens = |i: usize| censored.get(k).and_then(|c| c.get(i)).copied().unwrap_or(false);
+                let at = |i: usize| x + ((i as f64 * 0.618_033_988_75).fract() - 0.5) * 0.4;
+                let dots = values
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, y)| y.is_finite() && !cens(*i))
+                    .map(|(i, y)| Circle::new((at(i), *y), 3, BLACK.mix(0.6).filled()));
+                chart.draw_series(dots)?;
+                let crosses = values
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, y)| y.is_finite() && cens(*i))
+                    .map(|(i, y)| Cross::new((at(i), *y), 5, RED.stroke_width(2)));
+                chart.draw_series(crosses)?;
+                let n_cens = (0..values.len()).filter(|i| values[*i].is_finite() && cens(*i)).count();
+                if n_cens > 0 {
+                    let label = format!("{n_cens}/{} censored", v.len());
+                    chart.draw_series(std::iter::once(Text::new(label, (x + 0.27, med), (FONT, 14).into_font().color(&RED))))?;
+                }
             }
-            v.sort_by(f64::total_cmp);
-            let (q1, med, q3) = (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75));
-            let (lo, hi) = (v[0], v[v.len() - 1]);
-            chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.mix(0.25).filled())))?;
-            chart.draw_series(std::iter::once(Rectangle::new([(x - 0.25, q1), (x + 0.25, q3)], c.stroke_width(2))))?;
-            chart.draw_series([
-                PathElement::new(vec![(x - 0.25, med), (x + 0.25, med)], c.stroke_width(3)),
-                PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(1)),
-                PathElement::new(vec![(x, q1), (x, lo)], c.stroke_width(1)),
-                PathElement::new(vec![(x - 0.1, hi), (x + 0.1, hi)], c.stroke_width(1)),
-                PathElement::new(vec![(x - 0.1, lo), (x + 0.1, lo)], c.stroke_width(1)),
-            ])?;
-            // Values in their original order, spread over ±0.2 by a fixed low-discrepancy offset.
-            let cens = |i: usize| censored.get(k).and_then(|c| c.get(i)).copied().unwrap_or(false);
-            let at = |i: usize| x + ((i as f64 * 0.618_033_988_75).fract() - 0.5) * 0.4;
-            let dots = values
-                .iter()
-                .enumerate()
-                .filter(|(i, y)| y.is_finite() && !cens(*i))
-                .map(|(i, y)| Circle::new((at(i), *y), 3, BLACK.mix(0.6).filled()));
-            chart.draw_series(dots)?;
-            let crosses = values
-                .iter()
-                .enumerate()
-                .filter(|(i, y)| y.is_finite() && cens(*i))
-                .map(|(i, y)| Cross::new((at(i), *y), 5, RED.stroke_width(2)));
-            chart.draw_series(crosses)?;
-            let n_cens = (0..values.len()).filter(|i| values[*i].is_finite() && cens(*i)).count();
-            if n_cens > 0 {
-                let label = format!("{n_cens}/{} censored", v.len());
-                chart.draw_series(std::iter::once(Text::new(label, (x + 0.27, med), (FONT, 14).into_font().color(&RED))))?;
-            }
-        }
-        Ok(())
-    };
-    draw().map_err(&err)?;
-    root.present().map_err(&err)?;
-    drop(root);
-    staged.commit()
+            Ok(())
+        };
+        draw().map_err(&err)
+    })
 }
 
 #[cfg(test)]

@@ -1,4 +1,6 @@
-//! The core crate's layers: no module imports from a module above it (docs/architecture.md).
+//! The layers of the core crate and of the Python bindings: no module imports from a module
+//! above it (docs/architecture.md; the Python package's own import graph is checked by
+//! tests/python/test_layers.py).
 //!
 //! Every `crate::<module>` path in `env/src` (imports and inline paths, tests included) is
 //! checked against the layer table below; a path into a higher layer fails the test with the
@@ -41,8 +43,28 @@ const LAYERS: &[(&str, usize)] = &[
     ("env_rng", 4),
 ];
 
+/// The Python bindings' layers (bindings/python/src), bottom to top: errors; the guards and the
+/// conversions of info and state; the single env, the baselines and the fit; the vector env; the
+/// evaluation over vector envs. `lib.rs` registers them all.
+const BINDING_LAYERS: &[(&str, usize)] = &[
+    ("errors", 0),
+    ("guard", 1),
+    ("info", 1),
+    ("pickle", 1),
+    ("registry", 1),
+    ("env", 2),
+    ("baselines", 2),
+    ("fit", 2),
+    ("vector", 3),
+    ("evaluate", 4),
+];
+
 fn rank(module: &str) -> Option<usize> {
-    LAYERS.iter().find(|(m, _)| *m == module).map(|(_, r)| *r)
+    rank_in(LAYERS, module)
+}
+
+fn rank_in(table: &[(&str, usize)], module: &str) -> Option<usize> {
+    table.iter().find(|(m, _)| *m == module).map(|(_, r)| *r)
 }
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -58,7 +80,42 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 #[test]
 fn no_core_module_imports_from_a_layer_above_it() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("env/src");
+    check_layers("env/src", LAYERS, 100);
+}
+
+#[test]
+fn no_binding_module_imports_from_a_layer_above_it() {
+    check_layers("bindings/python/src", BINDING_LAYERS, 10);
+}
+
+/// The top-level names a path after `crate::` starts with: one (`errors::…`), or each of a
+/// group's (`{errors, guard::run}`).
+fn modules_named(rest: &str) -> Vec<String> {
+    let ident = |s: &str| s.trim_start().chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect::<String>();
+    let Some(group) = rest.strip_prefix('{') else { return vec![ident(rest)] };
+    let (mut depth, mut names, mut start) = (0, Vec::new(), 0);
+    for (i, c) in group.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth == 0 => {
+                names.push(ident(&group[start..i]));
+                break;
+            }
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                names.push(ident(&group[start..i]));
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    names.into_iter().filter(|n| !n.is_empty()).collect()
+}
+
+/// Every `crate::<module>` path under `dir` (below the repository root) against `table`: a path
+/// into a higher layer fails with the file and the line; at least `min_paths` paths are seen.
+fn check_layers(dir: &str, table: &[(&str, usize)], min_paths: usize) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     let mut violations = Vec::new();
@@ -69,21 +126,21 @@ fn no_core_module_imports_from_a_layer_above_it() {
         if top == "lib" {
             continue;
         }
-        let own = rank(&top).unwrap_or_else(|| panic!("{}: module `{top}` is not in the layer table", rel.display()));
+        let own = rank_in(table, &top).unwrap_or_else(|| panic!("{dir}/{}: module `{top}` is not in the layer table", rel.display()));
         let text = std::fs::read_to_string(&file).unwrap();
         for (no, line) in text.lines().enumerate() {
             let code = line.split("//").next().unwrap_or("");
-            for (k, _) in code.match_indices("crate::") {
-                let rest = &code[k + "crate::".len()..];
-                let name: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
-                let Some(r) = rank(&name) else { panic!("{}:{}: `crate::{name}` is not in the layer table", rel.display(), no + 1) };
+            for name in code.match_indices("crate::").flat_map(|(k, _)| modules_named(&code[k + "crate::".len()..])) {
+                let Some(r) = rank_in(table, &name) else {
+                    panic!("{dir}/{}:{}: `crate::{name}` is not in the layer table", rel.display(), no + 1)
+                };
                 checked += 1;
                 if r > own {
-                    violations.push(format!("{}:{}: layer `{top}` ({own}) uses `{name}` ({r})", rel.display(), no + 1));
+                    violations.push(format!("{dir}/{}:{}: layer `{top}` ({own}) uses `{name}` ({r})", rel.display(), no + 1));
                 }
             }
         }
     }
-    assert!(checked > 100, "the scan found only {checked} paths: is it reading the sources?");
+    assert!(checked > min_paths, "the scan of {dir} found only {checked} paths: is it reading the sources?");
     assert!(violations.is_empty(), "imports from a layer above:\n{}", violations.join("\n"));
 }

@@ -11,7 +11,7 @@ those of the local run bit for bit, whatever the chunking.
 
 What travels: a built-in baseline by its name; any other policy by pickle (Ray uses
 cloudpickle, so a lambda or a closure travels too), put in the object store once per call;
-results come back as pickled :class:`~softpneu.evaluation.EvaluationResult` parts.
+results come back as pickled native parts, joined and wrapped by :mod:`softpneu.evaluation`.
 
 Ray is imported only when ``backend="ray"`` is asked for (``import softpneu`` never imports
 it); without Ray installed that is a :class:`~softpneu.exceptions.ResourceError` saying how to
@@ -33,14 +33,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from . import _config
+from ._episodes import MAX_EPISODES, Job, Settings, drive
 from ._softpneu import NativeEvaluation, NativeResult
 from .exceptions import ResourceError, SoftpneuError
-
-if TYPE_CHECKING:
-    from .evaluation import EvaluationResult, _Job, _Settings
 
 #: The pip requirement of the Ray backend (the range tests/run_all.sh installs).
 RAY_REQUIREMENT = "ray>=2.40,<3"
@@ -69,11 +67,9 @@ def _chunk(
     resolved: str,
     first: int,
     count: int,
-    settings: _Settings,
+    settings: Settings,
 ) -> NativeResult:
     """One Ray task: episodes ``first … first + count − 1`` of one (policy, env) evaluation."""
-    from .evaluation import _drive
-
     native = NativeEvaluation(
         label,
         [],
@@ -85,7 +81,7 @@ def _chunk(
         first_episode=first,
         resolved=resolved,
     )
-    return _drive(native, policy, name, label, settings.normalize_actions)
+    return drive(native, policy, name, label, settings.normalize_actions)
 
 
 def chunks(episodes: int, chunk_episodes: int) -> list[tuple[int, int]]:
@@ -95,14 +91,12 @@ def chunks(episodes: int, chunk_episodes: int) -> list[tuple[int, int]]:
 
 def run_jobs(
     function: str,
-    jobs: Sequence[_Job],
-    settings: _Settings,
+    jobs: Sequence[Job],
+    settings: Settings,
     chunk_episodes: int | None,
     ray_options: Mapping[str, Any] | None,
-) -> list[EvaluationResult]:
+) -> list[NativeResult]:
     """Every job's result, its chunks run as Ray tasks all submitted at once; in job order."""
-    from .evaluation import MAX_EPISODES, EvaluationResult
-
     if chunk_episodes is not None:
         chunk_episodes = _config.integer(function, "chunk_episodes", chunk_episodes, 1, MAX_EPISODES)
     options = dict(ray_options or {})
@@ -154,7 +148,7 @@ def run_jobs(
         if isinstance(cause, (SoftpneuError, ValueError, TypeError)):
             raise cause from e
         raise
-    return [EvaluationResult._of(NativeResult.concat(p)) for p in parts]
+    return [NativeResult.concat(p) for p in parts]
 
 
 __all__ = ["RAY_REQUIREMENT", "chunks", "import_ray", "run_jobs"]

@@ -51,20 +51,18 @@ the episode (with its seed) and the step.
 
 from __future__ import annotations
 
-import copy
-import inspect
 import numbers
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Union
+from typing import Any
 
 import numpy as np
 
-from . import _config
+from . import _config, cluster
 from ._config import argument_out_of_range, invalid_argument, unknown_argument_choice
+from ._episodes import MAX_EPISODES, MAX_NUM_ENVS, Job, Policy, Settings, drive
 from ._softpneu import (
-    NativeEnv,
     NativeEvaluation,
     NativeResult,
     baseline_names,
@@ -73,7 +71,6 @@ from ._softpneu import (
     comparison_figures,
     comparison_markdown,
     env_source,
-    evaluation_limits,
     evaluation_settings,
     sweep_csv,
     sweep_figures,
@@ -82,13 +79,9 @@ from ._softpneu import (
 )
 from .exceptions import OutputError, PolicyError
 
-Policy = Union[str, Callable[[Any], Any], Any]
-
 #: The built-in baselines: name → (the envs it runs on, what it is).
 BASELINES: dict[str, tuple[str, str]] = {name: (runs_on, doc) for name, runs_on, doc in baseline_names()}
 
-#: The most episodes and the most ``num_envs`` of one evaluation.
-MAX_EPISODES, MAX_NUM_ENVS = evaluation_limits()
 #: The most ``num_threads`` of an evaluation, comparison, sweep or vector env.
 MAX_THREADS = _config.MAX_THREADS
 _MAX_SEED = 2**64 - 1
@@ -272,148 +265,6 @@ def _name_of(policy: Any) -> str:
     return getattr(policy, "__name__", None) or type(policy).__name__
 
 
-class _Runner:
-    """Calls a Python policy on a wave's observations and checks what it returns."""
-
-    def __init__(self, policy: Any, name: str, env_id: str, native: NativeEvaluation, env: NativeEnv, normalize: bool):
-        self.policy, self.name, self.env_id, self.native = policy, name, env_id, native
-        self.predict = getattr(policy, "predict", None) if not isinstance(policy, type) else None
-        self.batched = self.predict is not None or bool(getattr(policy, "batched", False))
-        if self.predict is None and not callable(policy):
-            raise PolicyError(
-                f"policy {name!r}: not a callable, an object with predict(obs), nor a baseline name "
-                f"(got {type(policy).__name__})"
-            )
-        # predict's keywords, from its signature once (calling it twice on a TypeError would
-        # step a stateful agent twice).
-        self.predict_kw: set[str] = set()
-        if self.predict is not None:
-            try:
-                params = inspect.signature(self.predict).parameters.values()
-                if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
-                    self.predict_kw = {"state", "episode_start", "deterministic"}
-                else:
-                    self.predict_kw = {p.name for p in params} & {"state", "episode_start", "deterministic"}
-            except (TypeError, ValueError):  # no signature (a builtin): SB3's convention
-                self.predict_kw = {"deterministic"}
-        self.state: Any = None
-        self.episode_start: np.ndarray | None = None
-        self.slots: list[Any] = []
-        low, high, names, _ = env.action_space()
-        self.act_dim = len(low)
-        normalize = bool(getattr(policy, "normalize_actions", normalize))
-        self.actions = _config.ActionMap(low, high, names, normalize)
-        self.lo = -np.ones(self.act_dim) if normalize else np.asarray(low, dtype=np.float64)
-        self.hi = np.ones(self.act_dim) if normalize else np.asarray(high, dtype=np.float64)
-
-    def fail(self, step: int, rows: Sequence[int] | None, cause: str) -> PolicyError:
-        first, n = self.native.wave_first, self.native.wave_len
-        rows = list(range(n)) if rows is None else list(rows)
-        episodes = [first + r for r in rows]
-        if len(episodes) == 1:
-            where = f"episode {episodes[0]} (seed {self.native.seed_of(episodes[0])})"
-        else:
-            where = f"episodes {episodes[0]}–{episodes[-1]} (seeds {self.native.seed_of(episodes[0])}–{self.native.seed_of(episodes[-1])})"
-        err = PolicyError(f"policy {self.name!r} on {self.env_id}, {where}, step {step}: {cause}")
-        err.policy, err.env_id, err.step = self.name, self.env_id, step
-        err.episode = episodes[0]
-        err.seed = self.native.seed_of(episodes[0])
-        return err
-
-    def reset(self, obs: np.ndarray) -> None:
-        """Starts a wave: a fresh copy of a per-env policy for each of its episodes, reset."""
-        if self.predict is not None:
-            self.state, self.episode_start = None, np.ones(obs.shape[0], dtype=bool)
-            return
-        if self.batched:
-            reset = getattr(self.policy, "reset", None)
-            if callable(reset):
-                try:
-                    reset(obs)
-                except Exception as e:
-                    raise self.fail(0, None, f"reset raised {type(e).__name__}: {e}") from e
-            return
-        self.slots = []
-        for i, row in enumerate(obs):
-            try:
-                slot = copy.deepcopy(self.policy)
-            except Exception as e:
-                raise self.fail(
-                    0,
-                    [i],
-                    f"a per-env policy is copied (copy.deepcopy) for every episode so that envs do not share "
-                    f"its state, and copying raised {type(e).__name__}: {e}; make it copyable, or batched",
-                ) from e
-            reset = getattr(slot, "reset", None)
-            if callable(reset):
-                try:
-                    reset(row)
-                except Exception as e:
-                    raise self.fail(0, [i], f"reset raised {type(e).__name__}: {e}") from e
-            self.slots.append(slot)
-
-    def _call(self, obs: np.ndarray) -> Any:
-        if self.predict is not None:
-            kw: dict[str, Any] = {}
-            if "state" in self.predict_kw:
-                kw["state"] = self.state
-            if "episode_start" in self.predict_kw:
-                kw["episode_start"] = self.episode_start
-            if "deterministic" in self.predict_kw:
-                kw["deterministic"] = True
-            out = self.predict(obs, **kw)
-            self.episode_start = np.zeros(obs.shape[0], dtype=bool)
-            if isinstance(out, tuple):
-                if len(out) > 1:
-                    self.state = out[1]
-                return out[0]
-            return out
-        return self.policy(obs)
-
-    def act(self, obs: np.ndarray, step: int) -> np.ndarray:
-        n = obs.shape[0]
-        shape = (n, self.act_dim)
-        if self.batched:
-            try:
-                raw = self._call(obs)
-            except Exception as e:
-                raise self.fail(step, None, f"raised {type(e).__name__}: {e}") from e
-            a = self._array(raw, step, None)
-            if a.shape != shape:
-                raise self.fail(step, None, f"returned an action of shape {a.shape}, expected {shape}")
-        else:
-            a = np.empty(shape, dtype=np.float64)
-            for i in range(n):
-                try:
-                    raw = self.slots[i](obs[i])
-                except Exception as e:
-                    raise self.fail(step, [i], f"raised {type(e).__name__}: {e}") from e
-                row = self._array(raw, step, [i])
-                if row.shape != (self.act_dim,):
-                    raise self.fail(step, [i], f"returned an action of shape {row.shape}, expected ({self.act_dim},)")
-                a[i] = row
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i, j = (int(x) for x in np.argwhere(bad)[0])
-            name = self.actions.names[j]
-            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} is not finite")
-        out = (a < self.lo) | (a > self.hi)
-        if out.any():
-            i, j = (int(x) for x in np.argwhere(out)[0])
-            name = self.actions.names[j]
-            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} outside {self.lo[j]}..={self.hi[j]}")
-        return self.actions.physical(a, shape)
-
-    def _array(self, raw: Any, step: int, rows: Sequence[int] | None) -> np.ndarray:
-        try:
-            a = np.asarray(raw)
-            if a.dtype.kind == "c":
-                raise TypeError(f"complex dtype {a.dtype} (the imaginary part would be dropped)")
-            return a.astype(np.float64)
-        except (TypeError, ValueError) as e:
-            raise self.fail(step, rows, f"returned {type(raw).__name__}, not an array of real numbers ({e})") from e
-
-
 def evaluate(
     policy: Policy,
     env_id: str,
@@ -523,11 +374,9 @@ def evaluate(
         raise _config.invalid_argument("evaluate", "name", f"{type(name).__name__} {name!r}, expected a str")
     pname = name or _name_of(policy)
     if backend == "ray":
-        from . import cluster
-
-        job = _Job(label, pname, policy, source, overrides, own)
-        settings = _Settings(episodes, seed, num_envs, tuple(options), threads, normalize_actions)
-        return cluster.run_jobs("evaluate", [job], settings, chunk_episodes, ray_options)[0]
+        job = Job(label, pname, policy, source, overrides, own)
+        settings = Settings(episodes, seed, num_envs, tuple(options), threads, normalize_actions)
+        return EvaluationResult._of(cluster.run_jobs("evaluate", [job], settings, chunk_episodes, ray_options)[0])
     native = NativeEvaluation(
         source,
         overrides,
@@ -538,7 +387,7 @@ def evaluate(
         env=(label, own),
         num_threads=_config.threads("evaluate", threads),
     )
-    return EvaluationResult._of(_drive(native, policy, pname, label, normalize_actions))
+    return EvaluationResult._of(drive(native, policy, pname, label, normalize_actions))
 
 
 def _threads_arg(function: str, num_threads: Any) -> int | None:
@@ -562,54 +411,6 @@ def _backend(function: str, backend: Any, chunk_episodes: Any, ray_options: Any)
                     function, name, f"{value!r} is an option of backend='ray', not of backend='local'"
                 )
     return backend
-
-
-@dataclass(frozen=True)
-class _Settings:
-    """What every (policy, env) evaluation of a call shares."""
-
-    episodes: int
-    seed: int
-    num_envs: int
-    options: tuple[float | None, ...]
-    num_threads: int | None
-    normalize_actions: bool
-
-
-@dataclass
-class _Job:
-    """One policy on one env (source and overrides as resolved for it)."""
-
-    label: str
-    name: str
-    policy: Policy
-    source: str
-    overrides: list[str]
-    own: str
-
-
-def _drive(native: NativeEvaluation, policy: Policy, pname: str, label: str, normalize: bool) -> NativeResult:
-    """Runs every episode of ``native`` with ``policy`` (a baseline by name in Rust, anything
-    else through :class:`_Runner`) and returns the result; the one loop of the local and the
-    Ray backends."""
-    if isinstance(policy, str):
-        native.run_baseline(policy)
-    else:
-        runner = _Runner(policy, pname, label, native, NativeEnv.from_resolved(native.resolved_scenario()), normalize)
-        while native.next_wave():
-            obs = native.obs()
-            runner.reset(obs)
-            step = 0
-            while True:
-                actions = runner.act(obs, step)
-                try:
-                    obs, done = native.step(actions)
-                except Exception as e:
-                    raise runner.fail(step, None, f"the env rejected the action: {e}") from e
-                step += 1
-                if done:
-                    break
-    return native.result(label, pname)
 
 
 def compare(
@@ -692,17 +493,17 @@ def _comparison(results: list[EvaluationResult]) -> Comparison:
 
 def _run_jobs(
     function: str,
-    jobs: list[_Job],
-    settings: _Settings,
+    jobs: list[Job],
+    settings: Settings,
     backend: str,
     chunk_episodes: int | None,
     ray_options: Mapping[str, Any] | None,
 ) -> list[EvaluationResult]:
     """Every job's result, in order: one after the other here, or all at once on Ray."""
     if backend == "ray":
-        from . import cluster
-
-        return cluster.run_jobs(function, jobs, settings, chunk_episodes, ray_options)
+        return [
+            EvaluationResult._of(r) for r in cluster.run_jobs(function, jobs, settings, chunk_episodes, ray_options)
+        ]
     out = []
     for job in jobs:
         native = NativeEvaluation(
@@ -715,7 +516,7 @@ def _run_jobs(
             env=(job.label, job.own),
             num_threads=_config.threads(function, settings.num_threads),
         )
-        out.append(EvaluationResult._of(_drive(native, job.policy, job.name, job.label, settings.normalize_actions)))
+        out.append(EvaluationResult._of(drive(native, job.policy, job.name, job.label, settings.normalize_actions)))
     return out
 
 
@@ -731,7 +532,7 @@ def _plan(
     settings: tuple[Any, Any, Any, Any],
     num_threads: Any,
     extra_overrides: Sequence[str] = (),
-) -> tuple[list[_Job], _Settings]:
+) -> tuple[list[Job], Settings]:
     """The (policy, env) pairs of a comparison, checked, in table order (env by env, then the
     policies as given; a baseline left out where it does not run), and what they share."""
     episodes = _integer(function, "episodes", episodes, 1, MAX_EPISODES)
@@ -768,7 +569,7 @@ def _plan(
             stray = [k for k in p if not isinstance(k, str) or _label(function, k) not in labels]
             if stray:
                 raise unknown_argument_choice(function, f"policies[{pname!r}]", stray, labels)
-    jobs: list[_Job] = []
+    jobs: list[Job] = []
     ran = dict.fromkeys(named, False)
     for label in labels:
         source, overrides, own = _source(label, scenario)
@@ -789,12 +590,12 @@ def _plan(
                     f"policy {pname!r}: not a callable, an object with predict(obs), nor a baseline name "
                     f"(got {type(p).__name__})"
                 )
-            jobs.append(_Job(label, pname, p, source, overrides, own))
+            jobs.append(Job(label, pname, p, source, overrides, own))
             ran[pname] = True
     unused = [n for n, r in ran.items() if not r]
     if unused:
         raise invalid_argument(function, "policies", f"policies {unused} run on none of {labels}")
-    return jobs, _Settings(episodes, seed, num_envs, options, threads, normalize_actions)
+    return jobs, Settings(episodes, seed, num_envs, options, threads, normalize_actions)
 
 
 @dataclass(eq=False)
@@ -960,7 +761,7 @@ def sweep(
     axes = [(f, [_config.toml_literal(v) for v in values]) for f, values in given.items()]
     points = sweep_points(axes)  # checks the grid's shape (Rust: evaluate::sweep::Grid)
     by_text = {f: dict(zip(texts, given[f])) for f, texts in axes}
-    jobs: list[_Job] = []
+    jobs: list[Job] = []
     where: list[dict[str, Any]] = []
     settings = None
     for point in points:

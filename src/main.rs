@@ -46,7 +46,7 @@ enum Command {
         seed: u64,
         /// Run the ExtenSA experiments on this rig file in place of the shipped
         /// scenarios/extensa.toml (a copy with your rig's values; it may set no experiment
-        /// protocol: task, program, payload.events, hand, tip_force, collect).
+        /// protocol: task, program, payload.events, payload.mass_kg, hand, tip_force, collect).
         #[arg(long = "extensa-rig", value_name = "FILE")]
         extensa_rig: Option<PathBuf>,
         /// Run the BHA experiments on this rig file in place of the shipped scenarios/bha.toml.
@@ -287,12 +287,15 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     let scenario = load(path, overrides)?;
     let seed = seed.unwrap_or(scenario.params.sim.seed);
     let model = Arc::new(Model::new(scenario)?);
-    let (model, identified) = identified_for_loads(path, overrides, model, seed, quiet)?;
+    let policy = policy_for(&model, path, policy)?;
+    // A paper's load experiment runs under the scenario's own driver (the feed-forward), not
+    // under a baseline given by --policy.
+    let loads = policy.is_none() && softpneu::experiments::extensa::load_experiment_window_s(&model).is_some();
+    let (model, identified) = if loads { identified_for_loads(path, overrides, model, seed, quiet)? } else { (model, None) };
     let name = model.scenario.params.scenario.name.clone();
     // The scenario's name comes from a file that may come from anyone: the output files take a
     // plain file name made from it, always inside `out_dir`.
     let file_stem = softpneu::output::files::file_name(&name);
-    let policy = policy_for(&model, path, policy)?;
     let steps = match &policy {
         Some(_) => Env::new(model.clone(), 0)?.episode_steps(),
         None => (protocol::duration_s(&model) / model.control_period_s()).round() as u64,
@@ -320,7 +323,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     }
     // A paper's load experiment (a held or tracking ExtenSA whose payload changes) reads its
     // estimators as the run goes.
-    let window = softpneu::experiments::extensa::load_experiment_window_s(&model);
+    let window = softpneu::experiments::extensa::load_experiment_window_s(&model).filter(|_| loads);
     let mut readout = window.map(|w| softpneu::experiments::extensa::LoadReadout::new(&model, w)).transpose()?;
     let mut moves = Vec::new();
     let trace = match built.take() {
@@ -382,7 +385,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
 /// identified on the rig beforehand, as the paper's were and as `softpneu reproduce` does (§4.1's
 /// pressure loop; `softpneu::experiments::identify`), unless the scenario or `--set` gives the
 /// model's stiffness itself. Returns the model on the identified stiffness, and the
-/// identification with its wall time; the model as it was for any other run.
+/// identification with its wall time; the model as it was where the stiffness is given.
 fn identified_for_loads(
     path: &Path,
     overrides: &[String],
@@ -391,7 +394,7 @@ fn identified_for_loads(
     quiet: bool,
 ) -> Result<(Arc<Model>, Option<Identified>)> {
     const STIFFNESS: &str = "paper_model.stiffness_n_m";
-    if softpneu::experiments::extensa::load_experiment_window_s(&model).is_none() || !model.scenario.set_under(&[STIFFNESS]).is_empty() {
+    if !model.scenario.set_under(&[STIFFNESS]).is_empty() {
         return Ok((model, None));
     }
     if !quiet {
@@ -713,7 +716,8 @@ impl LoadSummary {
     fn new(model: &Model, readout: softpneu::experiments::extensa::LoadReadout, identified: Option<Identified>) -> Self {
         let window_s = readout.estimator().window() as f64 * model.control_period_s();
         let free_window_s = readout.free_samples() as f64 * model.control_period_s();
-        let pct = |estimate: f64, truth: f64| (truth != 0.0).then(|| 100.0 * (estimate - truth).abs() / truth.abs());
+        // The estimators' own relative errors; none where the truth is 0 kg.
+        let pct = |e: f64| e.is_finite().then_some(100.0 * e);
         let readings = readout
             .finish()
             .iter()
@@ -724,9 +728,9 @@ impl LoadSummary {
                 direct_kg: r.direct_kg,
                 delta_a_kg: r.delta_a_kg,
                 delta_e_kg: r.delta_e_kg,
-                direct_error_pct: pct(r.direct_kg, r.mass_kg),
-                delta_a_error_pct: pct(r.delta_a_kg, r.change_kg()),
-                delta_e_error_pct: pct(r.delta_e_kg, r.change_kg()),
+                direct_error_pct: pct(r.direct_error()),
+                delta_a_error_pct: pct(r.delta_a_error()),
+                delta_e_error_pct: pct(r.delta_e_error()),
             })
             .collect();
         Self { identified_paper_model: identified, window_s, free_window_s, readings }
@@ -945,7 +949,8 @@ fn print_summary(model: &Model, s: &Summary) {
 /// The load estimators' readings, as the ExtenSA paper's Fig. 8–9 reads them.
 fn print_loads(out: &mut impl std::io::Write, l: &LoadSummary) {
     if l.readings.is_empty() {
-        let _ = writeln!(out, "load estimates: none (the payload changed once at most, so no window was read against a free state)");
+        let _ =
+            writeln!(out, "load estimates: none (the payload did not change during the run, so there is no free state to read against)");
         return;
     }
     let _ = writeln!(

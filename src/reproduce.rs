@@ -391,13 +391,17 @@ pub fn run(opts: &Options) -> Result<()> {
     if let Some(doc) = &opts.doc {
         doc_markers(doc)?; // a page without blocks fails before the run, not after it
     }
-    // Each experiment runs the robot and task of its paper's protocol: an override of either
-    // would be ignored, so it is refused rather than recorded as applied.
+    // Each experiment runs the robot and the protocol of its paper (its task, what hangs and
+    // pushes): an override of either would be ignored or would mix with it, so it is refused
+    // rather than recorded as applied; a rig file is held to the same (`Scenario::builtin_on_rig`).
     for (flag, rig) in [("--extensa-set", &opts.extensa), ("--bha-set", &opts.bha)] {
         for o in rig.overrides.iter() {
             let (path, _) = softpneu::scenario::parse_override(o)?;
-            if ["scenario.robot", "task.kind", "scenario", "task"].contains(&path.as_str()) {
-                bail!("{flag} {o}: each experiment runs its own robot and task (of its paper's protocol); `{path}` cannot be overridden");
+            if ["scenario.robot", "scenario"].contains(&path.as_str()) || softpneu::scenario::is_protocol(&path) {
+                bail!(
+                    "{flag} {o}: each experiment runs its own robot and protocol ({}); `{path}` cannot be overridden",
+                    softpneu::scenario::PROTOCOL_TABLES.join(", ")
+                );
             }
         }
     }
@@ -1083,7 +1087,6 @@ fn tracking_figure(t: &ex::TrackingResult, dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// §4.2's table and traces.
 /// §4.2, Fig. 7D: the ΔA error after one loaded period, %, by payload (kg).
 const PAPER_SINUSOID_DELTA_A_ERROR_PCT: [(f64, f64); 2] = [(0.5, 8.0), (0.9, 37.0)];
 
@@ -1110,6 +1113,7 @@ impl StaticAngles {
     }
 }
 
+/// §4.2's table and traces.
 fn sinusoid_section(seeded: &[Vec<LoadRun>], plan: &Plan, dir: &Path) -> Result<Section> {
     let runs: Vec<LoadRun> = seeded.iter().map(|r| r[0].clone()).collect();
     let mut s = Section::new(
@@ -1800,13 +1804,13 @@ fn table2_figure(cv: &[bx::CvRow], dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Fig. 5: the convergence times per controller and tube, their CSVs and the check that the
-/// feed-forward helps.
 /// §V-C: CELM converges faster than LM in 68.25 % of the sample postures over all tube sizes,
 /// and in 82.22 % at ε = 0.35 cm (the paper gives Fig. 5 itself as a plot).
 const PAPER_CELM_FASTER_PCT: f64 = 68.25;
 const PAPER_CELM_FASTER_PCT_AT_0_35CM: f64 = 82.22;
 
+/// Fig. 5: the convergence times per controller and tube, their CSVs and the check that the
+/// feed-forward helps.
 fn convergence_section(conv: &bx::ConvergenceResult, plan: &Plan, dir: &Path, checks: &mut Vec<Check>) -> Result<Section> {
     let c = &plan.convergence;
     let mut s = Section::new(

@@ -429,6 +429,18 @@ fn run_of_a_load_scenario_reports_its_estimates() {
     let r = &other["readings"][0];
     assert_eq!((r["t_s"].as_f64(), r["payload_kg"].as_f64(), other["readings"].as_array().unwrap().len()), (Some(40.0), Some(0.5), 1));
     assert!(r["delta_e_kg"].as_f64().unwrap() > 0.0 && r["delta_e_error_pct"].as_f64().unwrap().is_finite());
+
+    // Under a baseline given by --policy the run is that baseline's episode, not the experiment:
+    // no identification, no readings.
+    let res = softpneu()
+        .args(["run", "--quiet", "--policy", "model-ff", "--set", "task.episode_s=2", "--out"])
+        .arg(out.path())
+        .arg(common::scenarios_dir().join("extensa_static_load.toml"))
+        .output()
+        .unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let text = std::fs::read_to_string(out.path().join("extensa_static_load.summary.json")).unwrap();
+    assert!(serde_json::from_str::<serde_json::Value>(&text).unwrap().get("load_estimates").is_none(), "{text}");
 }
 
 /// `softpneu run` of the compliant scenario (the BHA paper's Fig. 8) reports what each of the

@@ -59,10 +59,6 @@ const BINDING_LAYERS: &[(&str, usize)] = &[
     ("evaluate", 4),
 ];
 
-fn rank(module: &str) -> Option<usize> {
-    rank_in(LAYERS, module)
-}
-
 fn rank_in(table: &[(&str, usize)], module: &str) -> Option<usize> {
     table.iter().find(|(m, _)| *m == module).map(|(_, r)| *r)
 }
@@ -81,6 +77,12 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 #[test]
 fn no_core_module_imports_from_a_layer_above_it() {
     check_layers("env/src", LAYERS, 100);
+}
+
+#[test]
+fn a_group_over_several_lines_is_read_whole() {
+    assert_eq!(modules_named("{\n    errors,\n    guard::{run, poll},\n    info,\n};"), ["errors", "guard", "info"]);
+    assert_eq!(modules_named("errors::Error"), ["errors"]);
 }
 
 #[test]
@@ -127,16 +129,18 @@ fn check_layers(dir: &str, table: &[(&str, usize)], min_paths: usize) {
             continue;
         }
         let own = rank_in(table, &top).unwrap_or_else(|| panic!("{dir}/{}: module `{top}` is not in the layer table", rel.display()));
-        let text = std::fs::read_to_string(&file).unwrap();
-        for (no, line) in text.lines().enumerate() {
-            let code = line.split("//").next().unwrap_or("");
-            for name in code.match_indices("crate::").flat_map(|(k, _)| modules_named(&code[k + "crate::".len()..])) {
+        // The file without its comments, whole: a `crate::{…}` group may span lines.
+        let code: String =
+            std::fs::read_to_string(&file).unwrap().lines().map(|l| l.split("//").next().unwrap_or("")).collect::<Vec<_>>().join("\n");
+        for (k, _) in code.match_indices("crate::") {
+            let no = code[..k].matches('\n').count() + 1;
+            for name in modules_named(&code[k + "crate::".len()..]) {
                 let Some(r) = rank_in(table, &name) else {
-                    panic!("{dir}/{}:{}: `crate::{name}` is not in the layer table", rel.display(), no + 1)
+                    panic!("{dir}/{}:{no}: `crate::{name}` is not in the layer table", rel.display())
                 };
                 checked += 1;
                 if r > own {
-                    violations.push(format!("{dir}/{}:{}: layer `{top}` ({own}) uses `{name}` ({r})", rel.display(), no + 1));
+                    violations.push(format!("{dir}/{}:{no}: layer `{top}` ({own}) uses `{name}` ({r})", rel.display()));
                 }
             }
         }

@@ -379,6 +379,14 @@ fn a_users_rig_file_stands_in_for_the_shipped_rig() {
     assert!(err.contains("payload.events") && err.contains("protocol"), "{err}");
     let err = refused("--bha-rig", &extensa_rig);
     assert!(err.contains("scenario.robot") && err.contains("my_extensa.toml"), "{err}");
+    // The overrides are held to the same: what hangs is the experiment's.
+    let res = Command::new(env!("CARGO_BIN_EXE_softpneu"))
+        .args(["reproduce", "--quick", "--quiet", "--only", "payload-sweep", "--extensa-set", "payload.mass_kg=1.0", "--out"])
+        .arg(by_file_dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.code() == Some(2) && err.contains("payload.mass_kg") && err.contains("protocol"), "{err}");
 }
 
 #[test]

@@ -409,4 +409,11 @@ fn a_shipped_scenario_runs_on_a_users_rig_file() {
     );
     let e = Scenario::builtin_on_rig("extensa", &rig, &[]).unwrap_err();
     assert!(e.to_string().contains("scenario.robot") && e.to_string().contains("describes the bha"), "{e}");
+    // A scenario that includes another scenario, not the rig, is refused (its own tables would
+    // be lost with the include).
+    let extensa = dir.path().join("my_extensa.toml");
+    std::fs::write(&extensa, std::fs::read_to_string(scenarios_dir().join("extensa.toml")).unwrap()).unwrap();
+    assert!(Scenario::builtin_on_rig("extensa_reach", &extensa, &[]).is_ok());
+    let e = Scenario::builtin_on_rig("extensa_track_100ms", &extensa, &[]).unwrap_err();
+    assert!(matches!(&e, Error::Scenario(ScenarioError::Include { include, .. }) if include.contains("extensa_track.toml")), "{e}");
 }

@@ -302,13 +302,16 @@ pub fn hand_moves(model: &Model, state: &crate::sim::State) -> Vec<(f64, f64)> {
 
 /// Measures what each of the hand's moves did (Fig. 8) in a run's (time, tip position, push
 /// force) samples, one per control period after each step; `moves` are the moves' (grip, let go)
-/// times, s ([`hand_moves`]).
+/// times, s ([`hand_moves`]). A move that lets go after the last sample is left out.
 pub fn move_outcomes(samples: &[(f64, [f64; 3], f64)], moves: &[(f64, f64)]) -> Vec<PushOutcome> {
     if samples.is_empty() {
         return Vec::new();
     }
     let at = |t: f64| samples.iter().position(|x| x.0 >= t).unwrap_or(samples.len() - 1);
-    let intervals: Vec<(usize, usize)> = moves.iter().map(|&(t0, t1)| (at(t0), at(t1))).filter(|(s, e)| s < e).collect();
+    // A move the run ended before its let-go is not measured: what it kept is not yet known.
+    let end = samples[samples.len() - 1].0;
+    let intervals: Vec<(usize, usize)> =
+        moves.iter().filter(|m| m.1 <= end + 1e-9).map(|&(t0, t1)| (at(t0), at(t1))).filter(|(s, e)| s < e).collect();
     let dist = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     intervals
         .iter()

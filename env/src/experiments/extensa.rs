@@ -44,17 +44,26 @@ impl EstimateResult {
     pub fn change_kg(&self) -> f64 {
         self.mass_kg - self.free_kg
     }
-    /// |m̂ − Δm| / Δm for ΔA.
+    /// |m̂ − Δm| / |Δm| for ΔA (NaN when Δm = 0).
     pub fn delta_a_error(&self) -> f64 {
-        (self.delta_a_kg - self.change_kg()).abs() / self.change_kg()
+        relative_error(self.delta_a_kg, self.change_kg())
     }
-    /// |m̂ − Δm| / Δm for ΔE.
+    /// |m̂ − Δm| / |Δm| for ΔE (NaN when Δm = 0).
     pub fn delta_e_error(&self) -> f64 {
-        (self.delta_e_kg - self.change_kg()).abs() / self.change_kg()
+        relative_error(self.delta_e_kg, self.change_kg())
     }
-    /// |m̂ − m| / m for the direct estimator.
+    /// |m̂ − m| / m for the direct estimator (NaN when m = 0).
     pub fn direct_error(&self) -> f64 {
-        (self.direct_kg - self.mass_kg).abs() / self.mass_kg
+        relative_error(self.direct_kg, self.mass_kg)
+    }
+}
+
+/// |estimate − truth| / |truth|, NaN for a truth of 0 (a relative error it does not have).
+fn relative_error(estimate: f64, truth: f64) -> f64 {
+    if truth == 0.0 {
+        f64::NAN
+    } else {
+        (estimate - truth).abs() / truth.abs()
     }
 }
 
@@ -298,7 +307,7 @@ impl StaticLoadSpec {
         Self { loads: vec![(settle_s, mass_kg)], end_s: 2.0 * settle_s, window_s, ..Self::paper() }
     }
 
-    fn validate(&self, dt: f64) -> Result<()> {
+    fn validate(&self, dt: f64, initial_kg: f64) -> Result<()> {
         let bad = |message: String| {
             Error::Argument(ArgumentError::Invalid {
                 function: "experiments::extensa::static_load".into(),
@@ -309,12 +318,15 @@ impl StaticLoadSpec {
         if self.loads.is_empty() {
             return Err(bad("at least one load is needed".into()));
         }
-        let mut last = self.window_s;
+        let (mut last, mut hanging) = (self.window_s, initial_kg);
         for &(t, m) in &self.loads {
             if !(t.is_finite() && m.is_finite() && m > 0.0 && t >= last + dt) {
                 return Err(bad(format!("load ({t} s, {m} kg): times must increase, leave one window before each, and masses be > 0")));
             }
-            last = t + self.window_s;
+            if m == hanging {
+                return Err(bad(format!("load ({t} s, {m} kg) leaves the payload as it was ({hanging} kg): nothing changes to read")));
+            }
+            (last, hanging) = (t + self.window_s, m);
         }
         if !(self.end_s >= last && self.window_s > 0.0) {
             return Err(bad(format!("end_s = {} must leave a window of {} s after the last load", self.end_s, self.window_s)));
@@ -329,7 +341,7 @@ pub fn static_load(spec: &StaticLoadSpec, seed: u64, rig: &Rig, progress: Progre
     let events: Vec<String> = spec.loads.iter().map(|(t, m)| format!("{{t_s = {t}, mass_kg = {m}}}")).collect();
     let m = builtin("extensa", &rig.with([format!("payload.events = [{}]", events.join(", "))]))?;
     let dt = m.control_period_s();
-    spec.validate(dt)?;
+    spec.validate(dt, m.scenario.params.payload.mass_kg)?;
     let n = m.chambers();
     let ff = FeedForward::for_scenario(&m.scenario.params);
     let alpha = spec.alpha_deg.to_radians();
@@ -348,7 +360,15 @@ pub fn static_load(spec: &StaticLoadSpec, seed: u64, rig: &Rig, progress: Progre
         report(k, progress)?;
     }
     report_rest(steps, progress)?;
-    Ok(LoadRun { results: readout.finish(), trace })
+    let results = readout.finish();
+    if results.len() != spec.loads.len() {
+        return Err(Error::Argument(ArgumentError::invalid(
+            "experiments::extensa::static_load",
+            "loads",
+            format!("{} loads gave {} readings: a load changed nothing the run could read", spec.loads.len(), results.len()),
+        )));
+    }
+    Ok(LoadRun { results, trace })
 }
 
 /// §4.2: α follows 45° + 15° sin(2πt/T) at β = 0, L = 0.35 m under the feed-forward controller;
@@ -363,6 +383,13 @@ pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, rig: &Ri
         }));
     }
     let m = builtin("extensa", &rig.with([format!("payload.events = [{{t_s = {period_s}, mass_kg = {mass_kg}}}]")]))?;
+    if m.scenario.params.payload.mass_kg == mass_kg {
+        return Err(Error::Argument(ArgumentError::invalid(
+            "experiments::extensa::sinusoid",
+            "mass_kg",
+            format!("{mass_kg} kg is the payload the rig starts with: hanging it changes nothing to read"),
+        )));
+    }
     let n = m.chambers();
     let ff = FeedForward::for_scenario(&m.scenario.params);
     let dt = m.control_period_s();
@@ -384,7 +411,15 @@ pub fn sinusoid(mass_kg: f64, period_s: f64, periods: usize, seed: u64, rig: &Ri
         report(k, progress)?;
     }
     report_rest(steps, progress)?;
-    Ok(LoadRun { results: readout.finish(), trace })
+    let results = readout.finish();
+    if results.len() != 1 {
+        return Err(Error::Argument(ArgumentError::invalid(
+            "experiments::extensa::sinusoid",
+            "mass_kg",
+            format!("the run gave {} readings, not one: the payload did not change once", results.len()),
+        )));
+    }
+    Ok(LoadRun { results, trace })
 }
 
 /// The Fig. 6 command: keyframes (fraction of the run, α deg, β deg, L m) as a joystick user
@@ -529,5 +564,9 @@ mod tests {
         );
         assert!(static_load(&StaticLoadSpec::single(-1.0, 10.0, 1.0), 0, &Rig::default(), &crate::error::no_progress).is_err());
         assert!(sinusoid(0.5, 0.0, 1, 0, &Rig::default(), &crate::error::no_progress).is_err());
+        // A load that leaves the payload as it was has nothing to read.
+        let hung = Rig::shipped(&["payload.mass_kg=0.5".to_string()]);
+        assert!(static_load(&StaticLoadSpec::single(0.5, 10.0, 1.0), 0, &hung, &crate::error::no_progress).is_err());
+        assert!(sinusoid(0.5, 10.0, 1, 0, &hung, &crate::error::no_progress).is_err());
     }
 }

@@ -47,10 +47,15 @@ pub fn builtin(name: &str) -> Option<&'static str> {
     BUILTIN.iter().find(|(n, _)| *n == name || n.strip_suffix(".toml") == Some(name)).map(|(_, t)| *t)
 }
 
-/// The tables that make a scenario an experiment rather than a rig: what drives and disturbs
-/// it. A rig file given in place of a shipped rig may set none of them
-/// ([`Scenario::builtin_on_rig`]).
-pub const PROTOCOL_TABLES: &[&str] = &["task", "program", "collect", "hand", "tip_force", "payload.events"];
+/// The tables and fields that make a scenario an experiment rather than a rig: what drives it,
+/// disturbs it and hangs on it. A rig file given in place of a shipped rig may set none of them
+/// ([`Scenario::builtin_on_rig`]), nor may `softpneu reproduce`'s overrides ([`is_protocol`]).
+pub const PROTOCOL_TABLES: &[&str] = &["task", "program", "collect", "hand", "tip_force", "payload.events", "payload.mass_kg"];
+
+/// Whether a dotted path is, or lies under, one of [`PROTOCOL_TABLES`].
+pub fn is_protocol(path: &str) -> bool {
+    PROTOCOL_TABLES.iter().any(|t| path == *t || path.starts_with(&format!("{t}.")) || path.starts_with(&format!("{t}[")))
+}
 
 /// The rig an experiment runs on: the shipped robot (`extensa.toml`, `bha.toml`) or a user's
 /// rig file in its place, with dotted overrides (`controller.deadzone_kpa=0`) applied after the
@@ -209,8 +214,17 @@ impl Scenario {
         }
         let text = builtin(name).unwrap_or_default();
         let mut table = parse_toml(text, name)?;
-        if !table.contains_key("include") {
-            return Self::load(Some(rig), overrides);
+        let rig_file = format!("{}.toml", shipped.params.scenario.robot.as_str());
+        match table.get("include") {
+            None => return Self::load(Some(rig), overrides),
+            Some(Value::String(inc)) if *inc == rig_file => {}
+            Some(other) => {
+                return Err(Error::Scenario(ScenarioError::Include {
+                    file: format!("builtin:{name}"),
+                    include: other.to_string(),
+                    reason: format!("a rig file stands in only for the shipped rig ({rig_file}), which `{name}` does not include itself"),
+                }))
+            }
         }
         let absolute = std::path::absolute(rig)
             .map_err(|e| Error::Scenario(ScenarioError::File { file: rig_label.clone(), reason: e.to_string() }))?;

@@ -1129,21 +1129,11 @@ fn sinusoid_section(seeded: &[Vec<LoadRun>], plan: &Plan, dir: &Path) -> Result<
         s.rows.push(row(&format!("delta_a_kg_{tag}"), &format!("ΔA estimate, {m} kg, after one loaded period"), "kg", None, r.delta_a_kg));
         s.rows.push(row(&format!("delta_a_error_pct_{tag}"), &format!("ΔA error, {m} kg"), "%", Some(paper), pct(r.delta_a_error())));
         s.rows.push(row(&format!("delta_e_error_pct_{tag}"), &format!("ΔE error, {m} kg"), "%", None, pct(r.delta_e_error())));
-        let sd = |f: fn(&ex::EstimateResult) -> f64| spread(over, |x| pct(f(&x.results[0])));
-        s.rows.push(row(
-            &format!("delta_a_error_pct_sd_{tag}"),
-            &format!("ΔA error, {m} kg: std over {seeds} seeds"),
-            "%",
-            None,
-            sd(ex::EstimateResult::delta_a_error),
-        ));
-        s.rows.push(row(
-            &format!("delta_e_error_pct_sd_{tag}"),
-            &format!("ΔE error, {m} kg: std over {seeds} seeds"),
-            "%",
-            None,
-            sd(ex::EstimateResult::delta_e_error),
-        ));
+        // ΔA and ΔE, as the static loads' spreads (the direct estimator is not read here).
+        for (key, what, f) in estimator_errors().into_iter().take(2) {
+            let sd = spread(over, |x| pct(f(&x.results[0])));
+            s.rows.push(row(&format!("{key}_error_pct_sd_{tag}"), &format!("{what} error, {m} kg: std over {seeds} seeds"), "%", None, sd));
+        }
         write_csv(&dir.join(format!("extensa_sinusoid_{tag}.csv")), &run.trace)?;
     }
     s.note = format!("The spreads are over {seeds} seeds of the sensors' noise (the run's own first), on the same identified paper model.");

@@ -12,6 +12,10 @@ import numpy as np
 import softpneu
 from softpneu.baselines import PaperModel
 
+# Where each block of the observation sits (``obs[:, EXTENSA["pose"]]``), from the envs themselves.
+EXTENSA = softpneu.obs_layout("ExtenSA-Reach-v1")
+BHA = softpneu.obs_layout("BHA-Reach-v2")
+
 
 class ExtenSAPI:
     """The paper's feed-forward (Eq. 8) on a command corrected by a PI on the measured (u, v, L):
@@ -27,7 +31,7 @@ class ExtenSAPI:
         self.integral = np.zeros((obs.shape[0], 3))
 
     def __call__(self, obs):
-        measured, reference = obs[:, 0:3], obs[:, 9:12]  # (u, v, L) and (u*, v*, L*)
+        measured, reference = obs[:, EXTENSA["pose"]], obs[:, EXTENSA["target_pose"]]  # (u, v, L), (u*, v*, L*)
         self.integral = np.clip(self.integral + (reference - measured) * self.dt, -0.2, 0.2)
         u, v, length = (reference + self.ki * self.integral).T
         p = [self.model.pressures(np.hypot(a, b), np.arctan2(b, a), c) for a, b, c in zip(u, v, length)]
@@ -48,7 +52,7 @@ class BHAPID:
         self.integral = np.zeros((obs.shape[0], 9))
 
     def __call__(self, obs):
-        error = obs[:, 18:27] - obs[:, 0:9]
+        error = obs[:, BHA["target_lengths"]] - obs[:, BHA["lengths"]]
         self.integral = np.clip(self.integral + error * self.dt, -0.3, 0.3)
         return np.clip((self.kp * error + self.ki * self.integral) / 10.0, 0.0, self.high)
 

@@ -1,11 +1,11 @@
 //! `softpneu compare`: the built-in baselines on the same episodes of one or more tasks; a
 //! Markdown and a CSV table, every episode's record and box-and-strip figures.
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation};
+use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation, Planned};
 use softpneu::policy;
-use softpneu::scenario::parse_override;
+use softpneu::scenario::parse_overrides;
 use softpneu::Model;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -69,8 +69,7 @@ pub struct Args {
     /// Env ids (ExtenSA-Reach-v1), built-in scenario names (bha_reach) or TOML files.
     #[arg(required = true)]
     pub scenarios: Vec<String>,
-    /// Baselines: zero, random, model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
-    #[arg(long = "policy", value_name = "NAME", required = true)]
+    #[arg(long = "policy", value_name = "NAME", required = true, help = crate::compare::policy_help())]
     pub policies: Vec<String>,
     /// Override a field of every scenario (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
@@ -85,9 +84,14 @@ pub struct Args {
     pub no_figures: bool,
 }
 
+/// `--policy`'s help: the built-in baselines by name, from the core's table.
+pub(crate) fn policy_help() -> String {
+    format!("Baselines: {} (repeatable)", policy::baseline_names().collect::<Vec<_>>().join(", "))
+}
+
 /// Loads an env by id, built-in name or path.
 pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
-    let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
+    let ov = parse_overrides(overrides)?;
     Ok(Arc::new(Model::new(evaluate::load_env(label, &ov)?)?))
 }
 
@@ -95,48 +99,24 @@ pub(crate) fn load(label: &str, overrides: &[String]) -> Result<Arc<Model>> {
 pub fn run(args: &Args) -> Result<()> {
     // Checked before any episode runs (a huge --episodes used to abort preallocating).
     let spec = args.eval.spec()?;
-    let mut seen: Vec<&str> = Vec::new();
-    for label in &args.scenarios {
-        let id = label.strip_prefix("softpneu/").unwrap_or(label);
-        if seen.contains(&id) {
-            bail!("{label} is given twice: each env once");
-        }
-        seen.push(id);
-    }
-    for (k, name) in args.policies.iter().enumerate() {
-        if args.policies[..k].contains(name) {
-            bail!("--policy {name} is given twice: each policy once");
-        }
-    }
+    let models = args.scenarios.iter().map(|label| load(label, &args.overrides)).collect::<Result<Vec<_>>>()?;
+    let planned: Vec<_> = args.policies.iter().map(|p| (p.clone(), vec![Planned::Baseline(p); models.len()])).collect();
+    let pairs = evaluate::plan("compare", &args.scenarios, &models.iter().map(|m| &**m).collect::<Vec<_>>(), &planned)?;
     let started = Instant::now();
     let mut results: Vec<Evaluated> = Vec::new();
-    let mut used = vec![false; args.policies.len()];
-    for label in &args.scenarios {
-        let model = load(label, &args.overrides)?;
-        for (k, name) in args.policies.iter().enumerate() {
-            if !policy::baseline_applies(name, &model)? {
-                continue;
-            }
-            used[k] = true;
-            // Built once first, so that identifying its models on the twin (the BHA's data
-            // collection and fit, once per process) is reported apart from the episodes.
-            let b = Instant::now();
-            drop(policy::baseline(name, &model)?);
-            let build = b.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let records = with_bar(&format!("{label}: {name}"), &model, &spec, |progress| {
-                Ok(evaluate::evaluate_baseline(&model, name, &spec, progress)?)
-            })?;
-            let identified = if build >= 0.05 { format!(", after {build:.1} s identifying its models") } else { String::new() };
-            eprintln!("{label}: {name}: {} episodes in {:.1} s{identified}", records.len(), t.elapsed().as_secs_f64());
-            results.push(Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(&model), records });
-        }
-    }
-    for (name, used) in args.policies.iter().zip(used) {
-        if !used {
-            let runs_on = policy::BASELINES.iter().find(|b| b.0 == name).map_or("", |b| b.1);
-            bail!("policy \"{name}\" runs on {runs_on} envs, and none of {:?} is one", args.scenarios);
-        }
+    for (i, k) in pairs {
+        let (label, name, model) = (&args.scenarios[i], &args.policies[k], &models[i]);
+        // Built once first, so that identifying its models on the twin (the BHA's data
+        // collection and fit, once per process) is reported apart from the episodes.
+        let b = Instant::now();
+        drop(policy::baseline(name, model)?);
+        let build = b.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let records =
+            with_bar(&format!("{label}: {name}"), model, &spec, |progress| Ok(evaluate::evaluate_baseline(model, name, &spec, progress)?))?;
+        let identified = if build >= 0.05 { format!(", after {build:.1} s identifying its models") } else { String::new() };
+        eprintln!("{label}: {name}: {} episodes in {:.1} s{identified}", records.len(), t.elapsed().as_secs_f64());
+        results.push(Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(model), records });
     }
     // Held until the result set is written: a second run into the same folder waits.
     let _lock = softpneu::output::files::lock_dir(&args.out)?;

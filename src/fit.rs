@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use softpneu::fit::{self, FitOptions, Log, Loss, ParamSpec};
 use softpneu::output::files;
 use softpneu::output::plot::{self, Mark, Panel, Series};
-use softpneu::scenario::parse_override;
+use softpneu::scenario::parse_overrides;
 use softpneu::{Model, Scenario};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -60,7 +60,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let ov = args.overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
+    let ov = parse_overrides(&args.overrides)?;
     let scenario = Scenario::load(Some(&args.scenario), &ov)?;
     let model = Model::new(scenario.clone())?;
     let params = args.params.iter().map(|s| ParamSpec::parse(s)).collect::<softpneu::Result<Vec<_>>>()?;

@@ -9,7 +9,7 @@ use softpneu::envs::Env;
 use softpneu::physics::pneumatics::controller::ActionMode;
 use softpneu::physics::pneumatics::valve::ValveKind;
 use softpneu::protocol::{self, Trace};
-use softpneu::scenario::{parse_override, Robot};
+use softpneu::scenario::{parse_overrides, Robot};
 use softpneu::task::TaskKind;
 use softpneu::{Model, Scenario};
 use std::fmt::Write as _;
@@ -165,7 +165,7 @@ fn main() {
 }
 
 fn load(path: &Path, overrides: &[String]) -> Result<Scenario> {
-    let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
+    let ov = parse_overrides(overrides)?;
     Ok(Scenario::load(Some(path), &ov)?)
 }
 

@@ -4,10 +4,9 @@
 //! the same grid through the same tables).
 
 use crate::compare::{load, with_bar, EvalArgs};
-use anyhow::{bail, Result};
+use anyhow::Result;
 use softpneu::evaluate::sweep::{Grid, SweepRow};
-use softpneu::evaluate::{self, Evaluated};
-use softpneu::policy;
+use softpneu::evaluate::{self, Evaluated, Planned};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -17,8 +16,7 @@ pub struct Args {
     /// Env ids (ExtenSA-Reach-v1), built-in scenario names (bha_reach) or TOML files.
     #[arg(required = true)]
     pub scenarios: Vec<String>,
-    /// Baselines: zero, random, model-ff, ff+delta-a, ff+delta-e, pid, ff+pid-lm, ff+pid-celm, compliant-celm (repeatable).
-    #[arg(long = "policy", value_name = "NAME", required = true)]
+    #[arg(long = "policy", value_name = "NAME", required = true, help = crate::compare::policy_help())]
     pub policies: Vec<String>,
     /// A swept field and its values, e.g. --grid task.payload_kg=0,0.2,0.4 (repeatable: the grid
     /// is every combination; values as --set takes them, commas inside [..] or quotes kept).
@@ -41,50 +39,28 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<()> {
     let spec = args.eval.spec()?;
     let grid = Grid::parse("sweep", &args.grid)?;
-    for (k, label) in args.scenarios.iter().enumerate() {
-        if args.scenarios[..k].iter().any(|x| x.strip_prefix("softpneu/").unwrap_or(x) == label.strip_prefix("softpneu/").unwrap_or(label))
-        {
-            bail!("{label} is given twice: each env once");
-        }
-    }
-    for (k, name) in args.policies.iter().enumerate() {
-        if args.policies[..k].contains(name) {
-            bail!("--policy {name} is given twice: each policy once");
-        }
-    }
     // Every point on every env checked before anything runs: an unknown field or a value out
     // of range is the scenario's error, naming the field.
     let points = grid.points();
     let with_point = |point: &Vec<(String, String)>| [args.overrides.clone(), Grid::overrides(point)].concat();
-    for label in &args.scenarios {
-        for point in &points {
-            load(label, &with_point(point))?;
-        }
+    let planned: Vec<_> = args.policies.iter().map(|p| (p.clone(), vec![Planned::Baseline(p); args.scenarios.len()])).collect();
+    let mut plans = Vec::with_capacity(points.len());
+    for point in &points {
+        let models = args.scenarios.iter().map(|label| load(label, &with_point(point))).collect::<Result<Vec<_>>>()?;
+        let pairs = evaluate::plan("sweep", &args.scenarios, &models.iter().map(|m| &**m).collect::<Vec<_>>(), &planned)?;
+        plans.push((models, pairs));
     }
     let started = Instant::now();
     let mut rows: Vec<SweepRow> = Vec::new();
-    let mut used = vec![false; args.policies.len()];
-    for point in &points {
+    for (point, (models, pairs)) in points.iter().zip(plans) {
         let at = point.iter().map(|(f, v)| format!("{f}={v}")).collect::<Vec<_>>().join(" ");
-        for label in &args.scenarios {
-            let model = load(label, &with_point(point))?;
-            for (k, name) in args.policies.iter().enumerate() {
-                if !policy::baseline_applies(name, &model)? {
-                    continue;
-                }
-                used[k] = true;
-                let records = with_bar(&format!("{at}: {label}: {name}"), &model, &spec, |progress| {
-                    Ok(evaluate::evaluate_baseline(&model, name, &spec, progress)?)
-                })?;
-                let result = Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(&model), records };
-                rows.push(SweepRow { point: point.clone(), result });
-            }
-        }
-    }
-    for (name, used) in args.policies.iter().zip(used) {
-        if !used {
-            let runs_on = policy::BASELINES.iter().find(|b| b.0 == name).map_or("", |b| b.1);
-            bail!("policy \"{name}\" runs on {runs_on} envs, and none of {:?} is one", args.scenarios);
+        for (i, k) in pairs {
+            let (label, name, model) = (&args.scenarios[i], &args.policies[k], &models[i]);
+            let records = with_bar(&format!("{at}: {label}: {name}"), model, &spec, |progress| {
+                Ok(evaluate::evaluate_baseline(model, name, &spec, progress)?)
+            })?;
+            let result = Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(model), records };
+            rows.push(SweepRow { point: point.clone(), result });
         }
     }
     // Held until the result set is written: a second run into the same folder waits.

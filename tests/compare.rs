@@ -251,10 +251,10 @@ fn compare_cli_rejects_out_of_range_counts_and_settings_and_repeated_envs() {
     }
     let (code, _, err) = cli(&["ExtenSA-Reach-v1", "softpneu/ExtenSA-Reach-v1", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("given twice"), "{err}");
+    assert!(err.contains("given more than once"), "{err}");
     let (code, _, err) = cli(&["ExtenSA-Reach-v1", "--policy", "model-ff", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("--policy model-ff is given twice"), "{err}");
+    assert!(err.contains("policy \"model-ff\" is given more than once"), "{err}");
     let (code, _, err) = cli(&["ExtenSA-Foo-v0", "--policy", "model-ff", "--out", out]);
     assert_eq!(code, Some(2));
     assert!(err.contains("`env_id` = \"ExtenSA-Foo-v0\"") && err.contains("BHA-Reach-v2"), "{err}");

@@ -28,9 +28,11 @@ fn rollout(name: &str, overrides: &[&str]) -> Rollout {
     for k in 0..steps {
         let w = (k as f64 * model.control_period_s() / 0.3) as usize;
         let a: Vec<f64> = space
+            .low
             .iter()
+            .zip(&space.high)
             .enumerate()
-            .map(|(i, (_, lo, hi, _))| {
+            .map(|(i, (lo, hi))| {
                 let x = ((i * 3 + w) % 7) as f64 / 6.0;
                 if valve {
                     x

@@ -29,7 +29,8 @@ fn bits(s: &State) -> String {
 
 /// Random actions within the action space.
 fn action(m: &Model, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    m.action_space().iter().map(|(_, lo, hi, _)| lo + (hi - lo) * rng.random::<f64>()).collect()
+    let s = m.action_space();
+    s.low.iter().zip(&s.high).map(|(lo, hi)| lo + (hi - lo) * rng.random::<f64>()).collect()
 }
 
 fn act<'a>(m: &Model, a: &'a [f64]) -> Action<'a> {

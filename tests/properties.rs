@@ -141,7 +141,7 @@ proptest! {
         let mut buf = vec![0.0; space.len()];
         for a in &actions {
             for (k, x) in buf.iter_mut().enumerate() {
-                let (_, lo, hi, _) = space[k];
+                let (lo, hi) = (space.low[k], space.high[k]);
                 *x = lo + (hi - lo) * a[k % a.len()];
             }
             let action = if r.proportional { Action::Pressure(&buf) } else { Action::Valve(&buf) };
@@ -262,7 +262,7 @@ proptest! {
         let start: f64 = st.pneu.gas.m[..n].iter().sum::<f64>() + m.plant.pneu.line_mass_kg(&st.pneu);
         for a in &actions {
             for (k, x) in buf.iter_mut().enumerate() {
-                *x = space[k].1 + (space[k].2 - space[k].1) * a[k % a.len()];
+                *x = space.low[k] + (space.high[k] - space.low[k]) * a[k % a.len()];
             }
             let action = if space.len() == n { Action::Pressure(&buf) } else { Action::Valve(&buf) };
             for _ in 0..hold {

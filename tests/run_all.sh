@@ -37,10 +37,12 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 # Ray: the backend="ray" of evaluate/compare/sweep, tested on a local 2-CPU cluster (test_ray.py).
-.venv/bin/python -m pip install --quiet "maturin>=1.5,<2" "numpy>=1.23" "gymnasium>=1.0" "pytest>=7" "pillow>=9" "ruff>=0.5" "hypothesis>=6" "ray>=2.40,<3"
+.venv/bin/python -m pip install --quiet "maturin>=1.5,<2" "numpy>=1.23" "gymnasium>=1.0" "pytest>=7" "pillow>=9" "ruff>=0.5" "mypy>=1.10" "hypothesis>=6" "ray>=2.40,<3"
 .venv/bin/python -m pip install --quiet ./bindings/python
 .venv/bin/ruff check bindings/python tests/python
 .venv/bin/ruff format --check bindings/python tests/python
+echo "== Python: mypy --strict on the package (bindings/python/pyproject.toml)"
+(cd bindings/python && ../../.venv/bin/python -m mypy)
 echo "== Python: the type stub (_softpneu.pyi) matches the compiled module"
 .venv/bin/python -m pytest tests/python/test_stub.py -q
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_stub.py

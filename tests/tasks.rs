@@ -251,3 +251,47 @@ fn baselines_score_the_same_on_normalized_observations() {
         }
     }
 }
+
+#[test]
+fn normalised_actions_step_as_their_physical_map_and_are_checked_once_in_their_units() {
+    use softpneu::task::ActionUnits;
+    let mut physical = env("extensa_reach.toml", &[]);
+    let mut normalised = physical.clone();
+    normalised.set_action_units(ActionUnits::Normalized);
+    let space = physical.action_space();
+    physical.reset(Some(2)).unwrap();
+    normalised.reset(Some(2)).unwrap();
+    for k in 0..20 {
+        let a: Vec<f64> = (0..space.len()).map(|i| ((k * 7 + i * 3) % 11) as f64 / 5.0 - 1.0).collect();
+        let mut mapped = vec![0.0; space.len()];
+        space.to_physical(&a, ActionUnits::Normalized, &mut mapped).unwrap();
+        assert_eq!(normalised.step(&a).unwrap(), physical.step(&mapped).unwrap(), "step {k}");
+    }
+    // In normalised units the bounds are [−1, 1], whatever the physical ones.
+    let before = normalised.snap.clone();
+    let err = normalised.step(&[0.0, 0.0, 1.5, 0.0, 0.0, 0.0]).unwrap_err();
+    assert!(matches!(err, Error::Action(ActionError::OutOfRange { index: 2, min: -1.0, max: 1.0, .. })), "{err}");
+    assert_eq!(normalised.snap, before, "a refused action changes nothing");
+    assert!(physical.step(&[0.0, 0.0, 1.5, 0.0, 0.0, 0.0]).is_ok(), "1.5 kPa is a valid setpoint");
+}
+
+#[test]
+fn the_observation_layout_builds_the_space_block_by_block() {
+    for (file, blocks) in [
+        ("extensa_reach.toml", &["pose", "pressures", "target_pose"][..]),
+        ("bha_reach.toml", &["lengths", "pressures", "target_lengths"][..]),
+        ("pneumatic_demo.toml", &["pressures"][..]),
+    ] {
+        let e = env(file, &[]);
+        let (layout, space) = (e.layout(), e.observation_space());
+        let ranges = layout.named_ranges();
+        assert_eq!(ranges.iter().map(|r| r.0).collect::<Vec<_>>(), blocks, "{file}");
+        assert_eq!(ranges.last().unwrap().1.end, space.len(), "{file}: the blocks cover the space");
+        for w in ranges.windows(2) {
+            assert_eq!(w[0].1.end, w[1].1.start, "{file}: consecutive blocks");
+        }
+        let (p, n) = (layout.pressures(), e.model().chambers());
+        let names: Vec<_> = (0..n).map(|i| format!("pressure_{i}")).collect();
+        assert_eq!(space.names[p..p + n], names[..], "{file}");
+    }
+}

@@ -42,9 +42,11 @@ fn run(name: &str, overrides: &[String], seconds: f64) -> Result<Run, softpneu::
         // A new action every 0.5 s: each chamber at one of seven levels of its range.
         let w = k * 100 / steps.max(1) / 8;
         let a: Vec<f64> = space
+            .low
             .iter()
+            .zip(&space.high)
             .enumerate()
-            .map(|(i, (_, lo, hi, _))| {
+            .map(|(i, (lo, hi))| {
                 let x = ((i * 3 + w) % 7) as f64 / 6.0;
                 let x = if std::env::var("BINARY").is_ok() {
                     if x > 0.5 {

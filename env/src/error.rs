@@ -112,6 +112,19 @@ pub enum ActionError {
     /// An action value outside the action space.
     #[error("action[{index}] ({name}) = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
     OutOfRange { index: usize, name: String, value: f64, min: f64, max: f64, unit: String },
+    /// One env's bad action in a batch of envs (env `env`, counted from 0).
+    #[error("env {env}: {error}")]
+    InEnv { env: usize, error: Box<ActionError> },
+}
+
+impl ActionError {
+    /// The error itself, outside the batch that reported it, and the env it was in.
+    pub fn into_innermost(self) -> (Option<usize>, ActionError) {
+        match self {
+            ActionError::InEnv { env, error } => (Some(env), error.into_innermost().1),
+            e => (None, e),
+        }
+    }
 }
 
 /// A state that cannot be used with this model or this call.

@@ -196,3 +196,35 @@ def test_normalized_observations_map_the_physical_ranges(env_id):
     assert vec.single_observation_space == norm.observation_space
     with pytest.raises(softpneu.exceptions.InvalidArgumentError, match="normalize_observations"):
         gym.make(env_id, normalize_observations="yes")
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"history": 3}, {"history": 2, "last_action": True}])
+def test_the_observation_layout_names_every_entry_once(env_id, kwargs):
+    # The blocks partition the observation in order, and each holds the entries its name says
+    # (the names come from the same core layout the space is built from).
+    env = gym.make(env_id, **kwargs).unwrapped
+    layout, names = env.obs_layout, env.observation_names
+    entry = {
+        "pose": ["imu_u", "imu_v", "wire_length"],
+        "target_pose": ["target_u", "target_v", "target_length"],
+        "pressures": [f"pressure_{i}" for i in range(layout["pressures"].stop - layout["pressures"].start)],
+        "lengths": [f"cable_length_{i}" for i in range(9)],
+        "target_lengths": [f"target_length_{i}" for i in range(9)],
+    }
+    newest = {k: v for k, v in layout.items() if k != "last_action"}
+    spans = sorted((s.start, s.stop) for s in newest.values())
+    first = spans[0][0]
+    assert all(a[1] == b[0] for a, b in zip(spans, spans[1:])), spans
+    assert first == (kwargs.get("history", 1) - 1) * (spans[-1][1] - first)
+    for name, s in newest.items():
+        assert names[s] == entry[name], (name, names[s])
+    if kwargs.get("last_action"):
+        assert names[layout["last_action"]] == [f"last_action:{n}" for n in env.action_names]
+        assert layout["last_action"].stop == len(names)
+    else:
+        assert spans[-1][1] == len(names)
+    obs, _ = env.reset(seed=0)
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **kwargs)
+    assert vec.unwrapped.obs_layout == layout
+    assert softpneu.obs_layout(env_id.removeprefix("softpneu/"), **kwargs) == layout
+    assert obs[layout["pressures"]].shape == (layout["pressures"].stop - layout["pressures"].start,)

@@ -111,7 +111,7 @@ def test_an_agent_with_predict_is_called_batched():
     [
         (lambda: lambda obs: np.zeros(5), "shape (5,), expected (6,)"),
         (lambda: lambda obs: np.full(6, np.nan), "is not finite"),
-        (lambda: lambda obs: np.full(6, 2.0), "outside -1.0..=1.0"),
+        (lambda: lambda obs: np.full(6, 2.0), "outside -1..=1 (normalised)"),
         (lambda: lambda obs: "up", "not an array of real numbers"),
         (lambda: lambda obs: np.zeros(6, complex), "complex dtype complex128"),
         (lambda: lambda obs: 1 / 0, "raised ZeroDivisionError"),

@@ -33,25 +33,32 @@ def _trace(env, actions, form=lambda a: a):
     return out
 
 
+def _documented_map(env, a):
+    """The documented map of [-1, 1] onto the physical bounds (README, envs' docstrings),
+    written here as the test's own oracle."""
+    low, high = env.physical_action_space.low, env.physical_action_space.high
+    return np.clip(low + (np.asarray(a, np.float64) + 1.0) * 0.5 * (high - low), low, high)
+
+
 def test_the_native_map_is_the_documented_affine_map_bit_for_bit(env_id):
-    # Normalised actions mapped in Rust step exactly as the same actions mapped by the Python
-    # `ActionMap` (the vector env's and evaluation's map) and given in physical units.
+    # Normalised actions mapped in Rust step exactly as the same actions mapped by the
+    # documented formula and given in physical units.
     normalised = gym.make(env_id)
     physical = gym.make(env_id, normalize_actions=False)
-    amap = normalised.unwrapped._actions
-    actions = _actions(normalised.unwrapped)
-    assert _trace(normalised, actions) == _trace(physical, actions, lambda a: amap.physical(a, a.shape))
+    u = normalised.unwrapped
+    actions = _actions(u)
+    assert _trace(normalised, actions) == _trace(physical, actions, lambda a: _documented_map(u, a))
     # The bounds themselves map onto the physical bounds.
-    low, high = normalised.unwrapped.physical_action_space.low, normalised.unwrapped.physical_action_space.high
+    low, high = u.physical_action_space.low, u.physical_action_space.high
     n = low.shape[0]
-    np.testing.assert_array_equal(amap.physical(np.full(n, -1.0), (n,)), low)
-    np.testing.assert_array_equal(amap.physical(np.full(n, 1.0), (n,)), high)
+    np.testing.assert_array_equal(u._native.physical_action(np.full(n, -1.0)), low)
+    np.testing.assert_array_equal(u._native.physical_action(np.full(n, 1.0)), high)
 
 
-def test_the_native_map_equals_the_python_map_value_for_value(env_id):
+def test_the_native_map_equals_the_documented_map_value_for_value(env_id):
     # Direct: the physical action the native env would apply, for many values (the bounds, ±0,
-    # the smallest steps inside them, random ones in float32 and float64), is the Python
-    # `ActionMap`'s bit for bit.
+    # the smallest steps inside them, random ones in float32 and float64), is the documented
+    # map's bit for bit.
     u = gym.make(env_id).unwrapped
     n = u.action_space.shape[0]
     rng = np.random.default_rng(3)
@@ -61,9 +68,24 @@ def test_the_native_map_equals_the_python_map_value_for_value(env_id):
     for dtype in (np.float64, np.float32):
         for row in rows.astype(dtype):
             ours = u._native.physical_action(row)
-            theirs = u._actions.physical(row, row.shape)
+            theirs = _documented_map(u, row)
             assert ours.tobytes() == theirs.tobytes(), (row, ours, theirs)
     assert u._native.physical_action([0.0] * n) is None
+
+
+def test_the_vector_env_maps_as_the_single_env_does(env_id):
+    # The vector env's actions are checked and mapped by the same native map: env 0 of a vector
+    # env steps as the single env with the same seed and the same normalised actions.
+    single = gym.make(env_id)
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    actions = _actions(single.unwrapped, 10)
+    obs, _ = single.reset(seed=11)
+    vobs, _ = envs.reset(seed=11)
+    assert obs.tobytes() == vobs[0].tobytes()
+    for a in actions:
+        obs, reward, *_ = single.step(a)
+        vobs, vreward, *_ = envs.step(np.stack([a, a]))
+        assert obs.tobytes() == vobs[0].tobytes() and reward == vreward[0]
 
 
 @pytest.mark.parametrize(
@@ -155,7 +177,7 @@ def test_the_wrapper_stack_is_gymnasiums_own_once_each():
 
 
 def test_python_conversion_checks_still_apply():
-    amap = _config.ActionMap([0.0] * 6, [1.0] * 6, [f"a{i}" for i in range(6)], True)
+    amap = _config.ActionForm([0.0] * 6, [1.0] * 6, True)
     with pytest.raises(ex.ActionError, match="rectangular"):
         amap.as_float64([[1, 2], [3]], (6,))
     with pytest.raises(ex.ActionError, match="real numbers"):

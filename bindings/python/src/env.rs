@@ -8,9 +8,9 @@ use numpy::{IntoPyArray, PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use softpneu::envs::{Env, EnvSnapshot};
-use softpneu::error::{ActionError, StateError};
+use softpneu::error::StateError;
 use softpneu::scenario::Robot;
-use softpneu::task::{Info, ResetOptions};
+use softpneu::task::{ActionUnits, Info, ResetOptions};
 use softpneu::Error;
 
 /// One environment.
@@ -20,51 +20,15 @@ pub struct NativeEnv {
     robot: Robot,
     /// The observation being written (reused: no allocation per step; copied out to NumPy).
     obs: Vec<f32>,
-    /// Actions in [−1, 1] mapped onto the action space (the gymnasium env's default) rather
-    /// than taken in physical units.
-    normalize: bool,
     space: softpneu::task::BoxSpace,
-    /// The action of the step being taken, in physical units (reused: no allocation per step).
+    /// The action of the step being taken, as given (reused: no allocation per step).
     action: Vec<f64>,
+    /// [`NativeEnv::physical_action`]'s result.
+    physical: Vec<f64>,
     info: Info,
     writer: InfoWriter,
     /// The `info` of the last reset or step (what `render` draws the target from).
     last_info: Option<Py<PyDict>>,
-}
-
-/// The action `a` (normalised when `normalize`) checked and written into `out` in physical
-/// units: the affine map of [−1, 1] onto [low, high], clamped only against float rounding.
-/// A NaN/inf or out-of-range value is a typed error naming the entry, as the physical check in
-/// [`Env::step_into`] words it with [−1, 1] for the bounds.
-fn physical(
-    space: &softpneu::task::BoxSpace,
-    normalize: bool,
-    a: impl ExactSizeIterator<Item = f64>,
-    out: &mut Vec<f64>,
-) -> softpneu::Result<()> {
-    if a.len() != space.len() {
-        let layout = space.names.join(", ");
-        return Err(Error::Action(ActionError::Shape { expected: space.len(), got: a.len(), layout }));
-    }
-    out.clear();
-    if !normalize {
-        out.extend(a);
-        return Ok(());
-    }
-    for (i, x) in a.enumerate() {
-        let name = || space.names[i].clone();
-        if !x.is_finite() {
-            return Err(Error::Action(ActionError::NotFinite { index: i, name: name(), value: x }));
-        }
-        if !(-1.0..=1.0).contains(&x) {
-            let (min, max, unit) = (-1.0, 1.0, "(normalised)".into());
-            return Err(Error::Action(ActionError::OutOfRange { index: i, name: name(), value: x, min, max, unit }));
-        }
-        let (lo, hi) = (space.low[i], space.high[i]);
-        // The same operations, in the same order, as `_config.ActionMap.physical` (bit-identical).
-        out.push((lo + (x + 1.0) * 0.5 * (hi - lo)).max(lo).min(hi));
-    }
-    Ok(())
 }
 
 /// A serialisation failure of a state as the state error it is.
@@ -87,12 +51,12 @@ impl NativeEnv {
     /// physical units (the default).
     #[getter]
     fn normalize(&self) -> bool {
-        self.normalize
+        self.env.action_units() == ActionUnits::Normalized
     }
 
     #[setter]
     fn set_normalize(&mut self, normalize: bool) {
-        self.normalize = normalize;
+        self.env.set_action_units(ActionUnits::normalized_if(normalize));
     }
 
     /// The `info` of the last reset or step; None before the first reset.
@@ -109,6 +73,13 @@ impl NativeEnv {
     /// (low, high, names, units) of the observation space.
     fn observation_space(&self) -> Bounds {
         info::bounds(self.env.observation_space())
+    }
+
+    /// The observation's blocks in order, each (name, start, stop): the core's
+    /// [`softpneu::task::ObsLayout`] ("pose", "pressures", "target_pose"; "lengths",
+    /// "pressures", "target_lengths"; the bench's "pressures").
+    fn obs_layout(&self) -> Vec<(&'static str, usize, usize)> {
+        self.env.layout().named_ranges().into_iter().map(|(name, r)| (name, r.start, r.end)).collect()
     }
 
     /// The robot: "extensa", "bha" or "bench".
@@ -179,7 +150,7 @@ impl NativeEnv {
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<Option<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)>> {
-        if !self.check_action(py, action)? {
+        if !self.take_action(action) {
             return Ok(None);
         }
         let (env, a, obs, info) = (&mut self.env, &self.action, &mut self.obs, &mut self.info);
@@ -193,10 +164,13 @@ impl NativeEnv {
     /// [`NativeEnv::normalize`] is set, mapped from [−1, 1]), without stepping; None for a
     /// form `step` hands back.
     fn physical_action<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        if !self.check_action(py, action)? {
+        if !self.take_action(action) {
             return Ok(None);
         }
-        Ok(Some(PyArray1::from_slice(py, &self.action)))
+        self.physical.resize(self.space.len(), 0.0);
+        let units = self.env.action_units();
+        self.space.to_physical(&self.action, units, &mut self.physical).map_err(|e| crate::errors::to_py(py, e.into()))?;
+        Ok(Some(PyArray1::from_slice(py, &self.physical)))
     }
 
     /// An env over a scenario given as [`NativeEnv::resolved_scenario`] text (unpickling: no
@@ -257,19 +231,18 @@ impl NativeEnv {
 }
 
 impl NativeEnv {
-    /// Checks `action` and writes it in physical units into `self.action`; false (nothing
-    /// written) for a form other than a 1-D float32/float64 array.
-    fn check_action(&mut self, py: Python<'_>, action: &Bound<'_, PyAny>) -> PyResult<bool> {
-        let (space, normalize, out) = (&self.space, self.normalize, &mut self.action);
-        let checked = if let Ok(a) = action.downcast::<PyArray1<f64>>() {
-            physical(space, normalize, a.readonly().as_array().iter().copied(), out)
+    /// Copies a 1-D float64 or float32 `action` into `self.action` as given (the env checks and
+    /// maps it); false (nothing copied) for any other form, which Python converts first.
+    fn take_action(&mut self, action: &Bound<'_, PyAny>) -> bool {
+        self.action.clear();
+        if let Ok(a) = action.downcast::<PyArray1<f64>>() {
+            self.action.extend(a.readonly().as_array().iter().copied());
         } else if let Ok(a) = action.downcast::<PyArray1<f32>>() {
-            physical(space, normalize, a.readonly().as_array().iter().map(|&x| x as f64), out)
+            self.action.extend(a.readonly().as_array().iter().map(|&x| x as f64));
         } else {
-            return Ok(false);
-        };
-        checked.map_err(|e| crate::errors::to_py(py, e))?;
-        Ok(true)
+            return false;
+        }
+        true
     }
 
     fn of(py: Python<'_>, env: Env) -> Self {
@@ -277,8 +250,8 @@ impl NativeEnv {
         let obs = vec![0.0; env.observation_space().len()];
         let writer = InfoWriter::new(py, robot, env.model().chambers());
         let space = env.action_space();
-        let action = Vec::with_capacity(space.len());
-        Self { env, robot, obs, normalize: false, space, action, info: Info::default(), writer, last_info: None }
+        let (action, physical) = (Vec::with_capacity(space.len()), Vec::with_capacity(space.len()));
+        Self { env, robot, obs, space, action, physical, info: Info::default(), writer, last_info: None }
     }
 }
 

@@ -203,6 +203,16 @@ pub fn internal(py: Python<'_>, message: impl Into<String>) -> PyErr {
     to_py(py, Error::Internal { message: message.into() })
 }
 
+/// A batch's action error as the error of its env: the env as the `env` field, the error
+/// itself for the class and the other fields.
+fn in_env(a: ActionError, f: &mut Fields<'_>) -> ActionError {
+    let (env, a) = a.into_innermost();
+    if let Some(env) = env {
+        f.put("env", env);
+    }
+    a
+}
+
 /// The Python exception of a Rust error: its variant's class, its message, its fields as
 /// attributes. [`Error::Interrupted`] is a `KeyboardInterrupt`: that is what stopped it.
 pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
@@ -248,7 +258,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
             }
             _ => Class::ScenarioError,
         },
-        Error::Action(a) => match a {
+        Error::Action(a) => match in_env(a, &mut f) {
             ActionError::Shape { expected, got, .. } => {
                 f.put("expected", expected).put("got", got);
                 Class::ActionShapeError

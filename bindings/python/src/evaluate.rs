@@ -6,7 +6,7 @@ use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use softpneu::envs::Env;
-use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation};
+use softpneu::evaluate::{self, EvalParams, EvalSpec, Evaluated, Evaluation, Planned};
 use std::path::Path;
 
 /// A metric as Python sees it: (name, unit, "lower"/"higher", definition).
@@ -135,12 +135,6 @@ impl NativeEvaluation {
         self.ev.seed_of(k)
     }
 
-    /// Whether the built-in baseline `name` runs on this env (an error for unknown names).
-    fn baseline_applies(&self, py: Python<'_>, name: &str) -> PyResult<bool> {
-        let model = self.ev.model();
-        guard::run(py, "baseline_applies", |_| softpneu::policy::baseline_applies(name, model))
-    }
-
     /// Resets the envs for the next wave; False when every episode has run.
     fn next_wave(&mut self, py: Python<'_>) -> PyResult<bool> {
         self.check_going(py)?;
@@ -154,15 +148,23 @@ impl NativeEvaluation {
         crate::info::matrix(py, n, self.ev.obs().len() / n, self.ev.obs().to_vec())
     }
 
-    /// Steps the wave with physical actions of shape (wave_len, act_len); returns
-    /// (observations, whether the wave's episodes have ended). Python code calls it once per
-    /// step, so Ctrl-C is raised between steps.
-    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<(Bound<'py, PyArray2<f32>>, bool)> {
+    /// Steps the wave with actions of shape (wave_len, act_len), in [−1, 1] when `normalize`,
+    /// else in physical units; returns (observations, whether the wave's episodes have ended).
+    /// A bad action raises the `ActionError` naming its row (`env`) and entry, and steps
+    /// nothing. Python code calls it once per step, so Ctrl-C is raised between steps.
+    #[pyo3(signature = (actions, normalize = false))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+        normalize: bool,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, bool)> {
         self.check_going(py)?;
         let (n, al) = (self.ev.wave_len(), self.act_len);
         let a = crate::vector::action_rows(py, &actions, n, al)?;
         let ev = &mut self.ev;
-        let done = guard::run(py, "evaluation step", |_| ev.step(&a))?;
+        let units = softpneu::task::ActionUnits::normalized_if(normalize);
+        let done = guard::run(py, "evaluation step", |_| ev.step(&a, units))?;
         Ok((self.obs(py)?, done))
     }
 
@@ -278,10 +280,46 @@ fn collect(results: &[PyRef<'_, NativeResult>]) -> Vec<Evaluated> {
     results.iter().map(|r| r.inner.clone()).collect()
 }
 
+/// What a comparison's env is: (label, source, overrides, the env's own source).
+type PlanEnv = (String, String, Vec<String>, String);
+
+/// The (env, policy) index pairs of a comparison in table order (`softpneu::evaluate::plan`).
+/// `policies`: (name, per env ("baseline", name) | ("own", "") | ("absent", "")).
+#[pyfunction]
+pub fn compare_plan(
+    py: Python<'_>,
+    function: &str,
+    envs: Vec<PlanEnv>,
+    policies: Vec<(String, Vec<(String, String)>)>,
+) -> PyResult<Vec<(usize, usize)>> {
+    guard::run(py, "compare_plan", |_| {
+        let labels: Vec<String> = envs.iter().map(|e| e.0.clone()).collect();
+        let mut models = Vec::with_capacity(envs.len());
+        for (label, source, overrides, own) in &envs {
+            models.push(registry::load_model(source, overrides, Some(&(label.clone(), own.clone())))?);
+        }
+        let planned: Vec<(String, Vec<Planned<'_>>)> = policies
+            .iter()
+            .map(|(name, per_env)| {
+                let entries = per_env
+                    .iter()
+                    .map(|(kind, b)| match kind.as_str() {
+                        "baseline" => Planned::Baseline(b),
+                        "own" => Planned::Own,
+                        _ => Planned::Absent,
+                    })
+                    .collect();
+                (name.clone(), entries)
+            })
+            .collect();
+        evaluate::plan(function, &labels, &models.iter().map(|m| &**m).collect::<Vec<_>>(), &planned)
+    })
+}
+
 /// The built-in baselines: (name, envs it runs on, description).
 #[pyfunction]
 pub fn baseline_names() -> Vec<(&'static str, &'static str, &'static str)> {
-    softpneu::policy::BASELINES.to_vec()
+    softpneu::policy::BASELINES.iter().map(|b| (b.name, b.runs_on, b.doc)).collect()
 }
 
 /// The metric settings: (name, default, min, max, unit) from `EvalParams::default()` and

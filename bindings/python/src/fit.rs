@@ -4,7 +4,7 @@
 use crate::guard;
 use pyo3::prelude::*;
 use softpneu::fit::{self, FitOptions, Log, Loss, ParamSpec};
-use softpneu::scenario::parse_override;
+use softpneu::scenario::parse_overrides;
 use softpneu::{Model, Scenario};
 use std::path::Path;
 
@@ -28,9 +28,8 @@ pub fn fit_json(
     bootstrap: usize,
 ) -> PyResult<String> {
     guard::run(py, "fit", move |progress| {
-        let ov = overrides.iter().map(|s| parse_override(s)).collect::<softpneu::Result<Vec<_>>>()?;
-        let path = Path::new(&scenario);
-        let s = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(&scenario, &ov)? };
+        let ov = parse_overrides(&overrides)?;
+        let s = Scenario::from_source(&scenario, &ov)?;
         let model = Model::new(s.clone())?;
         let specs = params.iter().map(|p| ParamSpec::parse(p)).collect::<softpneu::Result<Vec<_>>>()?;
         let logs = logs.iter().map(|l| Log::read(Path::new(l), &model, signals.as_deref())).collect::<softpneu::Result<Vec<_>>>()?;

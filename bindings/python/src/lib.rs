@@ -33,6 +33,7 @@ fn _softpneu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<evaluate::NativeResult>()?;
     m.add_function(wrap_pyfunction!(fit::fit_json, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::baseline_names, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::compare_plan, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluation_limits, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::max_threads, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluation_settings, m)?)?;

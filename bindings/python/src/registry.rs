@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 use softpneu::envs::registry;
 use softpneu::error::ScenarioError;
 use softpneu::physics::pneumatics::controller::ActionMode;
-use softpneu::scenario::parse_override;
+use softpneu::scenario::parse_overrides;
 use softpneu::{evaluate, Error, Model, Scenario};
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
@@ -17,9 +17,8 @@ use std::sync::{Arc, OnceLock};
 /// env class it is loaded for: the result must be that env's robot and task
 /// ([`evaluate::check_same_task`]).
 pub fn load_model(source: &str, overrides: &[String], env: Option<&(String, String)>) -> softpneu::Result<Arc<Model>> {
-    let ov = overrides.iter().map(|o| parse_override(o)).collect::<softpneu::Result<Vec<_>>>()?;
-    let path = Path::new(source);
-    let scenario = if path.is_file() { Scenario::load(Some(path), &ov)? } else { Scenario::builtin(source, &ov)? };
+    let ov = parse_overrides(overrides)?;
+    let scenario = Scenario::from_source(source, &ov)?;
     if let Some((label, own)) = env {
         evaluate::check_same_task(label, &evaluate::load_scenario(own, &[])?, &scenario, source)?;
     }

@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use softpneu::envs::{BatchEnv, BatchSnapshot, Env};
 use softpneu::error::ActionError;
 use softpneu::scenario::Robot;
-use softpneu::task::Info;
+use softpneu::task::{ActionUnits, Info};
 use softpneu::Error;
 
 /// N environments stepped together.
@@ -116,6 +116,23 @@ impl NativeBatch {
         self.batch.len()
     }
 
+    /// Whether [`NativeBatch::step`] takes actions in [−1, 1] (mapped onto the action space) or
+    /// in physical units (the default).
+    #[getter]
+    fn normalize(&self) -> bool {
+        self.batch.action_units() == ActionUnits::Normalized
+    }
+
+    #[setter]
+    fn set_normalize(&mut self, normalize: bool) {
+        self.batch.set_action_units(ActionUnits::normalized_if(normalize));
+    }
+
+    /// One env's observation blocks, each (name, start, stop) (see `NativeEnv.obs_layout`).
+    fn obs_layout(&self) -> Vec<(&'static str, usize, usize)> {
+        self.single.layout().named_ranges().into_iter().map(|(name, r)| (name, r.start, r.end)).collect()
+    }
+
     /// (low, high, names, units) of one env's action space.
     fn action_space(&self) -> Bounds {
         info::bounds(self.single.action_space())
@@ -176,8 +193,10 @@ impl NativeBatch {
         Ok((info::matrix(py, n, ol, self.obs.clone())?, info::batch_info(py, self.robot, &self.infos)?))
     }
 
-    /// Steps every env with physical actions of shape (num_envs, act_len); (observations,
-    /// rewards, terminated, truncated, infos), gymnasium's next-step autoreset.
+    /// Steps every env with actions of shape (num_envs, act_len), in [−1, 1] when
+    /// [`NativeBatch::normalize`] is set, else in physical units; (observations, rewards,
+    /// terminated, truncated, infos), gymnasium's next-step autoreset. A bad action raises the
+    /// `ActionError` naming its env (`env`) and entry, and steps no env.
     fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray2<'py, f64>) -> PyResult<StepArrays<'py>> {
         let (n, al) = (self.batch.len(), self.batch.act_len());
         let a = crate::vector::action_rows(py, &actions, n, al)?;

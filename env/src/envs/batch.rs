@@ -6,7 +6,7 @@ use super::single::{Env, EnvSnapshot};
 use crate::error::{ActionError, ArgumentError, Error, NumericalError, Result, StateError};
 use crate::sim::pack::{advance_pack, PackScratch, PACK};
 use crate::sim::{Action, Model, State};
-use crate::task::{Info, ResetOptions};
+use crate::task::{ActionUnits, Info, ResetOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -87,6 +87,11 @@ pub struct BatchEnv {
     threads: Threads,
     /// Packs per wave of [`BatchEnv::step_with`] (adapted to take 10-40 ms; 0: not yet set).
     wave_packs: usize,
+    /// The units steps take actions in.
+    units: ActionUnits,
+    /// The step's actions in physical units when they come normalised (`n × act_len`, kept
+    /// between steps: no allocation per step).
+    mapped: Vec<f64>,
 }
 
 thread_local! {
@@ -120,7 +125,16 @@ impl BatchEnv {
         };
         let obs_len = envs.first().map_or(0, |e| e.observation_space().len());
         let act_len = envs.first().map_or(0, |e| e.action_space().len());
-        Ok(Self { needs_reset: vec![false; n], envs, obs_len, act_len, threads, wave_packs: 0 })
+        Ok(Self {
+            needs_reset: vec![false; n],
+            envs,
+            obs_len,
+            act_len,
+            threads,
+            wave_packs: 0,
+            units: ActionUnits::Physical,
+            mapped: Vec::new(),
+        })
     }
 
     /// The threads it steps on.
@@ -186,6 +200,22 @@ impl BatchEnv {
     /// Action length per env.
     pub fn act_len(&self) -> usize {
         self.act_len
+    }
+
+    /// The units steps take actions in (physical by default).
+    pub fn action_units(&self) -> ActionUnits {
+        self.units
+    }
+
+    /// Sets the units steps take actions in: [`ActionUnits::Normalized`] maps [−1, 1] onto the
+    /// action space ([`crate::task::BoxSpace::to_physical`]), for every env.
+    pub fn set_action_units(&mut self, units: ActionUnits) {
+        self.units = units;
+        for env in &mut self.envs {
+            env.set_action_units(units);
+        }
+        let len = if units == ActionUnits::Normalized { self.envs.len() * self.act_len } else { 0 };
+        self.mapped.resize(len, 0.0);
     }
     /// The envs (for inspection and snapshots).
     pub fn envs(&self) -> &[Env] {
@@ -348,11 +378,22 @@ impl BatchEnv {
         check_len("terminated", terminated.len(), n)?;
         check_len("truncated", truncated.len(), n)?;
         check_len("infos", infos.len(), n)?;
+        // Every action checked (and mapped, when normalised) once, before any env steps: an
+        // invalid one changes nothing.
         for (i, env) in self.envs.iter().enumerate() {
             if !self.needs_reset[i] {
-                env.validate(&actions[i * al..(i + 1) * al]).map_err(|e| in_env(i, e))?;
+                let row = &actions[i * al..(i + 1) * al];
+                match self.units {
+                    ActionUnits::Physical => env.validate(row),
+                    ActionUnits::Normalized => env.physical_into(row, &mut self.mapped[i * al..(i + 1) * al]),
+                }
+                .map_err(|e| in_env(i, e))?;
             }
         }
+        let actions = match self.units {
+            ActionUnits::Physical => actions,
+            ActionUnits::Normalized => &self.mapped[..],
+        };
         let model = match self.envs.first() {
             Some(e) => e.model().clone(),
             None => return Ok(()),
@@ -383,14 +424,10 @@ impl BatchEnv {
                     }
                     continue;
                 }
-                match env.begin_step(&a[k * al..(k + 1) * al]) {
-                    Ok((action, m)) => {
-                        stepping[k] = true;
-                        mass[k] = m;
-                        lanes[k] = Some((&mut env.snap.sim, action));
-                    }
-                    Err(e) => first = first_error(first, Err((i, in_env(i, e)))),
-                }
+                let (action, m) = env.action_of(&a[k * al..(k + 1) * al]);
+                stepping[k] = true;
+                mass[k] = m;
+                lanes[k] = Some((&mut env.snap.sim, action));
             }
             let mut results: [Result<()>; PACK] = std::array::from_fn(|_| Ok(()));
             SCRATCH.with(|s| advance_pack(&model, &mut lanes, &mut results, &mut s.borrow_mut()));
@@ -515,17 +552,11 @@ fn check_len(what: &str, got: usize, expected: usize) -> Result<()> {
     Ok(())
 }
 
+/// `e` as the error of env `i` of the batch: a bad action wrapped with its env, a numerical
+/// failure with the env in what failed.
 fn in_env(i: usize, e: Error) -> Error {
     match e {
-        Error::Action(ActionError::NotFinite { index, name, value }) => {
-            Error::Action(ActionError::NotFinite { index, name: format!("env {i}: {name}"), value })
-        }
-        Error::Action(ActionError::OutOfRange { index, name, value, min, max, unit }) => {
-            Error::Action(ActionError::OutOfRange { index, name: format!("env {i}: {name}"), value, min, max, unit })
-        }
-        Error::Action(ActionError::Shape { expected, got, layout }) => {
-            Error::Action(ActionError::Shape { expected, got, layout: format!("env {i}: {layout}") })
-        }
+        Error::Action(e) => Error::Action(ActionError::InEnv { env: i, error: Box::new(e) }),
         Error::Numerical(NumericalError::NonFinite { time_s, what, value }) => {
             Error::Numerical(NumericalError::NonFinite { time_s, what: format!("env {i}: {what}"), value })
         }

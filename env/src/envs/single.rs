@@ -4,7 +4,7 @@
 use crate::error::{ActionError, ArgumentError, Error, NumericalError, Result, StateError};
 use crate::physics::pneumatics::controller::ActionMode;
 use crate::sim::{advance, Action, Model, State};
-use crate::task::{reward_of, BoxSpace, Info, ObsLayout, ResetOptions, Task, TaskParams, TaskState};
+use crate::task::{reward_of, ActionUnits, BoxSpace, Info, ObsLayout, ResetOptions, Task, TaskParams, TaskState, MAX_ACTION_LEN};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -29,6 +29,8 @@ pub struct Env {
     /// Shared by the copies of this env (a batch's envs): derived from the model alone.
     task: Arc<Task>,
     action_space: Arc<BoxSpace>,
+    /// The units [`Env::step_into`] takes actions in.
+    units: ActionUnits,
     obs_len: usize,
     episode_steps: u64,
     /// Resumable state.
@@ -45,8 +47,9 @@ impl Env {
         let sim = model.reset(0, stream)?;
         let snap = EnvSnapshot { sim, task: TaskState::new(ChaCha8Rng::seed_from_u64(0), (0.0, 0.0, 0.0)), ready: false };
         let action_space = Arc::new(task.action_space(&model));
+        debug_assert!(action_space.len() <= MAX_ACTION_LEN, "two duties per chamber and a mass estimate at most");
         let obs_len = task.observation_space(&model).len();
-        Ok(Self { model, task, action_space, obs_len, episode_steps, snap, stream })
+        Ok(Self { model, task, action_space, units: ActionUnits::Physical, obs_len, episode_steps, snap, stream })
     }
 
     /// Bytes one more copy of this env takes (inline and on the heap; the model, the task and
@@ -161,32 +164,47 @@ impl Env {
         self.task.reference(&self.snap.task, t)
     }
 
-    /// Checks an action against the action space without stepping.
+    /// The units [`Env::step_into`] and [`Env::validate`] take actions in (physical by default).
+    pub fn action_units(&self) -> ActionUnits {
+        self.units
+    }
+
+    /// Sets the units actions are taken in: [`ActionUnits::Normalized`] maps [−1, 1] onto the
+    /// action space ([`BoxSpace::to_physical`]).
+    pub fn set_action_units(&mut self, units: ActionUnits) {
+        self.units = units;
+    }
+
+    /// Checks an action (in [`Env::action_units`]) against the action space without stepping.
     pub fn validate(&self, action: &[f64]) -> Result<()> {
-        let space = &self.action_space;
-        if action.len() != space.len() {
-            let layout = space.names.join(", ");
-            return Err(Error::Action(ActionError::Shape { expected: space.len(), got: action.len(), layout }));
-        }
-        for (i, &x) in action.iter().enumerate() {
-            if !x.is_finite() {
-                return Err(Error::Action(ActionError::NotFinite { index: i, name: space.names[i].clone(), value: x }));
-            }
-            if x < space.low[i] || x > space.high[i] {
-                return Err(Error::Action(ActionError::OutOfRange {
-                    index: i,
-                    name: space.names[i].clone(),
-                    value: x,
-                    min: space.low[i],
-                    max: space.high[i],
-                    unit: space.units[i].clone(),
-                }));
-            }
-        }
+        self.action_space.check_action(action, self.units)?;
+        self.check_ready()
+    }
+
+    fn check_ready(&self) -> Result<()> {
         if !self.snap.ready {
             return Err(Error::State(StateError::NotReset));
         }
         Ok(())
+    }
+
+    /// `action` (in [`Env::action_units`]) checked once and in physical units: `action` itself,
+    /// or its map written into `buf`.
+    pub(crate) fn physical<'a>(&self, action: &'a [f64], buf: &'a mut [f64; MAX_ACTION_LEN]) -> Result<&'a [f64]> {
+        let phys = match self.units {
+            ActionUnits::Physical => {
+                self.action_space.check_action(action, self.units)?;
+                action
+            }
+            ActionUnits::Normalized => {
+                // At most MAX_ACTION_LEN entries: two duties per chamber and a mass estimate.
+                let out = &mut buf[..self.action_space.len()];
+                self.action_space.to_physical(action, self.units, out)?;
+                &*out
+            }
+        };
+        self.check_ready()?;
+        Ok(phys)
     }
 
     /// One control period: validates the action (an invalid action changes nothing), steps
@@ -194,26 +212,32 @@ impl Env {
     /// Rewards are the sum of the info's reward terms; episodes never terminate (the arm has no
     /// failure states) and are truncated after `task.episode_s`.
     pub fn step_into(&mut self, action: &[f64], obs: &mut [f32], info: &mut Info) -> Result<(f64, bool, bool)> {
-        let (a, mass_estimate) = self.begin_step(action)?;
+        let mut buf = [0.0; MAX_ACTION_LEN];
+        let phys = self.physical(action, &mut buf)?;
+        let (a, mass_estimate) = self.action_of(phys);
         let advanced = advance(&self.model, &mut self.snap.sim, &a);
         self.end_step(advanced, mass_estimate, obs, info)
     }
 
-    /// A step's action, checked, as the physics takes it, and the mass estimate it carries
-    /// (Estimate tasks; 0 otherwise).
-    pub(crate) fn begin_step<'a>(&self, action: &'a [f64]) -> Result<(Action<'a>, f64)> {
-        self.validate(action)?;
+    /// `action` (in [`Env::action_units`]) checked and written into `out` in physical units.
+    pub(crate) fn physical_into(&self, action: &[f64], out: &mut [f64]) -> Result<()> {
+        self.action_space.to_physical(action, self.units, out)?;
+        self.check_ready()
+    }
+
+    /// A step's action, already checked and in physical units, as the physics takes it, and the
+    /// mass estimate it carries (Estimate tasks; 0 otherwise).
+    pub(crate) fn action_of<'a>(&self, phys: &'a [f64]) -> (Action<'a>, f64) {
         let n_phys = match self.model.action_mode() {
             ActionMode::Pressure => self.model.chambers(),
             ActionMode::Valve => 2 * self.model.chambers(),
         };
-        let phys = &action[..n_phys];
         let a = match self.model.action_mode() {
-            ActionMode::Pressure => Action::Pressure(phys),
-            ActionMode::Valve => Action::Valve(phys),
+            ActionMode::Pressure => Action::Pressure(&phys[..n_phys]),
+            ActionMode::Valve => Action::Valve(&phys[..n_phys]),
         };
-        let mass_estimate = if self.task.params.kind == crate::task::TaskKind::Estimate { action[n_phys] } else { 0.0 };
-        Ok((a, mass_estimate))
+        let mass_estimate = if self.task.params.kind == crate::task::TaskKind::Estimate { phys[n_phys] } else { 0.0 };
+        (a, mass_estimate)
     }
 
     /// What a step ends with once its physics `advanced`: the observation, info, reward and

@@ -14,6 +14,7 @@
 //!
 //! - [`source`]: env ids, built-in names and files → scenarios;
 //! - [`metrics`]: the metric definitions and the per-episode accumulator;
+//! - [`mod@plan`]: which policy runs on which env of a comparison, in table order;
 //! - [`stats`]: t intervals and Wilson intervals;
 //! - [`runner`]: the spec, the waves of episodes, the baselines by name;
 //! - [`mod@reference`]: the registered ids' reference episodes and the score anchors they give;
@@ -22,6 +23,7 @@
 //!   Markdown, CSV and figures are `crate::output`'s.
 
 pub mod metrics;
+pub mod plan;
 pub mod reference;
 pub mod results;
 pub mod runner;
@@ -30,6 +32,7 @@ pub mod stats;
 pub mod sweep;
 
 pub use metrics::{metric_named, metrics_for, Accumulator, Better, Conditions, EpisodeRecord, EvalParams, MetricDef, Stat};
+pub use plan::{plan, Planned};
 pub use results::Evaluated;
 pub use runner::{evaluate_baseline, EvalSpec, Evaluation, MAX_EPISODES, MAX_NUM_ENVS};
 pub use source::{check_same_task, env_source, load_env, load_scenario};

@@ -7,7 +7,7 @@ use super::runner::{evaluate_baseline, EvalSpec};
 use super::stats::{summarise, Summary};
 use crate::envs::registry::{Anchors, EnvSpec, REFERENCE_EPISODES, REFERENCE_SEED};
 use crate::error::{Error, Progress, Result, ScenarioError};
-use crate::policy::{baseline_applies, BASELINES};
+use crate::policy::BASELINES;
 use crate::scenario::Scenario;
 use crate::sim::Model;
 use std::sync::Arc;
@@ -39,10 +39,8 @@ pub fn reference_rows(spec: &EnvSpec, progress: Progress) -> Result<Vec<Referenc
     let col = |name: &str| defs.iter().position(|d| d.name == name);
     let (ret, success) = (col("return"), col("success"));
     let mut rows = Vec::new();
-    for &(name, _, _) in BASELINES {
-        if !baseline_applies(name, &model)? {
-            continue;
-        }
+    for b in BASELINES.iter().filter(|b| b.applies_to(&model)) {
+        let name = b.name;
         let records = evaluate_baseline(&model, name, &eval, progress)?;
         let returns: Vec<f64> = records.iter().map(|r| ret.map_or(f64::NAN, |i| r.metrics[i])).collect();
         let successes: Vec<bool> = records.iter().map(|r| success.is_some_and(|i| r.metrics[i] > 0.5)).collect();

@@ -7,7 +7,7 @@ use crate::envs::{BatchEnv, Threads, MAX_THREADS};
 use crate::error::{ArgumentError, Error, Progress, Result};
 use crate::policy::{baseline, Policy};
 use crate::sim::Model;
-use crate::task::Info;
+use crate::task::{ActionUnits, Info};
 use std::sync::Arc;
 
 /// The most episodes one evaluation runs (records are kept in memory, a few hundred bytes each).
@@ -204,12 +204,16 @@ impl Evaluation {
         Ok(true)
     }
 
-    /// Steps the wave with physical actions (`wave_len × act_len`); returns true when its
+    /// Steps the wave with actions (`wave_len × act_len`) in `units`; returns true when its
     /// episodes have ended (their records are then kept and [`Evaluation::next_wave`] is next).
-    pub fn step(&mut self, actions: &[f64]) -> Result<bool> {
+    /// A bad action is the `ActionError::InEnv` of its row, and steps nothing.
+    pub fn step(&mut self, actions: &[f64], units: ActionUnits) -> Result<bool> {
         let batch = self.batch.as_mut().filter(|_| self.wave > 0 && self.step < self.episode_steps).ok_or_else(|| {
             Error::Argument(ArgumentError::invalid("Evaluation::step", "actions", "evaluation step outside a wave: call next_wave first"))
         })?;
+        if batch.action_units() != units {
+            batch.set_action_units(units);
+        }
         batch.step(actions, &mut self.obs, &mut self.rewards, &mut self.terminated, &mut self.truncated, &mut self.infos)?;
         self.step += 1;
         for ((acc, info), r) in self.accs.iter_mut().zip(&self.infos).zip(&self.rewards) {
@@ -254,7 +258,7 @@ impl Evaluation {
                 for (i, p) in policies.iter_mut().take(n).enumerate() {
                     p.act(&self.obs[i * ol..(i + 1) * ol], &mut actions[i * al..(i + 1) * al]);
                 }
-                let ended = self.step(&actions)?;
+                let ended = self.step(&actions, ActionUnits::Physical)?;
                 pending += n as u64;
                 if ended || pending >= REPORT_EVERY_ENV_STEPS {
                     progress(std::mem::take(&mut pending))?;

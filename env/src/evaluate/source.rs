@@ -28,14 +28,10 @@ pub fn env_source(label: &str) -> Result<String> {
     }))
 }
 
-/// Loads a scenario source: a TOML file if one exists at that path, else a built-in name.
+/// Loads a scenario source: a TOML file if one exists at that path, else a built-in name
+/// ([`Scenario::from_source`]).
 pub fn load_scenario(source: &str, overrides: &[(String, toml::Value)]) -> Result<Scenario> {
-    let path = Path::new(source);
-    if path.is_file() {
-        Scenario::load(Some(path), overrides)
-    } else {
-        Scenario::builtin(source, overrides)
-    }
+    Scenario::from_source(source, overrides)
 }
 
 /// Checks that `scenario` (loaded from `file`, given as the scenario of env `label`, with any

@@ -6,7 +6,7 @@
 
 use super::results::Evaluated;
 use crate::error::{ArgumentError, Error, Result};
-use crate::scenario::parse_override;
+use crate::scenario::parse_overrides;
 
 /// The most grid points one sweep runs (each point runs every policy on every env).
 pub const MAX_POINTS: usize = 10_000;
@@ -137,7 +137,7 @@ impl Grid {
     /// by the scenario) is returned for the first point that fails.
     pub fn check(&self, mut load: impl FnMut(&[(String, toml::Value)]) -> Result<()>) -> Result<()> {
         for p in self.points() {
-            let ov = Self::overrides(&p).iter().map(|s| parse_override(s)).collect::<Result<Vec<_>>>()?;
+            let ov = parse_overrides(&Self::overrides(&p))?;
             load(&ov)?;
         }
         Ok(())

@@ -115,11 +115,7 @@ impl Signal {
 /// The columns a model's log has for its commanded inputs, in action order (the names
 /// `softpneu run` writes: `pressure_setpoint_<i>_kpa` or the valve duties).
 pub fn input_columns(model: &Model) -> Vec<String> {
-    model
-        .action_space()
-        .into_iter()
-        .map(|(name, _, _, unit)| if unit.is_empty() { name } else { format!("{name}_{}", unit.to_lowercase()) })
-        .collect()
+    model.action_space().column_names()
 }
 
 /// One experiment's log, checked against a model: the commanded input of every control period

@@ -12,7 +12,7 @@ use crate::paper_models::bha::{
 use crate::paper_models::mean_std;
 use crate::physics::pneumatics::MAX_CHAMBERS;
 use crate::protocol::{report, report_rest, Sample};
-use crate::scenario::{parse_override, Rig, Scenario};
+use crate::scenario::{parse_overrides, Rig, Scenario};
 use crate::sim::Model;
 use crate::task::{Info, ResetOptions};
 use crate::task::{ObsFamily, ObsLayout};
@@ -94,10 +94,11 @@ pub fn bha_models(kind: ModelKind) -> Result<Models> {
         return Ok(m.clone());
     }
     let (points, trials, wait) = BHA_FIT;
-    let ov = [format!("collect.points_per_axis={points}"), format!("collect.trials={trials}"), format!("collect.wait_s={wait}")]
-        .iter()
-        .map(|s| parse_override(s))
-        .collect::<Result<Vec<_>>>()?;
+    let ov = parse_overrides(&[
+        format!("collect.points_per_axis={points}"),
+        format!("collect.trials={trials}"),
+        format!("collect.wait_s={wait}"),
+    ])?;
     let model = Arc::new(Model::new(Scenario::builtin("bha_collect", &ov)?)?);
     // One collection serves both model kinds.
     static SAMPLES: OnceLock<Vec<Sample>> = OnceLock::new();

@@ -1,5 +1,6 @@
 //! The papers' baselines as named policies: the [`Policy`] trait the evaluation runs, the table
-//! of built-in names ([`BASELINES`]) and the constructor by name ([`baseline`]).
+//! of built-in baselines ([`BASELINES`]: name, where each runs, what it is, how it is built) and
+//! the constructor by name ([`baseline`]).
 //!
 //! A policy sees observations only (never the ground truth) and reads them through the env's
 //! [`ObsLayout`](crate::task::ObsLayout). The controllers themselves live in [`crate::paper_models`];
@@ -26,52 +27,140 @@ pub trait Policy: Send {
     fn seed(&mut self, _seed: u64) {}
 }
 
-/// The built-in baselines: name, the envs it runs on, what it is.
-pub const BASELINES: &[(&str, &str, &str)] = &[
-    ("zero", "every env", "the zero action: every setpoint 0 kPa gauge (the chambers held at atmosphere; the BHA's lowest setpoint), a mass estimate of 0 kg"),
-    ("random", "every env", "actions drawn uniformly in the physical action space at every step (ChaCha8 seeded with the episode's seed)"),
-    (
-        "model-ff",
-        "ExtenSA",
-        "the ExtenSA paper's model-based feed-forward (Eq. 8) on the observed reference, clipped to the setpoint range",
-    ),
-    (
-        "ff+delta-a",
-        "ExtenSA Estimate",
-        "model-ff plus the state-change load estimator with Δα = ΔA (Eq. 16), free state marked at 10 s, 1 s window",
-    ),
-    ("ff+delta-e", "ExtenSA Estimate", "model-ff plus the improved estimator with Δα = ΔE (§3.3.3), free state marked at 10 s, 1 s window"),
-    ("pid", "BHA", "the BHA paper's low-gain PID on the chamber lengths alone (kp = 3000 mbar/m, ki = 1500 mbar/(m·s))"),
-    ("ff+pid-lm", "BHA", "feed-forward from the linear inverse equilibrium model (Eq. 5) plus the low-gain PID (Fig. 2)"),
-    ("ff+pid-celm", "BHA", "feed-forward from the constrained ELM (Eq. 3–4) plus the low-gain PID (Fig. 2)"),
-    ("compliant-celm", "BHA", "the active compliant mode (Fig. 6) over ff+pid-celm, its threshold T identified on the twin by the paper's procedure (mean + 2σ of the resting errors)"),
+/// One built-in baseline: its name, where it runs, what it is and how it is built. The one
+/// definition each baseline has: the CLI's help, Python's `softpneu.BASELINES`, the comparison
+/// plan and the reference tables all read [`BASELINES`].
+pub struct Baseline {
+    /// The name a user gives (`--policy NAME`, `softpneu.evaluate("NAME", ...)`).
+    pub name: &'static str,
+    /// The envs it runs on, in words.
+    pub runs_on: &'static str,
+    /// What it is.
+    pub doc: &'static str,
+    applies: fn(Robot, TaskKind) -> bool,
+    build: fn(&Model) -> Result<Box<dyn Policy>>,
+}
+
+impl Baseline {
+    /// Whether it is defined for `model`'s env.
+    pub fn applies_to(&self, model: &Model) -> bool {
+        let p = &model.scenario.params;
+        (self.applies)(p.scenario.robot, p.task.kind)
+    }
+}
+
+impl std::fmt::Debug for Baseline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Baseline").field("name", &self.name).field("runs_on", &self.runs_on).finish_non_exhaustive()
+    }
+}
+
+fn everywhere(_: Robot, _: TaskKind) -> bool {
+    true
+}
+fn on_extensa(robot: Robot, _: TaskKind) -> bool {
+    robot == Robot::Extensa
+}
+fn on_extensa_estimate(robot: Robot, kind: TaskKind) -> bool {
+    robot == Robot::Extensa && kind == TaskKind::Estimate
+}
+fn on_bha(robot: Robot, _: TaskKind) -> bool {
+    robot == Robot::Bha
+}
+
+/// The built-in baselines.
+pub const BASELINES: &[Baseline] = &[
+    Baseline {
+        name: "zero",
+        runs_on: "every env",
+        doc: "the zero action: every setpoint 0 kPa gauge (the chambers held at atmosphere; the BHA's lowest setpoint), a mass estimate of 0 kg",
+        applies: everywhere,
+        build: |_| Ok(Box::new(Zero)),
+    },
+    Baseline {
+        name: "random",
+        runs_on: "every env",
+        doc: "actions drawn uniformly in the physical action space at every step (ChaCha8 seeded with the episode's seed)",
+        applies: everywhere,
+        build: |m| Ok(Box::new(Random::new(m)?)),
+    },
+    Baseline {
+        name: "model-ff",
+        runs_on: "ExtenSA",
+        doc: "the ExtenSA paper's model-based feed-forward (Eq. 8) on the observed reference, clipped to the setpoint range",
+        applies: on_extensa,
+        build: |m| Ok(Box::new(extensa::ModelFf::new(m, None)?)),
+    },
+    Baseline {
+        name: "ff+delta-a",
+        runs_on: "ExtenSA Estimate",
+        doc: "model-ff plus the state-change load estimator with Δα = ΔA (Eq. 16), free state marked at 10 s, 1 s window",
+        applies: on_extensa_estimate,
+        build: |m| Ok(Box::new(extensa::ModelFf::new(m, Some(extensa::Delta::A))?)),
+    },
+    Baseline {
+        name: "ff+delta-e",
+        runs_on: "ExtenSA Estimate",
+        doc: "model-ff plus the improved estimator with Δα = ΔE (§3.3.3), free state marked at 10 s, 1 s window",
+        applies: on_extensa_estimate,
+        build: |m| Ok(Box::new(extensa::ModelFf::new(m, Some(extensa::Delta::E))?)),
+    },
+    Baseline {
+        name: "pid",
+        runs_on: "BHA",
+        doc: "the BHA paper's low-gain PID on the chamber lengths alone (kp = 3000 mbar/m, ki = 1500 mbar/(m·s))",
+        applies: on_bha,
+        build: |m| Ok(Box::new(bha::BhaPolicy::plain(Vec::new(), m)?)),
+    },
+    Baseline {
+        name: "ff+pid-lm",
+        runs_on: "BHA",
+        doc: "feed-forward from the linear inverse equilibrium model (Eq. 5) plus the low-gain PID (Fig. 2)",
+        applies: on_bha,
+        build: |m| Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Linear)?, m)?)),
+    },
+    Baseline {
+        name: "ff+pid-celm",
+        runs_on: "BHA",
+        doc: "feed-forward from the constrained ELM (Eq. 3–4) plus the low-gain PID (Fig. 2)",
+        applies: on_bha,
+        build: |m| Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Celm)?, m)?)),
+    },
+    Baseline {
+        name: "compliant-celm",
+        runs_on: "BHA",
+        doc: "the active compliant mode (Fig. 6) over ff+pid-celm, its threshold T identified on the twin by the paper's procedure (mean + 2σ of the resting errors)",
+        applies: on_bha,
+        build: |m| Ok(Box::new(bha::BhaPolicy::compliant(bha::bha_models(bha::ModelKind::Celm)?, m, bha::twin_threshold_mbar()?)?)),
+    },
 ];
 
-fn unknown_policy(name: &str) -> Error {
-    Error::Argument(ArgumentError::UnknownChoice {
-        function: "evaluate".into(),
-        argument: "policy".into(),
-        value: name.into(),
-        allowed: format!("{:?}", BASELINES.iter().map(|b| b.0).collect::<Vec<_>>()),
+/// The built-in baseline `name`; an `UnknownChoice` error listing the names for any other.
+pub fn find_baseline(name: &str) -> Result<&'static Baseline> {
+    BASELINES.iter().find(|b| b.name == name).ok_or_else(|| {
+        Error::Argument(ArgumentError::UnknownChoice {
+            function: "evaluate".into(),
+            argument: "policy".into(),
+            value: name.into(),
+            allowed: format!("{:?}", baseline_names().collect::<Vec<_>>()),
+        })
     })
+}
+
+/// The built-in baselines' names, in [`BASELINES`] order.
+pub fn baseline_names() -> impl Iterator<Item = &'static str> {
+    BASELINES.iter().map(|b| b.name)
 }
 
 /// Whether the baseline `name` is defined for `model`'s env; an error for an unknown name.
 pub fn baseline_applies(name: &str, model: &Model) -> Result<bool> {
-    let p = &model.scenario.params;
-    let (robot, kind) = (p.scenario.robot, p.task.kind);
-    Ok(match name {
-        "zero" | "random" => true,
-        "model-ff" => robot == Robot::Extensa,
-        "ff+delta-a" | "ff+delta-e" => robot == Robot::Extensa && kind == TaskKind::Estimate,
-        "pid" | "ff+pid-lm" | "ff+pid-celm" | "compliant-celm" => robot == Robot::Bha,
-        other => return Err(unknown_policy(other)),
-    })
+    Ok(find_baseline(name)?.applies_to(model))
 }
 
 /// A fresh instance of the built-in baseline `name` for `model`'s env.
 pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
-    if !baseline_applies(name, model)? {
+    let b = find_baseline(name)?;
+    if !b.applies_to(model) {
         let p = &model.scenario.params;
         return Err(Error::Argument(ArgumentError::Invalid {
             function: "evaluate".into(),
@@ -80,11 +169,11 @@ pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
                 "baseline \"{name}\" is not defined for the {} {} task (it runs on: {})",
                 p.scenario.robot.as_str(),
                 p.task.kind.as_str(),
-                BASELINES.iter().find(|b| b.0 == name).map_or("", |b| b.1)
+                b.runs_on
             ),
         }));
     }
-    let policy = built_in(name, model)?;
+    let policy = (b.build)(model)?;
     if model.scenario.params.task.observation == crate::scenario::ObsScale::Raw {
         return Ok(policy);
     }
@@ -160,19 +249,5 @@ impl Policy for Random {
         for ((a, &lo), &hi) in action.iter_mut().zip(&self.low).zip(&self.high) {
             *a = lo + (hi - lo) * self.rng.random::<f64>();
         }
-    }
-}
-
-fn built_in(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
-    match name {
-        "zero" => Ok(Box::new(Zero)),
-        "random" => Ok(Box::new(Random::new(model)?)),
-        "model-ff" => Ok(Box::new(extensa::ModelFf::new(model, None)?)),
-        "ff+delta-a" => Ok(Box::new(extensa::ModelFf::new(model, Some(extensa::Delta::A))?)),
-        "ff+delta-e" => Ok(Box::new(extensa::ModelFf::new(model, Some(extensa::Delta::E))?)),
-        "pid" => Ok(Box::new(bha::BhaPolicy::plain(Vec::new(), model)?)),
-        "ff+pid-lm" => Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Linear)?, model)?)),
-        "ff+pid-celm" => Ok(Box::new(bha::BhaPolicy::plain(bha::bha_models(bha::ModelKind::Celm)?, model)?)),
-        _ => Ok(Box::new(bha::BhaPolicy::compliant(bha::bha_models(bha::ModelKind::Celm)?, model, bha::twin_threshold_mbar()?)?)),
     }
 }

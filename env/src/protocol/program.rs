@@ -100,12 +100,7 @@ pub fn run_observed(model: Arc<Model>, seed: u64, progress: Progress, observe: &
     let arm = model.plant.arm().is_some();
     let bha = model.scenario.params.scenario.robot == crate::scenario::Robot::Bha;
     let mut columns = vec!["time_s".to_string()];
-    columns.extend(
-        model
-            .action_space()
-            .into_iter()
-            .map(|(name, _, _, unit)| if unit.is_empty() { name } else { format!("{name}_{}", unit.to_lowercase()) }),
-    );
+    columns.extend(model.action_space().column_names());
     for i in 0..n {
         columns.push(format!("pressure_{i}_kpa"));
         columns.push(format!("pressure_meas_{i}_kpa"));

@@ -87,7 +87,7 @@ impl Rig {
 
     /// The shipped scenario `name` on this rig.
     pub fn scenario(&self, name: &str) -> Result<Scenario> {
-        let ov = self.overrides.iter().map(|o| parse_override(o)).collect::<Result<Vec<_>>>()?;
+        let ov = parse_overrides(&self.overrides)?;
         match &self.file {
             None => Scenario::builtin(name, &ov),
             Some(file) => Scenario::builtin_on_rig(name, file, &ov),
@@ -166,6 +166,18 @@ impl Scenario {
             None => (toml::Table::new(), "<defaults>".to_string()),
         };
         Self::finish(tree, file, prov, overrides)
+    }
+
+    /// A scenario source with dotted overrides: a TOML file if one exists at that path, else a
+    /// shipped scenario by name. The one reading of "a file or a built-in name" (the CLI's
+    /// env labels, the evaluation, the Python bindings and the fit all read sources so).
+    pub fn from_source(source: &str, overrides: &[(String, Value)]) -> Result<Self> {
+        let path = std::path::Path::new(source);
+        if path.is_file() {
+            Self::load(Some(path), overrides)
+        } else {
+            Self::builtin(source, overrides)
+        }
     }
 
     /// A shipped scenario by name (see [`BUILTIN`]), with dotted overrides.
@@ -481,6 +493,12 @@ fn value_at<'a>(v: &'a mut Value, segs: &[&str]) -> Option<&'a mut Value> {
 /// Most randomised fields whose supports' corners a scenario's build checks jointly
 /// (2^8 = 256 corners); beyond, one field at a time.
 pub const MAX_JOINT_CORNERS: usize = 8;
+
+/// Every `field.path=value` string of `overrides` parsed ([`parse_override`]); the first bad
+/// one's error.
+pub fn parse_overrides<S: AsRef<str>>(overrides: &[S]) -> Result<Vec<(String, Value)>> {
+    overrides.iter().map(|o| parse_override(o.as_ref())).collect()
+}
 
 /// Parses an override of the form `path=value` (the value in TOML syntax; bare words are strings).
 pub fn parse_override(s: &str) -> Result<(String, Value)> {

@@ -5,6 +5,7 @@
 mod integrate;
 pub mod pack;
 pub mod plant;
+pub mod space;
 
 pub use plant::{ArmPlant, BenchPlant, Body, Plant};
 
@@ -18,6 +19,7 @@ use crate::scenario::Scenario;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+pub use space::{ActionUnits, BoxSpace};
 use std::sync::{Arc, OnceLock};
 
 /// The heaviest payload a scenario can hang, kg (the range of `payload.mass_kg` and of its
@@ -108,6 +110,8 @@ pub struct Model {
     pub scenario: Scenario,
     /// The nominal plant (used by every state whose scenario has no randomised fields).
     pub plant: Plant,
+    /// The action space, from the scenario's setpoint ranges or the valves' duties.
+    actions: BoxSpace,
 }
 
 /// The base frame's axes, in the names of the force sensor's columns (`force_meas_x_n`, …).
@@ -244,7 +248,8 @@ impl Model {
     /// Builds and validates a model.
     pub fn new(scenario: Scenario) -> Result<Self> {
         let plant = Plant::new(&scenario.params, &|p: &str| scenario.file_of(p)).map_err(|e| blame(e, &scenario))?;
-        Ok(Self { scenario, plant })
+        let actions = action_space_of(&scenario, &plant);
+        Ok(Self { scenario, plant, actions })
     }
 
     /// Number of chambers.
@@ -262,20 +267,10 @@ impl Model {
         self.plant.pneu.action_mode
     }
 
-    /// Action bounds (lo, hi) per entry, with the entry's name and unit.
-    pub fn action_space(&self) -> Vec<(String, f64, f64, &'static str)> {
-        let n = self.chambers();
-        match self.action_mode() {
-            ActionMode::Pressure => (0..n)
-                .map(|i| {
-                    let (lo, hi) = self.scenario.params.setpoint_range_of(i);
-                    (format!("pressure_setpoint_{i}"), lo, hi, "kPa")
-                })
-                .collect(),
-            ActionMode::Valve => {
-                (0..2 * n).map(|k| (format!("{}_duty_{}", if k % 2 == 0 { "inlet" } else { "outlet" }, k / 2), 0.0, 1.0, "")).collect()
-            }
-        }
+    /// The action space: a pressure setpoint per chamber (kPa gauge, within its setpoint range)
+    /// or an inlet and an outlet duty per chamber (0..=1), by the action mode.
+    pub fn action_space(&self) -> &BoxSpace {
+        &self.actions
     }
 
     /// A fresh state for `seed` and `env_index`: randomised fields sampled from the env's
@@ -523,50 +518,47 @@ impl Model {
         out
     }
 
-    /// Checks an action against the action space: shape, finiteness, bounds.
+    /// Checks an action against the action space: its interface (setpoints or duties), shape,
+    /// finiteness, bounds ([`BoxSpace::check_action`]).
     pub fn validate_action(&self, action: &Action) -> Result<()> {
         let (values, mode) = match action {
             Action::Pressure(v) => (v, ActionMode::Pressure),
             Action::Valve(v) => (v, ActionMode::Valve),
         };
-        let n = self.chambers();
-        let expected = match self.action_mode() {
-            ActionMode::Pressure => n,
-            ActionMode::Valve => 2 * n,
-        };
-        let layout = || match self.action_mode() {
-            ActionMode::Pressure => format!("{n} pressure setpoints in kPa gauge"),
-            ActionMode::Valve => format!("{} valve duties: inlet, outlet per chamber", 2 * n),
-        };
         if mode != self.action_mode() {
             return Err(Error::Action(ActionError::Shape {
-                expected,
+                expected: self.actions.len(),
                 got: values.len(),
-                layout: format!("this env takes {}, not {}", layout(), mode.as_str()),
+                layout: format!(
+                    "this model takes {} actions ({}), not {}",
+                    self.action_mode().as_str(),
+                    self.actions.names.join(", "),
+                    mode.as_str()
+                ),
             }));
         }
-        if values.len() != expected {
-            return Err(Error::Action(ActionError::Shape { expected, got: values.len(), layout: layout() }));
-        }
-        let p = &self.scenario.params;
-        for (i, &v) in values.iter().enumerate() {
-            let (lo, hi, unit) = match mode {
-                ActionMode::Pressure => {
-                    let (lo, hi) = p.setpoint_range_of(i);
-                    (lo, hi, "kPa")
-                }
-                ActionMode::Valve => (0.0, 1.0, ""),
-            };
-            if !v.is_finite() || v < lo || v > hi {
-                let name = self.action_space().swap_remove(i).0;
-                if !v.is_finite() {
-                    return Err(Error::Action(ActionError::NotFinite { index: i, name, value: v }));
-                }
-                return Err(Error::Action(ActionError::OutOfRange { index: i, name, value: v, min: lo, max: hi, unit: unit.to_string() }));
+        Ok(self.actions.check_action(values, ActionUnits::Physical)?)
+    }
+}
+
+/// The action space of a model of `scenario` with `plant`.
+fn action_space_of(scenario: &Scenario, plant: &Plant) -> BoxSpace {
+    let mut s = BoxSpace::default();
+    let n = plant.pneu.n;
+    match plant.pneu.action_mode {
+        ActionMode::Pressure => {
+            for i in 0..n {
+                let (lo, hi) = scenario.params.setpoint_range_of(i);
+                s.push(format!("pressure_setpoint_{i}"), lo, hi, "kPa");
             }
         }
-        Ok(())
+        ActionMode::Valve => {
+            for k in 0..2 * n {
+                s.push(format!("{}_duty_{}", if k % 2 == 0 { "inlet" } else { "outlet" }, k / 2), 0.0, 1.0, "");
+            }
+        }
     }
+    s
 }
 
 /// Advances `state` by one control period under `action`. The action is validated first; an

@@ -24,6 +24,42 @@ pub enum ObsFamily {
     Bench,
 }
 
+/// A block of consecutive observation entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObsBlock {
+    /// ExtenSA: the IMU's u = α cos β and v = α sin β (rad) and the wire sensor's L (m).
+    Pose,
+    /// The pressure sensors, kPa gauge, one per chamber.
+    Pressures,
+    /// ExtenSA: the reference u*, v* (rad) and L* (m).
+    TargetPose,
+    /// BHA: the cable potentiometers' chamber lengths, m, one per chamber.
+    Lengths,
+    /// BHA: the target chamber lengths, m, one per chamber.
+    TargetLengths,
+}
+
+impl ObsBlock {
+    /// Its name (Python's `obs_layout` key).
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsBlock::Pose => "pose",
+            ObsBlock::Pressures => "pressures",
+            ObsBlock::TargetPose => "target_pose",
+            ObsBlock::Lengths => "lengths",
+            ObsBlock::TargetLengths => "target_lengths",
+        }
+    }
+
+    /// Its number of entries with `chambers` chambers.
+    pub fn len(self, chambers: usize) -> usize {
+        match self {
+            ObsBlock::Pose | ObsBlock::TargetPose => 3,
+            _ => chambers,
+        }
+    }
+}
+
 impl ObsLayout {
     /// The layout of `model`'s observations.
     pub fn of(model: &Model) -> Self {
@@ -35,14 +71,37 @@ impl ObsLayout {
         Self { chambers: model.chambers(), family }
     }
 
+    /// The blocks of the observation, in order, each with where it starts: the one description
+    /// of the order, from which [`crate::task::Task::observation_space`] builds the space and
+    /// every index below is read.
+    pub fn blocks(&self) -> impl Iterator<Item = (ObsBlock, usize)> {
+        use ObsBlock::*;
+        let order: &[ObsBlock] = match self.family {
+            ObsFamily::Extensa => &[Pose, Pressures, TargetPose],
+            ObsFamily::Bha => &[Lengths, Pressures, TargetLengths],
+            ObsFamily::Bench => &[Pressures],
+        };
+        let n = self.chambers;
+        order.iter().scan(0, move |start, &b| {
+            let at = *start;
+            *start += b.len(n);
+            Some((b, at))
+        })
+    }
+
+    /// Where `block` starts, when the observation has it.
+    pub fn start_of(&self, block: ObsBlock) -> Option<usize> {
+        self.blocks().find(|&(b, _)| b == block).map(|(_, at)| at)
+    }
+
+    /// Each block's name with its range of indices, in order (what Python's `obs_layout` gives).
+    pub fn named_ranges(&self) -> Vec<(&'static str, std::ops::Range<usize>)> {
+        self.blocks().map(|(b, at)| (b.name(), at..at + b.len(self.chambers))).collect()
+    }
+
     /// Length of the observation vector.
     pub fn len(&self) -> usize {
-        let n = self.chambers;
-        match self.family {
-            ObsFamily::Extensa => n + 6,
-            ObsFamily::Bha => 3 * n,
-            ObsFamily::Bench => n,
-        }
+        self.blocks().map(|(b, _)| b.len(self.chambers)).sum()
     }
 
     /// Whether the observation is empty (never, for a valid model).
@@ -52,31 +111,27 @@ impl ObsLayout {
 
     /// Index of the first pressure reading (kPa gauge); `chambers` of them follow.
     pub fn pressures(&self) -> usize {
-        match self.family {
-            ObsFamily::Extensa => 3,
-            ObsFamily::Bha => self.chambers,
-            ObsFamily::Bench => 0,
-        }
+        self.start_of(ObsBlock::Pressures).expect("every observation has its pressures")
     }
 
     /// ExtenSA: index of the measured (u, v, L); BHA and bench: none.
     pub fn pose(&self) -> Option<usize> {
-        (self.family == ObsFamily::Extensa).then_some(0)
+        self.start_of(ObsBlock::Pose)
     }
 
     /// ExtenSA: index of the reference (u*, v*, L*).
     pub fn target_pose(&self) -> Option<usize> {
-        (self.family == ObsFamily::Extensa).then_some(3 + self.chambers)
+        self.start_of(ObsBlock::TargetPose)
     }
 
     /// BHA: index of the measured chamber lengths (m).
     pub fn lengths(&self) -> Option<usize> {
-        (self.family == ObsFamily::Bha).then_some(0)
+        self.start_of(ObsBlock::Lengths)
     }
 
     /// BHA: index of the target chamber lengths (m).
     pub fn target_lengths(&self) -> Option<usize> {
-        (self.family == ObsFamily::Bha).then_some(2 * self.chambers)
+        self.start_of(ObsBlock::TargetLengths)
     }
 
     /// The measured pressures of `obs`, kPa gauge.

@@ -8,7 +8,8 @@ pub mod extensa;
 mod layout;
 
 pub use crate::scenario::{ObsScale, TaskKind, TaskParams};
-pub use layout::{ObsFamily, ObsLayout};
+pub use crate::sim::space::{ActionUnits, BoxSpace, MAX_ACTION_LEN};
+pub use layout::{ObsBlock, ObsFamily, ObsLayout};
 
 use crate::error::{Error, Result, ScenarioError};
 use crate::physics::mechanics::MAX_SECTIONS;
@@ -18,36 +19,6 @@ use crate::sim::{Model, State, StepOutput};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-
-/// A box space: per-entry bounds with names and units.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoxSpace {
-    /// Lower bounds.
-    pub low: Vec<f64>,
-    /// Upper bounds.
-    pub high: Vec<f64>,
-    /// Entry names.
-    pub names: Vec<String>,
-    /// Entry units.
-    pub units: Vec<String>,
-}
-
-impl BoxSpace {
-    /// Number of entries.
-    pub fn len(&self) -> usize {
-        self.low.len()
-    }
-    /// Whether the space has no entries.
-    pub fn is_empty(&self) -> bool {
-        self.low.is_empty()
-    }
-    pub(crate) fn push(&mut self, name: impl Into<String>, low: f64, high: f64, unit: &str) {
-        self.names.push(name.into());
-        self.low.push(low);
-        self.high.push(high);
-        self.units.push(unit.to_string());
-    }
-}
 
 /// Ground truth and reward terms of one step, under fixed fields (no allocation).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -279,10 +250,7 @@ impl Task {
     /// The action space: the model's (pressure setpoints in kPa gauge, or valve duties) plus a
     /// mass estimate (kg) for Estimate tasks.
     pub fn action_space(&self, model: &Model) -> BoxSpace {
-        let mut s = BoxSpace { low: vec![], high: vec![], names: vec![], units: vec![] };
-        for (name, lo, hi, unit) in model.action_space() {
-            s.push(name, lo, hi, unit);
-        }
+        let mut s = model.action_space().clone();
         if self.params.kind == TaskKind::Estimate {
             s.push("mass_estimate", 0.0, self.params.estimate_max_kg, "kg");
         }
@@ -296,32 +264,26 @@ impl Task {
     ///   gauge), and the nine target lengths (m).
     /// - The bench: its pressure sensors only.
     pub fn observation_space(&self, model: &Model) -> BoxSpace {
-        let mut s = BoxSpace { low: vec![], high: vec![], names: vec![], units: vec![] };
+        let mut s = BoxSpace::default();
         let n = model.chambers();
         let (_, hi) = model.scenario.params.setpoint_range_kpa();
-        let family = self.layout.family;
-        if family == ObsFamily::Bha {
-            for i in 0..n {
-                s.push(format!("cable_length_{i}"), 0.0, 5.0, "m");
+        for (block, _) in self.layout.blocks() {
+            match block {
+                ObsBlock::Pose => {
+                    s.push("imu_u", -PI, PI, "rad");
+                    s.push("imu_v", -PI, PI, "rad");
+                    s.push("wire_length", 0.0, 5.0, "m");
+                }
+                ObsBlock::TargetPose => {
+                    s.push("target_u", -PI, PI, "rad");
+                    s.push("target_v", -PI, PI, "rad");
+                    s.push("target_length", 0.0, 5.0, "m");
+                }
+                ObsBlock::Pressures => (0..n).for_each(|i| s.push(format!("pressure_{i}"), -150.0, hi + 150.0, "kPa")),
+                ObsBlock::Lengths => (0..n).for_each(|i| s.push(format!("cable_length_{i}"), 0.0, 5.0, "m")),
+                ObsBlock::TargetLengths => (0..n).for_each(|i| s.push(format!("target_length_{i}"), 0.0, 5.0, "m")),
             }
-        } else if family == ObsFamily::Extensa {
-            s.push("imu_u", -PI, PI, "rad");
-            s.push("imu_v", -PI, PI, "rad");
-            s.push("wire_length", 0.0, 5.0, "m");
         }
-        for i in 0..n {
-            s.push(format!("pressure_{i}"), -150.0, hi + 150.0, "kPa");
-        }
-        if family == ObsFamily::Bha {
-            for i in 0..n {
-                s.push(format!("target_length_{i}"), 0.0, 5.0, "m");
-            }
-        } else if family == ObsFamily::Extensa {
-            s.push("target_u", -PI, PI, "rad");
-            s.push("target_v", -PI, PI, "rad");
-            s.push("target_length", 0.0, 5.0, "m");
-        }
-        debug_assert_eq!(s.len(), self.layout.len(), "ObsLayout and observation_space agree");
         if !self.affine.is_empty() {
             for (i, &(c, h)) in self.affine.iter().enumerate() {
                 s.low[i] = (s.low[i] - c) / h;

@@ -22,6 +22,8 @@ a grid of scenario overrides. All three run on a Ray cluster with ``backend="ray
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 from gymnasium.envs.registration import register, registry
 
 from . import baselines, cluster, evaluation, exceptions
@@ -121,6 +123,21 @@ def normalized_score(env_id: str, episode_return: float) -> float:
     return _normalized_score(env_id, value)
 
 
+def obs_layout(env_id: str, **kwargs: Any) -> dict[str, slice]:
+    """Where each block of ``env_id``'s observation sits, by name → ``slice``
+    (``obs[..., layout["pose"]]``): the ``obs_layout`` of ``gym.make(env_id, **kwargs)``, for a
+    policy written without an env at hand. ``env_id`` with or without the ``softpneu/``
+    namespace; ``kwargs`` are the env's (``scenario``, ``history``, ``last_action``, ...)."""
+    import gymnasium as gym
+
+    full = env_id if "/" in str(env_id) else f"softpneu/{env_id}"
+    env = gym.make(full, **kwargs)
+    try:
+        return dict(cast(SoftpneuEnv, env.unwrapped).obs_layout)
+    finally:
+        env.close()
+
+
 def _retired(successor: str, why: str, **_: object) -> None:
     """The entry point of a retired id whose successor has another name (gymnasium itself
     points a retired version at the newest of its name)."""
@@ -182,6 +199,7 @@ __all__ = [
     "exceptions",
     "fit",
     "normalized_score",
+    "obs_layout",
     "record_episode",
     "save_gif",
     "sweep",

@@ -51,6 +51,15 @@ class Augment:
             out += [f"last_action:{n}" for n in act_names]
         return out
 
+    def layout(self, blocks: list[tuple[str, int, int]], obs_dim: int, act_dim: int) -> dict[str, slice]:
+        """The augmented observation's blocks by name: the newest observation's (its blocks
+        shifted past the ``history - 1`` older ones) and, with ``last_action``, the last action."""
+        shift = (self.k - 1) * obs_dim
+        out = {name: slice(shift + start, shift + stop) for name, start, stop in blocks}
+        if self.last_action:
+            out["last_action"] = slice(self.k * obs_dim, self.k * obs_dim + act_dim)
+        return out
+
     def reset(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """Observations (num_envs, d) just reset (where ``mask``, else all) → augmented."""
         sel = slice(None) if mask is None else mask

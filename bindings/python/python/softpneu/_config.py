@@ -259,17 +259,17 @@ def check_shape(action: Any, shape: tuple[int, ...]) -> None:
         raise err
 
 
-class ActionMap:
-    """Normalised actions in [−1, 1] mapped affinely onto the physical bounds [low, high]
-    (setpoints in kPa, duties, kg), or physical actions passed through (``normalize=False``).
-    Either way the action is checked: wrong shape, NaN/inf and out-of-range values raise."""
+class ActionForm:
+    """An action space as Python sees it: its gymnasium space (``Box(-1, 1)`` when normalised,
+    else the physical bounds), the conversion of any array-like to a float64 array of the right
+    shape, and the opt-in clip. What a valid action is, and the map of [−1, 1] onto the bounds,
+    are the native env's (``BoxSpace::check_action`` and ``to_physical`` in the core)."""
 
-    def __init__(self, low: Any, high: Any, names: list[str], normalize: bool):
+    def __init__(self, low: Any, high: Any, normalize: bool):
         import numpy as np
 
         self.low = np.asarray(low, dtype=np.float64)
         self.high = np.asarray(high, dtype=np.float64)
-        self.names = names
         self.normalize = normalize
 
     def space(self, n_envs: int | None = None) -> Any:
@@ -280,7 +280,7 @@ class ActionMap:
             return spaces.Box(-1.0, 1.0, shape=self.low.shape, dtype=np.float32)
         return spaces.Box(self.low, self.high, dtype=np.float64)
 
-    def as_float64(self, action: Any, shape: tuple[int, ...]) -> Any:
+    def as_float64(self, action: Any, shape: tuple[int, ...] | None) -> Any:
         """``action`` as a float64 array of exactly ``shape``, its values unchecked; an
         ``ActionError`` for anything that is not a rectangular array of real numbers."""
         import numpy as np
@@ -295,7 +295,7 @@ class ActionMap:
         if raw.dtype.kind not in "biuf":
             raise ActionError(f"action must be real numbers, got dtype {raw.dtype} ({type(action).__name__})")
         a = raw.astype(np.float64)
-        check_shape(a, shape)
+        check_shape(a, shape or ())
         return a
 
     def clip(self, action: Any, space: Any) -> Any:
@@ -305,34 +305,3 @@ class ActionMap:
 
         a = self.as_float64(action, space.shape)
         return np.where(np.isfinite(a), np.clip(a, space.low, space.high), a)
-
-    def physical(self, action: Any, shape: tuple[int, ...]) -> Any:
-        import numpy as np
-
-        from .exceptions import ActionNotFiniteError, ActionOutOfRangeError
-
-        a = self.as_float64(action, shape)
-        bad = ~np.isfinite(a)
-        if bad.any():
-            idx = np.argwhere(bad)[0]
-            i = int(idx[-1])
-            err = ActionNotFiniteError(
-                f"action{list(int(x) for x in idx)} ({self.names[i]}) = {a[tuple(idx)]} is not finite"
-            )
-            err.index, err.value = i, float(a[tuple(idx)])
-            raise err
-        lo, hi = (-1.0, 1.0) if self.normalize else (self.low, self.high)
-        lo_b, hi_b = np.broadcast_to(lo, a.shape), np.broadcast_to(hi, a.shape)
-        out = (a < lo_b) | (a > hi_b)
-        if out.any():
-            idx = tuple(np.argwhere(out)[0])
-            i = int(idx[-1])
-            err = ActionOutOfRangeError(
-                f"action{list(int(x) for x in idx)} ({self.names[i]}) = {a[idx]} outside {lo_b[idx]}..={hi_b[idx]}"
-            )
-            err.index, err.value, err.min, err.max = i, float(a[idx]), float(lo_b[idx]), float(hi_b[idx])
-            raise err
-        if not self.normalize:
-            return np.ascontiguousarray(a)
-        # The affine map of [−1, 1] onto [low, high]; the clip only absorbs float rounding.
-        return np.ascontiguousarray(np.clip(self.low + (a + 1.0) * 0.5 * (self.high - self.low), self.low, self.high))

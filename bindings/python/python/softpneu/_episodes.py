@@ -9,18 +9,27 @@ import copy
 import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Union
+from typing import Any, Callable, NamedTuple, Union
 
 import numpy as np
 
-from . import _config
 from ._softpneu import NativeEnv, NativeEvaluation, NativeResult, evaluation_limits
-from .exceptions import PolicyError
+from .exceptions import ActionError, PolicyError
 
 Policy = Union[str, Callable[[Any], Any], Any]
 
 #: The most episodes and the most ``num_envs`` of one evaluation.
 MAX_EPISODES, MAX_NUM_ENVS = evaluation_limits()
+
+
+class MetricOptions(NamedTuple):
+    """The metric settings of an evaluation (None: the default), as ``NativeEvaluation`` takes
+    them by keyword."""
+
+    tube_angle_deg: float | None
+    tube_length_mm: float | None
+    steady_fraction: float | None
+    estimate_settle_s: float | None
 
 
 @dataclass(frozen=True)
@@ -30,7 +39,7 @@ class Settings:
     episodes: int
     seed: int
     num_envs: int
-    options: tuple[float | None, ...]
+    options: MetricOptions
     num_threads: int | None
     normalize_actions: bool
 
@@ -62,7 +71,9 @@ def drive(native: NativeEvaluation, policy: Policy, pname: str, label: str, norm
             while True:
                 actions = runner.act(obs, step)
                 try:
-                    obs, done = native.step(actions)
+                    obs, done = native.step(actions, runner.normalize)
+                except ActionError as e:
+                    raise runner.rejected(step, e) from e
                 except Exception as e:
                     raise runner.fail(step, None, f"the env rejected the action: {e}") from e
                 step += 1
@@ -98,12 +109,10 @@ class Runner:
         self.state: Any = None
         self.episode_start: np.ndarray | None = None
         self.slots: list[Any] = []
-        low, high, names, _ = env.action_space()
-        self.act_dim = len(low)
-        normalize = bool(getattr(policy, "normalize_actions", normalize))
-        self.actions = _config.ActionMap(low, high, names, normalize)
-        self.lo = -np.ones(self.act_dim) if normalize else np.asarray(low, dtype=np.float64)
-        self.hi = np.ones(self.act_dim) if normalize else np.asarray(high, dtype=np.float64)
+        self.act_dim = len(env.action_space()[0])
+        #: Whether the policy's actions are in [−1, 1] (the native evaluation maps them) or in
+        #: physical units.
+        self.normalize = bool(getattr(policy, "normalize_actions", normalize))
 
     def fail(self, step: int, rows: Sequence[int] | None, cause: str) -> PolicyError:
         first, n = self.native.wave_first, self.native.wave_len
@@ -191,17 +200,14 @@ class Runner:
                 if row.shape != (self.act_dim,):
                     raise self.fail(step, [i], f"returned an action of shape {row.shape}, expected ({self.act_dim},)")
                 a[i] = row
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i, j = (int(x) for x in np.argwhere(bad)[0])
-            name = self.actions.names[j]
-            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} is not finite")
-        out = (a < self.lo) | (a > self.hi)
-        if out.any():
-            i, j = (int(x) for x in np.argwhere(out)[0])
-            name = self.actions.names[j]
-            raise self.fail(step, [i], f"action[{j}] ({name}) = {a[i, j]} outside {self.lo[j]}..={self.hi[j]}")
-        return self.actions.physical(a, shape)
+        return np.ascontiguousarray(a)
+
+    def rejected(self, step: int, e: ActionError) -> PolicyError:
+        """The native evaluation's refusal of a step's actions (NaN/inf, out of range) as the
+        policy's error, at the episode of the row it names."""
+        row = getattr(e, "env", None)
+        message = str(e).removeprefix(f"env {row}: ") if row is not None else str(e)
+        return self.fail(step, None if row is None else [int(row)], message)
 
     def _array(self, raw: Any, step: int, rows: Sequence[int] | None) -> np.ndarray:
         try:

@@ -9,37 +9,122 @@ __version__: str
 
 Bounds = tuple[list[float], list[float], list[str], list[str]]
 
-# Exceptions (created once by the extension; softpneu.exceptions re-exports and documents them).
+# Exceptions (created once by the extension; softpneu.exceptions re-exports and documents them),
+# with the fields each carries as attributes (`env` on an action error from a batch only).
 
 class SoftpneuError(Exception): ...
-class ScenarioError(SoftpneuError, ValueError): ...
-class ScenarioFileError(ScenarioError, OSError): ...
+
+class ScenarioError(SoftpneuError, ValueError):
+    file: str
+
+class ScenarioFileError(ScenarioError, OSError):
+    reason: str
+
 class ScenarioSyntaxError(ScenarioError): ...
-class UnknownFieldError(ScenarioError, KeyError): ...
-class WrongTypeError(ScenarioError): ...
-class OutOfRangeError(ScenarioError): ...
-class UnknownChoiceError(ScenarioError): ...
-class InconsistentError(ScenarioError): ...
-class BadDistributionError(ScenarioError): ...
-class IncludeError(ScenarioError): ...
-class ActionError(SoftpneuError, ValueError): ...
-class ActionShapeError(ActionError): ...
-class ActionNotFiniteError(ActionError): ...
-class ActionOutOfRangeError(ActionError): ...
+
+class UnknownFieldError(ScenarioError, KeyError):
+    path: str
+
+class WrongTypeError(ScenarioError):
+    path: str
+    expected: str
+    found: str
+
+class OutOfRangeError(ScenarioError):
+    path: str
+    value: float
+    min: float
+    max: float
+    unit: str
+
+class UnknownChoiceError(ScenarioError):
+    path: str
+    value: str
+    allowed: str
+
+class InconsistentError(ScenarioError):
+    fields: list[str]
+
+class BadDistributionError(ScenarioError):
+    path: str
+
+class IncludeError(ScenarioError):
+    include: str
+
+class ActionError(SoftpneuError, ValueError):
+    env: int
+
+class ActionShapeError(ActionError):
+    expected: int
+    got: int
+
+class ActionNotFiniteError(ActionError):
+    index: int
+    name: str
+    value: float
+
+class ActionOutOfRangeError(ActionError):
+    index: int
+    name: str
+    value: float
+    min: float
+    max: float
+    unit: str
+
 class StateError(SoftpneuError, RuntimeError): ...
-class StateMismatchError(StateError): ...
+
+class StateMismatchError(StateError):
+    reason: str
+
 class NotResetError(StateError): ...
-class CorruptStateError(StateError): ...
-class NumericalError(SoftpneuError, ArithmeticError): ...
-class ArgumentError(SoftpneuError, ValueError): ...
-class ArgumentOutOfRangeError(ArgumentError): ...
-class UnknownArgumentChoiceError(ArgumentError): ...
-class InvalidArgumentError(ArgumentError): ...
-class OutputError(SoftpneuError, OSError): ...
-class LogError(SoftpneuError, ValueError): ...
-class ResourceError(SoftpneuError, RuntimeError): ...
+
+class CorruptStateError(StateError):
+    reason: str
+
+class NumericalError(SoftpneuError, ArithmeticError):
+    time_s: float
+    what: str
+    value: float
+
+class ArgumentError(SoftpneuError, ValueError):
+    function: str
+    argument: str
+
+class ArgumentOutOfRangeError(ArgumentError):
+    value: float
+    min: float
+    max: float
+    unit: str
+
+class UnknownArgumentChoiceError(ArgumentError):
+    value: str
+    allowed: str
+
+class InvalidArgumentError(ArgumentError):
+    reason: str
+
+class OutputError(SoftpneuError, OSError):
+    file: str
+    reason: str
+
+class LogError(SoftpneuError, ValueError):
+    file: str
+    column: str
+    row: int
+    reason: str
+
+class ResourceError(SoftpneuError, RuntimeError):
+    resource: str
+    reason: str
+
 class InternalError(SoftpneuError, RuntimeError): ...
-class PolicyError(SoftpneuError, RuntimeError): ...
+
+class PolicyError(SoftpneuError, RuntimeError):
+    policy: str
+    env_id: str
+    episode: int
+    seed: int
+    step: int
 
 # The registry and the scenarios.
 
@@ -55,6 +140,7 @@ class NativeEnv:
     def __init__(self, source: str, overrides: list[str] = ..., env: tuple[str, str] | None = None) -> None: ...
     def action_space(self) -> Bounds: ...
     def observation_space(self) -> Bounds: ...
+    def obs_layout(self) -> list[tuple[str, int, int]]: ...
     @property
     def robot(self) -> str: ...
     @property
@@ -109,6 +195,11 @@ class NativeBatch:
     def num_threads(self) -> int: ...
     @property
     def robot(self) -> str: ...
+    @property
+    def normalize(self) -> bool: ...
+    @normalize.setter
+    def normalize(self, normalize: bool) -> None: ...
+    def obs_layout(self) -> list[tuple[str, int, int]]: ...
     def action_space(self) -> Bounds: ...
     def observation_space(self) -> Bounds: ...
     @property
@@ -222,6 +313,9 @@ def threshold_from_resting_errors(errors: list[float]) -> float: ...
 # The evaluation harness (softpneu.evaluation wraps these).
 
 def baseline_names() -> list[tuple[str, str, str]]: ...
+def compare_plan(
+    function: str, envs: list[tuple[str, str, list[str], str]], policies: list[tuple[str, list[tuple[str, str]]]]
+) -> list[tuple[int, int]]: ...
 def evaluation_limits() -> tuple[int, int]: ...
 def max_threads() -> int: ...
 def fit_json(
@@ -269,10 +363,11 @@ class NativeEvaluation:
     @property
     def step_index(self) -> int: ...
     def seed_of(self, k: int) -> int: ...
-    def baseline_applies(self, name: str) -> bool: ...
     def next_wave(self) -> bool: ...
     def obs(self) -> npt.NDArray[np.float32]: ...
-    def step(self, actions: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], bool]: ...
+    def step(
+        self, actions: npt.NDArray[np.float64], normalize: bool = False
+    ) -> tuple[npt.NDArray[np.float32], bool]: ...
     def run_baseline(self, name: str) -> None: ...
     def result(self, env: str, policy: str) -> NativeResult: ...
 

@@ -76,7 +76,7 @@ def _chunk(
         count,
         settings.seed,
         settings.num_envs,
-        *settings.options,
+        **settings.options._asdict(),
         num_threads=_config.threads("evaluate", settings.num_threads),
         first_episode=first,
         resolved=resolved,
@@ -111,7 +111,7 @@ def run_jobs(
             settings.episodes,
             settings.seed,
             settings.num_envs,
-            *settings.options,
+            **settings.options._asdict(),
             env=(j.label, j.own),
         ).resolved_scenario()
         for j in jobs

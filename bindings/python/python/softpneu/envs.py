@@ -45,6 +45,11 @@ class SoftpneuEnv(gym.Env):
     masses, the arm's generalised coordinates and velocities, the material's hidden creep,
     slip, drift and loss states, the payload), named in order by ``privileged_names``.
 
+    ``obs_layout`` gives where each block of the observation sits, by name → ``slice``
+    (``obs[env.unwrapped.obs_layout["pose"]]``; ``softpneu.obs_layout(env_id)`` without an env):
+    ExtenSA ``pose``, ``pressures``, ``target_pose``; BHA ``lengths``, ``pressures``,
+    ``target_lengths``; with ``history`` the newest observation's, and ``last_action``.
+
     ``reset(options=...)`` accepts ``payload_kg`` (the payload at reset; the arm starts in
     equilibrium under it), for the ExtenSA ``target_alpha_deg``, ``target_beta_deg`` and
     ``target_length_m`` together, for the BHA ``target_chamber_length_m`` (9 values or 3×3).
@@ -118,7 +123,7 @@ class SoftpneuEnv(gym.Env):
         self._lock = threading.Lock()
         self.render_mode = render_mode
         low, high, names, _ = self._native.action_space()
-        self._actions = _config.ActionMap(low, high, names, normalize_actions)
+        self._actions = _config.ActionForm(low, high, normalize_actions)
         # The native env checks and maps the action itself (see ``step``).
         self._native.normalize = bool(normalize_actions)
         self.physical_action_space = _box(self._native.action_space(), np.float64)
@@ -134,6 +139,14 @@ class SoftpneuEnv(gym.Env):
             self.observation_space = spaces.Box(olow, ohigh, dtype=np.float32)
         self.action_names = names
         self.observation_names = self._augment.names(self._native.observation_space()[2], names)
+        #: Where each block of the observation sits, by name → ``slice`` (``obs[layout["pose"]]``):
+        #: ExtenSA ``pose`` (IMU u, v in rad, wire length L in m), ``pressures`` (kPa gauge),
+        #: ``target_pose`` (u*, v*, L*); BHA ``lengths`` (m), ``pressures``, ``target_lengths``;
+        #: the bench ``pressures``. With ``history`` the slices index the newest observation;
+        #: with ``last_action`` there is a ``last_action`` block.
+        self.obs_layout = self._augment.layout(
+            self._native.obs_layout(), len(self._native.observation_space()[0]), self.action_space.shape[0]
+        )
         self.robot = self._native.robot
         self.dt = self._native.control_period_s
         #: Steps per episode: the scenario's ``task.episode_s`` over its control period.
@@ -142,7 +155,7 @@ class SoftpneuEnv(gym.Env):
         self.privileged_names = self._native.privileged_names()
         self._closed = False
 
-    @property  # type: ignore[override]
+    @property
     def spec(self) -> EnvSpec | None:
         """The spec ``gym.make`` gave the env, with ``max_episode_steps`` that of its scenario
         (the ids are registered without one: the env truncates its episodes itself)."""
@@ -154,7 +167,9 @@ class SoftpneuEnv(gym.Env):
             value = dataclasses.replace(value, max_episode_steps=self.__dict__.get("max_episode_steps"))
         self.__dict__["_spec"] = value
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             seed = _config.seed("reset", seed)
         super().reset(seed=seed)
@@ -178,7 +193,7 @@ class SoftpneuEnv(gym.Env):
         with self._lock:
             return self._native.privileged()
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         # The per-step path, kept lean: the native env checks a 1-D float32/float64 action
         # (shape, NaN/inf, range: typed errors naming the entry), maps it from [-1, 1], steps
         # and builds ``info``, and returns gymnasium's 5-tuple with Python floats and bools.
@@ -192,6 +207,7 @@ class SoftpneuEnv(gym.Env):
             out = self._native.step(action)
             if out is None:
                 out = self._native.step(self._actions.as_float64(action, self.action_space.shape))
+                assert out is not None, "a 1-D float64 action is the native step's own form"
             if self._privileged:
                 out[4]["privileged"] = self._native.privileged()
             if self._augment.active:
@@ -199,7 +215,7 @@ class SoftpneuEnv(gym.Env):
                 out = (self._augment.step(out[0][None], a)[0], *out[1:])
         return out
 
-    def render(self):
+    def render(self) -> Any:
         if self.render_mode != "rgb_array":
             return None
         from .render import draw
@@ -224,7 +240,7 @@ class SoftpneuEnv(gym.Env):
             return {"tip_m": target_tip(info["target_alpha_deg"], info["target_beta_deg"], info["target_length_m"])}
         return None
 
-    def close(self):
+    def close(self) -> None:
         self._closed = True
 
     def _check_open(self) -> None:

@@ -61,11 +61,12 @@ import numpy as np
 
 from . import _config, cluster
 from ._config import argument_out_of_range, invalid_argument, unknown_argument_choice
-from ._episodes import MAX_EPISODES, MAX_NUM_ENVS, Job, Policy, Settings, drive
+from ._episodes import MAX_EPISODES, MAX_NUM_ENVS, Job, MetricOptions, Policy, Settings, drive
 from ._softpneu import (
     NativeEvaluation,
     NativeResult,
     baseline_names,
+    compare_plan,
     comparison_csv,
     comparison_episodes_csv,
     comparison_figures,
@@ -78,6 +79,9 @@ from ._softpneu import (
     sweep_points,
 )
 from .exceptions import OutputError, PolicyError
+
+#: A policy given as a mapping with no entry for an env.
+_ABSENT = object()
 
 #: The built-in baselines: name → (the envs it runs on, what it is).
 BASELINES: dict[str, tuple[str, str]] = {name: (runs_on, doc) for name, runs_on, doc in baseline_names()}
@@ -247,8 +251,8 @@ class Comparison:
 def _label(function: str, env_id: Any) -> str:
     if not isinstance(env_id, (str, os.PathLike)):
         raise invalid_argument(function, "env_id", f"{type(env_id).__name__} {env_id!r}, expected a str")
-    env_id = os.fspath(env_id)
-    return env_id.split("/", 1)[1] if env_id.startswith("softpneu/") else env_id
+    path: str = os.fspath(env_id)
+    return path.split("/", 1)[1] if path.startswith("softpneu/") else path
 
 
 def _source(label: str, scenario: _config.ScenarioArg) -> tuple[str, list[str], str]:
@@ -358,15 +362,7 @@ def evaluate(
     episodes = _integer("evaluate", "episodes", episodes, 1, MAX_EPISODES)
     seed = _integer("evaluate", "seed", seed, 0, _MAX_SEED)
     num_envs = _integer("evaluate", "num_envs", num_envs, 1, MAX_NUM_ENVS)
-    options = [
-        _real("evaluate", k, v)
-        for k, v in (
-            ("tube_angle_deg", tube_angle_deg),
-            ("tube_length_mm", tube_length_mm),
-            ("steady_fraction", steady_fraction),
-            ("estimate_settle_s", estimate_settle_s),
-        )
-    ]
+    options = _metric_options("evaluate", (tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s))
     threads = _threads_arg("evaluate", num_threads)
     backend = _backend("evaluate", backend, chunk_episodes, ray_options)
     source, overrides, own = _source(label, scenario)
@@ -375,7 +371,7 @@ def evaluate(
     pname = name or _name_of(policy)
     if backend == "ray":
         job = Job(label, pname, policy, source, overrides, own)
-        settings = Settings(episodes, seed, num_envs, tuple(options), threads, normalize_actions)
+        settings = Settings(episodes, seed, num_envs, options, threads, normalize_actions)
         return EvaluationResult._of(cluster.run_jobs("evaluate", [job], settings, chunk_episodes, ray_options)[0])
     native = NativeEvaluation(
         source,
@@ -383,7 +379,7 @@ def evaluate(
         episodes,
         seed,
         num_envs,
-        *options,
+        **options._asdict(),
         env=(label, own),
         num_threads=_config.threads("evaluate", threads),
     )
@@ -512,12 +508,17 @@ def _run_jobs(
             settings.episodes,
             settings.seed,
             settings.num_envs,
-            *settings.options,
+            **settings.options._asdict(),
             env=(job.label, job.own),
             num_threads=_config.threads(function, settings.num_threads),
         )
         out.append(EvaluationResult._of(drive(native, job.policy, job.name, job.label, settings.normalize_actions)))
     return out
+
+
+def _metric_options(function: str, values: Sequence[Any]) -> MetricOptions:
+    """The metric settings checked (each None or a finite real number in its range)."""
+    return MetricOptions(*(_real(function, k, v) for k, v in zip(MetricOptions._fields, values)))
 
 
 def _plan(
@@ -538,27 +539,17 @@ def _plan(
     episodes = _integer(function, "episodes", episodes, 1, MAX_EPISODES)
     seed = _integer(function, "seed", seed, 0, _MAX_SEED)
     num_envs = _integer(function, "num_envs", num_envs, 1, MAX_NUM_ENVS)
-    names = ("tube_angle_deg", "tube_length_mm", "steady_fraction", "estimate_settle_s")
-    options = tuple(_real(function, k, v) for k, v in zip(names, settings))
+    options = _metric_options(function, settings)
     threads = _threads_arg(function, num_threads)
     if isinstance(env_ids, (str, os.PathLike)):
         env_ids = [env_ids]
     labels = [_label(function, e) for e in env_ids]
-    if not labels:
-        raise invalid_argument(function, "env_ids", "no env ids given: compare needs at least one")
-    twice = sorted({x for x in labels if labels.count(x) > 1})
-    if twice:
-        raise invalid_argument(function, "env_ids", f"env ids given more than once: {twice}; give each once")
     if isinstance(policies, Mapping):
         named = dict(policies)
     else:
         policies = [policies] if isinstance(policies, str) else list(policies)
-        twice = sorted({x for x in policies if policies.count(x) > 1})
-        if twice:
-            raise invalid_argument(function, "policies", f"policies given more than once: {twice}")
         named = {p: p for p in policies}
-    if not named:
-        raise invalid_argument(function, "policies", "no policies given: compare needs at least one")
+        names = list(policies)  # with any name given twice: the plan's error names it
     normalize_actions = _config.flag(function, "normalize_actions", normalize_actions)
     for pname, p in named.items():
         if not isinstance(pname, str):
@@ -569,32 +560,39 @@ def _plan(
             stray = [k for k in p if not isinstance(k, str) or _label(function, k) not in labels]
             if stray:
                 raise unknown_argument_choice(function, f"policies[{pname!r}]", stray, labels)
-    jobs: list[Job] = []
-    ran = dict.fromkeys(named, False)
+    envs: list[tuple[str, str, list[str], str]] = []
+    per_policy: dict[str, list[tuple[str, str]]] = {pname: [] for pname in named}
     for label in labels:
         source, overrides, own = _source(label, scenario)
         overrides = overrides + list(extra_overrides)
         # Checks the scenario, the seeds and the settings once per env before anything runs.
-        probe = NativeEvaluation(source, overrides, episodes, seed, num_envs, *options, env=(label, own))
+        NativeEvaluation(source, overrides, episodes, seed, num_envs, **options._asdict(), env=(label, own))
+        envs.append((label, source, overrides, own))
         for pname, p in named.items():
             if isinstance(p, Mapping):
                 per_env = {_label(function, k): v for k, v in p.items()}
-                if label not in per_env:
-                    continue
-                p = per_env[label]
-            if isinstance(p, str):
-                if not probe.baseline_applies(p):
-                    continue
+                p = per_env.get(label, _ABSENT)
+            if p is _ABSENT:
+                per_policy[pname].append(("absent", ""))
+            elif isinstance(p, str):
+                per_policy[pname].append(("baseline", p))
             elif not callable(p) and getattr(p, "predict", None) is None:
                 raise PolicyError(
                     f"policy {pname!r}: not a callable, an object with predict(obs), nor a baseline name "
                     f"(got {type(p).__name__})"
                 )
-            jobs.append(Job(label, pname, p, source, overrides, own))
-            ran[pname] = True
-    unused = [n for n, r in ran.items() if not r]
-    if unused:
-        raise invalid_argument(function, "policies", f"policies {unused} run on none of {labels}")
+            else:
+                per_policy[pname].append(("own", ""))
+    order = list(named) if isinstance(policies, Mapping) else names
+    planned = [(pname, per_policy.get(pname, [])) for pname in order]
+    jobs: list[Job] = []
+    for i, k in compare_plan(function, envs, planned):
+        label, source, overrides, own = envs[i]
+        pname = order[k]
+        p = named[pname]
+        if isinstance(p, Mapping):
+            p = {_label(function, e): v for e, v in p.items()}[label]
+        jobs.append(Job(label, pname, p, source, overrides, own))
     return jobs, Settings(episodes, seed, num_envs, options, threads, normalize_actions)
 
 

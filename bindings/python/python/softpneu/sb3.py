@@ -31,7 +31,7 @@ import os
 import pickle
 import time
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -158,7 +158,7 @@ class SoftpneuVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         if self._actions is None:
             raise _config.invalid_argument("step_wait", "actions", "no actions: call step_async(actions) first")
         actions, self._actions = self._actions, None
@@ -171,14 +171,14 @@ class SoftpneuVecEnv(VecEnv):
             info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         if dones.any():
             ended = np.flatnonzero(dones)
-            for i in ended:
-                out[i]["terminal_observation"] = obs[i].copy()
+            for j in ended:
+                out[j]["terminal_observation"] = obs[j].copy()
             # The ended envs start their next episodes now (SB3), not at the next step (gymnasium).
             t0 = time.perf_counter()
             obs, reset = self.venv.reset(options={"reset_mask": dones})
             self.native_seconds += time.perf_counter() - t0
-            for i, info in zip(ended, self._split(reset, ended)):
-                self.reset_infos[i] = info
+            for j, info in zip(ended, self._split(reset, ended)):
+                self.reset_infos[j] = info
         return obs, rewards.astype(np.float32), dones, out
 
     def close(self) -> None:
@@ -186,7 +186,7 @@ class SoftpneuVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         """The attribute ``attr_name`` of each env in ``indices`` (see :attr:`SHARED_ATTRS`)."""
-        values = {
+        values: dict[str, Callable[[], Any]] = {
             "render_mode": lambda: None,
             "observation_space": lambda: self.venv.single_observation_space,
             "action_space": lambda: self.venv.single_action_space,
@@ -273,7 +273,7 @@ def make_vec_env(
     if "/" not in env_id and ":" not in env_id:
         env_id = "softpneu/" + env_id
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    env = SoftpneuVecEnv(venv, info_keys=info_keys)
+    env = SoftpneuVecEnv(cast(SoftpneuVectorEnv, venv), info_keys=info_keys)
     if seed is not None:
         env.seed(_config.seed("make_vec_env", seed))
     return env
@@ -333,7 +333,8 @@ class NormalizedAgent:
         if not self.norm_obs:
             return obs
         z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
-        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+        out: np.ndarray = np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+        return out
 
     def predict(
         self,
@@ -343,6 +344,7 @@ class NormalizedAgent:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         """``agent.predict`` on the normalised observations."""
-        return self.agent.predict(
+        out: tuple[np.ndarray, Any] = self.agent.predict(
             self.normalize(observation), state=state, episode_start=episode_start, deterministic=deterministic
         )
+        return out

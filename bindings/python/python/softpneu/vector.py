@@ -116,7 +116,8 @@ class SoftpneuVectorEnv(VectorEnv):
         """Spaces and names from the native batch (after construction and unpickling)."""
         normalize_actions = self._normalize_actions
         low, high, names, _ = self._native.action_space()
-        self._actions = _config.ActionMap(low, high, names, normalize_actions)
+        self._actions = _config.ActionForm(low, high, normalize_actions)
+        self._native.normalize = normalize_actions
         self.single_action_space = self._actions.space()
         olow, ohigh, onames, _ = self._native.observation_space()
         self.single_observation_space = spaces.Box(
@@ -126,18 +127,23 @@ class SoftpneuVectorEnv(VectorEnv):
         self._augment = _augment.Augment(*self._history, self.num_envs, len(olow), act.shape[0])
         self._ended = np.zeros(self.num_envs, dtype=bool)
         if self._augment.active:
-            low, high = self._augment.bounds(olow, ohigh, act.low, act.high)
-            self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+            aug_low, aug_high = self._augment.bounds(olow, ohigh, act.low, act.high)
+            self.single_observation_space = spaces.Box(aug_low, aug_high, dtype=np.float32)
         onames = self._augment.names(onames, names)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_names, self.observation_names = names, onames
+        #: Where each block of one env's observation sits, by name → ``slice`` along the last
+        #: axis (``obs[:, layout["pose"]]``); see ``SoftpneuEnv.obs_layout``.
+        self.obs_layout = self._augment.layout(self._native.obs_layout(), len(olow), act.shape[0])
         self.render_mode = None
         # Stepping from several threads at once is serialised (the native batch releases the
         # GIL while it steps; a second caller waits instead of failing with "Already borrowed").
         self._lock = threading.Lock()
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         self._check_open()
         mask = None
         options = dict(options or {})
@@ -166,13 +172,15 @@ class SoftpneuVectorEnv(VectorEnv):
         self._ended[slice(None) if mask is None else mask] = False
         return obs, infos
 
-    def step(self, actions):
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         self._check_open()
         if self._clip:
             actions = self._actions.clip(actions, self.action_space)
-        physical = self._actions.physical(actions, self.action_space.shape)
+        # The native batch checks every env's action (NaN/inf, range: typed errors naming the
+        # env and the entry) and maps it from [-1, 1], before any env steps.
+        a = self._actions.as_float64(actions, self.action_space.shape)
         with self._lock:
-            out = self._native.step(physical)
+            out = self._native.step(a)
         self._add_privileged(out[4])
         if self._augment.active:
             # Gymnasium's NEXT_STEP autoreset: an env whose episode ended at the last step was
@@ -225,6 +233,7 @@ class SoftpneuVectorEnv(VectorEnv):
         threads = _config.threads("make_vec", self._num_threads_arg)
         self._native = NativeBatch.from_resolved(scenario, num_envs, threads)
         self._native.set_state(state)
+        self._native.normalize = self._normalize_actions
         self._lock = threading.Lock()
 
     def close_extras(self, **kwargs: Any) -> None:

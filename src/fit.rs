@@ -115,15 +115,15 @@ pub fn run(args: &Args) -> Result<()> {
         "softpneu fit {} on {logs_list}\ninclude after the scenario's own settings (or pass each as --set)",
         args.scenario.display()
     );
-    let mut json = result.to_json();
+    let mut json = softpneu::output::fit::json(&result);
     json["scenario"] = serde_json::json!(args.scenario.display().to_string());
     json["logs"] = serde_json::json!(args.logs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>());
     json["seed"] = serde_json::json!(args.seed);
     json["wall_s"] = serde_json::json!(wall);
     files::write(&args.out.join("fit.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
-    files::write(&args.out.join("fitted.toml"), result.to_toml(&provenance).as_bytes())?;
+    files::write(&args.out.join("fitted.toml"), softpneu::output::fit::toml(&result, &provenance).as_bytes())?;
     let title = format!("Fit of {} to {logs_list}", args.scenario.display());
-    files::write(&args.out.join("report.md"), result.to_markdown(&title, &figures).as_bytes())?;
+    files::write(&args.out.join("report.md"), softpneu::output::fit::markdown(&result, &title, &figures).as_bytes())?;
 
     println!("{:<36} {:>14} {:>14} {:>31}", "field", "start", "fitted", "95 % CI");
     for p in &result.params {

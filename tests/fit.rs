@@ -662,7 +662,7 @@ fn the_parametric_bootstrap_interval_agrees_with_the_linearised_one_on_a_smooth_
     assert!(b[0] <= 3.2 && 3.2 <= b[1], "bootstrap {b:?}");
     let ratio = (b[1] - b[0]) / (p.ci95[1] - p.ci95[0]);
     assert!((0.5..2.0).contains(&ratio), "bootstrap {b:?} against {:?}", p.ci95);
-    assert!(r.to_json()["params"]["tube.length_m"]["ci95_bootstrap"].is_array());
+    assert!(softpneu::output::fit::json(&r)["params"]["tube.length_m"]["ci95_bootstrap"].is_array());
     let none = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
     assert!(none.params[0].ci95_bootstrap.is_none());
 }

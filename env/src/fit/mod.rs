@@ -774,7 +774,8 @@ pub fn fit_with(
     })
 }
 
-/// The fit itself; `progress` is told of each rollout and polled every [`POLL_STEPS`] steps.
+/// The fit itself, step by step; `progress` is told of each rollout and polled every
+/// [`POLL_STEPS`] steps.
 fn fit_inner(
     scenario: &Scenario,
     overrides: &[(String, toml::Value)],
@@ -783,92 +784,10 @@ fn fit_inner(
     opts: &FitOptions,
     progress: crate::error::Progress<'_>,
 ) -> Result<FitResult> {
-    if params.is_empty() {
-        return Err(ArgumentError::invalid("fit", "params", "no parameter to fit").into());
-    }
-    if logs.is_empty() {
-        return Err(ArgumentError::invalid("fit", "logs", "no log to fit against").into());
-    }
-    if opts.starts == 0 || opts.starts > 1000 {
-        return Err(ArgumentError::out_of_range("fit", "starts", opts.starts as f64, 1.0, 1000.0, "").into());
-    }
-    if let Some(r) = scenario.randomized.first() {
-        return Err(ArgumentError::invalid(
-            "fit",
-            "scenario",
-            format!("`{}` is randomised per episode: fit needs one fixed twin (remove the distribution)", r.path),
-        )
-        .into());
-    }
-    for (i, p) in params.iter().enumerate() {
-        if params[..i].iter().any(|q| q.field == p.field) {
-            return Err(ArgumentError::invalid("fit", "params", format!("`{}` is given twice", p.field)).into());
-        }
-    }
+    check_request(scenario, params, logs, opts)?;
     let nominal = Model::new(scenario.clone())?;
-    let mut current = scenario.params.clone();
-    let mut initial = Vec::with_capacity(params.len());
-    for p in params {
-        let segs: Vec<&str> = p.field.split('.').collect();
-        let v = current
-            .f64_at(&segs)
-            .map(|v| *v)
-            .ok_or_else(|| ArgumentError::invalid("fit", "param", format!("`{}` is not a real-valued field of this scenario", p.field)))?;
-        initial.push(v.clamp(p.lo, p.hi));
-    }
-    let mut weights = Vec::with_capacity(logs.len());
-    let mut n_eff = 0.0;
-    for log in logs {
-        let mut w = Vec::with_capacity(log.signals.len());
-        for (s, _) in &log.signals {
-            let name = s.name();
-            let weight = match opts.weights.iter().find(|(n, _)| *n == name) {
-                Some(&(_, x)) => {
-                    if !(x.is_finite() && x > 0.0) {
-                        return Err(ArgumentError::out_of_range(
-                            "fit",
-                            &format!("weights[{name}]"),
-                            x,
-                            f64::MIN_POSITIVE,
-                            f64::MAX,
-                            &format!("1/{}", s.unit()),
-                        )
-                        .into());
-                    }
-                    x
-                }
-                None => {
-                    let (std, field) = s.noise(&nominal);
-                    // A quantised reading errs by its noise and its rounding, uniform over ±q/2
-                    // (variance q²/12, Sheppard's correction), so a residual's default weight is
-                    // 1/√(σ² + q²/12).
-                    let q = s.quantum(&nominal);
-                    let spread = (std * std + q * q / 12.0).sqrt();
-                    if spread <= 0.0 {
-                        return Err(ArgumentError::invalid(
-                            "fit",
-                            "weights",
-                            format!("`{field}` is 0, so the default weight of {name} (1 / noise) is undefined: give a weight"),
-                        )
-                        .into());
-                    }
-                    1.0 / spread
-                }
-            };
-            // A sensor slower than the log holds each sample over `ratio` rows: its residuals
-            // are weighted by 1/√ratio so that a sample counts once in all, and σ² is taken over
-            // the independent samples (`n_eff`).
-            let ratio = held_rows(s, &nominal);
-            n_eff += log.len() as f64 / ratio;
-            w.push(weight / ratio.sqrt());
-        }
-        weights.push(w);
-    }
-    for (name, _) in &opts.weights {
-        if !logs.iter().any(|l| l.signals.iter().any(|(s, _)| s.name() == *name)) {
-            return Err(ArgumentError::invalid("fit", "weights", format!("`{name}` is not a signal of the logs")).into());
-        }
-    }
+    let initial = initial_values(scenario, params)?;
+    let (weights, n_eff) = signal_weights(logs, opts, &nominal)?;
     let ps = &nominal.scenario.params.pressure_sensor;
     let pressure_expect =
         (!logs.iter().any(|l| closed_loop(&nominal, l)) && ps.quantum_kpa > 0.0).then_some((ps.quantum_kpa, ps.noise_std_kpa));
@@ -900,14 +819,210 @@ fn fit_inner(
         rollouts: AtomicU64::new(0),
         progress,
     };
-    let rates: Vec<Option<f64>> = params.iter().map(|p| delay_rate(p, scenario)).collect();
-    let delays: Vec<(usize, f64)> = rates.iter().enumerate().filter_map(|(i, r)| r.map(|r| (i, r))).collect();
-    let steps = |x: &[f64]| -> Vec<f64> { params.iter().zip(x).zip(&rates).map(|((p, &v), r)| fd_step(p, v, *r)).collect() };
-    let lo: Vec<f64> = params.iter().map(|p| p.lo).collect();
-    let hi: Vec<f64> = params.iter().map(|p| p.hi).collect();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
-    let mut draw = || -> Vec<f64> {
-        params
+    let search = Search::new(&problem, scenario, opts);
+    let cost_before = lm::cost(&problem.residuals(&initial)?, opts.loss);
+    let mut warnings = Vec::new();
+    let (best, results) = search.multistart(&initial, &nominal, n_eff, &mut warnings)?;
+    let (best, cov, checks) = search.polish(best, n_eff)?;
+    let mut fitted = fitted_params(&best, &cov, &search.rates, params, &initial, &mut warnings);
+    check_finite(&best, &cov, &fitted)?;
+    if samples == 0 && noise_samples_for(&nominal, logs) > 0 {
+        warnings.push(format!(
+            "{} closed-loop log(s) replayed noise-free (noise samples 0): the controller's decisions in and around the deadzone \
+             depend on the sensor's noise, so the noise-free twin does not act as the rig did and the fit is biased; use the \
+             averaged replay (the default) or the rig's valve log",
+            logs.iter().filter(|l| closed_loop(&nominal, l)).count()
+        ));
+    }
+    let judged = judgement(&best, &cov, checks, &fitted, &results, params, logs, &nominal, &mut warnings);
+    if opts.bootstrap > 0 {
+        search.bootstrap(&best, opts, &mut fitted, &mut warnings)?;
+    }
+    let (signals, overlays) = signal_fits(&problem, &initial, &best.x)?;
+    Ok(FitResult {
+        params: fitted,
+        correlation: cov.corr,
+        signals,
+        loss: opts.loss,
+        cost_before,
+        cost_after: best.cost,
+        sigma2: cov.sigma2,
+        condition: cov.condition,
+        residuals: best.r.len(),
+        rollouts: problem.rollouts.load(Ordering::Relaxed),
+        noise_samples: samples,
+        commanded: logs.iter().filter(|l| l.valves.is_some()).count(),
+        closed: logs.iter().filter(|l| closed_loop(&nominal, l)).count(),
+        autocorrelation: judged.autocorrelation,
+        basins: judged.basins,
+        curvature: judged.curvature,
+        starts: results,
+        warnings,
+        overlays,
+    })
+}
+
+/// The request's own checks, before anything is built: something to fit, against something, a
+/// start count in range, a fixed twin, each parameter once.
+fn check_request(scenario: &Scenario, params: &[ParamSpec], logs: &[Log], opts: &FitOptions) -> Result<()> {
+    if params.is_empty() {
+        return Err(ArgumentError::invalid("fit", "params", "no parameter to fit").into());
+    }
+    if logs.is_empty() {
+        return Err(ArgumentError::invalid("fit", "logs", "no log to fit against").into());
+    }
+    if opts.starts == 0 || opts.starts > 1000 {
+        return Err(ArgumentError::out_of_range("fit", "starts", opts.starts as f64, 1.0, 1000.0, "").into());
+    }
+    if let Some(r) = scenario.randomized.first() {
+        return Err(ArgumentError::invalid(
+            "fit",
+            "scenario",
+            format!("`{}` is randomised per episode: fit needs one fixed twin (remove the distribution)", r.path),
+        )
+        .into());
+    }
+    for (i, p) in params.iter().enumerate() {
+        if params[..i].iter().any(|q| q.field == p.field) {
+            return Err(ArgumentError::invalid("fit", "params", format!("`{}` is given twice", p.field)).into());
+        }
+    }
+    Ok(())
+}
+
+/// The fitted fields' values in `scenario`, each clamped into its box: the first start.
+fn initial_values(scenario: &Scenario, params: &[ParamSpec]) -> Result<Vec<f64>> {
+    let mut current = scenario.params.clone();
+    let mut initial = Vec::with_capacity(params.len());
+    for p in params {
+        let segs: Vec<&str> = p.field.split('.').collect();
+        let v = current
+            .f64_at(&segs)
+            .map(|v| *v)
+            .ok_or_else(|| ArgumentError::invalid("fit", "param", format!("`{}` is not a real-valued field of this scenario", p.field)))?;
+        initial.push(v.clamp(p.lo, p.hi));
+    }
+    Ok(initial)
+}
+
+/// Per log and signal, the residuals' weight (given, or 1 over the sensor's noise and rounding),
+/// and the number of independent samples the logs hold.
+fn signal_weights(logs: &[Log], opts: &FitOptions, nominal: &Model) -> Result<(Vec<Vec<f64>>, f64)> {
+    let mut weights = Vec::with_capacity(logs.len());
+    let mut n_eff = 0.0;
+    for log in logs {
+        let mut w = Vec::with_capacity(log.signals.len());
+        for (s, _) in &log.signals {
+            let name = s.name();
+            let weight = match opts.weights.iter().find(|(n, _)| *n == name) {
+                Some(&(_, x)) => {
+                    if !(x.is_finite() && x > 0.0) {
+                        return Err(ArgumentError::out_of_range(
+                            "fit",
+                            &format!("weights[{name}]"),
+                            x,
+                            f64::MIN_POSITIVE,
+                            f64::MAX,
+                            &format!("1/{}", s.unit()),
+                        )
+                        .into());
+                    }
+                    x
+                }
+                None => {
+                    let (std, field) = s.noise(nominal);
+                    // A quantised reading errs by its noise and its rounding, uniform over ±q/2
+                    // (variance q²/12, Sheppard's correction), so a residual's default weight is
+                    // 1/√(σ² + q²/12).
+                    let q = s.quantum(nominal);
+                    let spread = (std * std + q * q / 12.0).sqrt();
+                    if spread <= 0.0 {
+                        return Err(ArgumentError::invalid(
+                            "fit",
+                            "weights",
+                            format!("`{field}` is 0, so the default weight of {name} (1 / noise) is undefined: give a weight"),
+                        )
+                        .into());
+                    }
+                    1.0 / spread
+                }
+            };
+            // A sensor slower than the log holds each sample over `ratio` rows: its residuals
+            // are weighted by 1/√ratio so that a sample counts once in all, and σ² is taken over
+            // the independent samples (`n_eff`).
+            let ratio = held_rows(s, nominal);
+            n_eff += log.len() as f64 / ratio;
+            w.push(weight / ratio.sqrt());
+        }
+        weights.push(w);
+    }
+    for (name, _) in &opts.weights {
+        if !logs.iter().any(|l| l.signals.iter().any(|(s, _)| s.name() == *name)) {
+            return Err(ArgumentError::invalid("fit", "weights", format!("`{name}` is not a signal of the logs")).into());
+        }
+    }
+    Ok((weights, n_eff))
+}
+
+/// The search over the box: its bounds, finite-difference steps and delays, and the problem
+/// it minimises.
+struct Search<'a> {
+    problem: &'a Problem<'a>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// Per parameter, the sample rate of a delay it is (resolved on the sample instants), if one.
+    rates: Vec<Option<f64>>,
+    /// The delays among the parameters: (index, sample rate).
+    delays: Vec<(usize, f64)>,
+    loss: Loss,
+    max_iterations: usize,
+    seed: u64,
+    starts: usize,
+    auto_starts: bool,
+}
+
+impl<'a> Search<'a> {
+    fn new(problem: &'a Problem<'a>, scenario: &Scenario, opts: &FitOptions) -> Self {
+        let params = problem.params;
+        let rates: Vec<Option<f64>> = params.iter().map(|p| delay_rate(p, scenario)).collect();
+        let delays = rates.iter().enumerate().filter_map(|(i, r)| r.map(|r| (i, r))).collect();
+        Self {
+            problem,
+            lo: params.iter().map(|p| p.lo).collect(),
+            hi: params.iter().map(|p| p.hi).collect(),
+            rates,
+            delays,
+            loss: opts.loss,
+            max_iterations: opts.max_iterations,
+            seed: opts.seed,
+            starts: opts.starts,
+            auto_starts: opts.auto_starts,
+        }
+    }
+
+    /// The finite-difference step of each parameter at `x`.
+    fn steps(&self, x: &[f64]) -> Vec<f64> {
+        self.problem.params.iter().zip(x).zip(&self.rates).map(|((p, &v), r)| fd_step(p, v, *r)).collect()
+    }
+
+    /// Levenberg–Marquardt on `problem` from `x0`.
+    fn solve(&self, problem: &Problem, x0: &[f64]) -> Result<lm::Solution> {
+        let f = |x: &[f64]| problem.residuals(x);
+        lm::solve(&f, x0, &self.lo, &self.hi, &|x: &[f64]| self.steps(x), self.loss, self.max_iterations)
+    }
+
+    /// Settles the delays of `sol` on the sample instants (nothing without delays).
+    fn snap(&self, problem: &Problem, sol: &mut lm::Solution) -> Result<()> {
+        if self.delays.is_empty() {
+            return Ok(());
+        }
+        snap_delays(problem, sol, &self.delays, &self.lo, &self.hi, &|x: &[f64]| self.steps(x), self.loss, self.max_iterations)
+    }
+
+    /// A start drawn in the box: uniform, or log-uniform over a box spanning 100× or more.
+    fn draw(&self, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        self.problem
+            .params
             .iter()
             .map(|p| {
                 let u: f64 = rng.random();
@@ -918,84 +1033,152 @@ fn fit_inner(
                 }
             })
             .collect()
-    };
-    let mut starts = vec![initial.clone()];
-    for _ in 1..opts.starts {
-        starts.push(draw());
     }
-    let r0 = problem.residuals(&initial)?;
-    let cost_before = lm::cost(&r0, opts.loss);
-    let mut results = Vec::with_capacity(starts.len());
-    let mut best: Option<lm::Solution> = None;
-    let mut warnings = Vec::new();
-    let mut k = 0;
-    while k < starts.len() {
-        let x0 = &starts[k];
-        k += 1;
-        let k = k - 1;
-        let f = |x: &[f64]| problem.residuals(x);
-        let mut sol = match lm::solve(&f, x0, &lo, &hi, &steps, opts.loss, opts.max_iterations) {
-            Ok(s) => s,
-            // A drawn start the twin refuses is skipped (and said so); the scenario's own is not.
-            Err(e) if k > 0 => {
-                warnings.push(format!("start {k} at {x0:?} skipped: the twin refuses it: {e}"));
-                continue;
-            }
-            Err(e) => return Err(e),
-        };
-        if !delays.is_empty() {
-            // A delay is settled on the sample instants, then the rest refitted around it.
-            snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-            let again = lm::solve(&f, &sol.x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-            sol = lm::Solution { iterations: sol.iterations + again.iterations, ..again };
-            snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
+
+    /// The fit from the scenario's values and from the drawn starts (more drawn where one start
+    /// looks like a local minimum): the best solution and every start's end.
+    fn multistart(
+        &self,
+        initial: &[f64],
+        nominal: &Model,
+        n_eff: f64,
+        warnings: &mut Vec<String>,
+    ) -> Result<(lm::Solution, Vec<StartResult>)> {
+        let problem = self.problem;
+        let logs = problem.logs;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed);
+        let mut starts = vec![initial.to_vec()];
+        for _ in 1..self.starts {
+            starts.push(self.draw(&mut rng));
         }
-        results.push(StartResult { from: x0.clone(), to: sol.x.clone(), cost: sol.cost, iterations: sol.iterations });
-        if best.as_ref().is_none_or(|b| sol.cost < b.cost) {
-            best = Some(sol);
-        }
-        // One start whose end looks like a local minimum gets company (judge::trouble).
-        if opts.auto_starts && opts.starts == 1 && starts.len() == 1 {
-            if let Some(why) = best.as_ref().and_then(|b| judge::trouble(logs, &b.r, &b.x, &lo, &hi, &nominal, n_eff)) {
-                warnings.push(format!(
-                    "the fit from the scenario's values looked like a local minimum ({why}), so {AUTO_STARTS} more starts were \
-                     drawn in the box (--starts N chooses the number)"
-                ));
-                for _ in 0..AUTO_STARTS {
-                    starts.push(draw());
-                }
-            }
-        }
-    }
-    let mut best = best.expect("at least one start");
-    // The curvature check (judge.rs) probes the cost 2 standard errors either side; where it
-    // finds a lower cost LM had stopped short of the minimum, and it goes on from there (twice
-    // at most).
-    let skip: Vec<bool> = rates.iter().map(Option::is_some).collect();
-    let cost_at = |x: &[f64]| problem.residuals(x).map(|r| lm::cost(&r, opts.loss));
-    let mut polished = 0;
-    let (cov, checks) = loop {
-        let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &lo, &hi, &steps(&best.x))?;
-        let cov = lm::covariance(&best.r, &jac, params.len()).with_independent(best.r.len(), n_eff, params.len());
-        let skip: Vec<bool> = skip.iter().zip(&cov.flat).map(|(&s, &f)| s || f).collect();
-        let (checks, lower) = judge::curvature_checks(&cost_at, &best.x, best.cost, cov.sigma2, &skip, &lo, &hi, &jac)?;
-        match lower {
-            Some(x) if polished < 2 => {
-                polished += 1;
-                let f = |x: &[f64]| problem.residuals(x);
-                let mut sol = lm::solve(&f, &x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-                if !delays.is_empty() {
-                    snap_delays(&problem, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-                }
-                if sol.cost < best.cost {
-                    best = lm::Solution { iterations: best.iterations + sol.iterations, ..sol };
+        let mut results = Vec::with_capacity(starts.len());
+        let mut best: Option<lm::Solution> = None;
+        let mut k = 0;
+        while k < starts.len() {
+            let x0 = &starts[k];
+            k += 1;
+            let k = k - 1;
+            let mut sol = match self.solve(problem, x0) {
+                Ok(s) => s,
+                // A drawn start the twin refuses is skipped (and said so); the scenario's own is not.
+                Err(e) if k > 0 => {
+                    warnings.push(format!("start {k} at {x0:?} skipped: the twin refuses it: {e}"));
                     continue;
                 }
-                break (cov, checks);
+                Err(e) => return Err(e),
+            };
+            if !self.delays.is_empty() {
+                // A delay is settled on the sample instants, then the rest refitted around it.
+                self.snap(problem, &mut sol)?;
+                let again = self.solve(problem, &sol.x)?;
+                sol = lm::Solution { iterations: sol.iterations + again.iterations, ..again };
+                self.snap(problem, &mut sol)?;
             }
-            _ => break (cov, checks),
+            results.push(StartResult { from: x0.clone(), to: sol.x.clone(), cost: sol.cost, iterations: sol.iterations });
+            if best.as_ref().is_none_or(|b| sol.cost < b.cost) {
+                best = Some(sol);
+            }
+            // One start whose end looks like a local minimum gets company (judge::trouble).
+            if self.auto_starts && self.starts == 1 && starts.len() == 1 {
+                if let Some(why) = best.as_ref().and_then(|b| judge::trouble(logs, &b.r, &b.x, &self.lo, &self.hi, nominal, n_eff)) {
+                    warnings.push(format!(
+                        "the fit from the scenario's values looked like a local minimum ({why}), so {AUTO_STARTS} more starts were \
+                         drawn in the box (--starts N chooses the number)"
+                    ));
+                    for _ in 0..AUTO_STARTS {
+                        starts.push(self.draw(&mut rng));
+                    }
+                }
+            }
         }
-    };
+        Ok((best.expect("at least one start"), results))
+    }
+
+    /// The covariance at `best` and the curvature checks (judge.rs), which probe the cost 2
+    /// standard errors either side; where one finds a lower cost LM had stopped short of the
+    /// minimum, and it goes on from there (twice at most).
+    fn polish(&self, mut best: lm::Solution, n_eff: f64) -> Result<(lm::Solution, lm::Covariance, Vec<CurvatureCheck>)> {
+        let problem = self.problem;
+        let n = problem.params.len();
+        let skip: Vec<bool> = self.rates.iter().map(Option::is_some).collect();
+        let cost_at = |x: &[f64]| problem.residuals(x).map(|r| lm::cost(&r, self.loss));
+        let mut polished = 0;
+        loop {
+            let jac = lm::jacobian(&|x: &[f64]| problem.residuals(x), &best.x, &best.r, &self.lo, &self.hi, &self.steps(&best.x))?;
+            let cov = lm::covariance(&best.r, &jac, n).with_independent(best.r.len(), n_eff, n);
+            let skip: Vec<bool> = skip.iter().zip(&cov.flat).map(|(&s, &f)| s || f).collect();
+            let (checks, lower) = judge::curvature_checks(&cost_at, &best.x, best.cost, cov.sigma2, &skip, &self.lo, &self.hi, &jac)?;
+            match lower {
+                Some(x) if polished < 2 => {
+                    polished += 1;
+                    let mut sol = self.solve(problem, &x)?;
+                    self.snap(problem, &mut sol)?;
+                    if sol.cost < best.cost {
+                        best = lm::Solution { iterations: best.iterations + sol.iterations, ..sol };
+                        continue;
+                    }
+                    return Ok((best, cov, checks));
+                }
+                _ => return Ok((best, cov, checks)),
+            }
+        }
+    }
+
+    /// The parametric bootstrap's intervals beside the linearised ones.
+    fn bootstrap(&self, best: &lm::Solution, opts: &FitOptions, fitted: &mut [FittedParam], warnings: &mut Vec<String>) -> Result<()> {
+        let (problem, logs, rates) = (self.problem, self.problem.logs, &self.rates);
+        // The parametric bootstrap (Efron & Tibshirani, An Introduction to the Bootstrap, ch. 6):
+        // logs simulated from the fitted twin with its sensors' noise (and its controller's
+        // valve log where the rig's log had one), each refitted from the fit by the same replay.
+        let rig = problem.rig_model(&best.x)?;
+        let boot = noise_seed(opts.seed) ^ 0xbb67_ae85_84ca_a73b;
+        let replicates: Vec<Vec<f64>> = (0..opts.bootstrap as u64)
+            .into_par_iter()
+            .map(|b| -> Result<Vec<f64>> {
+                let synth: Vec<Log> =
+                    logs.iter().enumerate().map(|(k, log)| synthesize(&rig, log, boot.wrapping_add(b), k as u64)).collect::<Result<_>>()?;
+                let sub = problem.with_logs(&synth);
+                let mut sol = self.solve(&sub, &best.x)?;
+                self.snap(&sub, &mut sol)?;
+                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
+                Ok(sol.x)
+            })
+            .collect::<Result<_>>()?;
+        for (i, p) in fitted.iter_mut().enumerate() {
+            let mut v: Vec<f64> = replicates.iter().map(|x| x[i]).collect();
+            v.sort_by(f64::total_cmp);
+            let mut ci = [percentile(&v, 0.025), percentile(&v, 0.975)];
+            if let Some(rate) = rates[i] {
+                // As the linearised interval: the delay's class below the reported instant.
+                ci[0] -= 1.0 / rate;
+            }
+            let (wb, wl) = (ci[1] - ci[0], p.ci95[1] - p.ci95[0]);
+            if wb > 2.0 * wl {
+                warnings.push(format!(
+                    "{}: the bootstrap interval [{:.6}, {:.6}] is {:.1}× as wide as the linearised one: the linearisation \
+                     understates the uncertainty, read the bootstrap's",
+                    p.field,
+                    ci[0],
+                    ci[1],
+                    wb / wl
+                ));
+            }
+            p.ci95_bootstrap = Some(ci);
+        }
+        Ok(())
+    }
+}
+
+/// Each parameter's value and intervals at `best`, with the warnings of what the logs did not
+/// identify.
+fn fitted_params(
+    best: &lm::Solution,
+    cov: &lm::Covariance,
+    rates: &[Option<f64>],
+    params: &[ParamSpec],
+    initial: &[f64],
+    warnings: &mut Vec<String>,
+) -> Vec<FittedParam> {
     let mut fitted = Vec::with_capacity(params.len());
     for (i, p) in params.iter().enumerate() {
         let std = cov.cov[i][i].sqrt();
@@ -1037,7 +1220,11 @@ fn fit_inner(
             ci95_bootstrap: None,
         });
     }
-    // A result that is not a number is no result: refused, never written as the fit.
+    fitted
+}
+
+/// A result that is not a number is no result: refused, never written as the fit.
+fn check_finite(best: &lm::Solution, cov: &lm::Covariance, fitted: &[FittedParam]) -> Result<()> {
     let non_finite =
         [("the cost after the fit", best.cost), ("σ²", cov.sigma2)]
             .into_iter()
@@ -1056,22 +1243,40 @@ fn fit_inner(
             ),
         }));
     }
-    if samples == 0 && noise_samples_for(&nominal, logs) > 0 {
-        warnings.push(format!(
-            "{} closed-loop log(s) replayed noise-free (noise samples 0): the controller's decisions in and around the deadzone \
-             depend on the sensor's noise, so the noise-free twin does not act as the rig did and the fit is biased; use the \
-             averaged replay (the default) or the rig's valve log",
-            logs.iter().filter(|l| closed_loop(&nominal, l)).count()
-        ));
-    }
-    // The fit's judgement of itself (judge.rs): noise level, whiteness, basins, curvature.
+    Ok(())
+}
+
+/// One curvature check (judge.rs): the parameter, the cost ratios either side, the predicted rise.
+type CurvatureCheck = (usize, [f64; 2], f64);
+
+/// What the fit's judgement of itself adds to the result (beside its warnings).
+struct Judged {
+    autocorrelation: Vec<(String, usize, f64)>,
+    basins: usize,
+    curvature: Vec<(String, [f64; 2])>,
+}
+
+/// The fit's judgement of itself (judge.rs): noise level, whiteness, basins, curvature,
+/// conditioning and correlations, as warnings and diagnostics.
+#[allow(clippy::too_many_arguments)]
+fn judgement(
+    best: &lm::Solution,
+    cov: &lm::Covariance,
+    checks: Vec<CurvatureCheck>,
+    fitted: &[FittedParam],
+    results: &[StartResult],
+    params: &[ParamSpec],
+    logs: &[Log],
+    nominal: &Model,
+    warnings: &mut Vec<String>,
+) -> Judged {
     warnings.extend(judge::sigma2_warning(cov.sigma2));
-    let autocorrelation = judge::residual_autocorrelation(logs, &best.r, &nominal);
+    let autocorrelation = judge::residual_autocorrelation(logs, &best.r, nominal);
     warnings.extend(judge::whiteness_warnings(&autocorrelation));
     let stds: Vec<f64> = fitted.iter().map(|p| p.std).collect();
     let boxes: Vec<(f64, f64)> = params.iter().map(|p| (p.lo, p.hi)).collect();
-    let groups = judge::basins(&results, &stds, &boxes);
-    warnings.extend(judge::basins_warning(&results, &groups, cov.sigma2));
+    let groups = judge::basins(results, &stds, &boxes);
+    warnings.extend(judge::basins_warning(results, &groups, cov.sigma2));
     let mut curvature = Vec::with_capacity(checks.len());
     for (i, ratio, predicted) in checks {
         warnings.extend(judge::curvature_warning(&params[i].field, ratio, predicted));
@@ -1096,52 +1301,16 @@ fn fit_inner(
             }
         }
     }
-    if opts.bootstrap > 0 {
-        // The parametric bootstrap (Efron & Tibshirani, An Introduction to the Bootstrap, ch. 6):
-        // logs simulated from the fitted twin with its sensors' noise (and its controller's
-        // valve log where the rig's log had one), each refitted from the fit by the same replay.
-        let rig = problem.rig_model(&best.x)?;
-        let boot = noise_seed(opts.seed) ^ 0xbb67_ae85_84ca_a73b;
-        let replicates: Vec<Vec<f64>> = (0..opts.bootstrap as u64)
-            .into_par_iter()
-            .map(|b| -> Result<Vec<f64>> {
-                let synth: Vec<Log> =
-                    logs.iter().enumerate().map(|(k, log)| synthesize(&rig, log, boot.wrapping_add(b), k as u64)).collect::<Result<_>>()?;
-                let sub = problem.with_logs(&synth);
-                let f = |x: &[f64]| sub.residuals(x);
-                let mut sol = lm::solve(&f, &best.x, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-                if !delays.is_empty() {
-                    snap_delays(&sub, &mut sol, &delays, &lo, &hi, &steps, opts.loss, opts.max_iterations)?;
-                }
-                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
-                Ok(sol.x)
-            })
-            .collect::<Result<_>>()?;
-        for (i, p) in fitted.iter_mut().enumerate() {
-            let mut v: Vec<f64> = replicates.iter().map(|x| x[i]).collect();
-            v.sort_by(f64::total_cmp);
-            let mut ci = [percentile(&v, 0.025), percentile(&v, 0.975)];
-            if let Some(rate) = rates[i] {
-                // As the linearised interval: the delay's class below the reported instant.
-                ci[0] -= 1.0 / rate;
-            }
-            let (wb, wl) = (ci[1] - ci[0], p.ci95[1] - p.ci95[0]);
-            if wb > 2.0 * wl {
-                warnings.push(format!(
-                    "{}: the bootstrap interval [{:.6}, {:.6}] is {:.1}× as wide as the linearised one: the linearisation \
-                     understates the uncertainty, read the bootstrap's",
-                    p.field,
-                    ci[0],
-                    ci[1],
-                    wb / wl
-                ));
-            }
-            p.ci95_bootstrap = Some(ci);
-        }
-    }
+    Judged { autocorrelation, basins: groups.len(), curvature }
+}
+
+/// The residual RMS of each signal before and after the fit, and every log's overlay of the
+/// measured, initial and fitted signals.
+fn signal_fits(problem: &Problem, initial: &[f64], x: &[f64]) -> Result<(Vec<SignalFit>, Vec<Overlay>)> {
+    let logs = problem.logs;
     // Residual RMS per signal, before and after, and the overlays.
-    let before = problem.simulate(&initial)?;
-    let after = problem.simulate(&best.x)?;
+    let before = problem.simulate(initial)?;
+    let after = problem.simulate(x)?;
     let mut names: Vec<(String, String, f64)> = Vec::new();
     for (log, w) in logs.iter().zip(&problem.weights) {
         for ((s, _), &w) in log.signals.iter().zip(w) {
@@ -1192,99 +1361,10 @@ fn fit_inner(
                 .collect(),
         })
         .collect();
-    Ok(FitResult {
-        params: fitted,
-        correlation: cov.corr,
-        signals,
-        loss: opts.loss,
-        cost_before,
-        cost_after: best.cost,
-        sigma2: cov.sigma2,
-        condition: cov.condition,
-        residuals: best.r.len(),
-        rollouts: problem.rollouts.load(Ordering::Relaxed),
-        noise_samples: samples,
-        commanded: logs.iter().filter(|l| l.valves.is_some()).count(),
-        closed: logs.iter().filter(|l| closed_loop(&nominal, l)).count(),
-        autocorrelation,
-        basins: groups.len(),
-        curvature,
-        starts: results,
-        warnings,
-        overlays,
-    })
+    Ok((signals, overlays))
 }
 
 impl FitResult {
-    /// The fitted values as an include-able override file (`include = ["fitted.toml"]` after
-    /// the scenario's own includes, or `--set`s).
-    pub fn to_toml(&self, provenance: &str) -> String {
-        let mut root = toml::Table::new();
-        for p in &self.params {
-            let segs: Vec<&str> = p.field.split('.').collect();
-            let mut t = &mut root;
-            for s in &segs[..segs.len() - 1] {
-                t = t.entry(s.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())).as_table_mut().expect("a table");
-            }
-            t.insert(segs[segs.len() - 1].to_string(), toml::Value::Float(p.value));
-        }
-        let mut s = String::new();
-        for line in provenance.lines() {
-            s.push_str(&format!("# {line}\n"));
-        }
-        for p in &self.params {
-            s.push_str(&format!("# {} = {:.6e}, 95 % CI [{:.6e}, {:.6e}]\n", p.field, p.value, p.ci95[0], p.ci95[1]));
-        }
-        s.push_str(&toml::to_string_pretty(&root).unwrap_or_default());
-        s
-    }
-
-    /// The result as JSON: `params.<field>.value`, `.ci95` (two numbers), `.std`, `.initial`,
-    /// `.bounds`; `correlation` (`fields` and `matrix`), `signals.<name>.rms_before/rms_after`,
-    /// the costs, the starts and `warnings`. Non-finite numbers are `null`.
-    pub fn to_json(&self) -> serde_json::Value {
-        use serde_json::{json, Map, Value};
-        let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-        let mut params = Map::new();
-        for p in &self.params {
-            let mut entry = json!({"value": num(p.value), "ci95": [num(p.ci95[0]), num(p.ci95[1])], "std": num(p.std), "initial": num(p.initial), "bounds": [p.lo, p.hi]});
-            if let Some(b) = p.ci95_bootstrap {
-                entry["ci95_bootstrap"] = json!([num(b[0]), num(b[1])]);
-            }
-            params.insert(p.field.clone(), entry);
-        }
-        let mut signals = Map::new();
-        for s in &self.signals {
-            signals.insert(
-                s.name.clone(),
-                json!({"unit": s.unit, "weight": num(s.weight), "rms_before": num(s.rms_before), "rms_after": num(s.rms_after)}),
-            );
-        }
-        json!({
-            "params": params,
-            "correlation": {
-                "fields": self.params.iter().map(|p| p.field.clone()).collect::<Vec<_>>(),
-                "matrix": self.correlation.iter().map(|r| r.iter().map(|&x| num(x)).collect::<Vec<_>>()).collect::<Vec<_>>(),
-            },
-            "signals": signals,
-            "loss": self.loss.name(),
-            "cost_before": num(self.cost_before),
-            "cost_after": num(self.cost_after),
-            "sigma2": num(self.sigma2),
-            "condition": num(self.condition),
-            "residuals": self.residuals,
-            "rollouts": self.rollouts,
-            "replay": {"mode": self.replay_mode(), "noise_samples": self.noise_samples, "commanded_logs": self.commanded},
-            "diagnostics": {
-                "residual_autocorrelation": self.autocorrelation.iter().map(|(n, lag, r)| (n.clone(), json!({"lag_rows": lag, "value": num(*r)}))).collect::<serde_json::Map<_, _>>(),
-                "basins": self.basins,
-                "curvature_ratio": self.curvature.iter().map(|(n, r)| (n.clone(), json!([num(r[0]), num(r[1])]))).collect::<serde_json::Map<_, _>>(),
-            },
-            "starts": self.starts.iter().map(|s| json!({"from": s.from, "to": s.to, "cost": num(s.cost), "iterations": s.iterations})).collect::<Vec<_>>(),
-            "warnings": self.warnings,
-        })
-    }
-
     /// `"noise-free"`, `"commanded"` (noise-free, on the logs' valve logs) or `"averaged"`
     /// (module docs).
     pub fn replay_mode(&self) -> &'static str {
@@ -1307,66 +1387,5 @@ impl FitResult {
             0 => "noise-free (open loop: no controller reads a noisy sensor)".into(),
             m => format!("averaged over {m} realisations of the controller's sensor noise (closed loop){on}"),
         }
-    }
-
-    /// A Markdown report: the table of values and CIs, the correlations, the residuals per
-    /// signal, the warnings, and the figures named in `figures`.
-    pub fn to_markdown(&self, title: &str, figures: &[String]) -> String {
-        let boot = self.params.iter().any(|p| p.ci95_bootstrap.is_some());
-        let mut s = format!(
-            "# {title}\n\n| field | start | fitted | 95 % CI |{} box |\n|---|---|---|---|{}---|\n",
-            if boot { " bootstrap 95 % CI |" } else { "" },
-            if boot { "---|" } else { "" }
-        );
-        for p in &self.params {
-            let b = p.ci95_bootstrap.map(|b| format!(" [{:.6}, {:.6}] |", b[0], b[1])).unwrap_or_default();
-            s.push_str(&format!(
-                "| `{}` | {:.6} | {:.6} | [{:.6}, {:.6}] |{b} {} … {} |\n",
-                p.field, p.initial, p.value, p.ci95[0], p.ci95[1], p.lo, p.hi
-            ));
-        }
-        s.push_str(&format!(
-            "\nReplay {}. Loss {}, cost {:.6e} → {:.6e}, σ² = {:.4} (≈ 1 when the weights are the sensors' noise and the twin fits), {} residuals, {} rollouts, condition number {:.3e}.\n",
-            self.replay_description(),
-            self.loss.name(),
-            self.cost_before,
-            self.cost_after,
-            self.sigma2,
-            self.residuals,
-            self.rollouts,
-            self.condition
-        ));
-        if self.params.len() > 1 {
-            s.push_str("\n## Correlation\n\n|   |");
-            for p in &self.params {
-                s.push_str(&format!(" `{}` |", p.field));
-            }
-            s.push_str(&format!("\n|---|{}\n", "---|".repeat(self.params.len())));
-            for (p, row) in self.params.iter().zip(&self.correlation) {
-                s.push_str(&format!("| `{}` |", p.field));
-                for c in row {
-                    s.push_str(&format!(" {c:.3} |"));
-                }
-                s.push('\n');
-            }
-        }
-        s.push_str("\n## Residual RMS per signal\n\n| signal | unit | weight | before | after |\n|---|---|---|---|---|\n");
-        for x in &self.signals {
-            s.push_str(&format!("| {} | {} | {:.4} | {:.6} | {:.6} |\n", x.name, x.unit, x.weight, x.rms_before, x.rms_after));
-        }
-        s.push_str("\n## Warnings\n\n");
-        if self.warnings.is_empty() {
-            s.push_str("None: every parameter is identified by these logs.\n");
-        }
-        for w in &self.warnings {
-            s.push_str(&format!("- {w}\n"));
-        }
-        if !figures.is_empty() {
-            s.push_str("\n## Measured against simulated\n\n");
-            for f in figures {
-                s.push_str(&format!("![{f}]({f})\n\n"));
-            }
-        }
-        s
     }
 }

@@ -1,6 +1,7 @@
 //! BHA twin acceptance: slow visco-elastic settling, the data-collection protocol against the
 //! paper's Table I and Fig. 3, pressures never below atmosphere, pushes, determinism, batching.
 
+#[path = "../env/tests/common/mod.rs"]
 mod common;
 
 use proptest::prelude::*;

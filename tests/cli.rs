@@ -1,5 +1,6 @@
 //! The `softpneu` command line: runs, traces, and errors that name the field.
 
+#[path = "../env/tests/common/mod.rs"]
 mod common;
 
 use std::process::Command;

@@ -2,6 +2,7 @@
 //! are bit-identical whatever num_envs, the baselines rank as in the papers, and
 //! `softpneu compare` writes its tables and figures.
 
+#[path = "../env/tests/common/mod.rs"]
 mod common;
 
 use softpneu::envs::registry::EnvSpec;

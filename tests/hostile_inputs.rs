@@ -3,6 +3,7 @@
 //! refused with typed errors; every mistake of a file is reported; a mistake inside `--set` is
 //! blamed on the override; output names derived from a scenario stay inside `--out`.
 
+#[path = "../env/tests/common/mod.rs"]
 mod common;
 
 use softpneu::error::ScenarioError;
@@ -196,7 +197,7 @@ fn a_program_steps_values_for_the_other_action_mode_are_refused() {
 /// chamber that relaxes too fast) names the field
 /// that was changed first, whichever it is, not `sim.substep_s` whenever the substep appears in
 /// the check. The stiff-mode and undamped-mode checks are the explicit reference's (`heun`);
-/// the rigs' linearly implicit step is L-stable and needs neither (`tests/accepted_scenarios.rs`
+/// the rigs' linearly implicit step is L-stable and needs neither (`env/tests/accepted_scenarios.rs`
 /// simulates such rigs).
 #[test]
 fn a_plant_check_names_the_field_that_was_changed_first() {

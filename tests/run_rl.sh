@@ -7,7 +7,7 @@
 # stable-baselines3 and ray[rllib] from PyPI (a few GB the first time, torch's CUDA libraries
 # included), then runs the tests (31 tests; 3 to 10 minutes on a shared 2-core machine with
 # training runs going beside them; the installs are quick once .venv-rl has them); then the
-# fit's coverage soak (tests/fit_coverage.rs, ignored in the main suite).
+# fit's coverage soak (env/tests/fit_coverage.rs, ignored in the main suite).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,5 +24,5 @@ echo "== versions"
 .venv-rl/bin/python -c "import importlib.metadata as m; print(', '.join(f'{p} {m.version(p)}' for p in ('softpneu', 'torch', 'stable-baselines3', 'ray', 'gymnasium')))"
 echo "== tests/rl"
 .venv-rl/bin/python -m pytest tests/rl -q "$@"
-echo "== the fit's coverage soak (tests/fit_coverage.rs, 20 rigs per case; several minutes)"
+echo "== the fit's coverage soak (env/tests/fit_coverage.rs, 20 rigs per case; several minutes)"
 cargo test --release -q --test fit_coverage -- --ignored --nocapture --test-threads 1

@@ -1,6 +1,6 @@
 //! Every registered id's pins and reference table: its dynamics digest, and the returns and
 //! success rates of the `zero`, `random` and paper baselines on the reference episodes (mean
-//! with its 95 % interval), with the anchors they give. `tests/env_versions.rs` checks the pins
+//! with its 95 % interval), with the anchors they give. `env/tests/env_versions.rs` checks the pins
 //! against `softpneu::envs::ENVS`; this prints what to pin after a deliberate change (a new
 //! id, or a baseline that changed) and the table of docs/rl.md.
 //!

@@ -1,5 +1,5 @@
 """The Python package's modules import one another without a circle, at module level or inside
-functions (the Rust crates' layers are checked by tests/layers.rs): the evaluation's episode
+functions (the Rust crates' layers are checked by env/tests/layers.rs): the evaluation's episode
 loop lives in ``_episodes``, under both of its backends, ``evaluation`` (local) and
 ``cluster`` (Ray), which are peers."""
 

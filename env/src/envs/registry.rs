@@ -25,7 +25,7 @@ pub struct EnvSpec {
 
 /// An id's reference returns: the mean episode return of the `zero` baseline (the score's 0)
 /// and of the best paper baseline that runs on it (the score's 1, and gymnasium's
-/// `reward_threshold`), over the reference episodes. `tests/env_versions.rs` recomputes them.
+/// `reward_threshold`), over the reference episodes. `env/tests/env_versions.rs` recomputes them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Anchors {
     /// Mean return of `zero` (every setpoint 0 kPa gauge).

@@ -53,7 +53,7 @@ impl Env {
     }
 
     /// Bytes one more copy of this env takes (inline and on the heap; the model, the task and
-    /// the action space are shared), for up-front memory estimates of batches. `tests/alloc.rs`
+    /// the action space are shared), for up-front memory estimates of batches. `env/tests/alloc.rs`
     /// checks it against a counting allocator.
     pub fn footprint_bytes(&self) -> usize {
         std::mem::size_of::<Self>() + self.snap.sim.heap_bytes()

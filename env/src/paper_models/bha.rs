@@ -403,6 +403,30 @@ impl Pid {
     }
 }
 
+/// Checks a per-chamber argument of `function`: `n` finite values.
+pub fn check_per_chamber(function: &str, name: &str, v: &[f64], n: usize) -> Result<()> {
+    if v.len() != n {
+        return Err(Error::Argument(ArgumentError::invalid(function, name, format!("{} values, expected one per chamber ({n})", v.len()))));
+    }
+    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+        return Err(Error::Argument(ArgumentError::invalid(function, name, format!("value [{k}] = {} is not finite", v[k]))));
+    }
+    Ok(())
+}
+
+/// Refuses a fitted model whose predictions are not finite on its own data (data that do not
+/// determine it, such as lengths that never vary), as an error of `function` on `lengths_m`.
+pub fn check_determined(function: &str, model: &dyn InverseModel, data: &[Sample]) -> Result<()> {
+    if data.iter().all(|d| model.predict(&d.length_m).iter().all(|v| v.is_finite())) {
+        return Ok(());
+    }
+    Err(Error::Argument(ArgumentError::invalid(
+        function,
+        "lengths_m",
+        "the data do not determine the model (its predictions are not finite): do the lengths vary?",
+    )))
+}
+
 /// Fig. 2: feed-forward from an inverse equilibrium model per segment plus a low-gain PID on the
 /// lengths, p_des = p̂(L_des) + PID(L_des − L_meas), each setpoint clipped to its chamber's
 /// range. With no model (`models` empty) it is the PID alone.
@@ -434,6 +458,40 @@ impl FeedForwardPid {
     ) -> Self {
         let pid = Pid::new(target_m.len(), kp, ki, kd);
         Self { models, pid, range_kpa, target_m }
+    }
+
+    /// [`FeedForwardPid::with_gains`] with its arguments checked, as a typed error of
+    /// `function` naming the argument: `target_m`, `low_kpa` and `high_kpa` one finite value per
+    /// chamber, each chamber's low at most its high, one model per segment of three chambers
+    /// (or none).
+    pub fn checked(
+        function: &str,
+        models: Vec<std::sync::Arc<dyn InverseModel + Send + Sync>>,
+        target_m: &[f64],
+        low_kpa: &[f64],
+        high_kpa: &[f64],
+        gains: [f64; 3],
+    ) -> Result<Self> {
+        let n = target_m.len();
+        check_per_chamber(function, "target_m", target_m, n)?;
+        check_per_chamber(function, "low_kpa", low_kpa, n)?;
+        check_per_chamber(function, "high_kpa", high_kpa, n)?;
+        if let Some(k) = (0..n).find(|&k| low_kpa[k] > high_kpa[k]) {
+            return Err(Error::Argument(ArgumentError::invalid(
+                function,
+                "low_kpa",
+                format!("chamber {k}: low {} kPa above high {} kPa", low_kpa[k], high_kpa[k]),
+            )));
+        }
+        if !models.is_empty() && 3 * models.len() != n {
+            return Err(Error::Argument(ArgumentError::invalid(
+                function,
+                "models",
+                format!("{} models for {n} chambers: one per segment of three chambers", models.len()),
+            )));
+        }
+        let range = low_kpa.iter().zip(high_kpa).map(|(a, b)| (*a, *b)).collect();
+        Ok(Self::with_gains(models, range, target_m.to_vec(), gains))
     }
 
     /// Bumpless take-over from setpoints `current_kpa` (kPa gauge) held by another controller

@@ -185,7 +185,7 @@ pub fn baseline(name: &str, model: &Model) -> Result<Box<dyn Policy>> {
 /// A baseline on an env that returns normalised observations (`task.observation =
 /// "normalized"`): the baselines read physical units, so each observation is mapped back,
 /// x = c + h·y, before the baseline sees it (equal to the raw observation within float32
-/// rounding; `tests/tasks.rs` compares the returns).
+/// rounding; `env/tests/tasks.rs` compares the returns).
 struct PhysicalView {
     inner: Box<dyn Policy>,
     affine: Vec<(f64, f64)>,

@@ -234,7 +234,7 @@ pub struct StepOutput {
 impl State {
     /// Bytes this state owns on the heap, its derived cache included (the episode plant of a
     /// randomised scenario is shared with nothing else and counted by the caller that made it).
-    /// For up-front memory estimates; `tests/alloc.rs` checks it against a counting allocator.
+    /// For up-front memory estimates; `env/tests/alloc.rs` checks it against a counting allocator.
     pub fn heap_bytes(&self) -> usize {
         self.pneu.heap_bytes()
             + self.arm.as_ref().map_or(0, ArmState::heap_bytes)

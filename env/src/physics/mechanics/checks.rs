@@ -140,7 +140,7 @@ impl ArmModel {
     /// springs' stiffness there (the limits just reached), for stability only (an overdamped
     /// motion of a light section that decays within a substep is stable, if not resolved). The
     /// payload only adds inertia and a slow swing. A transient that presses a collapsed arm into
-    /// its limits sideways is not covered: `tests/extensa.rs` `random_actions_stay_physical`
+    /// its limits sideways is not covered: `env/tests/extensa.rs` `random_actions_stay_physical`
     /// drives 10⁵ random actions through it at the default substep.
     pub(super) fn check_stability(&self, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
         let mut short = self.rest_q();

@@ -81,7 +81,7 @@ fn the_slip_forces_are_recovered_from_a_recorded_loop() {
     use softpneu::fit::{self, FitOptions, Log, ParamSpec};
     use softpneu::{Model, Scenario};
     use std::sync::Arc;
-    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/fit/extensa_loop.toml");
+    let example = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("examples/fit/extensa_loop.toml");
     let setup: Vec<_> = ["tube.model=\"delay\"", "chamber.thermal_model=\"polytropic\""]
         .iter()
         .map(|s| softpneu::scenario::parse_override(s).unwrap())

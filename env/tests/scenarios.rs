@@ -250,7 +250,7 @@ fn overrides_are_validated_like_files() {
 fn every_field_is_in_the_reference_and_the_docs() {
     let rows = Scenario::reference();
     assert!(rows.len() > 100);
-    let docs_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
+    let docs_dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("docs");
     let docs: String =
         ["pneumatics.md", "extensa.md", "bha.md"].iter().map(|f| std::fs::read_to_string(docs_dir.join(f)).unwrap()).collect();
     for r in rows.iter().filter(|r| !r.path.starts_with("program.") && !r.path.starts_with("scenario.")) {

@@ -1,369 +1,18 @@
-//! `softpneu.baselines`: the papers' models, the controllers' building blocks and the load
-//! estimators. Omitted arguments take the Rust defaults (`PaperModelParams`, `CelmParams`,
-//! the BHA PID gains, standard gravity), never a copy of them.
+//! The BHA paper's inverse equilibrium models (Eq. 3–5), its length controller (Fig. 2), the
+//! compliant mode (Fig. 6), cross-validation (Table II) and the convergence and threshold helpers.
 
+use super::{corrupt, count, real, reals, shown, GAUGE_KPA, LENGTH_M};
 use crate::pickle::{from_state, py_state_of, reduce};
 use crate::{errors, guard};
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use serde::{Deserialize, Serialize};
-use softpneu::consts::G;
 use softpneu::error::ArgumentError;
 use softpneu::paper_models::bha::{self, InverseModel};
 use softpneu::paper_models::bha::{PID_KI, PID_KP};
-use softpneu::paper_models::extensa::{LoadEstimator as RustEstimator, PaperModel as RustPaperModel, PaperModelParams};
-use softpneu::{Error, Scenario};
-use std::sync::{Arc, OnceLock};
-
-/// A count argument of `function` from any Python value (None: `default`): a whole number (an
-/// `int` or anything with `__index__`, such as NumPy's integers, but not a `bool`) of at least
-/// `min`, as a typed `ArgumentError` that names the argument otherwise (pyo3's own conversion
-/// raises an untyped `TypeError` or `OverflowError`). Large counts pass: the callee's memory
-/// estimate refuses what would not fit.
-fn count(py: Python<'_>, function: &str, argument: &str, value: Option<&Bound<'_, PyAny>>, default: usize, min: usize) -> PyResult<usize> {
-    let Some(v) = value else { return Ok(default) };
-    let shown = || shown(v);
-    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
-    if v.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(invalid(format!("{} is a bool, not a count", shown())));
-    }
-    match v.extract::<i128>() {
-        Ok(n) if n >= min as i128 && n <= usize::MAX as i128 => Ok(n as usize),
-        Ok(n) => Err(errors::to_py(
-            py,
-            Error::Argument(ArgumentError::out_of_range(function, argument, n as f64, min as f64, usize::MAX as f64, "")),
-        )),
-        Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) => Err(invalid(format!("{} is out of range", shown()))),
-        Err(_) => {
-            Err(invalid(format!("{} ({}) is not a whole number", shown(), v.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
-        }
-    }
-}
-
-/// `repr(v)`, cut to 80 characters (a message never echoes a huge value whole).
-fn shown(v: &Bound<'_, PyAny>) -> String {
-    let r = v.repr().map(|r| r.to_string()).unwrap_or_else(|_| "the value".into());
-    match r.char_indices().nth(80) {
-        Some((i, _)) => format!("{}…", &r[..i]),
-        None => r,
-    }
-}
-
-/// A number argument of `function` from any Python value: an `int`, a `float` or a NumPy
-/// scalar (not a `bool`, a string or a sequence), as a typed `ArgumentError` that names the
-/// argument otherwise (pyo3's own conversion raises an untyped `TypeError`, and takes `True`
-/// for 1.0).
-fn number(py: Python<'_>, function: &str, argument: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
-    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
-    let type_name = || v.get_type().name().map(|n| n.to_string()).unwrap_or_default();
-    if v.is_instance_of::<pyo3::types::PyBool>()
-        || v.is_instance_of::<pyo3::types::PyString>()
-        || v.is_instance_of::<pyo3::types::PyBytes>()
-        || v.getattr("dtype").is_ok_and(|d| d.getattr("kind").is_ok_and(|k| k.to_string() == "b"))
-    {
-        return Err(invalid(format!("{} is a {}, expected a number", shown(v), type_name())));
-    }
-    v.extract::<f64>().map_err(|_| invalid(format!("{} ({}) is not a number a float holds", shown(v), type_name())))
-}
-
-/// [`number`], finite and within [lo, hi] (`unit`): an `ArgumentOutOfRangeError` otherwise
-/// (NaN included).
-fn real(py: Python<'_>, function: &str, argument: &str, v: &Bound<'_, PyAny>, lo: f64, hi: f64, unit: &str) -> PyResult<f64> {
-    let x = number(py, function, argument, v)?;
-    if !(x.is_finite() && (lo..=hi).contains(&x)) {
-        return Err(errors::to_py(py, Error::Argument(ArgumentError::out_of_range(function, argument, x, lo, hi, unit))));
-    }
-    Ok(x)
-}
-
-/// [`real`] of an optional argument (None: `default`).
-#[allow(clippy::too_many_arguments)]
-fn real_or(
-    py: Python<'_>,
-    function: &str,
-    argument: &str,
-    v: Option<&Bound<'_, PyAny>>,
-    default: f64,
-    lo: f64,
-    hi: f64,
-    unit: &str,
-) -> PyResult<f64> {
-    match v {
-        Some(v) if !v.is_none() => real(py, function, argument, v, lo, hi, unit),
-        _ => Ok(default),
-    }
-}
-
-/// A 1-D sequence argument of numbers (a list, a tuple, a 1-D array), each as [`real`] (named
-/// `argument[k]`; as [`number`] when `lo` is NaN, for a caller that checks the values itself),
-/// of `len` entries where given.
-#[allow(clippy::too_many_arguments)]
-fn reals(
-    py: Python<'_>,
-    function: &str,
-    argument: &str,
-    v: &Bound<'_, PyAny>,
-    len: Option<usize>,
-    lo: f64,
-    hi: f64,
-    unit: &str,
-) -> PyResult<Vec<f64>> {
-    let invalid = |reason: String| errors::to_py(py, Error::Argument(ArgumentError::invalid(function, argument, reason)));
-    if v.is_instance_of::<pyo3::types::PyString>() || v.is_instance_of::<pyo3::types::PyBytes>() {
-        return Err(invalid(format!("{} is a string, expected a sequence of numbers", shown(v))));
-    }
-    let items = v.try_iter().map_err(|_| invalid(format!("{} is not a sequence of numbers", shown(v))))?;
-    let mut out = Vec::new();
-    for (k, item) in items.enumerate() {
-        let (item, name) = (item?, format!("{argument}[{k}]"));
-        out.push(if lo.is_nan() { number(py, function, &name, &item)? } else { real(py, function, &name, &item, lo, hi, unit)? });
-    }
-    if let Some(n) = len.filter(|&n| n != out.len()) {
-        return Err(invalid(format!("{} values, expected {n}", out.len())));
-    }
-    Ok(out)
-}
-
-/// Gauge pressures (kPa) a model takes: above vacuum, below 10 MPa.
-const GAUGE_KPA: (f64, f64) = (-101.325, 1e4);
-/// Bending angles (rad) of the ExtenSA's models: 0 (straight) to π.
-const ALPHA_RAD: (f64, f64) = (0.0, std::f64::consts::PI);
-/// Bending directions (rad).
-const BETA_RAD: (f64, f64) = (-2.0 * std::f64::consts::PI, 2.0 * std::f64::consts::PI);
-/// Lengths (m): positive, at most 10 m.
-const LENGTH_M: (f64, f64) = (1e-6, 10.0);
-/// Gravity (m/s²).
-const GRAVITY: (f64, f64) = (1e-6, 100.0);
-
-/// A pickled `what` that does not fit together.
-fn corrupt(what: &str, reason: String) -> Error {
-    Error::State(softpneu::error::StateError::Corrupt { reason: format!("a pickled {what}: {reason}") })
-}
-
-/// The ExtenSA's bellows count: its built-in scenario's `chamber.count` (read once).
-fn extensa_bellows() -> softpneu::Result<usize> {
-    static COUNT: OnceLock<softpneu::Result<usize>> = OnceLock::new();
-    COUNT.get_or_init(|| Scenario::builtin("extensa", &[]).map(|s| s.params.chamber.count)).clone()
-}
-
-/// Gauge pressures kPa → Pa (the Rust models take SI units).
-fn pa(kpa: &[f64]) -> Vec<f64> {
-    kpa.iter().map(|x| x * 1e3).collect()
-}
-
-/// The ExtenSA paper's simplified model (Eq. 4–8) with its identified parameters.
-#[pyclass(module = "softpneu._softpneu")]
-#[derive(Clone)]
-pub struct PaperModel {
-    inner: RustPaperModel,
-}
-
-#[pymethods]
-impl PaperModel {
-    /// The parameters default to `PaperModelParams::default()` (the paper's identification),
-    /// `bellows` to the ExtenSA's six.
-    #[new]
-    #[pyo3(signature = (area_cm2 = None, stiffness_n_m = None, radius_m = None, free_length_m = None, bellows = None))]
-    fn new(
-        py: Python<'_>,
-        area_cm2: Option<&Bound<'_, PyAny>>,
-        stiffness_n_m: Option<&Bound<'_, PyAny>>,
-        radius_m: Option<&Bound<'_, PyAny>>,
-        free_length_m: Option<&Bound<'_, PyAny>>,
-        bellows: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        const F: &str = "PaperModel";
-        let bellows = match bellows {
-            Some(b) if !b.is_none() => Some(count(py, F, "bellows", Some(b), 0, 0)?),
-            _ => None,
-        };
-        let d = PaperModelParams::default();
-        // Numbers here; `PaperModel::checked` holds each to its range.
-        let any = |name: &str, v: Option<&Bound<'_, PyAny>>, default: f64| match v {
-            Some(v) if !v.is_none() => number(py, F, name, v),
-            _ => Ok(default),
-        };
-        let p = PaperModelParams {
-            area_cm2: any("area_cm2", area_cm2, d.area_cm2)?,
-            stiffness_n_m: any("stiffness_n_m", stiffness_n_m, d.stiffness_n_m)?,
-            radius_m: any("radius_m", radius_m, d.radius_m)?,
-            free_length_m: any("free_length_m", free_length_m, d.free_length_m)?,
-        };
-        let inner = guard::run(py, "PaperModel", |_| {
-            let n = match bellows {
-                Some(n) => n,
-                None => extensa_bellows()?,
-            };
-            RustPaperModel::checked("PaperModel", &p, n)
-        })?;
-        Ok(Self { inner })
-    }
-
-    /// Eq. 5: (α rad, β rad, L m) for gauge pressures in kPa, one per bellows (each above
-    /// vacuum and below 10 MPa).
-    fn configuration(&self, py: Python<'_>, pressures_kpa: &Bound<'_, PyAny>) -> PyResult<(f64, f64, f64)> {
-        let p = reals(py, "PaperModel.configuration", "pressures_kpa", pressures_kpa, Some(self.inner.n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
-        Ok(self.inner.configuration(&pa(&p)))
-    }
-
-    /// Eq. 8: the minimum-norm gauge pressures (kPa) for (α rad in [0, π], β rad in [−2π, 2π],
-    /// L m in (0, 10]).
-    fn pressures<'py>(
-        &self,
-        py: Python<'py>,
-        alpha: &Bound<'py, PyAny>,
-        beta: &Bound<'py, PyAny>,
-        length: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        const F: &str = "PaperModel.pressures";
-        let alpha = real(py, F, "alpha", alpha, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
-        let beta = real(py, F, "beta", beta, BETA_RAD.0, BETA_RAD.1, "rad")?;
-        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
-        let mut out = vec![0.0; self.inner.n];
-        self.inner.pressures(alpha, beta, length, &mut out);
-        Ok(out.iter().map(|x| x / 1e3).collect::<Vec<f64>>().into_pyarray(py))
-    }
-
-    /// Eq. 11 (can go negative): mass from measured gauge pressures (kPa, one per bellows), α
-    /// (rad, in (0, π]: the equation divides by 1 − cos α) and L (m); `g` defaults to standard
-    /// gravity.
-    #[pyo3(signature = (pressures_kpa, alpha, length, g = None))]
-    fn direct_mass(
-        &self,
-        py: Python<'_>,
-        pressures_kpa: &Bound<'_, PyAny>,
-        alpha: &Bound<'_, PyAny>,
-        length: &Bound<'_, PyAny>,
-        g: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<f64> {
-        const F: &str = "PaperModel.direct_mass";
-        let p = reals(py, F, "pressures_kpa", pressures_kpa, Some(self.inner.n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
-        let alpha = real(py, F, "alpha", alpha, f64::MIN_POSITIVE, ALPHA_RAD.1, "rad")?;
-        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
-        let g = real_or(py, F, "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
-        Ok(self.inner.direct_mass(&pa(&p), alpha, length, g))
-    }
-
-    /// Eq. 16: mass from the free and loaded bending angles (rad; the loaded one in (0, π]: the
-    /// equation divides by it) and the free length (m).
-    #[pyo3(signature = (alpha0, alpha_loaded, length0, g = None))]
-    fn state_change_mass(
-        &self,
-        py: Python<'_>,
-        alpha0: &Bound<'_, PyAny>,
-        alpha_loaded: &Bound<'_, PyAny>,
-        length0: &Bound<'_, PyAny>,
-        g: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<f64> {
-        const F: &str = "PaperModel.state_change_mass";
-        let alpha0 = real(py, F, "alpha0", alpha0, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
-        let alpha_loaded = real(py, F, "alpha_loaded", alpha_loaded, f64::MIN_POSITIVE, ALPHA_RAD.1, "rad")?;
-        let length0 = real(py, F, "length0", length0, LENGTH_M.0, LENGTH_M.1, "m")?;
-        let g = real_or(py, F, "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
-        Ok(self.inner.state_change_mass(alpha0, alpha_loaded, length0, g))
-    }
-
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let state = py_state_of(slf.py(), "PaperModel", &slf.borrow().inner)?;
-        reduce(slf, state)
-    }
-
-    #[staticmethod]
-    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
-        Ok(Self { inner: guard::run(py, "unpickle PaperModel", |_| from_state("PaperModel", state))? })
-    }
-
-    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<Self>().is_ok_and(|o| o.borrow().inner == self.inner)
-    }
-}
-
-/// The paper's load estimators on a stream of measurements (moving window; free state marked).
-#[pyclass(module = "softpneu._softpneu")]
-pub struct LoadEstimator {
-    inner: RustEstimator,
-}
-
-#[pymethods]
-impl LoadEstimator {
-    /// A moving window of `window` measurements (1: none); `g` defaults to standard gravity.
-    #[new]
-    #[pyo3(signature = (model, window = None, g = None))]
-    fn new(py: Python<'_>, model: &Bound<'_, PyAny>, window: Option<&Bound<'_, PyAny>>, g: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let model = model.cast::<PaperModel>().map_err(|_| {
-            let reason = format!("{} is not a PaperModel", shown(model));
-            errors::to_py(py, Error::Argument(ArgumentError::invalid("LoadEstimator", "model", reason)))
-        })?;
-        let window = count(py, "LoadEstimator", "window", window.filter(|w| !w.is_none()), 1, 0)?;
-        let g = real_or(py, "LoadEstimator", "g", g, G, GRAVITY.0, GRAVITY.1, "m/s²")?;
-        let m = model.borrow().inner;
-        Ok(Self { inner: guard::run(py, "LoadEstimator", |_| RustEstimator::checked("LoadEstimator", m, g, window))? })
-    }
-
-    /// Adds a measurement: α (rad, in [0, π]), L (m), gauge pressures (kPa, one per bellows).
-    fn push(
-        &mut self,
-        py: Python<'_>,
-        alpha: &Bound<'_, PyAny>,
-        length: &Bound<'_, PyAny>,
-        pressures_kpa: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
-        const F: &str = "LoadEstimator.push";
-        let alpha = real(py, F, "alpha", alpha, ALPHA_RAD.0, ALPHA_RAD.1, "rad")?;
-        let length = real(py, F, "length", length, LENGTH_M.0, LENGTH_M.1, "m")?;
-        let n = self.inner.model().n;
-        let p = reals(py, F, "pressures_kpa", pressures_kpa, Some(n), GAUGE_KPA.0, GAUGE_KPA.1, "kPa")?;
-        self.inner.push(alpha, length, &pa(&p));
-        Ok(())
-    }
-
-    /// Takes the current window mean as the free state (an `InvalidArgumentError` before any
-    /// measurement: the window has no mean).
-    fn mark_free(&mut self, py: Python<'_>) -> PyResult<()> {
-        if self.inner.measurements() == 0 {
-            let e = ArgumentError::invalid("LoadEstimator.mark_free", "self", "no measurement pushed yet: push the free state first");
-            return Err(errors::to_py(py, Error::Argument(e)));
-        }
-        self.inner.mark_free();
-        Ok(())
-    }
-
-    /// {"direct_kg", "delta_a_kg", "delta_e_kg"} against the free state, or None before it.
-    /// An estimate the equations leave undefined (a window of a straight arm, α = 0, which
-    /// Eq. 11 and 16 divide by) is None.
-    fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(e) = self.inner.estimates() else { return Ok(None) };
-        let d = PyDict::new(py);
-        let finite = |x: f64| x.is_finite().then_some(x);
-        d.set_item("direct_kg", finite(e.direct_kg))?;
-        d.set_item("delta_a_kg", finite(e.delta_a_kg))?;
-        d.set_item("delta_e_kg", finite(e.delta_e_kg))?;
-        Ok(Some(d))
-    }
-
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let state = py_state_of(slf.py(), "LoadEstimator", &slf.borrow().inner)?;
-        reduce(slf, state)
-    }
-
-    #[staticmethod]
-    fn _from_state(py: Python<'_>, state: &str) -> PyResult<Self> {
-        let inner = guard::run(py, "unpickle LoadEstimator", |_| {
-            let e: RustEstimator = from_state("LoadEstimator", state)?;
-            if !e.is_consistent() {
-                return Err(corrupt("LoadEstimator", "its window does not fit together".into()));
-            }
-            Ok(e)
-        })?;
-        Ok(Self { inner })
-    }
-
-    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<Self>().is_ok_and(|o| o.borrow().inner == self.inner)
-    }
-}
+use softpneu::Error;
+use std::sync::Arc;
 
 /// A data set of `function`: lengths (m) and pressures (mbar) of shape (N, 3), the trial of
 /// each row where given.
@@ -418,22 +67,12 @@ const SEGMENT_LENGTH_M: (f64, f64) = (0.0, 10.0);
 /// Chamber pressures a BHA model takes, mbar gauge (above vacuum, below 100 bar).
 const SEGMENT_MBAR: (f64, f64) = (-1013.25, 1e5);
 
-/// A fitted model whose predictions are not finite on its own data (data that do not
-/// determine it, such as lengths that never vary) is refused.
+/// A fitted model whose predictions are not finite on its own data is refused
+/// ([`bha::check_determined`]).
 fn determined(function: &str, model: Fitted, data: &[bha::Sample]) -> softpneu::Result<Fitted> {
-    let finite = data.iter().all(|d| {
-        let y = match &model {
-            Fitted::Linear(m) => m.predict(&d.length_m),
-            Fitted::Celm(m) => m.predict(&d.length_m),
-        };
-        y.iter().all(|v| v.is_finite())
-    });
-    if !finite {
-        return Err(Error::Argument(ArgumentError::invalid(
-            function,
-            "lengths_m",
-            "the data do not determine the model (its predictions are not finite): do the lengths vary?",
-        )));
+    match &model {
+        Fitted::Linear(m) => bha::check_determined(function, m, data)?,
+        Fitted::Celm(m) => bha::check_determined(function, m, data)?,
     }
     Ok(model)
 }
@@ -486,17 +125,6 @@ impl Fitted {
             Fitted::Celm(m) => Arc::new(m.clone()),
         }
     }
-}
-
-/// Checks a per-chamber argument of `function`: `n` finite values.
-fn chambers(function: &str, name: &str, v: &[f64], n: usize) -> softpneu::Result<()> {
-    if v.len() != n {
-        return Err(Error::Argument(ArgumentError::invalid(function, name, format!("{} values, expected one per chamber ({n})", v.len()))));
-    }
-    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-        return Err(Error::Argument(ArgumentError::invalid(function, name, format!("value [{k}] = {} is not finite", v[k]))));
-    }
-    Ok(())
 }
 
 /// The BHA length controller of Fig. 2: feed-forward from one inverse equilibrium model per
@@ -583,8 +211,8 @@ fn trial_labels(py: Python<'_>, function: &str, trials: &Bound<'_, PyAny>) -> Py
     Ok(out)
 }
 
-/// The controller of `function` (checked): gains default to the paper's PID (`PID_KP`,
-/// `PID_KI`, no derivative).
+/// The controller of `function` ([`bha::FeedForwardPid::checked`]): gains default to the
+/// paper's PID (`PID_KP`, `PID_KI`, no derivative).
 fn length_controller(
     function: &str,
     models: Vec<Arc<dyn InverseModel + Send + Sync>>,
@@ -593,30 +221,8 @@ fn length_controller(
     high_kpa: &[f64],
     gains: (Option<f64>, Option<f64>, f64),
 ) -> softpneu::Result<bha::FeedForwardPid> {
-    let n = target_m.len();
-    chambers(function, "target_m", target_m, n)?;
-    chambers(function, "low_kpa", low_kpa, n)?;
-    chambers(function, "high_kpa", high_kpa, n)?;
-    if let Some(k) = (0..n).find(|&k| low_kpa[k] > high_kpa[k]) {
-        return Err(Error::Argument(ArgumentError::invalid(
-            function,
-            "low_kpa",
-            format!("chamber {k}: low {} kPa above high {} kPa", low_kpa[k], high_kpa[k]),
-        )));
-    }
-    if !models.is_empty() && 3 * models.len() != n {
-        return Err(Error::Argument(ArgumentError::invalid(
-            function,
-            "models",
-            format!("{} models for {n} chambers: one per segment of three chambers", models.len()),
-        )));
-    }
-    Ok(bha::FeedForwardPid::with_gains(
-        models,
-        low_kpa.iter().zip(high_kpa).map(|(a, b)| (*a, *b)).collect(),
-        target_m.to_vec(),
-        [gains.0.unwrap_or(PID_KP), gains.1.unwrap_or(PID_KI), gains.2],
-    ))
+    let gains = [gains.0.unwrap_or(PID_KP), gains.1.unwrap_or(PID_KI), gains.2];
+    bha::FeedForwardPid::checked(function, models, target_m, low_kpa, high_kpa, gains)
 }
 
 #[pymethods]
@@ -654,7 +260,7 @@ impl LengthController {
         let inner = &mut self.inner;
         let out = guard::run(py, "LengthController.act", |_| {
             let n = inner.target_m.len();
-            chambers("LengthController.act", "lengths_m", &lengths_m, n)?;
+            bha::check_per_chamber("LengthController.act", "lengths_m", &lengths_m, n)?;
             let mut out = vec![0.0; n];
             inner.act(&lengths_m, dt, &mut out);
             Ok(out)
@@ -672,7 +278,7 @@ impl LengthController {
     fn set_target_m(&mut self, py: Python<'_>, target: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.inner.target_m.len();
         let target = reals(py, "LengthController", "target_m", target, Some(n), LENGTH_M.0, LENGTH_M.1, "m")?;
-        guard::run(py, "LengthController.target_m", |_| chambers("LengthController", "target_m", &target, n))?;
+        guard::run(py, "LengthController.target_m", |_| bha::check_per_chamber("LengthController", "target_m", &target, n))?;
         self.inner.target_m = target;
         Ok(())
     }
@@ -772,8 +378,8 @@ impl CompliantController {
         let inner = &mut self.inner;
         let (out, adapted) = guard::run(py, F, |_| {
             let n = inner.control.target_m.len();
-            chambers(F, "lengths_m", &lengths_m, n)?;
-            chambers(F, "pressures_kpa", &pressures_kpa, n)?;
+            bha::check_per_chamber(F, "lengths_m", &lengths_m, n)?;
+            bha::check_per_chamber(F, "pressures_kpa", &pressures_kpa, n)?;
             let mut out = vec![0.0; n];
             let adapted = inner.act(&lengths_m, &pressures_kpa, dt, &mut out);
             Ok((out, adapted))

@@ -117,7 +117,7 @@ fn modules_named(rest: &str) -> Vec<String> {
 /// Every `crate::<module>` path under `dir` (below the repository root) against `table`: a path
 /// into a higher layer fails with the file and the line; at least `min_paths` paths are seen.
 fn check_layers(dir: &str, table: &[(&str, usize)], min_paths: usize) {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    let src = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(dir);
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     let mut violations = Vec::new();

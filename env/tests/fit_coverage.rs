@@ -16,7 +16,7 @@ const RIGS: u64 = 20;
 const SEED0: u64 = 100;
 
 fn file(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(rel)
 }
 
 /// Fits `params` to each of the rigs of `scenario` with `truth` (its log's valve log dropped

@@ -8,7 +8,7 @@ use softpneu::evaluate::reference::{anchors_of, reference_rows};
 use std::collections::HashMap;
 
 fn changelog_rows() -> Vec<Vec<String>> {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/CHANGELOG.md")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../CHANGELOG.md")).unwrap();
     let start = text.find("### Ids and their dynamics digests").expect("CHANGELOG.md has the table of ids");
     text[start..]
         .lines()

@@ -4,9 +4,20 @@
 use softpneu::{Model, Scenario};
 use std::path::{Path, PathBuf};
 
+/// The repository's root: the manifest's folder for the command-line crate's tests, its
+/// parent for the core crate's (env/).
+pub fn repo_dir() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if here.join("scenarios").is_dir() {
+        here.to_path_buf()
+    } else {
+        here.join("..")
+    }
+}
+
 /// The repository's scenarios directory.
 pub fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+    repo_dir().join("scenarios")
 }
 
 /// A scenario from TOML text (includes resolve against `scenarios/`).
@@ -19,8 +30,8 @@ pub fn model(text: &str) -> Model {
     Model::new(scenario(text).unwrap_or_else(|e| panic!("{e}"))).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The pneumatic chain of issue 14, opt-in until its acceptance holds: the tube as a segmented
-/// line and the chamber gas with heat transfer to the wall (docs/pneumatics.md).
+/// The fidelity pneumatic chain: the tube as a segmented line and the chamber gas with heat
+/// transfer to the wall (docs/pneumatics.md).
 pub const FIDELITY: &[&str] = &["tube.model=segmented", "chamber.thermal_model=heat_transfer"];
 
 /// A model from TOML text with dotted overrides; panics with the error on failure.

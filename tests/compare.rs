@@ -1,4 +1,4 @@
-//! The evaluation harness (issue 9): the same seeds give every policy the same episodes, runs
+//! The evaluation harness: the same seeds give every policy the same episodes, runs
 //! are bit-identical whatever num_envs, the baselines rank as in the papers, and
 //! `softpneu compare` writes its tables and figures.
 

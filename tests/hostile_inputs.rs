@@ -1,4 +1,4 @@
-//! Hostile inputs (docs/reliability.md, issue 20 items 3 and 4, issue 19's loader items): scenario
+//! Hostile inputs (docs/reliability.md, "Hostile inputs" and the loader's limits): scenario
 //! files that would overflow the stack, hang, read without bound or take quadratic time are
 //! refused with typed errors; every mistake of a file is reported; a mistake inside `--set` is
 //! blamed on the override; output names derived from a scenario stay inside `--out`.

@@ -1,4 +1,4 @@
-"""Issue 20 from Python: public functions validate their inputs with typed errors, states are
+"""Reliability from Python: public functions validate their inputs with typed errors, states are
 checked when restored, the vector env matches single envs in episode length and can be stepped
 from several threads (docs/reliability.md, "Every accepted input simulates or is refused")."""
 

@@ -44,15 +44,19 @@ pub fn run(args: &Args) -> Result<()> {
     let points = grid.points();
     let with_point = |point: &Vec<(String, String)>| [args.overrides.clone(), Grid::overrides(point)].concat();
     let planned: Vec<_> = args.policies.iter().map(|p| (p.clone(), vec![Planned::Baseline(p); args.scenarios.len()])).collect();
+    let models_at =
+        |point: &Vec<(String, String)>| args.scenarios.iter().map(|label| load(label, &with_point(point))).collect::<Result<Vec<_>>>();
+    // Every point planned before anything runs; its models are built again when it runs (a
+    // grid's models are not all held at once).
     let mut plans = Vec::with_capacity(points.len());
     for point in &points {
-        let models = args.scenarios.iter().map(|label| load(label, &with_point(point))).collect::<Result<Vec<_>>>()?;
-        let pairs = evaluate::plan("sweep", &args.scenarios, &models.iter().map(|m| &**m).collect::<Vec<_>>(), &planned)?;
-        plans.push((models, pairs));
+        let models = models_at(point)?;
+        plans.push(evaluate::plan("sweep", &args.scenarios, &models.iter().map(|m| &**m).collect::<Vec<_>>(), &planned)?);
     }
     let started = Instant::now();
     let mut rows: Vec<SweepRow> = Vec::new();
-    for (point, (models, pairs)) in points.iter().zip(plans) {
+    for (point, pairs) in points.iter().zip(plans) {
+        let models = models_at(point)?;
         let at = point.iter().map(|(f, v)| format!("{f}={v}")).collect::<Vec<_>>().join(" ");
         for (i, k) in pairs {
             let (label, name, model) = (&args.scenarios[i], &args.policies[k], &models[i]);

@@ -136,9 +136,9 @@ fn figures_of(name: &str) -> &'static [&'static str] {
     all.find(|(n, _)| *n == name).map_or(&[], |(_, files)| files)
 }
 
-/// The seed offset of the experiment `name` (0 for a name the table does not have).
+/// The seed offset of the experiment `name`, one of the table's.
 fn seed_of(name: &str) -> u64 {
-    EXPERIMENTS.iter().find(|e| e.name == name).map_or(0, |e| e.seed)
+    EXPERIMENTS.iter().find(|e| e.name == name).map(|e| e.seed).expect("an experiment of the table")
 }
 
 /// What an experiment's run gets: the options (the ExtenSA's with the identified paper model),

@@ -67,3 +67,25 @@ def test_vector_bad_actions():
     with pytest.raises(softpneu.exceptions.ActionNotFiniteError):
         vec.step(bad)
     vec.step(np.zeros((2, 6)))
+
+
+def test_every_row_is_checked_also_of_an_env_that_resets_at_this_step():
+    # NEXT_STEP autoreset: the step after an episode's end resets that env and ignores its
+    # action, but a NaN there is still a bad action (the whole step is refused, env named).
+    envs = gym.make_vec(
+        "softpneu/ExtenSA-Reach-v1",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        scenario={"task.episode_s": 0.05},
+    )
+    envs.reset(seed=0)
+    zero = np.zeros((2, 6), np.float32)
+    for _ in range(5):
+        *_, truncated, _ = envs.step(zero)
+    assert truncated.all()
+    bad = zero.copy()
+    bad[1, 3] = np.nan
+    with pytest.raises(softpneu.exceptions.ActionNotFiniteError) as info:
+        envs.step(bad)
+    assert (info.value.env, info.value.index) == (1, 3), info.value
+    envs.step(zero)  # the refused step changed nothing: the autoreset happens now

@@ -203,13 +203,11 @@ pub fn internal(py: Python<'_>, message: impl Into<String>) -> PyErr {
     to_py(py, Error::Internal { message: message.into() })
 }
 
-/// A batch's action error as the error of its env: the env as the `env` field, the error
-/// itself for the class and the other fields.
+/// A batch's action error as the error of its env: the env as the `env` field (None outside a
+/// batch), the error itself for the class and the other fields.
 fn in_env(a: ActionError, f: &mut Fields<'_>) -> ActionError {
     let (env, a) = a.into_innermost();
-    if let Some(env) = env {
-        f.put("env", env);
-    }
+    f.put("env", env);
     a
 }
 

@@ -208,7 +208,8 @@ impl BatchEnv {
     }
 
     /// Sets the units steps take actions in: [`ActionUnits::Normalized`] maps [−1, 1] onto the
-    /// action space ([`crate::task::BoxSpace::to_physical`]), for every env.
+    /// action space ([`crate::task::BoxSpace::to_physical`]). The batch checks its rows in its
+    /// own units; its envs are set alike, for their own `validate` and `step_into`.
     pub fn set_action_units(&mut self, units: ActionUnits) {
         self.units = units;
         for env in &mut self.envs {
@@ -378,17 +379,18 @@ impl BatchEnv {
         check_len("terminated", terminated.len(), n)?;
         check_len("truncated", truncated.len(), n)?;
         check_len("infos", infos.len(), n)?;
-        // Every action checked (and mapped, when normalised) once, before any env steps: an
-        // invalid one changes nothing.
+        // Every row checked (and mapped, when normalised) once, in the batch's units, before
+        // any env steps: an invalid one changes nothing. The rows of envs that reset at this
+        // step (their episode ended at the last one) are checked too, though not applied.
+        let units = self.units;
         for (i, env) in self.envs.iter().enumerate() {
-            if !self.needs_reset[i] {
-                let row = &actions[i * al..(i + 1) * al];
-                match self.units {
-                    ActionUnits::Physical => env.validate(row),
-                    ActionUnits::Normalized => env.physical_into(row, &mut self.mapped[i * al..(i + 1) * al]),
-                }
-                .map_err(|e| in_env(i, e))?;
-            }
+            let row = &actions[i * al..(i + 1) * al];
+            let checked = match units {
+                ActionUnits::Physical => env.space().check_action(row, units),
+                ActionUnits::Normalized => env.space().to_physical(row, units, &mut self.mapped[i * al..(i + 1) * al]),
+            };
+            let ready = || if self.needs_reset[i] { Ok(()) } else { env.check_ready() };
+            checked.map_err(Error::from).and_then(|()| ready()).map_err(|e| in_env(i, e))?;
         }
         let actions = match self.units {
             ActionUnits::Physical => actions,

@@ -181,7 +181,7 @@ impl Env {
         self.check_ready()
     }
 
-    fn check_ready(&self) -> Result<()> {
+    pub(crate) fn check_ready(&self) -> Result<()> {
         if !self.snap.ready {
             return Err(Error::State(StateError::NotReset));
         }
@@ -219,10 +219,9 @@ impl Env {
         self.end_step(advanced, mass_estimate, obs, info)
     }
 
-    /// `action` (in [`Env::action_units`]) checked and written into `out` in physical units.
-    pub(crate) fn physical_into(&self, action: &[f64], out: &mut [f64]) -> Result<()> {
-        self.action_space.to_physical(action, self.units, out)?;
-        self.check_ready()
+    /// The action space, shared with the copies of this env (no clone).
+    pub(crate) fn space(&self) -> &BoxSpace {
+        &self.action_space
     }
 
     /// A step's action, already checked and in physical units, as the physics takes it, and the

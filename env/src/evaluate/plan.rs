@@ -65,13 +65,17 @@ pub fn plan(function: &str, labels: &[String], models: &[&Model], policies: &[(S
     }
     if let Some(k) = used.iter().position(|u| !u) {
         let (name, per_env) = &policies[k];
-        let runs_on = per_env.iter().find_map(|p| match p {
-            Planned::Baseline(b) => find_baseline(b).ok().map(|b| b.runs_on),
+        // A baseline given for every env runs on its own kind of env; anything else was given
+        // only for envs where it does not run.
+        let everywhere = match per_env.first() {
+            Some(Planned::Baseline(b)) if per_env.len() == labels.len() && per_env.iter().all(|p| *p == Planned::Baseline(b)) => {
+                find_baseline(b).ok()
+            }
             _ => None,
-        });
-        let reason = match runs_on {
-            Some(runs_on) => format!("policy \"{name}\" runs on {runs_on} envs, and none of {labels:?} is one"),
-            None => format!("policy \"{name}\" is given for none of {labels:?}"),
+        };
+        let reason = match everywhere {
+            Some(b) => format!("policy \"{name}\" runs on {} envs, and none of {labels:?} is one", b.runs_on),
+            None => format!("policy \"{name}\" runs on none of {labels:?}: it is given only for envs where it does not run"),
         };
         return Err(invalid("policies", reason));
     }
@@ -113,6 +117,10 @@ mod tests {
         assert!(err(&twice, &[&e, &e], &pid).contains("softpneu/ExtenSA-Reach-v1 is given more than once"));
         let ff = ("model-ff".to_string(), vec![Planned::Baseline("model-ff")]);
         assert!(err(&one, &[&e], &[ff.clone(), ff]).contains("policy \"model-ff\" is given more than once"));
+        let (e2, b2) = (model("extensa_reach"), model("bha_reach"));
+        let two = vec!["ExtenSA-Reach-v1".to_string(), "BHA-Reach-v2".to_string()];
+        let only_bha = vec![("x".to_string(), vec![Planned::Absent, Planned::Baseline("model-ff")])];
+        assert!(err(&two, &[&e2, &b2], &only_bha).contains("\"x\" runs on none of"), "given only where it does not run");
         let bad = vec![("pdi".to_string(), vec![Planned::Baseline("pdi")])];
         assert!(matches!(plan("compare", &one, &[&e], &bad), Err(Error::Argument(ArgumentError::UnknownChoice { .. }))));
         assert!(err(&[], &[], &pid).contains("no env ids"));

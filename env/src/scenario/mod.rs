@@ -169,8 +169,9 @@ impl Scenario {
     }
 
     /// A scenario source with dotted overrides: a TOML file if one exists at that path, else a
-    /// shipped scenario by name. The one reading of "a file or a built-in name" (the CLI's
-    /// env labels, the evaluation, the Python bindings and the fit all read sources so).
+    /// shipped scenario by name. The one reading of "a file or a built-in name": the
+    /// evaluation's env labels (CLI and Python), the Python envs and `softpneu.fit` read
+    /// sources so (the CLI's `run`, `check` and `fit` take files).
     pub fn from_source(source: &str, overrides: &[(String, Value)]) -> Result<Self> {
         let path = std::path::Path::new(source);
         if path.is_file() {

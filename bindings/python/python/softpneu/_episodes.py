@@ -205,7 +205,7 @@ class Runner:
     def rejected(self, step: int, e: ActionError) -> PolicyError:
         """The native evaluation's refusal of a step's actions (NaN/inf, out of range) as the
         policy's error, at the episode of the row it names."""
-        row = getattr(e, "env", None)
+        row = e.env
         message = str(e).removeprefix(f"env {row}: ") if row is not None else str(e)
         return self.fail(step, None if row is None else [int(row)], message)
 

@@ -10,7 +10,7 @@ __version__: str
 Bounds = tuple[list[float], list[float], list[str], list[str]]
 
 # Exceptions (created once by the extension; softpneu.exceptions re-exports and documents them),
-# with the fields each carries as attributes (`env` on an action error from a batch only).
+# with the fields each carries as attributes (an action error's `env`: its env in a batch, else None).
 
 class SoftpneuError(Exception): ...
 
@@ -52,7 +52,7 @@ class IncludeError(ScenarioError):
     include: str
 
 class ActionError(SoftpneuError, ValueError):
-    env: int
+    env: int | None
 
 class ActionShapeError(ActionError):
     expected: int

@@ -6,7 +6,9 @@
 //! types and out-of-range values fail here, naming the file that set the field), and finally
 //! cross-field consistency is checked.
 
+mod quantities;
 mod schema;
+pub use quantities::{field_path, physics_error};
 pub use schema::*;
 
 use crate::error::{Error, Result, ScenarioError};

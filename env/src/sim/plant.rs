@@ -2,13 +2,14 @@
 //! (the pneumatic chain and what its chambers drive). Built once per model, and once per
 //! episode when the scenario randomises parameters; never part of the serialised state.
 
-use crate::error::{Error, Result, ScenarioError};
+use crate::error::Result;
 use crate::physics::mechanics::{ArmModel, Integrator, MAX_Q};
 use crate::physics::pneumatics::chamber::GAMMA_AIR;
 use crate::physics::pneumatics::tube::TubeModel;
 use crate::physics::pneumatics::{Chambers, PneumaticModel, MAX_CHAMBERS};
 use crate::physics::sensor::Sampler;
-use crate::scenario::{Robot, ScenarioParams};
+use crate::physics::{PhysicsError, Quantity};
+use crate::scenario::{physics_error, Robot, ScenarioParams};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 use std::sync::Arc;
@@ -102,7 +103,7 @@ pub const MAX_CHAMBER_RESONANCE_OMEGA_H: f64 = 1.5;
 /// chamber compressed to (1.5/2)² = 56 % of that volume. Measured on the BHA with a 50 mm ×
 /// 50 m segmented tube against the Heun mechanics (chamber lengths over a 20 s reach): ω h =
 /// 1.95 agreed to 0.02 mm, 2.76 was 116 mm off, 3.9 went NaN at 9.3 s.
-fn check_chamber_resonance(pm: &PneumaticModel, a: &ArmPlant, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
+fn check_chamber_resonance(pm: &PneumaticModel, a: &ArmPlant, h: f64) -> std::result::Result<(), PhysicsError> {
     if a.integrator != Integrator::Rosenbrock || pm.tube_model != TubeModel::Segmented {
         return Ok(());
     }
@@ -113,20 +114,20 @@ fn check_chamber_resonance(pm: &PneumaticModel, a: &ArmPlant, h: f64, file: &dyn
     let line = &pm.line;
     let omega = (line.area_m2 / line.dx_m * GAMMA_AIR * line.rt / v_smallest).sqrt();
     if omega * h > MAX_CHAMBER_RESONANCE_OMEGA_H {
-        return Err(Error::Scenario(ScenarioError::Inconsistent {
-            file: file("sim.mechanics_substep_s"),
-            fields: vec![
-                "sim.mechanics_substep_s".into(),
-                "tube.inner_diameter_mm".into(),
-                "tube.length_m".into(),
-                "tube.segments".into(),
-                "chamber.dead_volume_ml".into(),
+        return Err(PhysicsError::inconsistent(
+            &[
+                Quantity::MechanicsSubstep,
+                Quantity::TubeInnerDiameter,
+                Quantity::TubeLength,
+                Quantity::TubeSegments,
+                Quantity::DeadVolume,
+                Quantity::MechanicsIntegrator,
             ],
-            message: format!(
-                "a chamber's gas rings against its line's last segment at ω = {omega:.0} rad/s, too fast for a {h} s mechanics step (needs ω h ≤ {MAX_CHAMBER_RESONANCE_OMEGA_H}: a mechanics step ≤ {:.2e} s, or sim.mechanics = \"heun\")",
+            format!(
+                "a chamber's gas rings against its line's last segment at ω = {omega:.0} rad/s, too fast for a {h} s mechanics step (needs ω h ≤ {MAX_CHAMBER_RESONANCE_OMEGA_H}: a mechanics step ≤ {:.2e} s, or the explicit Heun mechanics)",
                 MAX_CHAMBER_RESONANCE_OMEGA_H / omega
             ),
-        }));
+        ));
     }
     Ok(())
 }
@@ -150,7 +151,8 @@ impl Plant {
                     Integrator::Heun => (p.sim.substep_s, 1),
                     Integrator::Rosenbrock => (p.sim.mechanics_step_s(), p.sim.mechanics_substeps()),
                 };
-                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, h, integrator, file)?;
+                let arm = ArmModel::new(&p.arm, &p.payload, &p.tip_force, &p.hand, p.chamber.count, h, integrator)
+                    .map_err(|e| physics_error(e, file))?;
                 let v_min = arm.min_chamber_volume();
                 let creep_decay = [(-h / arm.creep_tau[0]).exp(), (-h / arm.creep_tau[1]).exp()];
                 let plant = ArmPlant {
@@ -166,9 +168,9 @@ impl Plant {
                 (Body::Arm(Box::new(plant)), v_min)
             }
         };
-        let pneu = Arc::new(PneumaticModel::new(&p.pneumatics(), v_min, file)?);
+        let pneu = Arc::new(PneumaticModel::new(&p.pneumatics(), v_min).map_err(|e| physics_error(e, file))?);
         if let Body::Arm(a) = &body {
-            check_chamber_resonance(&pneu, a, p.sim.mechanics_step_s(), file)?;
+            check_chamber_resonance(&pneu, a, p.sim.mechanics_step_s()).map_err(|e| physics_error(e, file))?;
         }
         Ok(Self { pneu, body, substep_s: p.sim.substep_s, substeps_per_control: (p.sim.control_period_s / p.sim.substep_s).round() as u32 })
     }

@@ -4,35 +4,21 @@
 
 use super::*;
 
-/// A 3-vector field (`<table>.<name>`, base frame) and the section end it acts at
-/// (`<table>.section`: 1 = the first from the base, 0 = the last), checked: three components, a
-/// section the arm has. Returns the vector and the 0-based end index.
+/// A 3-vector quantity (base frame) and the section end it acts at (1 = the first from the
+/// base, 0 = the last), checked: three components, a section the arm has. Returns the vector
+/// and the 0-based end index.
 pub(crate) fn vector_at_section(
-    table: &str,
-    name: &str,
+    vector: Quantity,
     v: &[f64],
+    at: Quantity,
     section: usize,
     sections: usize,
-    file: &dyn Fn(&str) -> String,
-) -> Result<(V3, usize)> {
+) -> std::result::Result<(V3, usize), PhysicsError> {
     if v.len() != 3 {
-        let f = format!("{table}.{name}");
-        return Err(Error::Scenario(ScenarioError::Inconsistent {
-            file: file(&f),
-            fields: vec![f],
-            message: format!("needs 3 components (x, y, z), got {}", v.len()),
-        }));
+        return Err(PhysicsError::inconsistent(&[vector], format!("needs 3 components (x, y, z), got {}", v.len())));
     }
     if section > sections {
-        let f = format!("{table}.section");
-        return Err(Error::Scenario(ScenarioError::OutOfRange {
-            file: file(&f),
-            path: f,
-            value: section as f64,
-            min: 0.0,
-            max: sections as f64,
-            unit: String::new(),
-        }));
+        return Err(PhysicsError::OutOfRange { quantity: at, value: section as f64, min: 0.0, max: sections as f64, unit: "" });
     }
     Ok(([v[0], v[1], v[2]], if section == 0 { sections - 1 } else { section - 1 }))
 }
@@ -49,36 +35,33 @@ impl ArmModel {
         n_chambers: usize,
         substep_s: f64,
         integrator: Integrator,
-        file: &dyn Fn(&str) -> String,
-    ) -> Result<Self> {
+    ) -> std::result::Result<Self, PhysicsError> {
         let (s, nb) = (a.sections, a.bellows_per_section);
         let want = match a.chamber_span {
             ChamberSpan::AllSections => nb,
             ChamberSpan::OwnSection => nb * s,
         };
         if n_chambers != want {
-            // The layout's count: arm.bellows_per_section, times arm.sections when each section
+            // The layout's count: the bellows per section, times the sections when each section
             // has its own chambers.
-            let mut fields = vec!["chamber.count".to_string(), "arm.bellows_per_section".into(), "arm.chamber_span".into()];
+            let mut quantities = vec![Quantity::ChamberCount, Quantity::BellowsPerSection, Quantity::ChamberSpan];
             let layout = match a.chamber_span {
                 ChamberSpan::AllSections => format!("{nb} bellows per section, each chamber spanning all sections"),
                 ChamberSpan::OwnSection => {
-                    fields.insert(1, "arm.sections".into());
+                    quantities.insert(1, Quantity::Sections);
                     format!("{s} section(s) × {nb} bellows, each section with its own chambers")
                 }
             };
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("chamber.count"),
-                fields,
-                message: format!("the arm's layout ({layout}) needs {want} chambers, the pneumatics have {n_chambers}"),
-            }));
+            return Err(PhysicsError::inconsistent(
+                &quantities,
+                format!("the arm's layout ({layout}) needs {want} chambers, the pneumatics have {n_chambers}"),
+            ));
         }
         if a.min_length_m >= a.free_length_m || a.max_length_m <= a.free_length_m {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("arm.min_length_m"),
-                fields: vec!["arm.min_length_m".into(), "arm.free_length_m".into(), "arm.max_length_m".into()],
-                message: format!("need min_length {} < free_length {} < max_length {}", a.min_length_m, a.free_length_m, a.max_length_m),
-            }));
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::MinLength, Quantity::FreeLength, Quantity::MaxLength],
+                format!("need min_length {} < free_length {} < max_length {}", a.min_length_m, a.free_length_m, a.max_length_m),
+            ));
         }
         let scale = match a.chamber_span {
             ChamberSpan::AllSections => s as f64,
@@ -99,15 +82,10 @@ impl ArmModel {
             slip_d: [0.0; 2],
             chamber: 0,
         };
-        for (field, list) in
-            [("arm.radius_per_section_m", &a.radius_per_section_m), ("arm.area_scale_per_section", &a.area_scale_per_section)]
+        for (q, list) in [(Quantity::RadiusPerSection, &a.radius_per_section_m), (Quantity::AreaScalePerSection, &a.area_scale_per_section)]
         {
             if !list.is_empty() && list.len() != s {
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(field),
-                    fields: vec![field.into(), "arm.sections".into()],
-                    message: format!("has {} values for {s} sections", list.len()),
-                }));
+                return Err(PhysicsError::inconsistent(&[q, Quantity::Sections], format!("has {} values for {s} sections", list.len())));
             }
         }
         let mut radius = [a.radius_m; MAX_SECTIONS];
@@ -178,26 +156,22 @@ impl ArmModel {
         }
         let mut pulses = Vec::with_capacity(tip.pulses.len());
         for (k, p) in tip.pulses.iter().enumerate() {
-            let (force, end) = vector_at_section(&format!("tip_force.pulses.{k}"), "force_n", &p.force_n, p.section, s, file)?;
+            let (force, end) = vector_at_section(Quantity::PulseForce(k), &p.force_n, Quantity::PulseSection(k), p.section, s)?;
             if 2.0 * p.ramp_s > p.duration_s {
-                let f = format!("tip_force.pulses.{k}.ramp_s");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f, format!("tip_force.pulses.{k}.duration_s")],
-                    message: format!("the ramps (2 × {} s) must fit in the duration ({} s)", p.ramp_s, p.duration_s),
-                }));
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::PulseRamp(k), Quantity::PulseDuration(k)],
+                    format!("the ramps (2 × {} s) must fit in the duration ({} s)", p.ramp_s, p.duration_s),
+                ));
             }
             pulses.push(Pulse { t0_s: p.t_s, duration_s: p.duration_s, ramp_s: p.ramp_s, peak_n: force, end });
         }
         let mut prev = 0.0;
         for (k, e) in payload.events.iter().enumerate() {
             if e.t_s < prev {
-                let f = format!("payload.events.{k}.t_s");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f],
-                    message: format!("payload events must be in time order ({} after {prev})", e.t_s),
-                }));
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::PayloadEventTime(k)],
+                    format!("payload events must be in time order ({} after {prev})", e.t_s),
+                ));
             }
             prev = e.t_s;
         }
@@ -234,15 +208,15 @@ impl ArmModel {
             payload0: payload.mass_kg,
             payload_events: payload.events.iter().map(|e| (e.t_s, e.mass_kg)).collect(),
             pulses,
-            hand: hand::Hand::new(hand, s, substep_s, &m_end, file)?,
+            hand: hand::Hand::new(hand, s, substep_s, &m_end)?,
         };
         if a.loss_factor > 0.0 {
             m.tune_loss_branch(a.loss_factor);
         }
-        m.check_weight(a, file)?;
+        m.check_weight(a)?;
         match integrator {
-            Integrator::Heun => m.check_stability(substep_s, file)?,
-            Integrator::Rosenbrock => m.check_resolution(substep_s, file)?,
+            Integrator::Heun => m.check_stability(substep_s)?,
+            Integrator::Rosenbrock => m.check_resolution(substep_s)?,
         }
         Ok(m)
     }

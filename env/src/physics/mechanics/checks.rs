@@ -91,27 +91,26 @@ impl ArmModel {
     /// whole arm and the heaviest payload; if their springs reach the compression (upright) or
     /// extension (hanging) limit before carrying it, the arm rests on its hard limits, where the
     /// chambers are squeezed towards their minimum volume and the gas diverges under actions.
-    pub(super) fn check_weight(&self, a: &ArmParams, file: &dyn Fn(&str) -> String) -> Result<()> {
+    pub(super) fn check_weight(&self, a: &ArmParams) -> std::result::Result<(), PhysicsError> {
         let payload = self.payload_events.iter().map(|e| e.1).fold(self.payload0, f64::max);
         let mass: f64 = self.m_end[..self.s].iter().sum::<f64>() + payload;
         let weight = mass * a.gravity_m_s2;
         let (limit, capacity) = self.weight_capacity(a);
         if weight > capacity {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("arm.bellows_mass_kg"),
-                fields: vec![
-                    "arm.bellows_mass_kg".into(),
-                    "arm.tip_plate_mass_kg".into(),
-                    "arm.constraint_plate_mass_kg".into(),
-                    "payload.mass_kg".into(),
-                    "arm.gravity_m_s2".into(),
-                    "arm.stiffness_compression_n_m".into(),
+            return Err(PhysicsError::inconsistent(
+                &[
+                    Quantity::BellowsMass,
+                    Quantity::TipPlateMass,
+                    Quantity::ConstraintPlateMass,
+                    Quantity::PayloadMass,
+                    Quantity::Gravity,
+                    Quantity::StiffnessCompression,
                 ],
-                message: format!(
+                format!(
                     "the arm and its payload ({mass:.3} kg, {weight:.1} N) are heavier than its base bellows carry at their \
                      {limit} limit ({capacity:.1} N): it would rest on its hard limits"
                 ),
-            }));
+            ));
         }
         Ok(())
     }
@@ -142,12 +141,12 @@ impl ArmModel {
     /// payload only adds inertia and a slow swing. A transient that presses a collapsed arm into
     /// its limits sideways is not covered: `env/tests/extensa.rs` `random_actions_stay_physical`
     /// drives 10⁵ random actions through it at the default substep.
-    pub(super) fn check_stability(&self, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
+    pub(super) fn check_stability(&self, h: f64) -> std::result::Result<(), PhysicsError> {
         let mut short = self.rest_q();
         for si in 0..self.s {
             short[3 * si] = (0..self.nb).map(|i| self.seg[si][i].l0 + self.seg[si][i].law.x_min).fold(0.0, f64::max).max(1e-3);
         }
-        self.check_stability_at(&self.rest_q(), |sg: &Segment| sg.law.max_stiffness(), h, true, file)?;
+        self.check_stability_at(&self.rest_q(), |sg: &Segment| sg.law.max_stiffness(), h, true)?;
         self.check_stability_at(
             &short,
             |sg: &Segment| {
@@ -156,7 +155,6 @@ impl ArmModel {
             },
             h,
             false,
-            file,
         )
     }
 
@@ -165,17 +163,13 @@ impl ArmModel {
     /// amplitude errors are below 0.1 % per period). ROS2 is L-stable, so the stiff modes
     /// (the hard limits on the light plates) bound nothing: they are damped, not resolved, as
     /// the physical damping of those modes also does within a few milliseconds.
-    pub(super) fn check_resolution(&self, h: f64, file: &dyn Fn(&str) -> String) -> Result<()> {
+    pub(super) fn check_resolution(&self, h: f64) -> std::result::Result<(), PhysicsError> {
         let w1 = self.first_mode();
         if w1 * h > 0.5 {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("sim.mechanics_substep_s"),
-                fields: vec!["sim.mechanics_substep_s".into(), "arm.stiffness_extension_n_m".into(), "arm.bellows_mass_kg".into()],
-                message: format!(
-                    "the arm's first mode (ω = {w1:.1} rad/s) needs a mechanics step ≤ {:.2e} s (ω h ≤ 0.5); got {h} s",
-                    0.5 / w1
-                ),
-            }));
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::MechanicsSubstep, Quantity::StiffnessExtension, Quantity::BellowsMass],
+                format!("the arm's first mode (ω = {w1:.1} rad/s) needs a mechanics step ≤ {:.2e} s (ω h ≤ 0.5); got {h} s", 0.5 / w1),
+            ));
         }
         Ok(())
     }
@@ -186,8 +180,7 @@ impl ArmModel {
         spring: impl Fn(&Segment) -> f64,
         h: f64,
         resolve: bool,
-        file: &dyn Fn(&str) -> String,
-    ) -> Result<()> {
+    ) -> std::result::Result<(), PhysicsError> {
         let nq = self.nq;
         let mut k = Mq::identity();
         let mut c = Mq::identity();
@@ -229,19 +222,13 @@ impl ArmModel {
         let omega = rate(&k).sqrt();
         let damp = rate(&c);
         if resolve && (omega * h > 1.0 || damp * h > 1.0) {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("sim.substep_s"),
-                fields: vec![
-                    "sim.substep_s".into(),
-                    "arm.limit_stiffness_n_m".into(),
-                    "arm.constraint_plate_mass_kg".into(),
-                    "arm.damping_n_s_m".into(),
-                ],
-                message: format!(
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::Substep, Quantity::LimitStiffness, Quantity::ConstraintPlateMass, Quantity::Damping],
+                format!(
                     "the stiffest mode (ω = {omega:.0} rad/s, damping rate {damp:.0} /s) needs substep ≤ {:.2e} s; got {h} s",
                     1.0 / omega.max(damp)
                 ),
-            }));
+            ));
         }
         // Heun's amplification per substep for a mode s² + c s + ω² = 0 is |R(hλ)| with
         // R(z) = 1 + z + z²/2; on the imaginary axis |R(iωh)|² = 1 + (ωh)⁴/4 > 1, so an undamped
@@ -260,19 +247,13 @@ impl ArmModel {
             let gain = heun_gain(cm, w2, h);
             if gain > 1.0 + 1e-12 {
                 let w = w2.sqrt();
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file("arm.damping_n_s_m"),
-                    fields: vec![
-                        "arm.damping_n_s_m".into(),
-                        "sim.substep_s".into(),
-                        "arm.stiffness_extension_n_m".into(),
-                        "arm.limit_stiffness_n_m".into(),
-                    ],
-                    message: format!(
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::Damping, Quantity::Substep, Quantity::StiffnessExtension, Quantity::LimitStiffness],
+                    format!(
                         "a mode at ω = {w:.0} rad/s with damping rate {cm:.3} /s grows by {gain:.6} per substep of the \
                          explicit Heun step (an undamped mode always grows): more damping or a smaller substep"
                     ),
-                }));
+                ));
             }
         }
         Ok(())

@@ -21,7 +21,7 @@
 
 use super::kinematics::V3;
 use super::MAX_SECTIONS;
-use crate::error::{Error, Result, ScenarioError};
+use crate::physics::{PhysicsError, Quantity};
 use serde::{Deserialize, Serialize};
 
 crate::param_table! {
@@ -139,41 +139,35 @@ impl Hand {
     /// section end is at least the mass lumped there (the kinetic energy is at least that
     /// mass's), so ω² ≤ k / m_end and the damping rate ≤ c / m_end bound the grip's own modes;
     /// both are held to ω h ≤ 0.5 and c h / m ≤ 0.5.
-    pub fn new(p: &HandParams, sections: usize, h: f64, m_end: &[f64; MAX_SECTIONS], file: &dyn Fn(&str) -> String) -> Result<Self> {
+    pub fn new(p: &HandParams, sections: usize, h: f64, m_end: &[f64; MAX_SECTIONS]) -> Result<Self, PhysicsError> {
         let mut moves = Vec::with_capacity(p.moves.len());
         let mut prev_end = f64::NEG_INFINITY;
         for (k, m) in p.moves.iter().enumerate() {
-            let field = |name: &str| format!("hand.moves.{k}.{name}");
             let (d, end) = super::build::vector_at_section(
-                &format!("hand.moves.{k}"),
-                "displacement_m",
+                Quantity::HandMoveDisplacement(k),
                 &m.displacement_m,
+                Quantity::HandMoveSection(k),
                 m.section,
                 sections,
-                file,
             )?;
             if m.t_s < prev_end {
-                let f = field("t_s");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f, format!("hand.moves.{}.t_s", k - 1)],
-                    message: format!("a move must begin after the previous one has let go (at {prev_end} s), got {} s", m.t_s),
-                }));
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::HandMoveTime(k), Quantity::HandMoveTime(k - 1)],
+                    format!("a move must begin after the previous one has let go (at {prev_end} s), got {} s", m.t_s),
+                ));
             }
             let mv = Move { t0: m.t_s, grip: m.grip_s, travel: m.move_s, hold: m.hold_s, release: m.release_s, d, end };
             prev_end = mv.end_s();
             let mass = m_end[end];
             let (wh, ch) = ((p.stiffness_n_m / mass).sqrt() * h, p.damping_n_s_m * h / mass);
             if wh > 0.5 || ch > 0.5 {
-                let f = "hand.stiffness_n_m";
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(f),
-                    fields: vec![f.into(), "hand.damping_n_s_m".into(), "sim.substep_s".into(), field("section")],
-                    message: format!(
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::HandStiffness, Quantity::HandDamping, Quantity::Substep, Quantity::HandMoveSection(k)],
+                    format!(
                         "the grip on a section end of {mass:.3} kg gives ω h = {wh:.2} and c h / m = {ch:.2} with a {h} s \
                          substep; both must be ≤ 0.5 (a softer grip or a smaller substep)"
                     ),
-                }));
+                ));
             }
             moves.push(mv);
         }
@@ -238,9 +232,9 @@ impl Hand {
 mod tests {
     use super::*;
 
-    fn hand(moves: Vec<HandMove>) -> Result<Hand> {
+    fn hand(moves: Vec<HandMove>) -> Result<Hand, PhysicsError> {
         let p = HandParams { moves, ..HandParams::default() };
-        Hand::new(&p, 3, 1e-4, &[0.2; MAX_SECTIONS], &|_| "<test>".into())
+        Hand::new(&p, 3, 1e-4, &[0.2; MAX_SECTIONS])
     }
 
     #[test]
@@ -299,9 +293,9 @@ mod tests {
     #[test]
     fn overlapping_moves_and_a_grip_too_stiff_for_the_substep_are_refused() {
         let e = hand(vec![HandMove { t_s: 1.0, ..HandMove::default() }, HandMove { t_s: 2.0, ..HandMove::default() }]).unwrap_err();
-        assert!(matches!(&e, Error::Scenario(ScenarioError::Inconsistent { fields, .. }) if fields[0] == "hand.moves.1.t_s"), "{e}");
+        assert!(matches!(&e, PhysicsError::Inconsistent { quantities, .. } if quantities[0] == Quantity::HandMoveTime(1)), "{e}");
         let p = HandParams { stiffness_n_m: 5000.0, moves: vec![HandMove::default()], ..HandParams::default() };
-        let e = Hand::new(&p, 3, 5e-3, &[0.01; MAX_SECTIONS], &|_| "<test>".into()).unwrap_err();
-        assert!(matches!(&e, Error::Scenario(ScenarioError::Inconsistent { fields, .. }) if fields[0] == "hand.stiffness_n_m"), "{e}");
+        let e = Hand::new(&p, 3, 5e-3, &[0.01; MAX_SECTIONS]).unwrap_err();
+        assert!(matches!(&e, PhysicsError::Inconsistent { quantities, .. } if quantities[0] == Quantity::HandStiffness), "{e}");
     }
 }

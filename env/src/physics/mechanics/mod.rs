@@ -30,9 +30,8 @@ pub mod kinematics;
 mod linalg;
 mod params;
 
-use crate::error::ScenarioError;
-use crate::error::{Error, Result};
 use crate::lanes::Real;
+use crate::physics::{PhysicsError, Quantity};
 use bellows::{creep_update, slip_force, slip_project, SpringLaw};
 use inertia::{Accel, Coords, Hook, LoadState, PointMass, MAX_POINTS, MAX_Z};
 use kinematics::{dot, mul, mv, tip_angles, vm, SectionKin, I3, M3, V3};
@@ -79,7 +78,7 @@ pub struct Segment {
     pub chamber: usize,
 }
 
-/// A force pulse at a section end, from the scenario's `tip_force.pulses`.
+/// A force pulse at a section end (a scheduled tip force).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pulse {
     /// Start, s.

@@ -8,17 +8,8 @@ fn arm(p: ArmParams) -> ArmModel {
         ChamberSpan::AllSections => p.bellows_per_section,
         ChamberSpan::OwnSection => p.bellows_per_section * p.sections,
     };
-    ArmModel::new(
-        &p,
-        &PayloadParams::default(),
-        &TipForceParams::default(),
-        &hand::HandParams::default(),
-        n,
-        1e-4,
-        Integrator::Heun,
-        &|_| "<test>".into(),
-    )
-    .unwrap()
+    ArmModel::new(&p, &PayloadParams::default(), &TipForceParams::default(), &hand::HandParams::default(), n, 1e-4, Integrator::Heun)
+        .unwrap()
 }
 
 /// The paper's idealisation: linear springs, no limits, no gravity, no spread, no hysteresis.
@@ -183,7 +174,6 @@ fn tip_pulses_are_half_sines_or_held_pushes() {
             6,
             1e-4,
             Integrator::Heun,
-            &|_| "<test>".into(),
         )
     };
     let sine = make(0.0).unwrap();
@@ -198,7 +188,7 @@ fn tip_pulses_are_half_sines_or_held_pushes() {
     }
     assert!((held.end_forces(4.5)[last][0] - 1.0).abs() < 1e-12 && held.end_forces(5.5)[last][0] == 0.0);
     let e = make(2.5).unwrap_err();
-    assert!(e.to_string().contains("ramp_s"), "{e}");
+    assert!(matches!(&e, PhysicsError::Inconsistent { quantities, .. } if quantities[0] == Quantity::PulseRamp(0)), "{e}");
 }
 
 /// A state with every dissipation off: no damping, creep, slip, drift or swing friction.
@@ -414,17 +404,9 @@ fn the_hand_hands_the_weight_over() {
         attach_s: 0.5,
         ..PayloadParams::default()
     };
-    let m = ArmModel::new(
-        &ArmParams::default(),
-        &payload,
-        &TipForceParams::default(),
-        &hand::HandParams::default(),
-        6,
-        1e-4,
-        Integrator::Heun,
-        &|_| "<t>".into(),
-    )
-    .unwrap();
+    let m =
+        ArmModel::new(&ArmParams::default(), &payload, &TipForceParams::default(), &hand::HandParams::default(), 6, 1e-4, Integrator::Heun)
+            .unwrap();
     let mut st = m.init_state(&[0.0; 6], None);
     assert_eq!(st.load.body_kg, 0.0);
     m.advance_payload(&mut st, 1.0);

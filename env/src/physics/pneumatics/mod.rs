@@ -16,11 +16,12 @@ pub mod source;
 pub mod tube;
 pub mod valve;
 
+use crate::error::StateError;
 use crate::error::{Error, Result};
-use crate::error::{ScenarioError, StateError};
 use crate::lanes::{clamp, when, when2, Real};
 use crate::physics::sensor::PressureSensorParams;
 use crate::physics::sensor::{Sampler, SamplerState, SensorLocation};
+use crate::physics::{PhysicsError, Quantity};
 use chamber::ChamberParams;
 use chamber::{ChamberGas, LEAK_CRITICAL_RATIO};
 use controller::ControllerParams;
@@ -304,9 +305,9 @@ impl PneumaticState {
 }
 
 impl PneumaticModel {
-    /// Derives the model from scenario parameters. `v_min_m3` is the smallest variable volume a
+    /// Derives the model from its parameters. `v_min_m3` is the smallest variable volume a
     /// chamber can take (for the substep stability check).
-    pub fn new(s: &PneumaticParams, v_min_m3: f64, file: &dyn Fn(&str) -> String) -> Result<Self> {
+    pub fn new(s: &PneumaticParams, v_min_m3: f64) -> std::result::Result<Self, PhysicsError> {
         let p_atm = s.atmosphere.pressure_kpa_abs * 1e3;
         let t_gas = s.atmosphere.temperature_k;
         let rt = crate::consts::R_AIR * t_gas;
@@ -365,71 +366,63 @@ impl PneumaticModel {
             reverse_crack_pa: v.reverse_crack_kpa * 1e3,
         };
         if !segmented && model.kind == ValveKind::Proportional && tube.delay_s > s.control_period_s {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("tube.length_m"),
-                fields: vec!["tube.length_m".into(), "sim.control_period_s".into()],
-                message: format!("with proportional valves the tube delay ({:.4} s) must not exceed the control period", tube.delay_s),
-            }));
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::TubeLength, Quantity::ControlPeriod],
+                format!("with proportional valves the tube delay ({:.4} s) must not exceed the control period", tube.delay_s),
+            ));
         }
         // A manifold sensor reads node 0; without the valve block's volume that node is one
         // segment's volume, which goes to 0 as the line is refined, so what the sensor reads (and
         // the loop holds) would depend on the segment count.
         if segmented && model.sensor_location == SensorLocation::Manifold && s.tube.manifold_volume_ml <= 0.0 {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("pressure_sensor.location"),
-                fields: vec!["pressure_sensor.location".into(), "tube.manifold_volume_ml".into()],
-                message: "a pressure sensor at the manifold reads node 0 of the segmented line, whose volume is one segment's \
-                          unless the valve block has one: give `tube.manifold_volume_ml`, the block's internal volume (with 0 \
-                          the reading, and the pressure the loop holds, change with `tube.segments`)"
-                    .into(),
-            }));
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::SensorLocation, Quantity::ManifoldVolume, Quantity::TubeSegments],
+                "a pressure sensor at the manifold reads node 0 of the segmented line, whose volume is one segment's \
+                 unless the valve block has one: give the block's internal volume (with none the reading, and the \
+                 pressure the loop holds, change with the line's segment count)",
+            ));
         }
         let (lo, hi) = s.setpoint_range_kpa();
         if s.chamber.initial_pressure_kpa < lo || s.chamber.initial_pressure_kpa > hi {
-            let f = "chamber.initial_pressure_kpa";
-            return Err(Error::Scenario(ScenarioError::OutOfRange {
-                file: file(f),
-                path: f.into(),
+            return Err(PhysicsError::OutOfRange {
+                quantity: Quantity::InitialPressure,
                 value: s.chamber.initial_pressure_kpa,
                 min: lo,
                 max: hi,
-                unit: "kPa".into(),
-            }));
+                unit: "kPa",
+            });
         }
         // Heun's amplification factor 1 − z + z²/2 is positive for every z = λh, so the update
         // never overshoots a source pressure; it is stable for z < 2. Demand z ≤ 1 for margin.
         let lambda = model.fastest_rate(v_min_m3);
         let z = lambda * s.substep_s;
         if z > 1.0 {
-            return Err(Error::Scenario(ScenarioError::Inconsistent {
-                file: file("sim.substep_s"),
-                fields: vec!["sim.substep_s".into(), "chamber.dead_volume_ml".into(), "valve.sonic_conductance_dm3_s_bar".into()],
-                message: format!(
+            return Err(PhysicsError::inconsistent(
+                &[Quantity::Substep, Quantity::DeadVolume, Quantity::ValveConductance],
+                format!(
                     "the smallest chamber volume ({:.3} mL) relaxes at {lambda:.0} /s, too fast for a {} s substep (needs substep ≤ {:.2e} s)",
                     (v_min_m3 + v_dead_m3) * 1e6,
                     s.substep_s,
                     1.0 / lambda
                 ),
-            }));
+            ));
         }
         // The reservoirs are integrated by the same explicit stages: the same bound on their rate
         // (`reservoir_rate`: a tiny reservoir went negative within milliseconds).
-        for (name, src) in [("supply", &model.supply), ("vacuum", &model.vacuum)] {
+        for (name, kind, src) in [("supply", PumpKind::Supply, &model.supply), ("vacuum", PumpKind::Vacuum, &model.vacuum)] {
             let lambda = model.reservoir_rate(src);
             let z = lambda * s.substep_s;
             if z > 1.0 {
-                let f = format!("{name}.reservoir_volume_l");
-                return Err(Error::Scenario(ScenarioError::Inconsistent {
-                    file: file(&f),
-                    fields: vec![f.clone(), "sim.substep_s".into()],
-                    message: format!(
+                return Err(PhysicsError::inconsistent(
+                    &[Quantity::ReservoirVolume(kind), Quantity::Substep],
+                    format!(
                         "the {name} reservoir of {} L relaxes through its valves at {lambda:.0} /s, too fast for a {} s substep: \
                          it needs at least {:.3e} L, or 0 for an ideal source",
                         src.volume_m3 * 1e3,
                         s.substep_s,
                         src.volume_m3 * 1e3 * z
                     ),
-                }));
+                ));
             }
         }
         Ok(model)

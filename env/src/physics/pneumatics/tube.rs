@@ -158,7 +158,7 @@ pub struct Line {
     pub d_m: f64,
     /// Volume of one segment, m³.
     pub v_seg_m3: f64,
-    /// The valve block's volume at node 0, besides its segment's, m³ (`tube.manifold_volume_ml`).
+    /// The valve block's volume at node 0, besides its segment's, m³.
     pub manifold_m3: f64,
     /// R·T of the (isothermal) line gas, J/kg.
     pub rt: f64,

@@ -119,17 +119,17 @@ pub fn run(args: &Args) -> Result<()> {
         results.push(Evaluated { env: label.clone(), policy: name.clone(), metrics: evaluate::metrics_for(model), records });
     }
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(&args.out)?;
-    let md = softpneu::output::tables::markdown(&results);
+    let _lock = softpneu_output::files::lock_dir(&args.out)?;
+    let md = softpneu_output::tables::markdown(&results);
     let write = |name: &str, text: &str| -> Result<PathBuf> {
         let p = args.out.join(name);
-        softpneu::output::files::write(&p, text.as_bytes())?;
+        softpneu_output::files::write(&p, text.as_bytes())?;
         Ok(p)
     };
     let md_path = write("compare.md", &md)?;
-    let csv_path = write("compare.csv", &softpneu::output::tables::csv(&results))?;
-    let ep_path = write("episodes.csv", &softpneu::output::tables::episodes_csv(&results))?;
-    let figures = if args.no_figures { vec![] } else { softpneu::output::tables::figures(&results, &args.out)? };
+    let csv_path = write("compare.csv", &softpneu_output::tables::csv(&results))?;
+    let ep_path = write("episodes.csv", &softpneu_output::tables::episodes_csv(&results))?;
+    let figures = if args.no_figures { vec![] } else { softpneu_output::tables::figures(&results, &args.out)? };
     print!("{md}");
     println!(
         "\n{} episodes of {} (policy, env) pairs in {:.1} s; seeds {}…{}",

@@ -4,10 +4,10 @@
 
 use anyhow::{Context, Result};
 use softpneu::fit::{self, FitOptions, Log, Loss, ParamSpec};
-use softpneu::output::files;
-use softpneu::output::plot::{self, Mark, Panel, Series};
 use softpneu::scenario::parse_overrides;
 use softpneu::{Model, Scenario};
+use softpneu_output::files;
+use softpneu_output::plot::{self, Mark, Panel, Series};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -88,7 +88,7 @@ pub fn run(args: &Args) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
 
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(&args.out)?;
+    let _lock = softpneu_output::files::lock_dir(&args.out)?;
     let mut figures = Vec::new();
     for (k, o) in result.overlays.iter().enumerate() {
         let name = format!("overlay_{k}.png");
@@ -115,15 +115,15 @@ pub fn run(args: &Args) -> Result<()> {
         "softpneu fit {} on {logs_list}\ninclude after the scenario's own settings (or pass each as --set)",
         args.scenario.display()
     );
-    let mut json = softpneu::output::fit::json(&result);
+    let mut json = softpneu_output::fit::json(&result);
     json["scenario"] = serde_json::json!(args.scenario.display().to_string());
     json["logs"] = serde_json::json!(args.logs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>());
     json["seed"] = serde_json::json!(args.seed);
     json["wall_s"] = serde_json::json!(wall);
     files::write(&args.out.join("fit.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
-    files::write(&args.out.join("fitted.toml"), softpneu::output::fit::toml(&result, &provenance).as_bytes())?;
+    files::write(&args.out.join("fitted.toml"), softpneu_output::fit::toml(&result, &provenance).as_bytes())?;
     let title = format!("Fit of {} to {logs_list}", args.scenario.display());
-    files::write(&args.out.join("report.md"), softpneu::output::fit::markdown(&result, &title, &figures).as_bytes())?;
+    files::write(&args.out.join("report.md"), softpneu_output::fit::markdown(&result, &title, &figures).as_bytes())?;
 
     println!("{:<36} {:>14} {:>14} {:>31}", "field", "start", "fitted", "95 % CI");
     for p in &result.params {

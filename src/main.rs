@@ -295,7 +295,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     let name = model.scenario.params.scenario.name.clone();
     // The scenario's name comes from a file that may come from anyone: the output files take a
     // plain file name made from it, always inside `out_dir`.
-    let file_stem = softpneu::output::files::file_name(&name);
+    let file_stem = softpneu_output::files::file_name(&name);
     let steps = match &policy {
         Some(_) => Env::new(model.clone(), 0)?.episode_steps(),
         None => (protocol::duration_s(&model) / model.control_period_s()).round() as u64,
@@ -346,7 +346,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
     let wall = started.elapsed().as_secs_f64();
 
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(out_dir)?;
+    let _lock = softpneu_output::files::lock_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{file_stem}.csv"));
     write_csv(&csv_path, &trace)?;
     let valves_path = match &trace.valves {
@@ -371,7 +371,7 @@ fn run(path: &Path, out_dir: &Path, seed: Option<u64>, overrides: &[String], pol
         })
         .collect();
     let json_path = out_dir.join(format!("{file_stem}.summary.json"));
-    softpneu::output::files::write(&json_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
+    softpneu_output::files::write(&json_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
     print_summary(&model, &summary);
     println!("trace:   {}", csv_path.display());
     if let Some(p) = valves_path {
@@ -523,7 +523,7 @@ fn write_collection(
     wall: f64,
 ) -> Result<()> {
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(out_dir)?;
+    let _lock = softpneu_output::files::lock_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{file_stem}_data.csv"));
     write_csv(&csv_path, &protocol::samples_trace(samples))?;
     let col = |g: &dyn Fn(&protocol::Sample) -> f64| samples.iter().map(g).collect::<Vec<f64>>();
@@ -536,15 +536,15 @@ fn write_collection(
     let length = flat(&|s| s.length_m);
     let npz_path = out_dir.join(format!("{file_stem}_data.npz"));
     let n = samples.len();
-    softpneu::output::npz::write_npz(
+    softpneu_output::npz::write_npz(
         &npz_path,
         &[
-            softpneu::output::npz::Array { name: "trial", shape: vec![n], data: &trial },
-            softpneu::output::npz::Array { name: "order", shape: vec![n], data: &order },
-            softpneu::output::npz::Array { name: "segment", shape: vec![n], data: &segment },
-            softpneu::output::npz::Array { name: "pressure_mbar", shape: vec![n, 3], data: &pressure },
-            softpneu::output::npz::Array { name: "pressure_meas_mbar", shape: vec![n, 3], data: &pressure_meas },
-            softpneu::output::npz::Array { name: "length_m", shape: vec![n, 3], data: &length },
+            softpneu_output::npz::Array { name: "trial", shape: vec![n], data: &trial },
+            softpneu_output::npz::Array { name: "order", shape: vec![n], data: &order },
+            softpneu_output::npz::Array { name: "segment", shape: vec![n], data: &segment },
+            softpneu_output::npz::Array { name: "pressure_mbar", shape: vec![n, 3], data: &pressure },
+            softpneu_output::npz::Array { name: "pressure_meas_mbar", shape: vec![n, 3], data: &pressure_meas },
+            softpneu_output::npz::Array { name: "length_m", shape: vec![n, 3], data: &length },
         ],
     )?;
     let segments = model.chambers() / 3;
@@ -586,7 +586,7 @@ fn write_collection(
 /// Written atomically (a temporary file renamed into place): a failed write leaves an earlier
 /// trace intact.
 pub(crate) fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
-    softpneu::output::files::write_with(path, |f| {
+    softpneu_output::files::write_with(path, |f| {
         writeln!(f, "{}", trace.columns.join(","))?;
         let mut line = String::new();
         for row in &trace.rows {
@@ -612,7 +612,7 @@ pub(crate) fn write_csv(path: &Path, trace: &Trace) -> Result<()> {
 /// index and start time, then every valve's on-time in seconds, written exactly (the shortest
 /// decimal that reads back as the same number), so a replay latches what the run latched.
 fn write_valve_log(path: &Path, log: &softpneu::protocol::ValveLog, chambers: usize) -> Result<()> {
-    softpneu::output::files::write_with(path, |f| {
+    softpneu_output::files::write_with(path, |f| {
         writeln!(f, "{}", softpneu::protocol::ValveLog::columns(chambers).join(","))?;
         let mut line = String::new();
         for (j, row) in log.on_times.chunks(log.valves.max(1)).enumerate() {

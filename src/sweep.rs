@@ -68,16 +68,16 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(&args.out)?;
-    let md = softpneu::output::sweep::markdown(&grid.axes, &rows);
+    let _lock = softpneu_output::files::lock_dir(&args.out)?;
+    let md = softpneu_output::sweep::markdown(&grid.axes, &rows);
     let write = |name: &str, text: &str| -> Result<PathBuf> {
         let p = args.out.join(name);
-        softpneu::output::files::write(&p, text.as_bytes())?;
+        softpneu_output::files::write(&p, text.as_bytes())?;
         Ok(p)
     };
     let md_path = write("sweep.md", &md)?;
-    let csv_path = write("sweep.csv", &softpneu::output::sweep::csv(&grid.axes, &rows))?;
-    let figures = if args.no_figures { vec![] } else { softpneu::output::sweep::figures(&grid.axes, &rows, &args.out)? };
+    let csv_path = write("sweep.csv", &softpneu_output::sweep::csv(&grid.axes, &rows))?;
+    let figures = if args.no_figures { vec![] } else { softpneu_output::sweep::figures(&grid.axes, &rows, &args.out)? };
     print!("{md}");
     println!(
         "\n{} grid points × {} (policy, env) pairs = {} rows, {} episodes each, in {:.1} s; seeds {}…{}",

@@ -297,7 +297,7 @@ fn readme_compare_example_compares_two_policies_on_an_env() {
 fn a_run_waits_for_another_writing_into_the_same_folder() {
     use std::io::BufRead;
     let out = tempfile::tempdir().unwrap();
-    let lock = softpneu::output::files::lock_dir(out.path()).unwrap();
+    let lock = softpneu_output::files::lock_dir(out.path()).unwrap();
     let mut child = softpneu()
         .args(["run", "scenarios/pneumatic_demo.toml", "--seed", "3", "--out"])
         .arg(out.path())

@@ -164,18 +164,18 @@ fn an_npz_log_reads_as_its_trace_and_a_bad_one_names_the_array() {
     let cols: Vec<Vec<f64>> = (0..trace.columns.len()).map(|k| trace.rows.iter().map(|r| r[k]).collect()).collect();
     let write = |name: &str, skip: &str, shape2: bool| {
         let path = dir.path().join(name);
-        let arrays: Vec<softpneu::output::npz::Array> = trace
+        let arrays: Vec<softpneu_output::npz::Array> = trace
             .columns
             .iter()
             .zip(&cols)
             .filter(|(c, _)| *c != skip)
-            .map(|(c, v)| softpneu::output::npz::Array {
+            .map(|(c, v)| softpneu_output::npz::Array {
                 name: c,
                 shape: if shape2 && c == "wire_length_m" { vec![v.len() / 2, 2] } else { vec![v.len()] },
                 data: v,
             })
             .collect();
-        softpneu::output::npz::write_npz(&path, &arrays).unwrap();
+        softpneu_output::npz::write_npz(&path, &arrays).unwrap();
         path
     };
     let path = write("rig.npz", "", false);
@@ -662,7 +662,7 @@ fn the_parametric_bootstrap_interval_agrees_with_the_linearised_one_on_a_smooth_
     assert!(b[0] <= 3.2 && 3.2 <= b[1], "bootstrap {b:?}");
     let ratio = (b[1] - b[0]) / (p.ci95[1] - p.ci95[0]);
     assert!((0.5..2.0).contains(&ratio), "bootstrap {b:?} against {:?}", p.ci95);
-    assert!(softpneu::output::fit::json(&r)["params"]["tube.length_m"]["ci95_bootstrap"].is_array());
+    assert!(softpneu_output::fit::json(&r)["params"]["tube.length_m"]["ci95_bootstrap"].is_array());
     let none = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
     assert!(none.params[0].ci95_bootstrap.is_none());
 }

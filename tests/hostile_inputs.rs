@@ -158,7 +158,7 @@ fn output_names_from_the_scenario_stay_inside_out() {
     }
     let inside: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     // The folder's lock file stays (deleting it would race a run waiting on it); nothing else hidden.
-    assert!(inside.iter().all(|n| !n.starts_with('.') || n == softpneu::output::files::LOCK_NAME), "no temporary left behind: {inside:?}");
+    assert!(inside.iter().all(|n| !n.starts_with('.') || n == softpneu_output::files::LOCK_NAME), "no temporary left behind: {inside:?}");
     // Per run: the trace, its valve log and the summary; and the folder's lock file.
     assert_eq!(inside.len(), 7, "{inside:?}");
 }

@@ -10,9 +10,9 @@ cd "$(dirname "$0")/.."
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy -D warnings (core, CLI, bindings)"
+echo "== cargo clippy -D warnings (core, output, CLI, bindings)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-echo "== cargo doc -D warnings (core, bindings: every intra-doc link resolves)"
+echo "== cargo doc -D warnings (core, output, bindings: every intra-doc link resolves)"
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --lib --locked --quiet
 echo "== cargo test"
 # Property tests draw from a fixed seed here, so that a run is reproducible and CI cannot turn red

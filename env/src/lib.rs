@@ -12,8 +12,9 @@
 //! (scripted runs and the BHA data collection), [`paper_models`] and [`policy`] (the papers'
 //! models, controllers and estimators, and the baselines built from them), [`experiments`] and
 //! [`evaluate`] (the papers' experiments, the evaluation harness), [`fit`] (system
-//! identification), [`output`] (figures, archives, tables) and [`scenario`] (TOML files with
-//! includes, overrides and domain randomisation). docs/architecture.md draws the layers.
+//! identification) and [`scenario`] (TOML files with includes, overrides and domain
+//! randomisation). docs/architecture.md draws the layers. Figures, archives and tables are the
+//! `softpneu-output` crate's, which the command line and the Python bindings use.
 //!
 //! ```
 //! use softpneu::{Action, Model, Scenario};
@@ -35,7 +36,6 @@ pub mod experiments;
 pub mod fit;
 pub mod isa;
 pub mod lanes;
-pub mod output;
 pub mod paper_models;
 pub mod params;
 pub mod physics;

@@ -27,7 +27,6 @@ const LAYERS: &[(&str, usize)] = &[
     ("experiments", 9),
     ("evaluate", 9),
     ("fit", 9),
-    ("output", 10),
     // The root's re-exports, at the layer of what they name.
     ("Error", 0),
     ("param_table", 0),

@@ -8,8 +8,8 @@ use crate::write_csv;
 use anyhow::Result;
 use softpneu::experiments::bha::{self as bx, ModelKind, CONTROLLERS};
 use softpneu::experiments::{mean_std, Trace};
-use softpneu::output::plot::{self, BarGroup, Mark, Panel, Series};
 use softpneu::protocol::Sample;
+use softpneu_output::plot::{self, BarGroup, Mark, Panel, Series};
 use std::path::Path;
 use std::time::Instant;
 

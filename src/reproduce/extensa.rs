@@ -11,8 +11,8 @@ use softpneu::experiments::deadzone::{self as dzx, DeadzonePoint, DeadzoneSpec};
 use softpneu::experiments::extensa::{self as ex, LoadRun, StaticLoadSpec};
 use softpneu::experiments::identify::{self, Identification};
 use softpneu::experiments::{mean_std, Trace};
-use softpneu::output::plot::{self, BarGroup, Mark, Panel, Series};
 use softpneu::scenario::Rig;
+use softpneu_output::plot::{self, BarGroup, Mark, Panel, Series};
 use std::path::Path;
 use std::time::Instant;
 

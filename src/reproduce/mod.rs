@@ -336,7 +336,7 @@ pub fn run(opts: &Options) -> Result<()> {
     }
     let plan = Plan::new(opts.quick);
     // Held until the result set is written: a second run into the same folder waits.
-    let _lock = softpneu::output::files::lock_dir(&opts.out)?;
+    let _lock = softpneu_output::files::lock_dir(&opts.out)?;
     let started = Instant::now();
     let bar = Bar::new(opts, &plan);
     let (extensa, bha) = rayon::join(|| robot_outcome(opts, &plan, &bar, "extensa"), || robot_outcome(opts, &plan, &bar, "bha"));
@@ -359,8 +359,8 @@ pub fn run(opts: &Options) -> Result<()> {
     report::print_tables(&mut out, &sections, &checks)?;
     let summary = report::summary_json(opts, &sections, &checks, elapsed);
     let summary_path = opts.out.join("summary.json");
-    softpneu::output::files::write(&summary_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
-    softpneu::output::files::write(&opts.out.join("report.md"), report::report_markdown(opts, &sections, &checks, elapsed).as_bytes())?;
+    softpneu_output::files::write(&summary_path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
+    softpneu_output::files::write(&opts.out.join("report.md"), report::report_markdown(opts, &sections, &checks, elapsed).as_bytes())?;
     writeln!(out, "\n{:.0} s. Results in {}/ (summary.json, report.md, figures fig_*.png, traces *.csv)", elapsed, opts.out.display())?;
     if let Some(doc) = &opts.doc {
         let sens = if report::doc_wants_sensitivity(doc)? {

@@ -292,7 +292,7 @@ pub(super) fn update_doc(doc: &Path, opts: &Options, sections: &[Section], check
         at = b.end;
     }
     new += &text[at..];
-    softpneu::output::files::write(doc, new.as_bytes())?;
+    softpneu_output::files::write(doc, new.as_bytes())?;
     let figures = doc.parent().unwrap_or(Path::new(".")).join("figures");
     std::fs::create_dir_all(&figures).with_context(|| format!("creating {}", figures.display()))?;
     for entry in std::fs::read_dir(&opts.out)? {

@@ -346,19 +346,19 @@ pub fn evaluation_limits() -> (usize, usize) {
 /// The comparison as Markdown (one table per env, one row per policy).
 #[pyfunction]
 pub fn comparison_markdown(results: Vec<PyRef<'_, NativeResult>>) -> String {
-    softpneu::output::tables::markdown(&collect(&results))
+    softpneu_output::tables::markdown(&collect(&results))
 }
 
 /// The comparison as CSV (one row per policy and env).
 #[pyfunction]
 pub fn comparison_csv(results: Vec<PyRef<'_, NativeResult>>) -> String {
-    softpneu::output::tables::csv(&collect(&results))
+    softpneu_output::tables::csv(&collect(&results))
 }
 
 /// Every episode's conditions and metrics as CSV (long format).
 #[pyfunction]
 pub fn comparison_episodes_csv(results: Vec<PyRef<'_, NativeResult>>) -> String {
-    softpneu::output::tables::episodes_csv(&collect(&results))
+    softpneu_output::tables::episodes_csv(&collect(&results))
 }
 
 /// Box-and-strip PNGs of every metric per env into `directory`; their paths (an
@@ -366,7 +366,7 @@ pub fn comparison_episodes_csv(results: Vec<PyRef<'_, NativeResult>>) -> String 
 #[pyfunction]
 pub fn comparison_figures(py: Python<'_>, results: Vec<PyRef<'_, NativeResult>>, directory: &str) -> PyResult<Vec<String>> {
     let r = collect(&results);
-    let paths = guard::run(py, "comparison_figures", |_| softpneu::output::tables::figures(&r, Path::new(directory)))?;
+    let paths = guard::run(py, "comparison_figures", |_| softpneu_output::tables::figures(&r, Path::new(directory)))?;
     Ok(paths.iter().map(|p| p.display().to_string()).collect())
 }
 
@@ -394,20 +394,20 @@ pub fn sweep_points(py: Python<'_>, axes: Axes) -> PyResult<Vec<PyPoint>> {
 #[pyfunction]
 pub fn sweep_markdown(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>) -> PyResult<String> {
     let g = guard::run(py, "sweep", |_| grid(axes))?;
-    Ok(softpneu::output::sweep::markdown(&g.axes, &sweep_rows(&rows)))
+    Ok(softpneu_output::sweep::markdown(&g.axes, &sweep_rows(&rows)))
 }
 
 /// The sweep as CSV (a row per grid point, policy and env).
 #[pyfunction]
 pub fn sweep_csv(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>) -> PyResult<String> {
     let g = guard::run(py, "sweep", |_| grid(axes))?;
-    Ok(softpneu::output::sweep::csv(&g.axes, &sweep_rows(&rows)))
+    Ok(softpneu_output::sweep::csv(&g.axes, &sweep_rows(&rows)))
 }
 
 /// A PNG per env, metric and swept field into `directory`; their paths.
 #[pyfunction]
 pub fn sweep_figures(py: Python<'_>, axes: Axes, rows: Vec<(PyPoint, PyRef<'_, NativeResult>)>, directory: &str) -> PyResult<Vec<String>> {
     let r = sweep_rows(&rows);
-    let paths = guard::run(py, "sweep_figures", |_| softpneu::output::sweep::figures(&grid(axes)?.axes, &r, Path::new(directory)))?;
+    let paths = guard::run(py, "sweep_figures", |_| softpneu_output::sweep::figures(&grid(axes)?.axes, &r, Path::new(directory)))?;
     Ok(paths.iter().map(|p| p.display().to_string()).collect())
 }

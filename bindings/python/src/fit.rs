@@ -45,8 +45,8 @@ pub fn fit_json(
             ..Default::default()
         };
         let r = fit::fit_with(&s, &ov, &logs, &specs, &opts, progress)?;
-        let mut json = softpneu::output::fit::json(&r);
-        json["fitted_toml"] = serde_json::Value::String(softpneu::output::fit::toml(&r, &format!("softpneu.fit {scenario}")));
+        let mut json = softpneu_output::fit::json(&r);
+        json["fitted_toml"] = serde_json::Value::String(softpneu_output::fit::toml(&r, &format!("softpneu.fit {scenario}")));
         Ok(json.to_string())
     })
 }

@@ -20,7 +20,7 @@
 //! - [`mod@reference`]: the registered ids' reference episodes and the score anchors they give;
 //! - [`sweep`]: grids of scenario overrides and a sweep's rows;
 //! - [`results`]: what an evaluation returns (records, summaries, their concatenation); its
-//!   Markdown, CSV and figures are `crate::output`'s.
+//!   Markdown, CSV and figures are the `softpneu-output` crate's.
 
 pub mod metrics;
 pub mod plan;

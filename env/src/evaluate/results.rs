@@ -1,5 +1,5 @@
 //! One policy's evaluation on one env as data: its records and their summaries (the tables and
-//! figures of it are in [`crate::output::tables`]).
+//! figures of it are in `softpneu_output::tables`).
 
 use super::metrics::{metric_named, Conditions, EpisodeRecord, MetricDef, Stat};
 use super::stats::{summarise, Summary};

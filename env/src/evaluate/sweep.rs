@@ -1,7 +1,7 @@
 //! Sweeps: a grid of scenario overrides (each swept field with its values, as `--set` takes
 //! them) × policies × envs, every grid point evaluated on the same episodes. The grid's
 //! expansion and the results' rows live here; their tables and figures in
-//! [`crate::output::sweep`]. The CLI (`softpneu sweep`) and Python (`softpneu.sweep`, also on
+//! `softpneu_output::sweep`. The CLI (`softpneu sweep`) and Python (`softpneu.sweep`, also on
 //! Ray) both expand grids and assemble rows through this module, so their tables agree.
 
 use super::results::Evaluated;

@@ -1,4 +1,4 @@
-//! Layer 1, the physics components: each built from its own parameter struct, each with tests
+//! Layer 2, the physics components: each built from its own parameter struct, each with tests
 //! against its physical law, none aware of scenarios, tasks or policies.
 //!
 //! - [`pneumatics`]: sources, valves, tubes, chambers and the embedded pressure controller.

@@ -1,8 +1,8 @@
 //! The comparison's outputs: evaluation results ([`Evaluated`]) as Markdown and CSV tables,
 //! every episode as CSV, and box-and-strip figures.
 
-use crate::error::{Error, OutputError, Result};
-use crate::evaluate::{Better, Evaluated, MetricDef, Stat, Summary};
+use softpneu::error::{Error, OutputError, Result};
+use softpneu::evaluate::{Better, Evaluated, MetricDef, Stat, Summary};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -217,7 +217,7 @@ pub fn figures(results: &[Evaluated], dir: &Path) -> Result<Vec<PathBuf>> {
                 _ => Vec::new(),
             };
             let path = dir.join(format!("{stem}_{}.png", d.name));
-            crate::output::plot::distributions(&path, &format!("{env}: {}", d.name), &axis_label(d), &groups, &censored)?;
+            crate::plot::distributions(&path, &format!("{env}: {}", d.name), &axis_label(d), &groups, &censored)?;
             out.push(path);
         }
     }
@@ -241,9 +241,9 @@ pub fn metrics_markdown(defs: &[MetricDef]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evaluate::metrics::{metrics_for, Conditions, EpisodeRecord};
-    use crate::sim::Model;
-    use crate::Scenario;
+    use softpneu::evaluate::metrics::{metrics_for, Conditions, EpisodeRecord};
+    use softpneu::sim::Model;
+    use softpneu::Scenario;
 
     /// Regression: figures were labelled `rmse_chamber_length_mm (mm)`.
     #[test]

@@ -1,14 +1,14 @@
-//! A sweep's outputs ([`SweepRow`]s of [`crate::evaluate::sweep`]): a Markdown table per env
+//! A sweep's outputs ([`SweepRow`]s of [`softpneu::evaluate::sweep`]): a Markdown table per env
 //! with one row per grid point and policy, a CSV with one row per grid point, policy and env
 //! (full precision), and one PNG per env, metric and swept field: the metric's mean with its
 //! 95 % interval against the field's values, one line per policy (and per combination of the
 //! other fields' values).
 
 use super::tables::{axis_label, csv_text, file_safe, header, md_cell, md_text, summary_cells};
-use crate::error::{Error, OutputError, Result};
-use crate::evaluate::sweep::{Axis, SweepRow};
-use crate::evaluate::{MetricDef, Stat};
-use crate::output::plot::{self, Mark, Panel, Series};
+use crate::plot::{self, Mark, Panel, Series};
+use softpneu::error::{Error, OutputError, Result};
+use softpneu::evaluate::sweep::{Axis, SweepRow};
+use softpneu::evaluate::{MetricDef, Stat};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

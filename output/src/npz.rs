@@ -1,7 +1,7 @@
 //! NumPy `.npz` export: float64 arrays as `.npy` members of an uncompressed zip (NPY format 1.0).
 
-use crate::error::{ArgumentError, OutputError};
-use crate::error::{Error, Result};
+use softpneu::error::{ArgumentError, OutputError};
+use softpneu::error::{Error, Result};
 use std::io::Write;
 use std::path::Path;
 
@@ -37,7 +37,7 @@ pub fn npy_bytes(shape: &[usize], data: &[f64]) -> Vec<u8> {
 /// Writes arrays to an `.npz` file.
 pub fn write_npz(path: &Path, arrays: &[Array]) -> Result<()> {
     let io = |e: &dyn std::fmt::Display| Error::Output(OutputError::write(path.display(), e));
-    let mut staged = crate::output::files::Staged::new(path)?;
+    let mut staged = crate::files::Staged::new(path)?;
     let file = staged.take_file().expect("a new stage holds its file");
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);

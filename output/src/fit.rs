@@ -1,7 +1,7 @@
 //! A fit's result as files (`softpneu fit` and `softpneu.fit`): the fitted values as an
 //! include-able TOML, the whole result as JSON, and the Markdown report.
 
-use crate::fit::FitResult;
+use softpneu::fit::FitResult;
 
 /// The fitted values as an include-able override file (`include = ["fitted.toml"]` after
 /// the scenario's own includes, or `--set`s).

@@ -5,10 +5,10 @@
 //! system font library is needed. Legends stand beside the plot, never over the data, and give
 //! each label once, in the colour and line style it is drawn with.
 
-use crate::error::OutputError;
-use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use softpneu::error::OutputError;
+use softpneu::error::{Error, Result};
 use std::path::Path;
 use std::sync::Once;
 
@@ -198,7 +198,7 @@ pub fn lines(path: &Path, panels: &[Panel]) -> Result<()> {
 /// BMP codecs, about 8 % of a clean build's compiling, which a figure writer does not need.
 fn figure(path: &Path, (w, h): (u32, u32), draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>) -> Result<()> {
     register_fonts();
-    let staged = crate::output::files::Staged::new(path)?;
+    let staged = crate::files::Staged::new(path)?;
     let mut buf = vec![0u8; w as usize * h as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();

@@ -3,7 +3,7 @@
 //! temporary sibling and renamed into place, so a failed write (a full disk, a drawing error)
 //! leaves the earlier file as it was and no partial file behind.
 
-use crate::error::{Error, OutputError, Result};
+use softpneu::error::{Error, OutputError, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};

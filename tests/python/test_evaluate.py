@@ -147,6 +147,15 @@ def test_a_nan_late_in_one_episode_names_that_episode_and_step():
     assert "episode 1 (seed 101), step 37" in str(e) and "action[4]" in str(e)
 
 
+def test_a_policy_that_is_no_policy_is_refused_before_any_scenario_is_read(tmp_path):
+    missing = str(tmp_path / "missing.toml")
+    for policies in ({"bad": 3}, {"bad": {missing: 3}}):
+        with pytest.raises(PolicyError, match="'bad': not a callable.*got int"):
+            softpneu.compare(policies, missing)
+    with pytest.raises(PolicyError, match="'bad': not a callable.*got int"):
+        softpneu.evaluate(3, missing, name="bad")
+
+
 def test_compare_tables_figures_and_skipped_baselines(tmp_path):
     def zeros(obs):
         return np.zeros(6)

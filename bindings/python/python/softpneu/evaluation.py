@@ -365,10 +365,11 @@ def evaluate(
     options = _metric_options("evaluate", (tube_angle_deg, tube_length_mm, steady_fraction, estimate_settle_s))
     threads = _threads_arg("evaluate", num_threads)
     backend = _backend("evaluate", backend, chunk_episodes, ray_options)
-    source, overrides, own = _source(label, scenario)
     if name is not None and not isinstance(name, str):
         raise _config.invalid_argument("evaluate", "name", f"{type(name).__name__} {name!r}, expected a str")
     pname = name or _name_of(policy)
+    _check_policy(pname, policy)
+    source, overrides, own = _source(label, scenario)
     if backend == "ray":
         job = Job(label, pname, policy, source, overrides, own)
         settings = Settings(episodes, seed, num_envs, options, threads, normalize_actions)
@@ -384,6 +385,16 @@ def evaluate(
         num_threads=_config.threads("evaluate", threads),
     )
     return EvaluationResult._of(drive(native, policy, pname, label, normalize_actions))
+
+
+def _check_policy(name: str, policy: Any) -> None:
+    """What a policy is (a baseline name, a callable, an object with ``predict``), checked
+    before any scenario is read: a PolicyError naming it otherwise."""
+    if not isinstance(policy, str) and not callable(policy) and getattr(policy, "predict", None) is None:
+        raise PolicyError(
+            f"policy {name!r}: not a callable, an object with predict(obs), nor a baseline name "
+            f"(got {type(policy).__name__})"
+        )
 
 
 def _threads_arg(function: str, num_threads: Any) -> int | None:
@@ -560,6 +571,8 @@ def _plan(
             stray = [k for k in p if not isinstance(k, str) or _label(function, k) not in labels]
             if stray:
                 raise unknown_argument_choice(function, f"policies[{pname!r}]", stray, labels)
+        for q in p.values() if isinstance(p, Mapping) else [p]:
+            _check_policy(pname, q)
     envs: list[tuple[str, str, list[str], str]] = []
     per_policy: dict[str, list[tuple[str, str]]] = {pname: [] for pname in named}
     for label in labels:
@@ -576,11 +589,6 @@ def _plan(
                 per_policy[pname].append(("absent", ""))
             elif isinstance(p, str):
                 per_policy[pname].append(("baseline", p))
-            elif not callable(p) and getattr(p, "predict", None) is None:
-                raise PolicyError(
-                    f"policy {pname!r}: not a callable, an object with predict(obs), nor a baseline name "
-                    f"(got {type(p).__name__})"
-                )
             else:
                 per_policy[pname].append(("own", ""))
     order = list(named) if isinstance(policies, Mapping) else names

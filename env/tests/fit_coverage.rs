@@ -102,5 +102,5 @@ fn closed_loop_averaged() {
     let truth = [("tube.length_m", 3.2), ("valve.sonic_conductance_dm3_s_bar", 0.24)];
     let params = ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"];
     let rows = coverage("closed loop averaged, bench", "scenarios/pneumatic_demo.toml", &truth, &params, false);
-    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, false]);
+    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, true]);
 }

@@ -65,6 +65,10 @@ pub fn json(r: &FitResult) -> serde_json::Value {
         "diagnostics": {
             "residual_autocorrelation": r.autocorrelation.iter().map(|(n, lag, r)| (n.clone(), json!({"lag_rows": lag, "value": num(*r)}))).collect::<serde_json::Map<_, _>>(),
             "basins": r.basins,
+            "realisation_spread": {
+                "realisations": r.realisations,
+                "widening": r.spread_widening.iter().map(|(n, w)| (n.clone(), num(*w))).collect::<serde_json::Map<_, _>>(),
+            },
             "curvature_ratio": r.curvature.iter().map(|(n, r)| (n.clone(), json!([num(r[0]), num(r[1])]))).collect::<serde_json::Map<_, _>>(),
         },
         "starts": r.starts.iter().map(|s| json!({"from": s.from, "to": s.to, "cost": num(s.cost), "iterations": s.iterations})).collect::<Vec<_>>(),
@@ -99,6 +103,14 @@ pub fn markdown(r: &FitResult, title: &str, figures: &[String]) -> String {
     r.rollouts,
     r.condition
 ));
+    if r.realisations > 0 {
+        let widened: Vec<String> = r.spread_widening.iter().map(|(n, w)| format!("`{n}` ×{w:.2}")).collect();
+        s.push_str(&format!(
+            "\nThe intervals carry how far one run of the closed loop strays from the mean run, estimated from {} further runs at the fit: their standard errors widened {}.\n",
+            r.realisations,
+            widened.join(", ")
+        ));
+    }
     if r.params.len() > 1 {
         s.push_str("\n## Correlation\n\n|   |");
         for p in &r.params {

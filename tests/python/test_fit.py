@@ -152,7 +152,9 @@ def test_a_closed_loop_log_replays_on_its_valve_log_or_averaged_without_it(tmp_p
     (bare / "pneumatic_demo.csv").write_text(log.read_text())
     r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=2)
     assert r["replay"] == {"mode": "averaged", "noise_samples": 2, "commanded_logs": 0}
-    assert set(r["diagnostics"]) == {"residual_autocorrelation", "basins", "curvature_ratio"}
+    assert set(r["diagnostics"]) == {"residual_autocorrelation", "basins", "curvature_ratio", "realisation_spread"}
+    spread = r["diagnostics"]["realisation_spread"]
+    assert spread["realisations"] == 64 and spread["widening"]["tube.length_m"] >= 1.0, spread
     r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=0)
     assert r["replay"]["mode"] == "noise-free"
     assert any("replayed noise-free" in w for w in r["warnings"]), r["warnings"]

@@ -156,7 +156,9 @@ pub const CURVATURE_LIMIT: f64 = 0.25;
 /// trend's minimum. A steep rise on one side only (the interval is wide there) is reported in
 /// the diagnostics only. `ratio` are the actual rises below and above over the predicted ones,
 /// `predicted` their mean.
-pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64) -> Option<String> {
+/// `widened` is the factor the closed loop's run-to-run spread widened the field's standard
+/// error by (1 without it; `lm::Covariance::with_realisations`).
+pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64, widened: f64) -> Option<String> {
     let rises = format!(
         "2 standard errors below and above the fit it rises {:.3} and {:.3} times the predicted {predicted:.3e}",
         ratio[0], ratio[1]
@@ -168,10 +170,18 @@ pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64) -> Option
              decisions) or a minimum not resolved, so the logs pin it down less than the interval says"
         ))
     } else if ratio.iter().all(|r| *r > 1.0 / CURVATURE_LIMIT) {
+        let tail = if widened > 1.0 {
+            format!(
+                "the interval carries the closed loop's run-to-run spread (its standard error ×{widened:.2}), which is what \
+                 moves the fit from one well to another"
+            )
+        } else {
+            "the interval is not calibrated".to_string()
+        };
         Some(format!(
             "{field}: the cost near the fit is steeper than the Jacobian's differences say ({rises}): a kink in the cost (the \
              interval is then wider than needed) or a local well of a ragged cost (the fit may then sit off the trend's minimum \
-             by up to the well's width); the interval is not calibrated"
+             by up to the well's width); {tail}"
         ))
     } else {
         None
@@ -295,13 +305,14 @@ mod tests {
             assert!((ratio[0] - 1.0).abs() < 1e-9 && (ratio[1] - 1.0).abs() < 1e-9, "{ratio:?}");
             assert!((predicted - 2.0).abs() < 1e-9, "{predicted}");
         }
-        assert!(curvature_warning("a", [1.0, 1.1], 1.0).is_none());
-        assert!(curvature_warning("a", [-0.5, 1.0], 1.0).is_some());
-        assert!(curvature_warning("a", [f64::NAN, 1.0], 1.0).is_some());
+        assert!(curvature_warning("a", [1.0, 1.1], 1.0, 1.0).is_none());
+        assert!(curvature_warning("a", [-0.5, 1.0], 1.0, 1.0).is_some());
+        assert!(curvature_warning("a", [f64::NAN, 1.0], 1.0, 1.0).is_some());
         // Steeper than the parabola on one side: the interval is conservative there, not a
         // warning; on both: a local well.
-        assert!(curvature_warning("a", [20.0, 1.0], 1.0).is_none());
-        assert!(curvature_warning("a", [9.0, 4.5], 1.0).is_some());
+        assert!(curvature_warning("a", [20.0, 1.0], 1.0, 1.0).is_none());
+        assert!(curvature_warning("a", [9.0, 4.5], 1.0, 1.0).is_some_and(|w| w.ends_with("not calibrated")));
+        assert!(curvature_warning("a", [9.0, 4.5], 1.0, 1.8).is_some_and(|w| w.contains("run-to-run spread (its standard error ×1.80)")));
     }
 
     #[test]

@@ -290,6 +290,53 @@ impl Covariance {
         }
         self
     }
+
+    /// The same with the spread of a simulated closed loop added: `deviations` are M runs of
+    /// the replay's stochastic closed loop, each as its weighted deviation from their mean in
+    /// the residuals' layout, and the fit compared the log with the mean of `k` runs. A rig's
+    /// log strays from the mean run as these runs do (the controller's decisions follow its
+    /// sensor's noise, and a hold settles wherever in the deadzone the valve closed, for the
+    /// rest of the hold), and the fitted mean of `k` runs strays by 1/k of that; neither is
+    /// white, so σ² (JᵀJ)⁻¹ misses it. With A = JᵀJ and S = Σ_m (Jᵀ d_m)(Jᵀ d_m)ᵀ / (M − 1)
+    /// the covariance gains (1 + 1/k) A⁻¹ S A⁻¹, the sandwich of simulated least squares
+    /// (Gouriéroux & Monfort, *Simulation-Based Econometric Methods*, 1996, ch. 2; Lee &
+    /// Ingram 1991 for the 1 + 1/k). σ² already counts the spread once as if it were white, so
+    /// the sum errs wide by that share. Returns the covariance and, per parameter, the factor
+    /// its standard error grew by.
+    pub fn with_realisations(mut self, j: &DMatrix<f64>, deviations: &[Vec<f64>], k: usize) -> (Self, Vec<f64>) {
+        let p = self.cov.len();
+        let mut widening = vec![1.0; p];
+        let m = deviations.len();
+        if m < 2 || k == 0 || !self.sigma2.is_finite() || self.sigma2 <= 0.0 {
+            return (self, widening);
+        }
+        let keep: Vec<usize> = (0..p).filter(|&i| !self.flat[i]).collect();
+        let q = keep.len();
+        // A⁻¹ over the identified parameters: the covariance without its σ².
+        let a_inv = DMatrix::from_fn(q, q, |u, v| self.cov[keep[u]][keep[v]] / self.sigma2);
+        let mut s = DMatrix::<f64>::zeros(q, q);
+        for d in deviations {
+            let g = DVector::from_fn(q, |u, _| (0..d.len()).map(|row| j[(row, keep[u])] * d[row]).sum::<f64>());
+            s += &g * g.transpose();
+        }
+        s /= (m - 1) as f64;
+        let extra = &a_inv * s * &a_inv * (1.0 + 1.0 / k as f64);
+        for u in 0..q {
+            let i = keep[u];
+            let before = self.cov[i][i];
+            for v in 0..q {
+                self.cov[i][keep[v]] += extra[(u, v)];
+            }
+            widening[i] = (self.cov[i][i] / before).sqrt();
+        }
+        for u in 0..q {
+            for v in 0..q {
+                let (i, l) = (keep[u], keep[v]);
+                self.corr[i][l] = self.cov[i][l] / (self.cov[i][i] * self.cov[l][l]).sqrt();
+            }
+        }
+        (self, widening)
+    }
 }
 
 #[cfg(test)]
@@ -322,6 +369,30 @@ mod tests {
         let lin = solve(&g, &[1.0, 2.0], &[0.0, 0.0], &[10.0, 10.0], &steps, Loss::Linear, 50).unwrap();
         let hub = solve(&g, &[1.0, 2.0], &[0.0, 0.0], &[10.0, 10.0], &steps, Loss::Huber(1.345), 100).unwrap();
         assert!((hub.x[1] - 0.7).abs() < (lin.x[1] - 0.7).abs(), "huber {:?} vs linear {:?}", hub.x, lin.x);
+    }
+
+    /// A level fitted to n rows whose runs stray by a constant offset c over the whole run (a
+    /// hold settling at a different pressure each run): the white covariance σ²/n shrinks with
+    /// n, the level's true variance does not, and the sandwich adds (1 + 1/k) var(c) exactly.
+    #[test]
+    fn a_closed_loops_spread_adds_its_sandwich() {
+        let n = 200;
+        let j = DMatrix::from_element(n, 1, 1.0);
+        let r: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let white = covariance(&r, &j, 1);
+        assert!((white.cov[0][0] - white.sigma2 / n as f64).abs() < 1e-15);
+        let offsets = [0.3, -0.1, 0.5, -0.7];
+        let mean = offsets.iter().sum::<f64>() / 4.0;
+        let var = offsets.iter().map(|c| (c - mean) * (c - mean)).sum::<f64>() / 3.0;
+        let deviations: Vec<Vec<f64>> = offsets.iter().map(|c| vec![c - mean; n]).collect();
+        let (spread, widening) = covariance(&r, &j, 1).with_realisations(&j, &deviations, 8);
+        let want = white.cov[0][0] + (1.0 + 1.0 / 8.0) * var;
+        assert!((spread.cov[0][0] - want).abs() < 1e-12 * want, "{} vs {want}", spread.cov[0][0]);
+        assert!((widening[0] - (want / white.cov[0][0]).sqrt()).abs() < 1e-9);
+        assert_eq!(spread.corr[0][0], 1.0);
+        // No runs, or one: nothing to estimate the spread from, the covariance unchanged.
+        let (same, w) = covariance(&r, &j, 1).with_realisations(&j, &deviations[..1], 8);
+        assert_eq!((same.cov[0][0], w[0]), (white.cov[0][0], 1.0));
     }
 
     #[test]

@@ -43,6 +43,7 @@ use crate::physics::pneumatics::valve::ValveScript;
 use crate::scenario::{parse_override, Scenario};
 use crate::sim::pack::{advance_pack, PackScratch, PACK};
 use crate::sim::{step, Action, Model, State};
+use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use std::path::Path;
@@ -263,6 +264,11 @@ pub const AUTO_STARTS: usize = 5;
 /// they cost about as much as two or three single replays.
 pub const DEFAULT_NOISE_SAMPLES: usize = PACK;
 
+/// Runs of the closed loop, beyond the averaged ones, from which an averaged replay's intervals
+/// estimate how far one run strays from the mean (eight packs of the packed kernel, once per
+/// fit).
+pub const SPREAD_REALISATIONS: usize = 8 * PACK;
+
 /// Most noise realisations a replay may average over.
 pub const MAX_NOISE_SAMPLES: usize = 1024;
 
@@ -402,6 +408,12 @@ pub struct FitResult {
     /// Each signal's residual autocorrelation at the fit, at the lag of its sensor's independent
     /// samples: (name, lag in rows, value) ([`judge::residual_autocorrelation`]).
     pub autocorrelation: Vec<(String, usize, f64)>,
+    /// Runs of the closed loop the intervals' spread term was estimated from (0: the replay is
+    /// deterministic, open loop or on a valve log; [`SPREAD_REALISATIONS`] in an averaged one).
+    pub realisations: usize,
+    /// Per parameter, the factor the closed loop's run-to-run spread widened its standard error
+    /// by (1 without it; [`lm::Covariance::with_realisations`]).
+    pub spread_widening: Vec<(String, f64)>,
     /// Distinct minima the starts ended in.
     pub basins: usize,
     /// Per parameter checked, the cost's rise 2 standard errors below and above the fit over
@@ -508,18 +520,59 @@ impl<'a> Problem<'a> {
             .into_iter()
             .zip(self.logs)
             .map(|(mut sim, log)| {
-                for ((s, _), v) in log.signals.iter().zip(sim.iter_mut()) {
-                    let spread = match s {
-                        Signal::Pressure(_) => self.pressure_expect,
-                        _ => self.spreads.iter().find(|(t, _, _)| t == s).map(|&(_, q, sigma)| (q, sigma)),
-                    };
-                    if let Some((q, sigma)) = spread {
-                        v.iter_mut().for_each(|x| *x = expected_reading(*x, q, sigma));
-                    }
-                }
+                self.expected_readings(log, &mut sim);
                 sim
             })
             .collect())
+    }
+
+    /// Replaces each replayed signal of `log` that stands for a noisy quantised sensor by that
+    /// sensor's expected reading ([`expected_reading`]).
+    fn expected_readings(&self, log: &Log, sim: &mut [Vec<f64>]) {
+        for ((s, _), v) in log.signals.iter().zip(sim.iter_mut()) {
+            let spread = match s {
+                Signal::Pressure(_) => self.pressure_expect,
+                _ => self.spreads.iter().find(|(t, _, _)| t == s).map(|&(_, q, sigma)| (q, sigma)),
+            };
+            if let Some((q, sigma)) = spread {
+                v.iter_mut().for_each(|x| *x = expected_reading(*x, q, sigma));
+            }
+        }
+    }
+
+    /// In an averaged replay, `count` further noise realisations at `values` (env indices after
+    /// the averaged ones, so independent of them), each as its weighted deviation from their
+    /// mean in the residual vector's layout: samples of how far one run of the closed loop
+    /// strays from the mean run, which a rig's log strays as well ([`lm::Covariance::with_realisations`]).
+    pub fn realisation_deviations(&self, values: &[f64], count: usize) -> Result<Vec<Vec<f64>>> {
+        let model = self.model(values)?;
+        let first = self.samples as u64;
+        let n = (self.logs.len() * count) as u64;
+        self.rollouts.fetch_add(n, Ordering::Relaxed);
+        (self.progress)(n)?;
+        let each: Vec<Vec<Vec<Vec<f64>>>> = self
+            .logs
+            .par_iter()
+            .map(|log| {
+                let mut runs = replay_each(&model, log, self.seed, first..first + count as u64, self.progress)?;
+                for run in runs.iter_mut() {
+                    self.expected_readings(log, run);
+                }
+                Ok(runs)
+            })
+            .collect::<Result<_>>()?;
+        let mut dev = vec![Vec::new(); count];
+        for ((runs, log), w) in each.iter().zip(self.logs).zip(&self.weights) {
+            for (k, w) in w.iter().enumerate() {
+                for row in 0..log.len() {
+                    let mean = runs.iter().map(|r| r[k][row]).sum::<f64>() / count as f64;
+                    for (d, r) in dev.iter_mut().zip(runs) {
+                        d.push(w * (r[k][row] - mean));
+                    }
+                }
+            }
+        }
+        Ok(dev)
     }
 
     /// The weighted residual vector at `values` (every log, signal and row, in that order).
@@ -623,10 +676,56 @@ pub fn noise_seed(seed: u64) -> u64 {
 /// gives the same realisations for every model, so the mean is a deterministic function of
 /// the model's parameters.
 pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, progress: crate::error::Progress<'_>) -> Result<Vec<Vec<f64>>> {
-    let mut states: Vec<State> = (0..samples).map(|j| start(model, log, noise_seed(seed), j as u64)).collect::<Result<_>>()?;
     let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
-    let mut scratch = PackScratch::default();
     let scale = 1.0 / samples as f64;
+    replay_realisations(model, log, seed, 0..samples as u64, progress, |j, o| {
+        for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
+            if j == 0 {
+                v.push(0.0);
+            }
+            let last = v.last_mut().expect("pushed");
+            *last += s.of(o);
+            if j + 1 == samples {
+                *last *= scale;
+            }
+        }
+    })?;
+    Ok(out)
+}
+
+/// Each of the noise realisations `indices` of a log's replay, not averaged: realisation j
+/// from a reset with the fit's noise seed and env index j, as in [`replay_averaged`]. Per
+/// realisation, each signal per row.
+pub fn replay_each(
+    model: &Model,
+    log: &Log,
+    seed: u64,
+    indices: std::ops::Range<u64>,
+    progress: crate::error::Progress<'_>,
+) -> Result<Vec<Vec<Vec<f64>>>> {
+    let mut out: Vec<Vec<Vec<f64>>> =
+        indices.clone().map(|_| log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect()).collect();
+    replay_realisations(model, log, seed, indices, progress, |j, o| {
+        for ((s, _), v) in log.signals.iter().zip(out[j].iter_mut()) {
+            v.push(s.of(o));
+        }
+    })?;
+    Ok(out)
+}
+
+/// Steps the realisations `indices` of a log's replay as the lanes of packs ([`advance_pack`],
+/// bit for bit as each would alone) and hands each row's observation of realisation j (its
+/// position in `indices`), in order, to `record`.
+fn replay_realisations(
+    model: &Model,
+    log: &Log,
+    seed: u64,
+    indices: std::ops::Range<u64>,
+    progress: crate::error::Progress<'_>,
+    mut record: impl FnMut(usize, &crate::sim::StepOutput),
+) -> Result<()> {
+    let mut states: Vec<State> = indices.map(|j| start(model, log, noise_seed(seed), j)).collect::<Result<_>>()?;
+    let mut scratch = PackScratch::default();
     for (k, input) in log.inputs.iter().enumerate() {
         if k % POLL_STEPS == POLL_STEPS - 1 {
             progress(0)?;
@@ -642,20 +741,11 @@ pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, prog
             advance_pack(model, &mut lanes, &mut results, &mut scratch);
             results.into_iter().collect::<Result<Vec<()>>>()?;
         }
-        for v in out.iter_mut() {
-            v.push(0.0);
-        }
-        for st in &states {
-            let o = model.observe(st);
-            for ((s, _), v) in log.signals.iter().zip(out.iter_mut()) {
-                *v.last_mut().expect("pushed") += s.of(&o);
-            }
-        }
-        for v in out.iter_mut() {
-            *v.last_mut().expect("pushed") *= scale;
+        for (j, st) in states.iter().enumerate() {
+            record(j, &model.observe(st));
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The sample rate of the sensor a `*.delay_s` field delays (`<table>.rate_hz`), if it is one.
@@ -823,7 +913,16 @@ fn fit_inner(
     let cost_before = lm::cost(&problem.residuals(&initial)?, opts.loss);
     let mut warnings = Vec::new();
     let (best, results) = search.multistart(&initial, &nominal, n_eff, &mut warnings)?;
-    let (best, cov, checks) = search.polish(best, n_eff)?;
+    let (best, cov, checks, jac) = search.polish(best, n_eff)?;
+    // An averaged replay: the rig's log is one run of a stochastic closed loop, so the intervals
+    // carry how far one run strays from the mean one (lm::Covariance::with_realisations).
+    let (cov, widening, realisations) = if samples > 0 && logs.iter().any(|l| closed_loop(&nominal, l)) {
+        let deviations = problem.realisation_deviations(&best.x, SPREAD_REALISATIONS)?;
+        let (cov, widening) = cov.with_realisations(&jac, &deviations, samples);
+        (cov, widening, SPREAD_REALISATIONS)
+    } else {
+        (cov, vec![1.0; params.len()], 0)
+    };
     let mut fitted = fitted_params(&best, &cov, &search.rates, params, &initial, &mut warnings);
     check_finite(&best, &cov, &fitted)?;
     if samples == 0 && noise_samples_for(&nominal, logs) > 0 {
@@ -834,7 +933,7 @@ fn fit_inner(
             logs.iter().filter(|l| closed_loop(&nominal, l)).count()
         ));
     }
-    let judged = judgement(&best, &cov, checks, &fitted, &results, params, logs, &nominal, &mut warnings);
+    let judged = judgement(&best, &cov, checks, &fitted, &results, params, logs, &nominal, &widening, &mut warnings);
     if opts.bootstrap > 0 {
         search.bootstrap(&best, opts, &mut fitted, &mut warnings)?;
     }
@@ -854,6 +953,8 @@ fn fit_inner(
         commanded: logs.iter().filter(|l| l.valves.is_some()).count(),
         closed: logs.iter().filter(|l| closed_loop(&nominal, l)).count(),
         autocorrelation: judged.autocorrelation,
+        realisations,
+        spread_widening: params.iter().map(|p| p.field.clone()).zip(widening).collect(),
         basins: judged.basins,
         curvature: judged.curvature,
         starts: results,
@@ -1097,7 +1198,7 @@ impl<'a> Search<'a> {
     /// The covariance at `best` and the curvature checks (judge.rs), which probe the cost 2
     /// standard errors either side; where one finds a lower cost LM had stopped short of the
     /// minimum, and it goes on from there (twice at most).
-    fn polish(&self, mut best: lm::Solution, n_eff: f64) -> Result<(lm::Solution, lm::Covariance, Vec<CurvatureCheck>)> {
+    fn polish(&self, mut best: lm::Solution, n_eff: f64) -> Result<(lm::Solution, lm::Covariance, Vec<CurvatureCheck>, DMatrix<f64>)> {
         let problem = self.problem;
         let n = problem.params.len();
         let skip: Vec<bool> = self.rates.iter().map(Option::is_some).collect();
@@ -1117,9 +1218,9 @@ impl<'a> Search<'a> {
                         best = lm::Solution { iterations: best.iterations + sol.iterations, ..sol };
                         continue;
                     }
-                    return Ok((best, cov, checks));
+                    return Ok((best, cov, checks, jac));
                 }
-                _ => return Ok((best, cov, checks)),
+                _ => return Ok((best, cov, checks, jac)),
             }
         }
     }
@@ -1268,6 +1369,7 @@ fn judgement(
     params: &[ParamSpec],
     logs: &[Log],
     nominal: &Model,
+    widening: &[f64],
     warnings: &mut Vec<String>,
 ) -> Judged {
     warnings.extend(judge::sigma2_warning(cov.sigma2));
@@ -1279,7 +1381,7 @@ fn judgement(
     warnings.extend(judge::basins_warning(results, &groups, cov.sigma2));
     let mut curvature = Vec::with_capacity(checks.len());
     for (i, ratio, predicted) in checks {
-        warnings.extend(judge::curvature_warning(&params[i].field, ratio, predicted));
+        warnings.extend(judge::curvature_warning(&params[i].field, ratio, predicted, widening[i]));
         curvature.push((params[i].field.clone(), ratio));
     }
     if cov.condition > lm::SINGULAR_CONDITION {

@@ -2,6 +2,8 @@
 //! sensors coupled), one ExtenSA env step (10 ms control period, 20 substeps), scenario load,
 //! reset, batched steps for N = 1 … 4096 on 1 and 2 threads, and one BHA env step.
 
+// criterion_group! generates a public function without a doc comment.
+#![allow(missing_docs)]
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use softpneu::envs::{BatchEnv, Env};
 use softpneu::scenario::parse_override;

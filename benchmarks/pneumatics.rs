@@ -2,6 +2,8 @@
 //! of the six-chamber bench, scenario loading, reset, and one step of a 16-segment line with
 //! every element laminar and with every element turbulent (the roofline in benchmarks/README.md).
 
+// criterion_group! generates a public function without a doc comment.
+#![allow(missing_docs)]
 use criterion::{criterion_group, criterion_main, Criterion};
 use softpneu::physics::pneumatics::tube::{Line, LineState, TubeModel, TubeParams, RE_LAMINAR, RE_TURBULENT};
 use softpneu::{step, Action, Model, Scenario};

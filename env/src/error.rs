@@ -60,39 +60,118 @@ pub enum Error {
 pub enum ScenarioError {
     /// A scenario file that could not be read, or an unknown built-in name.
     #[error("{file}: {reason}")]
-    File { file: String, reason: String },
+    File {
+        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        file: String,
+        /// Why.
+        reason: String,
+    },
     /// A scenario file that is not valid TOML.
     #[error("{file}: TOML syntax error: {message}")]
-    Syntax { file: String, message: String },
+    Syntax {
+        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The TOML parser's message.
+        message: String,
+    },
     /// A field that the schema does not know.
     #[error("{file}: unknown field `{}`; {hint}", Clip(.path))]
-    UnknownField { file: String, path: String, hint: String },
+    UnknownField {
+        /// The file that set the field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The field's dotted path.
+        path: String,
+        /// A suggestion: the nearest known field, or the fields known here.
+        hint: String,
+    },
     /// A field whose TOML type is wrong (a string where a number belongs, …).
     #[error("{file}: field `{}` is {found}, expected {expected}", Clip(.path))]
-    WrongType { file: String, path: String, expected: String, found: String },
+    WrongType {
+        /// The file that set the field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The field's dotted path.
+        path: String,
+        /// The TOML type the field takes.
+        expected: String,
+        /// What was given: its TOML type and value.
+        found: String,
+    },
     /// A numeric field outside its documented range.
     #[error("{file}: field `{}` = {} outside {}..={} {unit}", Clip(.path), Num(*.value), Num(*.min), Num(*.max))]
-    OutOfRange { file: String, path: String, value: f64, min: f64, max: f64, unit: String },
+    OutOfRange {
+        /// The file that set the field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The field's dotted path.
+        path: String,
+        /// The value given.
+        value: f64,
+        /// The smallest allowed value.
+        min: f64,
+        /// The largest allowed value.
+        max: f64,
+        /// The unit of the value and the range (empty if none).
+        unit: String,
+    },
     /// A string field whose value is not one of the allowed choices.
     #[error("{file}: field `{}` = \"{}\" is not one of {allowed}", Clip(.path), Clip(.value))]
-    UnknownVariant { file: String, path: String, value: String, allowed: String },
+    UnknownVariant {
+        /// The file that set the field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The field's dotted path.
+        path: String,
+        /// The value given.
+        value: String,
+        /// The allowed choices.
+        allowed: String,
+    },
     /// Values that are each in range but contradict each other (vacuum above supply, …).
     #[error("{file}: inconsistent fields {fields:?}: {message}")]
-    Inconsistent { file: String, fields: Vec<String>, message: String },
+    Inconsistent {
+        /// The file that set the first field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// Every field involved, the one to change first.
+        fields: Vec<String>,
+        /// Why, with the values.
+        message: String,
+    },
     /// A domain-randomisation distribution that is malformed or leaves the field's range.
     #[error("{file}: field `{}`: bad distribution: {message}", Clip(.path))]
-    BadDistribution { file: String, path: String, message: String },
+    BadDistribution {
+        /// The file that set the field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The field's dotted path.
+        path: String,
+        /// Why, with the values.
+        message: String,
+    },
     /// An `include` that is missing, unreadable, circular, not a regular file, or too deep.
     #[error("{file}: include \"{include}\": {reason}")]
-    Include { file: String, include: String, reason: String },
+    Include {
+        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        file: String,
+        /// The include as written.
+        include: String,
+        /// Why.
+        reason: String,
+    },
     /// A scenario beyond what the loader reads: too many or too large files (a limit on the
     /// input, not on the physics; see docs/reliability.md).
     #[error("{file}: {what} exceeds the limit of {limit}")]
-    TooLarge { file: String, what: String, limit: u64 },
+    TooLarge {
+        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        file: String,
+        /// What exceeds the limit (files, bytes, …).
+        what: String,
+        /// The limit.
+        limit: u64,
+    },
     /// Several mistakes found in one reading, each reported (a single mistake is reported as
     /// itself, never wrapped).
     #[error("{} mistakes:\n  {}", .errors.len(), list(.errors))]
-    Many { errors: Vec<ScenarioError> },
+    Many {
+        /// Each mistake, in the order found.
+        errors: Vec<ScenarioError>,
+    },
 }
 
 fn list(errors: &[ScenarioError]) -> String {
@@ -105,16 +184,48 @@ fn list(errors: &[ScenarioError]) -> String {
 pub enum ActionError {
     /// An action with the wrong number of values (or for the other action interface).
     #[error("action has {got} values, expected {expected} ({layout})")]
-    Shape { expected: usize, got: usize, layout: String },
+    Shape {
+        /// The number of values the action takes.
+        expected: usize,
+        /// The number of values given.
+        got: usize,
+        /// The action's layout (its entries' names and units).
+        layout: String,
+    },
     /// An action value that is NaN or infinite.
     #[error("action[{index}] ({name}) = {value} is not finite")]
-    NotFinite { index: usize, name: String, value: f64 },
+    NotFinite {
+        /// The entry's position in the action, from 0.
+        index: usize,
+        /// The entry's name (`pressure_setpoint_2`, …).
+        name: String,
+        /// The value given.
+        value: f64,
+    },
     /// An action value outside the action space.
     #[error("action[{index}] ({name}) = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
-    OutOfRange { index: usize, name: String, value: f64, min: f64, max: f64, unit: String },
+    OutOfRange {
+        /// The entry's position in the action, from 0.
+        index: usize,
+        /// The entry's name (`pressure_setpoint_2`, …).
+        name: String,
+        /// The value given.
+        value: f64,
+        /// The smallest allowed value.
+        min: f64,
+        /// The largest allowed value.
+        max: f64,
+        /// The unit of the value and the range (empty if none).
+        unit: String,
+    },
     /// One env's bad action in a batch of envs (env `env`, counted from 0).
     #[error("env {env}: {error}")]
-    InEnv { env: usize, error: Box<ActionError> },
+    InEnv {
+        /// The env's index in the batch, from 0.
+        env: usize,
+        /// The env's own error.
+        error: Box<ActionError>,
+    },
 }
 
 impl ActionError {
@@ -133,13 +244,19 @@ impl ActionError {
 pub enum StateError {
     /// A state made for another model (another robot, chamber count, sensor layout).
     #[error("state does not match model: {reason}")]
-    Mismatch { reason: String },
+    Mismatch {
+        /// Why.
+        reason: String,
+    },
     /// A step before the first reset.
     #[error("step before reset: call reset first")]
     NotReset,
     /// A serialised state that is not a softpneu state of this version.
     #[error("not a softpneu state: {reason}")]
-    Corrupt { reason: String },
+    Corrupt {
+        /// Why.
+        reason: String,
+    },
 }
 
 /// A divergence of the integration, caught at the substep where it happened (before a NaN can
@@ -150,10 +267,24 @@ pub enum StateError {
 pub enum NumericalError {
     /// A quantity became NaN or infinite (or too large for the float32 observation).
     #[error("numerical failure at t = {time_s} s: {what} = {value}")]
-    NonFinite { time_s: f64, what: String, value: f64 },
+    NonFinite {
+        /// The simulated time, s.
+        time_s: f64,
+        /// The quantity (a chamber's pressure, a coordinate, …).
+        what: String,
+        /// Its value.
+        value: f64,
+    },
     /// A quantity left what is physically possible (an absolute pressure at or below zero).
     #[error("numerical failure at t = {time_s} s: {what} = {value} is not physically possible")]
-    Unphysical { time_s: f64, what: String, value: f64 },
+    Unphysical {
+        /// The simulated time, s.
+        time_s: f64,
+        /// The quantity (a chamber's pressure, a coordinate, …).
+        what: String,
+        /// Its value.
+        value: f64,
+    },
 }
 
 /// An argument of a public function outside what it accepts. `function` names the function
@@ -163,13 +294,42 @@ pub enum NumericalError {
 pub enum ArgumentError {
     /// A number outside its range.
     #[error("{function}: `{argument}` = {} outside {}..={} {unit}", Num(*.value), Num(*.min), Num(*.max))]
-    OutOfRange { function: String, argument: String, value: f64, min: f64, max: f64, unit: String },
+    OutOfRange {
+        /// The function (`"evaluate"`, `"InverseModel::fit"`, …).
+        function: String,
+        /// The argument.
+        argument: String,
+        /// The value given.
+        value: f64,
+        /// The smallest allowed value.
+        min: f64,
+        /// The largest allowed value.
+        max: f64,
+        /// The unit of the value and the range (empty if none).
+        unit: String,
+    },
     /// A name that is not one of the known choices.
     #[error("{function}: `{argument}` = \"{value}\" is not one of {allowed}")]
-    UnknownChoice { function: String, argument: String, value: String, allowed: String },
+    UnknownChoice {
+        /// The function (`"evaluate"`, `"InverseModel::fit"`, …).
+        function: String,
+        /// The argument.
+        argument: String,
+        /// The value given.
+        value: String,
+        /// The allowed choices.
+        allowed: String,
+    },
     /// Any other invalid argument (a shape, an empty data set, a call out of order).
     #[error("{function}: `{argument}`: {reason}")]
-    Invalid { function: String, argument: String, reason: String },
+    Invalid {
+        /// The function (`"evaluate"`, `"InverseModel::fit"`, …).
+        function: String,
+        /// The argument.
+        argument: String,
+        /// Why.
+        reason: String,
+    },
 }
 
 /// An output that could not be written; earlier results are left as they were.
@@ -178,7 +338,12 @@ pub enum ArgumentError {
 pub enum OutputError {
     /// Creating, writing or renaming a file failed.
     #[error("{file}: {reason}")]
-    Write { file: String, reason: String },
+    Write {
+        /// The file being written.
+        file: String,
+        /// Why.
+        reason: String,
+    },
 }
 
 /// A log that `fit` cannot replay. `row` counts data rows from 1 (the header is line 1, so
@@ -189,17 +354,47 @@ pub enum OutputError {
 pub enum LogError {
     /// A file that could not be read, or is not a log at all (no header, not UTF-8, empty).
     #[error("{file}: {reason}")]
-    Read { file: String, reason: String },
+    Read {
+        /// The log file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
     /// A column the replay needs is not in the header (a missing or misnamed column).
     #[error("{file}: no column `{column}` ({reason}); the header has: {found}")]
-    MissingColumn { file: String, column: String, reason: String, found: String },
+    MissingColumn {
+        /// The log file.
+        file: String,
+        /// The column.
+        column: String,
+        /// Why.
+        reason: String,
+        /// The header's columns.
+        found: String,
+    },
     /// A cell that is not a number, is NaN or infinite, or a row with the wrong cell count.
     #[error("{file}: column `{column}`, row {row}: {reason}")]
-    BadValue { file: String, column: String, row: usize, reason: String },
+    BadValue {
+        /// The log file.
+        file: String,
+        /// The column.
+        column: String,
+        /// The data row, from 1 (0: the whole column).
+        row: usize,
+        /// Why.
+        reason: String,
+    },
     /// A time column that does not advance by the scenario's control period (non-monotonic,
     /// a gap, another rate, or a first row that is not one period after the start).
     #[error("{file}: column `time_s`, row {row}: {reason}")]
-    Time { file: String, row: usize, reason: String },
+    Time {
+        /// The log file.
+        file: String,
+        /// The data row, from 1 (0: the whole column).
+        row: usize,
+        /// Why.
+        reason: String,
+    },
 }
 
 impl ArgumentError {

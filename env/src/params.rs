@@ -50,11 +50,26 @@ pub struct DocRow {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Distribution {
     /// Uniform on [lo, hi].
-    Uniform { lo: f64, hi: f64 },
+    Uniform {
+        /// The lower end.
+        lo: f64,
+        /// The upper end.
+        hi: f64,
+    },
     /// Log-uniform on [lo, hi] (lo > 0).
-    LogUniform { lo: f64, hi: f64 },
+    LogUniform {
+        /// The lower end.
+        lo: f64,
+        /// The upper end.
+        hi: f64,
+    },
     /// Normal, truncated to the field's range.
-    Normal { mean: f64, std: f64 },
+    Normal {
+        /// The mean.
+        mean: f64,
+        /// The standard deviation (before truncation).
+        std: f64,
+    },
 }
 
 impl Distribution {

@@ -1,4 +1,4 @@
-//! The linearly implicit mechanics (`sim.mechanics = "rosenbrock"`, issue 18) against the
+//! The linearly implicit mechanics (`sim.mechanics = "rosenbrock"`) against the
 //! explicit Heun reference on every built-in arm scenario: the same actions, seed and sensor
 //! noise, the pneumatics at the same substep. What it must hold to (docs/integration.md): over
 //! a 3 s rollout with the actions changing every 0.3 s, the true tip within 2 mm of the

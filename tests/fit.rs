@@ -506,6 +506,19 @@ fn the_averaged_replay_is_the_mean_of_single_replays() {
     }
     // The realisations differ (the noise is on), and none is the run's own (seed 4 vs 5).
     assert!(avg.iter().zip(&log.signals).any(|(a, (_, meas))| a.iter().zip(meas).any(|(x, y)| x != y)));
+    // One by one (the spread's runs, at env indices after the averaged ones): each is the
+    // single replay at its env index, bit for bit, a pack and a part of one.
+    let each = fit::replay_each(&model, &log, 5, 8..19, |s, o| s.of(o), &softpneu::error::no_progress).unwrap();
+    for (j, run) in (8..19).zip(&each) {
+        let mut st = model.reset(fit::noise_seed(5), j).unwrap();
+        for (k, input) in log.inputs.iter().enumerate() {
+            let o = softpneu::sim::step(&model, &mut st, &softpneu::sim::Action::Pressure(input)).unwrap();
+            for ((s, _), v) in log.signals.iter().zip(run) {
+                assert_eq!(v[k].to_bits(), s.of(&o).to_bits(), "realisation {j}, row {k}");
+            }
+        }
+    }
+    assert!(fit::replay_averaged(&model, &log, 5, 0, &softpneu::error::no_progress).is_err(), "no realisations, no mean");
 }
 
 /// The bench's closed-loop rig with a hidden tube and valve, seed 11, and its trace.

@@ -61,7 +61,7 @@ pub enum ScenarioError {
     /// A scenario file that could not be read, or an unknown built-in name.
     #[error("{file}: {reason}")]
     File {
-        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        /// The file that could not be read (an include too), or the built-in name asked for.
         file: String,
         /// Why.
         reason: String,
@@ -69,7 +69,7 @@ pub enum ScenarioError {
     /// A scenario file that is not valid TOML.
     #[error("{file}: TOML syntax error: {message}")]
     Syntax {
-        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        /// The file with the error (an include too; `<overrides>` for a malformed dotted override).
         file: String,
         /// The TOML parser's message.
         message: String,
@@ -91,9 +91,9 @@ pub enum ScenarioError {
         file: String,
         /// The field's dotted path.
         path: String,
-        /// The TOML type the field takes.
+        /// What the field takes (a TOML type, one of a list, an array index, …).
         expected: String,
-        /// What was given: its TOML type and value.
+        /// What was given (its TOML type, with its value where it is short).
         found: String,
     },
     /// A numeric field outside its documented range.
@@ -127,7 +127,7 @@ pub enum ScenarioError {
     /// Values that are each in range but contradict each other (vacuum above supply, …).
     #[error("{file}: inconsistent fields {fields:?}: {message}")]
     Inconsistent {
-        /// The file that set the first field (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
+        /// The file that set the first field (else the scenario's own) (`<overrides>` for a dotted override, `builtin:NAME` for a shipped scenario).
         file: String,
         /// Every field involved, the one to change first.
         fields: Vec<String>,
@@ -147,7 +147,7 @@ pub enum ScenarioError {
     /// An `include` that is missing, unreadable, circular, not a regular file, or too deep.
     #[error("{file}: include \"{include}\": {reason}")]
     Include {
-        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        /// The file that holds the `include` (itself an include, or `builtin:NAME`).
         file: String,
         /// The include as written.
         include: String,
@@ -158,7 +158,7 @@ pub enum ScenarioError {
     /// input, not on the physics; see docs/reliability.md).
     #[error("{file}: {what} exceeds the limit of {limit}")]
     TooLarge {
-        /// The scenario file (`builtin:NAME` for a shipped scenario).
+        /// The file whose reading passed the limit (often an include).
         file: String,
         /// What exceeds the limit (files, bytes, …).
         what: String,
@@ -185,11 +185,11 @@ pub enum ActionError {
     /// An action with the wrong number of values (or for the other action interface).
     #[error("action has {got} values, expected {expected} ({layout})")]
     Shape {
-        /// The number of values the action takes.
+        /// The number of values expected (the action's, or a batch buffer's).
         expected: usize,
         /// The number of values given.
         got: usize,
-        /// The action's layout (its entries' names and units).
+        /// The action's entries, or the buffer's name.
         layout: String,
     },
     /// An action value that is NaN or infinite.
@@ -429,8 +429,6 @@ pub fn no_progress(_: u64) -> Result<()> {
     Ok(())
 }
 
-/// A number in an error message: as `{}` writes it, but in exponent form where that would be a
-/// long run of zeros (|x| < 10⁻⁴, or ≥ 10¹⁶), so a bound of 1e-300 reads `1e-300`.
 /// User text quoted in a message, cut to [`Clip::CHARS`] characters with an ellipsis (the
 /// error's field keeps it whole): a 600 KB field name is not echoed.
 pub(crate) struct Clip<'a>(pub(crate) &'a str);
@@ -449,6 +447,8 @@ impl std::fmt::Display for Clip<'_> {
     }
 }
 
+/// A number in an error message: as `{}` writes it, but in exponent form where that would be a
+/// long run of zeros (|x| < 10⁻⁴, or ≥ 10¹⁶), so a bound of 1e-300 reads `1e-300`.
 struct Num(f64);
 
 impl std::fmt::Display for Num {

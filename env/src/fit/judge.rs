@@ -170,10 +170,10 @@ pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64, widened: 
              decisions) or a minimum not resolved, so the logs pin it down less than the interval says"
         ))
     } else if ratio.iter().all(|r| *r > 1.0 / CURVATURE_LIMIT) {
-        let tail = if widened > 1.0 {
+        let tail = if widened > 1.05 {
             format!(
-                "the interval carries the closed loop's run-to-run spread (its standard error ×{widened:.2}), which is what \
-                 moves the fit from one well to another"
+                "these probes sit 2 of the noise's standard errors out, and the interval, widened ×{widened:.2} by the closed \
+                 loop's run-to-run spread, reaches past them"
             )
         } else {
             "the interval is not calibrated".to_string()
@@ -312,7 +312,8 @@ mod tests {
         // warning; on both: a local well.
         assert!(curvature_warning("a", [20.0, 1.0], 1.0, 1.0).is_none());
         assert!(curvature_warning("a", [9.0, 4.5], 1.0, 1.0).is_some_and(|w| w.ends_with("not calibrated")));
-        assert!(curvature_warning("a", [9.0, 4.5], 1.0, 1.8).is_some_and(|w| w.contains("run-to-run spread (its standard error ×1.80)")));
+        assert!(curvature_warning("a", [9.0, 4.5], 1.0, 1.8)
+            .is_some_and(|w| w.contains("widened ×1.80 by the closed loop's run-to-run spread")));
     }
 
     #[test]

@@ -300,9 +300,11 @@ impl Covariance {
     /// white, so σ² (JᵀJ)⁻¹ misses it. With A = JᵀJ and S = Σ_m (Jᵀ d_m)(Jᵀ d_m)ᵀ / (M − 1)
     /// the covariance gains (1 + 1/k) A⁻¹ S A⁻¹, the sandwich of simulated least squares
     /// (Gouriéroux & Monfort, *Simulation-Based Econometric Methods*, 1996, ch. 2; Lee &
-    /// Ingram 1991 for the 1 + 1/k). σ² already counts the spread once as if it were white, so
-    /// the sum errs wide by that share. Returns the covariance and, per parameter, the factor
-    /// its standard error grew by.
+    /// Ingram 1991 for the 1 + 1/k). The runs' deviations carry the trajectory's spread only
+    /// (not the sensor's white noise, which σ² (JᵀJ)⁻¹ holds); σ² also counts the spread once
+    /// as if it were white, so the sum errs wide by that share (σ² − 1 where the weights are
+    /// the sensors' noise). Returns the covariance and, per parameter, the factor its standard
+    /// error grew by.
     pub fn with_realisations(mut self, j: &DMatrix<f64>, deviations: &[Vec<f64>], k: usize) -> (Self, Vec<f64>) {
         let p = self.cov.len();
         let mut widening = vec![1.0; p];

@@ -544,27 +544,43 @@ impl<'a> Problem<'a> {
     /// the averaged ones, so independent of them), each as its weighted deviation from their
     /// mean in the residual vector's layout: samples of how far one run of the closed loop
     /// strays from the mean run, which a rig's log strays as well ([`lm::Covariance::with_realisations`]).
-    pub fn realisation_deviations(&self, values: &[f64], count: usize) -> Result<Vec<Vec<f64>>> {
+    /// A run's pressures are the chambers' true pressures, not the sensor's readings: the
+    /// readings' own white noise is the residuals' σ² already. The logs that are not closed
+    /// loop (valve mode, or on their valve log) do not stray: their deviations are 0.
+    pub fn realisation_deviations(&self, values: &[f64], count: usize, nominal: &Model) -> Result<Vec<Vec<f64>>> {
         let model = self.model(values)?;
         let first = self.samples as u64;
-        let n = (self.logs.len() * count) as u64;
+        let closed: Vec<bool> = self.logs.iter().map(|l| closed_loop(nominal, l)).collect();
+        let n = (closed.iter().filter(|c| **c).count() * count) as u64;
         self.rollouts.fetch_add(n, Ordering::Relaxed);
         (self.progress)(n)?;
-        let each: Vec<Vec<Vec<Vec<f64>>>> = self
+        let truth = |s: &Signal, o: &crate::sim::StepOutput| match s {
+            Signal::Pressure(i) => o.pressure_kpa[*i],
+            _ => s.of(o),
+        };
+        let each: Vec<Option<Vec<Vec<Vec<f64>>>>> = self
             .logs
             .par_iter()
-            .map(|log| {
-                let mut runs = replay_each(&model, log, self.seed, first..first + count as u64, self.progress)?;
+            .zip(&closed)
+            .map(|(log, &closed)| {
+                if !closed {
+                    return Ok(None);
+                }
+                let mut runs = replay_each(&model, log, self.seed, first..first + count as u64, truth, self.progress)?;
                 for run in runs.iter_mut() {
                     self.expected_readings(log, run);
                 }
-                Ok(runs)
+                Ok(Some(runs))
             })
             .collect::<Result<_>>()?;
         let mut dev = vec![Vec::new(); count];
         for ((runs, log), w) in each.iter().zip(self.logs).zip(&self.weights) {
             for (k, w) in w.iter().enumerate() {
                 for row in 0..log.len() {
+                    let Some(runs) = runs else {
+                        dev.iter_mut().for_each(|d| d.push(0.0));
+                        continue;
+                    };
                     let mean = runs.iter().map(|r| r[k][row]).sum::<f64>() / count as f64;
                     for (d, r) in dev.iter_mut().zip(runs) {
                         d.push(w * (r[k][row] - mean));
@@ -676,6 +692,9 @@ pub fn noise_seed(seed: u64) -> u64 {
 /// gives the same realisations for every model, so the mean is a deterministic function of
 /// the model's parameters.
 pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, progress: crate::error::Progress<'_>) -> Result<Vec<Vec<f64>>> {
+    if samples == 0 {
+        return Err(ArgumentError::out_of_range("replay_averaged", "samples", 0.0, 1.0, MAX_NOISE_SAMPLES as f64, "").into());
+    }
     let mut out: Vec<Vec<f64>> = log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect();
     let scale = 1.0 / samples as f64;
     replay_realisations(model, log, seed, 0..samples as u64, progress, |j, o| {
@@ -695,19 +714,21 @@ pub fn replay_averaged(model: &Model, log: &Log, seed: u64, samples: usize, prog
 
 /// Each of the noise realisations `indices` of a log's replay, not averaged: realisation j
 /// from a reset with the fit's noise seed and env index j, as in [`replay_averaged`]. Per
-/// realisation, each signal per row.
+/// realisation, each signal per row, as `value` reads it from the step's output
+/// ([`Signal::of`] for the readings).
 pub fn replay_each(
     model: &Model,
     log: &Log,
     seed: u64,
     indices: std::ops::Range<u64>,
+    value: impl Fn(&Signal, &crate::sim::StepOutput) -> f64,
     progress: crate::error::Progress<'_>,
 ) -> Result<Vec<Vec<Vec<f64>>>> {
     let mut out: Vec<Vec<Vec<f64>>> =
         indices.clone().map(|_| log.signals.iter().map(|_| Vec::with_capacity(log.len())).collect()).collect();
     replay_realisations(model, log, seed, indices, progress, |j, o| {
         for ((s, _), v) in log.signals.iter().zip(out[j].iter_mut()) {
-            v.push(s.of(o));
+            v.push(value(s, o));
         }
     })?;
     Ok(out)
@@ -916,12 +937,24 @@ fn fit_inner(
     let (best, cov, checks, jac) = search.polish(best, n_eff)?;
     // An averaged replay: the rig's log is one run of a stochastic closed loop, so the intervals
     // carry how far one run strays from the mean one (lm::Covariance::with_realisations).
+    let unwidened = (cov.clone(), vec![1.0; params.len()], 0);
     let (cov, widening, realisations) = if samples > 0 && logs.iter().any(|l| closed_loop(&nominal, l)) {
-        let deviations = problem.realisation_deviations(&best.x, SPREAD_REALISATIONS)?;
-        let (cov, widening) = cov.with_realisations(&jac, &deviations, samples);
-        (cov, widening, SPREAD_REALISATIONS)
+        match problem.realisation_deviations(&best.x, SPREAD_REALISATIONS, &nominal) {
+            Ok(deviations) => {
+                let (cov, widening) = cov.with_realisations(&jac, &deviations, samples);
+                (cov, widening, SPREAD_REALISATIONS)
+            }
+            // A run that diverges costs the intervals their spread, not the fit its result.
+            Err(Error::Numerical(e)) => {
+                warnings.push(format!(
+                    "the closed loop's run-to-run spread could not be estimated ({e}): the intervals are the noise's alone, too narrow"
+                ));
+                unwidened
+            }
+            Err(e) => return Err(e),
+        }
     } else {
-        (cov, vec![1.0; params.len()], 0)
+        unwidened
     };
     let mut fitted = fitted_params(&best, &cov, &search.rates, params, &initial, &mut warnings);
     check_finite(&best, &cov, &fitted)?;

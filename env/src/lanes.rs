@@ -67,6 +67,8 @@ pub trait Real:
     fn min(self, o: Self) -> Self;
     /// √self, exactly rounded.
     fn sqrt(self) -> Self;
+    /// e^self − 1, each lane as `f64::exp_m1` computes it.
+    fn exp_m1(self) -> Self;
     /// Lanes where `self > o`.
     fn gt(self, o: Self) -> Self::Mask;
     /// Lanes where `self >= o`.
@@ -194,6 +196,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn exp_m1(self) -> Self {
+        f64::exp_m1(self)
     }
     #[inline(always)]
     fn gt(self, o: Self) -> bool {
@@ -368,6 +374,10 @@ impl<const N: usize> Real for F64s<N> {
     #[inline(always)]
     fn sqrt(self) -> Self {
         Self(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn exp_m1(self) -> Self {
+        Self(self.0.map(f64::exp_m1))
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Lanes<N> {

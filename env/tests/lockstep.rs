@@ -113,6 +113,12 @@ fn packs_step_the_bench_and_the_other_valve_and_tube_models() {
         ("bench, proportional valves", "pneumatic_bench", &["valve_kind=\"proportional\"", "controller.exhaust=\"atmosphere\""][..]),
         ("ExtenSA, delay tube", "extensa_reach", &["tube.model=\"delay\""][..]),
         ("ExtenSA, manifold sensor", "extensa_hold", &["pressure_sensor.location=\"manifold\"", "tube.manifold_volume_ml=5.0"][..]),
+        ("ExtenSA, frequency-dependent line", "extensa_hold", &["tube.losses=\"frequency_dependent\""][..]),
+        (
+            "ExtenSA, frequency-dependent line, manifold sensor",
+            "extensa_reach",
+            &["tube.losses=\"frequency_dependent\"", "pressure_sensor.location=\"manifold\"", "tube.manifold_volume_ml=5.0"][..],
+        ),
     ] {
         let m = builtin(name, ov);
         // 10 states: a full pack and one of two (a pack of one steps alone).

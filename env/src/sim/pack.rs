@@ -22,7 +22,7 @@ use crate::physics::mechanics::inertia::Coords;
 use crate::physics::mechanics::kinematics::V3;
 use crate::physics::mechanics::{ArmState, Integrator, StateLanes, MAX_Q, MAX_SECTIONS};
 use crate::physics::pneumatics::pack::{Pack, PackLines, SubstepInputs};
-use crate::physics::pneumatics::tube::TubeModel;
+use crate::physics::pneumatics::tube::{TubeModel, NF, NT};
 use crate::physics::pneumatics::valve::{open_time_lanes, OpenWindow, WINDOW_SPANS};
 use crate::physics::pneumatics::{Drive, GasStages, GasState, LineSteps, PneumaticModel, MAX_CHAMBERS};
 use std::sync::Arc;
@@ -35,6 +35,8 @@ pub use crate::physics::pneumatics::pack::PACK;
 pub struct PackScratch {
     p: Vec<Pack>,
     q: Vec<Pack>,
+    y: Vec<Pack>,
+    th: Vec<Pack>,
     open: Vec<[Pack; 2]>,
     mech: Option<Box<StepScratch<Pack>>>,
 }
@@ -116,6 +118,8 @@ struct Packed<'w> {
     gas: GasState<Pack>,
     p: &'w mut [Pack],
     q: &'w mut [Pack],
+    y: &'w mut [Pack],
+    th: &'w mut [Pack],
     open: &'w mut [[Pack; 2]],
     mech: &'w mut StepScratch<Pack>,
     segments: usize,
@@ -131,8 +135,11 @@ impl<'w> Packed<'w> {
         let segmented = pm.tube_model == TubeModel::Segmented;
         let segments = if segmented { pm.line.n } else { 0 };
         let cells = pm.n * segments;
+        let (ny, nt) = if pm.line.has_modes() { (cells * NF, cells * NT) } else { (0, 0) };
         scratch.p.resize(cells, Pack::splat(0.0));
         scratch.q.resize(cells, Pack::splat(0.0));
+        scratch.y.resize(ny, Pack::splat(0.0));
+        scratch.th.resize(nt, Pack::splat(0.0));
         scratch.open.resize(pm.n * pm.line_substeps.max(1), [Pack::splat(0.0); 2]);
         let mut gas = GasState::<Pack>::zero();
         for l in 0..PACK {
@@ -144,6 +151,12 @@ impl<'w> Packed<'w> {
                     scratch.p[i * segments + j].0[l] = line.p[j];
                     scratch.q[i * segments + j].0[l] = line.q[j];
                 }
+                for (k, &x) in line.y.iter().enumerate() {
+                    scratch.y[i * segments * NF + k].0[l] = x;
+                }
+                for (k, &x) in line.th.iter().enumerate() {
+                    scratch.th[i * segments * NT + k].0[l] = x;
+                }
             }
         }
         Packed {
@@ -153,6 +166,8 @@ impl<'w> Packed<'w> {
             gas,
             p: &mut scratch.p[..cells],
             q: &mut scratch.q[..cells],
+            y: &mut scratch.y[..ny],
+            th: &mut scratch.th[..nt],
             open: &mut scratch.open[..],
             mech: scratch.mech.get_or_insert_with(|| Box::new(StepScratch::zero())),
             segments,
@@ -167,6 +182,13 @@ impl<'w> Packed<'w> {
             for j in 0..self.segments {
                 line.p[j] = self.p[i * self.segments + j].0[l];
                 line.q[j] = self.q[i * self.segments + j].0[l];
+            }
+            let (ny, nt) = (line.y.len(), line.th.len());
+            for (k, x) in line.y.iter_mut().enumerate() {
+                *x = self.y[i * ny + k].0[l];
+            }
+            for (k, x) in line.th.iter_mut().enumerate() {
+                *x = self.th[i * nt + k].0[l];
             }
         }
     }
@@ -276,7 +298,7 @@ impl<'w> Packed<'w> {
                 }
             }
         }
-        let mut lines = PackLines { p: self.p, q: self.q, segments: self.segments };
+        let mut lines = PackLines { p: self.p, q: self.q, y: self.y, th: self.th, segments: self.segments };
         let inputs = SubstepInputs { t: (t0, t1), open: self.open, at0: (&v0, &dv0), at1: (&v1, &dv1), h };
         pm.pack_substep(&mut lines, &self.gas, &inputs, &mut drive, &mut self.ws);
         let (pred_ok, next_ok) = (self.ws.predicted.sound(n), self.ws.next.sound(n));

@@ -11,6 +11,7 @@
 pub mod chamber;
 pub mod controller;
 pub mod flow;
+pub mod line_theory;
 pub mod pack;
 pub mod source;
 pub mod tube;
@@ -32,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use source::{AtmosphereParams, SourceParams};
 use source::{PumpKind, Source};
 use tube::TubeParams;
-use tube::{Line, LineState, Tube, TubeModel};
+use tube::{Line, LineState, ModeFactors, Tube, TubeModel};
 pub use valve::ValveKind;
 use valve::{OnOffValveParams, OpenWindow, ProportionalValve, ProportionalValveParams, PwmTiming, ValveHistory, ValveScript};
 
@@ -333,7 +334,9 @@ impl PneumaticModel {
             PwmTiming::new(1.0 / v.max_switching_hz, v.min_pulse_s, v.open_delay_s, v.close_delay_s, transport_delay_s, s.substep_s);
         let line = Line::new(s.tube, t_gas);
         let line_substeps = if segmented { (s.substep_s / line.max_dt_s()).ceil().max(1.0) as usize } else { 0 };
-        let v_dead_m3 = s.chamber.dead_volume_ml * 1e-6 + if segmented { 0.0 } else { tube.volume_m3 + s.tube.manifold_volume_ml * 1e-6 };
+        // The segmented line's last half-cell (frequency-dependent losses) is the chamber's gas.
+        let v_dead_m3 = s.chamber.dead_volume_ml * 1e-6
+            + if segmented { line.end_volume_m3() } else { tube.volume_m3 + s.tube.manifold_volume_ml * 1e-6 };
         let leak_of = |i: usize| {
             let c = s.chamber.leak_per_chamber_dm3_s_bar.get(i).copied().unwrap_or(s.chamber.leak_conductance_dm3_s_bar);
             Iso6358::new(crate::consts::dm3_s_bar(c), LEAK_CRITICAL_RATIO, v.linear_ratio)
@@ -526,7 +529,7 @@ impl PneumaticModel {
             ref_changed_s: 0.0,
             sensors: (0..self.n).map(|i| self.sensor.init(gauge[i])).collect(),
             lines: if self.tube_model == TubeModel::Segmented {
-                (0..self.n).map(|i| LineState::at_rest(self.line.n, p_abs[i])).collect()
+                (0..self.n).map(|i| self.line.at_rest(p_abs[i])).collect()
             } else {
                 Box::new([])
             },
@@ -542,7 +545,7 @@ impl PneumaticModel {
         if st.valves.len() != 2 * self.n
             || st.sensors.len() != self.n
             || st.lines.len() != lines
-            || st.lines.iter().any(|l| l.p.len() != self.line.n || l.q.len() != self.line.n)
+            || st.lines.iter().any(|l| !self.line.fits(l))
             || st.valves.iter().any(|v| v.on_times.len() != self.timing.history_len)
             || st.sensors.iter().any(|s| s.ring.len() != self.sensor.capacity)
         {
@@ -779,11 +782,17 @@ impl PneumaticModel {
         let zero = R::splat(0.0);
         for i in 0..self.n {
             let p_ch = gas.p[i];
+            // The modes' rates follow the line's mean density, taken once per substep.
+            let modes =
+                if self.line.has_modes() { Some(self.line.mode_factors(lines.mean_pressure(&self.line, i), steps.dt())) } else { None };
             for j in 0..k {
                 let (ta, tb) = steps.at(j);
                 let (o_in, o_out) = if self.kind == ValveKind::OnOff { open(i, j, ta, tb) } else { (zero, zero) };
                 let (qi, si, qe, se) = self.valve_flows(lines.node0(i), p_sup, p_exh, o_in, o_out, d.p_reg[i]);
-                let (delta, q_ch) = lines.step(&self.line, i, qi + qe, si + se, p_ch, tb - ta);
+                let (delta, q_ch) = match &modes {
+                    Some(f) => lines.step_modes(&self.line, i, f, qi + qe, si + se, p_ch, tb - ta),
+                    None => lines.step(&self.line, i, qi + qe, si + se, p_ch, tb - ta),
+                };
                 d.valve_from_supply[i] = d.valve_from_supply[i] + w * (qi + si * delta);
                 d.valve_to_exhaust[i] = d.valve_to_exhaust[i] - w * (qe + se * delta);
                 d.line_to_chamber[i] = d.line_to_chamber[i] + w * q_ch;
@@ -1008,6 +1017,12 @@ impl<R: Real> LineSteps<R> {
         Self { t0, t1, dt: (t1 - t0) / R::splat(k as f64), k }
     }
 
+    /// Each step's nominal length, (t1 − t0)/k.
+    #[inline(always)]
+    pub fn dt(&self) -> R {
+        self.dt
+    }
+
     /// Step j's [ta, tb].
     #[inline(always)]
     pub fn at(&self, j: usize) -> (R, R) {
@@ -1024,6 +1039,12 @@ pub(crate) trait LineStore<R: Real> {
     fn node0(&self, i: usize) -> R;
     /// Chamber i's line advanced by `dt` ([`Line::advance`]): (δ of node 0, flow into the chamber).
     fn step(&mut self, line: &Line, i: usize, q0: R, s0: R, p_ch: R, dt: R) -> (R, R);
+    /// The mean of chamber i's line's node pressures, Pa.
+    fn mean_pressure(&self, line: &Line, i: usize) -> R;
+    /// Chamber i's line (frequency-dependent losses) advanced by `dt` with its substep's modes'
+    /// factors ([`Line::advance_modes`]).
+    #[allow(clippy::too_many_arguments)]
+    fn step_modes(&mut self, line: &Line, i: usize, f: &ModeFactors<R>, q0: R, s0: R, p_ch: R, dt: R) -> (R, R);
 }
 
 /// One plant's lines, each stepped in packs of its own elements ([`Line::advance`]).
@@ -1037,6 +1058,15 @@ impl LineStore<f64> for PlantLines<'_> {
     #[inline(always)]
     fn step(&mut self, line: &Line, i: usize, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         line.advance_body(&mut self.0[i], q0, s0, p_ch, dt)
+    }
+    #[inline(always)]
+    fn mean_pressure(&self, line: &Line, i: usize) -> f64 {
+        line.mean_pressure(&self.0[i].p)
+    }
+    #[inline(always)]
+    fn step_modes(&mut self, line: &Line, i: usize, f: &ModeFactors<f64>, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+        let LineState { p, q, y, th } = &mut self.0[i];
+        line.advance_modes(p, q, y, th, f, q0, s0, p_ch, dt)
     }
 }
 

@@ -8,7 +8,7 @@
 
 use super::{Drive, GasStages, GasState, LineStore, PneumaticModel, MAX_CHAMBERS};
 use crate::lanes::{F64s, Real};
-use crate::physics::pneumatics::tube::Line;
+use crate::physics::pneumatics::tube::{Line, ModeFactors, NF, NT};
 
 /// Plants per pack: one AVX-512 register of f64, two AVX2 ones.
 pub const PACK: usize = 8;
@@ -17,12 +17,17 @@ pub const PACK: usize = 8;
 pub type Pack = F64s<PACK>;
 
 /// The lines of a pack: node pressures and element flows of chamber i's line at
-/// `i · segments + j`, each a pack.
+/// `i · segments + j`, and with frequency-dependent losses the modes' states at
+/// `(i · segments + j) · NF + k` and `… · NT + k`, each a pack.
 pub struct PackLines<'a> {
     /// Node absolute pressures, Pa.
     pub p: &'a mut [Pack],
     /// Element mass flows, kg/s.
     pub q: &'a mut [Pack],
+    /// Shear modes' excess flows (empty when quasi-steady), kg/s.
+    pub y: &'a mut [Pack],
+    /// Conduction modes' temperature excesses (empty when quasi-steady), K.
+    pub th: &'a mut [Pack],
     /// Segments per line.
     pub segments: usize,
 }
@@ -36,6 +41,17 @@ impl LineStore<Pack> for PackLines<'_> {
     fn step(&mut self, line: &Line, i: usize, q0: Pack, s0: Pack, p_ch: Pack, dt: Pack) -> (Pack, Pack) {
         let r = i * self.segments..(i + 1) * self.segments;
         line.advance_lanes(&mut self.p[r.clone()], &mut self.q[r], q0, s0, p_ch, dt)
+    }
+    #[inline(always)]
+    fn mean_pressure(&self, line: &Line, i: usize) -> Pack {
+        line.mean_pressure(&self.p[i * self.segments..(i + 1) * self.segments])
+    }
+    #[inline(always)]
+    fn step_modes(&mut self, line: &Line, i: usize, f: &ModeFactors<Pack>, q0: Pack, s0: Pack, p_ch: Pack, dt: Pack) -> (Pack, Pack) {
+        let n = self.segments;
+        let r = i * n..(i + 1) * n;
+        let (ry, rt) = (i * n * NF..(i + 1) * n * NF, i * n * NT..(i + 1) * n * NT);
+        line.advance_modes(&mut self.p[r.clone()], &mut self.q[r], &mut self.y[ry], &mut self.th[rt], f, q0, s0, p_ch, dt)
     }
 }
 

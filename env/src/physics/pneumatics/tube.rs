@@ -3,17 +3,61 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::chamber::GAMMA_AIR;
 use crate::consts::{RHO0_ANR, R_AIR};
 use crate::lanes::{F64s, Real};
 
 /// Most segments a line may have; fixed-size arrays keep the per-substep path allocation-free.
-pub const MAX_SEGMENTS: usize = 32;
+pub const MAX_SEGMENTS: usize = 64;
 
 /// Reynolds number below which the flow is laminar (f = 64/Re), and above which the turbulent law
 /// holds alone; between, the two friction laws are blended smoothly (Moody's transition region).
 pub const RE_LAMINAR: f64 = 2300.0;
 /// Reynolds number at which the turbulent friction law takes over completely.
 pub const RE_TURBULENT: f64 = 4000.0;
+
+/// Prandtl number of air near 20 °C (0.709 at 300 K, Incropera & DeWitt, *Fundamentals of Heat
+/// and Mass Transfer*, Table A.4).
+pub const PRANDTL_AIR: f64 = 0.71;
+
+/// Shear modes of the frequency-dependent friction: (n_k, m_k) with
+/// ζ(x) ≈ 8 + x + Σ m_k x/(x + n_k), x = s r0²/ν ([`super::line_theory::shear_ratio`]). The first
+/// is the bore's slowest shear mode exactly (n = j_{2,1}², m = 4: Zielke's weighting function's
+/// first term); the rest lump the remaining modes at n_1·4^k, their weights fitted (non-negative
+/// least squares on the relative error over x ≤ 10⁴, Σ m/n = 1/3 held so that the low-frequency
+/// inertance is the parabolic profile's 4/3) to within 0.7 % of ζ (test
+/// `the_modes_are_the_theory_to_a_fraction_of_a_percent`). The poles' ratio of 4 makes each
+/// mode's decay over a step the previous one's to the fourth power: one exponential per line.
+pub const FRICTION_MODES: [(f64, f64); 5] = [
+    (26.374_616_427_163_392, 4.0),
+    (26.374_616_427_163_392 * 4.0, 10.740_200_713_192_422),
+    (26.374_616_427_163_392 * 16.0, 15.647_464_828_667_916),
+    (26.374_616_427_163_392 * 64.0, 28.802_857_466_233_668),
+    (26.374_616_427_163_392 * 256.0, 173.690_222_210_551_3),
+];
+
+/// Heat-conduction modes of the nodes' exchange with the wall: (r_k, c_k) of the gas's
+/// temperature response to its density, T̂/T = g(x) ρ̂/ρ with
+/// g(x) = 1/(1 − (γ − 1)/γ φ(x)) − 1 ≈ Σ c_k x/(x + r_k), x = s r0²/α (φ of
+/// [`super::line_theory::thermal_ratio`]): 0 at low frequency (isothermal), γ − 1 at high
+/// (adiabatic, T ∝ ρ^{γ−1}). Poles at r_1·4^k, r_1 and the weights fitted as the
+/// shear modes' are (Σ c = γ − 1 and Σ c/r = (γ − 1)/(8γ), the theory's limits, held), the gas's
+/// compliance 1/(1 + g) within 0.6 % of the theory's 1 − (γ − 1)/γ φ. Density rather than pressure
+/// drives them because a node's density after a step is known exactly from its mass, so a large
+/// compression heats it without an implicit solve.
+pub const THERMAL_MODES: [(f64, f64); 6] = [
+    (2.042_108_763_718_453, 0.006_715_356_284_377_034_5),
+    (2.042_108_763_718_453 * 4.0, 0.249_265_868_347_154_45),
+    (2.042_108_763_718_453 * 16.0, 0.045_649_845_716_407_76),
+    (2.042_108_763_718_453 * 64.0, 0.063_948_301_092_983_62),
+    (2.042_108_763_718_453 * 256.0, 0.005_021_594_676_867_972),
+    (2.042_108_763_718_453 * 1024.0, 0.029_399_033_796_364_767),
+];
+
+/// Shear modes per element.
+pub const NF: usize = FRICTION_MODES.len();
+/// Conduction modes per node.
+pub const NT: usize = THERMAL_MODES.len();
 
 crate::param_enum! {
     /// How a tube is modelled.
@@ -30,20 +74,39 @@ crate::param_enum! {
     }
 }
 
+crate::param_enum! {
+    /// What the segmented line's elements and nodes lose besides their inertance and compliance.
+    pub enum LineLosses {
+        /// The dissipative line of the small-signal theory (`line_theory`): frequency-dependent
+        /// wall shear (the bore's shear modes) and heat exchange with the wall (its conduction
+        /// modes, from isothermal at low frequency to adiabatic at high), Crank–Nicolson in time;
+        /// the steady (Reynolds-dependent) friction law follows the flow's developed part, so an
+        /// oscillating flow's boundary layer stays laminar. Node 0 holds half a segment and the
+        /// chamber the other half (a line's ends carry half a cell each).
+        FrequencyDependent = "frequency_dependent",
+        /// The zero-frequency limits: quasi-steady friction of the instantaneous flow's Reynolds
+        /// number and isothermal nodes (waves at √(R T)). Cheaper; accurate below about half the
+        /// line's first resonance, with resonances several times too sharp above.
+        QuasiSteady = "quasi_steady",
+    }
+}
+
 crate::param_table! {
     /// The tube from the valve manifold to each chamber (one per chamber, shared by its inlet and outlet valves).
     pub struct TubeParams {
         /// Line model: `segmented` (a line of lumped segments; the ExtenSA rig's) or `delay` (pure delay + series conductance, the cheaper generic default; see docs/pneumatics.md for what it leaves out).
         model: TubeModel = TubeModel::Delay;
-        /// Number of lumped segments of the segmented line (convergence study in docs/pneumatics.md: 16 is within 0.5 % of 32).
-        segments: usize = 16, range = [1, 32];
+        /// Losses of the segmented line: `frequency_dependent` (the line of line theory: within 10 % in gain and 10° in phase of it up to the third resonance, docs/pneumatics.md) or `quasi_steady` (the zero-frequency limits: steady friction, isothermal nodes; cheaper).
+        losses: LineLosses = LineLosses::QuasiSteady;
+        /// Number of lumped segments of the segmented line (convergence study in docs/pneumatics.md: quasi-steady, 16 is within 0.5 % of 32; frequency-dependent, 32 within 0.5 % of 64, 16 within 1 %).
+        segments: usize = 16, range = [1, 64];
         /// Tube length. 0 removes the tube (no delay, resistance or volume).
         length_m: f64 = 2.0, range = [0.0, 50.0], unit = "m";
         /// Inner diameter.
         inner_diameter_mm: f64 = 4.0, range = [0.5, 50.0], unit = "mm";
         /// Darcy friction factor of the delay model only (Blasius at Re ≈ 10⁴: 0.032); the segmented line takes it from the Reynolds number.
         friction_factor: f64 = 0.032, range = [0.005, 0.2];
-        /// Speed of sound of the delay model only (its delay is length / speed); in the segmented line the wave speed emerges (isothermal: √(R T) ≈ 290 m/s).
+        /// Speed of sound of the delay model only (its delay is length / speed; 343 m/s is √(γ R T) at 20 °C, the speed of a step's front on the frequency-dependent line); in the segmented line the wave speed emerges (quasi-steady: √(R T) ≈ 290 m/s; frequency-dependent: from √(R T) at low frequency towards √(γ R T) at high).
         speed_of_sound_m_s: f64 = 343.0, range = [100.0, 1000.0], unit = "m/s";
         /// Internal volume of the valve block between the valves and the tube (the valves' outlet ports, the block's bores, the fitting). In the segmented line it is node 0's, beside the first segment's, so a pressure sensor at the manifold reads a volume that does not shrink with `segments` (with 0 it does, and such a sensor is refused); in the delay model it adds to the chamber's.
         manifold_volume_ml: f64 = 0.0, range = [0.0, 1000.0], unit = "mL";
@@ -143,9 +206,11 @@ pub fn friction_f_re(re: f64) -> f64 {
     num / d2
 }
 
-/// The segmented line in SI units: N isothermal nodes (segment volumes) joined by N elements
-/// (inertance dx/A and Darcy friction); node 0 is at the valve manifold, element N − 1 ends in
-/// the chamber.
+/// The segmented line in SI units: N nodes (segment volumes) joined by N elements (inertance
+/// dx/A and wall friction); node 0 is at the valve manifold, element N − 1 ends in the chamber.
+/// With [`LineLosses::FrequencyDependent`] each element carries [`NF`] shear modes and each node
+/// [`NT`] conduction modes; with [`LineLosses::QuasiSteady`] the nodes are isothermal and the
+/// friction is the steady law's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Line {
     /// Number of segments.
@@ -160,33 +225,75 @@ pub struct Line {
     pub v_seg_m3: f64,
     /// The valve block's volume at node 0, besides its segment's, m³.
     pub manifold_m3: f64,
-    /// R·T of the (isothermal) line gas, J/kg.
+    /// R·T of the line gas at the wall temperature, J/kg.
     pub rt: f64,
     /// Dynamic viscosity, Pa·s.
     pub mu_pa_s: f64,
-    /// Isothermal wave speed √(R T), m/s.
+    /// The speed the line's stability limit is set by: the isothermal √(R T) of the quasi-steady
+    /// line, the adiabatic √(γ R T) (the fronts of the frequency-dependent one), m/s.
     pub wave_speed_m_s: f64,
+    /// The line's losses.
+    pub losses: LineLosses,
+    /// Wall temperature, K.
+    pub t_wall_k: f64,
 }
 
-/// The state of one line: node pressures and element mass flows, one of each per segment.
+/// The state of one line: node pressures and element mass flows, one of each per segment, and
+/// with frequency-dependent losses the modes' states.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LineState {
     /// Node absolute pressures, Pa (node 0 at the manifold).
     pub p: Box<[f64]>,
     /// Mass flow of element j from node j to node j + 1 (the last into the chamber), kg/s.
     pub q: Box<[f64]>,
+    /// Shear modes' excess flows y = q − z_k (the flow less its part that has relaxed into
+    /// mode k's profile), kg/s, `[element][mode]` ([`NF`] per element; empty when quasi-steady).
+    #[serde(default)]
+    pub y: Box<[f64]>,
+    /// Conduction modes' gas temperature excesses over the wall, K, `[node][mode]` ([`NT`] per
+    /// node; the node's temperature is the wall's plus their sum; empty when quasi-steady).
+    #[serde(default)]
+    pub th: Box<[f64]>,
 }
 
 impl LineState {
-    /// A line of `n` segments at rest at pressure `p`.
+    /// A quasi-steady line of `n` segments at rest at pressure `p`.
     pub fn at_rest(n: usize, p: f64) -> Self {
-        Self { p: vec![p; n].into_boxed_slice(), q: vec![0.0; n].into_boxed_slice() }
+        Self { p: vec![p; n].into_boxed_slice(), q: vec![0.0; n].into_boxed_slice(), y: Box::new([]), th: Box::new([]) }
     }
 
     /// Bytes this state owns on the heap.
     pub fn heap_bytes(&self) -> usize {
-        std::mem::size_of_val(&*self.p) + std::mem::size_of_val(&*self.q)
+        std::mem::size_of_val(&*self.p)
+            + std::mem::size_of_val(&*self.q)
+            + std::mem::size_of_val(&*self.y)
+            + std::mem::size_of_val(&*self.th)
     }
+}
+
+/// What a line's modes do over one step of its substep, for the line's mean density (one set
+/// per line per substep, lane by lane): each shear mode's decay e_k = e^{−n_k ν dt/r0²} and
+/// w_k = (1 − e_k)/(n_k ν dt/r0²) (the mean of e^{−rt} over the step), with the weighted sums
+/// the element update takes; each conduction mode's decay and its share of a pressure step.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ModeFactors<R> {
+    e: [R; NF],
+    w: [R; NF],
+    mw: [R; NF],
+    /// Σ m_k (1 − w_k)/(n_k ν dt/r0²).
+    c1: R,
+    et: [R; NT],
+    /// c_k w_k of the conduction modes: each one's share of a step's (log) density change.
+    cw: [R; NT],
+    /// Σ c_k w_k.
+    c_w: R,
+}
+
+/// (e⁴, 1 − e⁴) from (e, 1 − e), without cancellation: 1 − e⁴ = (1 − e)(1 + e)(1 + e²).
+#[inline(always)]
+fn pow4<R: Real>(e: R, one_minus: R) -> (R, R) {
+    let e2 = e * e;
+    (e2 * e2, one_minus * (e + 1.0) * (e2 + 1.0))
 }
 
 impl Line {
@@ -197,6 +304,7 @@ impl Line {
         let area = std::f64::consts::PI * d * d / 4.0;
         let dx = p.length_m / n as f64;
         let rt = R_AIR * t_k;
+        let speed = if p.losses == LineLosses::FrequencyDependent { (GAMMA_AIR * rt).sqrt() } else { rt.sqrt() };
         Self {
             n,
             dx_m: dx,
@@ -206,21 +314,70 @@ impl Line {
             manifold_m3: p.manifold_volume_ml * 1e-6,
             rt,
             mu_pa_s: air_viscosity_pa_s(t_k),
-            wave_speed_m_s: rt.sqrt(),
+            wave_speed_m_s: speed,
+            losses: p.losses,
+            t_wall_k: t_k,
         }
     }
 
-    /// Total internal volume (the segments and the valve block's), m³.
+    /// Whether the line carries modes (frequency-dependent losses).
+    #[inline(always)]
+    pub fn has_modes(&self) -> bool {
+        self.losses == LineLosses::FrequencyDependent
+    }
+
+    /// Node 0's volume: its segment's (half of it with frequency-dependent losses, the line's
+    /// first half-cell) and the valve block's, m³.
+    #[inline(always)]
+    pub fn node0_volume_m3(&self) -> f64 {
+        if self.has_modes() {
+            0.5 * self.v_seg_m3 + self.manifold_m3
+        } else {
+            self.v_seg_m3 + self.manifold_m3
+        }
+    }
+
+    /// The line's last half-cell, which the chamber's gas holds (frequency-dependent losses;
+    /// 0 otherwise), m³.
+    pub fn end_volume_m3(&self) -> f64 {
+        if self.has_modes() {
+            0.5 * self.v_seg_m3
+        } else {
+            0.0
+        }
+    }
+
+    /// Internal volume its nodes hold (the segments', less the chamber's half-cell, and the
+    /// valve block's), m³.
     pub fn volume_m3(&self) -> f64 {
-        self.v_seg_m3 * self.n as f64 + self.manifold_m3
+        self.v_seg_m3 * self.n as f64 + self.manifold_m3 - self.end_volume_m3()
+    }
+
+    /// A line at rest at pressure `p`, at the wall temperature.
+    pub fn at_rest(&self, p: f64) -> LineState {
+        let mut s = LineState::at_rest(self.n, p);
+        if self.has_modes() {
+            s.y = vec![0.0; self.n * NF].into_boxed_slice();
+            s.th = vec![0.0; self.n * NT].into_boxed_slice();
+        }
+        s
+    }
+
+    /// Whether `s` has this line's shape.
+    pub fn fits(&self, s: &LineState) -> bool {
+        let (ny, nt) = if self.has_modes() { (self.n * NF, self.n * NT) } else { (0, 0) };
+        s.p.len() == self.n && s.q.len() == self.n && s.y.len() == ny && s.th.len() == nt
     }
 
     /// Largest time step of the explicit (symplectic Euler) wave update. c·dt/dx ≤ 1 is the
-    /// staggered scheme's stability limit; the line runs at 0.4 of it, for accuracy (the scheme
-    /// is first order in dt, so the line's step is kept independent of the plant's substep: at
-    /// the default 16 segments a 0.5 ms substep and a 0.25 ms one both give the line 0.17 ms steps).
+    /// staggered scheme's stability limit. The quasi-steady line runs at 0.4 of it for accuracy
+    /// (its implicit friction is first order in dt, so the line's step is kept independent of the
+    /// plant's substep: at the default 16 segments a 0.5 ms substep and a 0.25 ms one both give
+    /// the line 0.17 ms steps); the frequency-dependent one, second order in time (Crank–Nicolson
+    /// friction, the modes integrated exactly), at 0.8 of it for its fastest (adiabatic) waves.
     pub fn max_dt_s(&self) -> f64 {
-        0.4 * self.dx_m / self.wave_speed_m_s
+        let courant = if self.has_modes() { 0.8 } else { 0.4 };
+        courant * self.dx_m / self.wave_speed_m_s
     }
 
     /// The Reynolds number of a mass flow q: Re = |q| D / (A μ).
@@ -237,9 +394,19 @@ impl Line {
         friction_f_re(self.reynolds(q)) * self.mu_pa_s / (2.0 * self.d_m * self.d_m * rho)
     }
 
-    /// Air held by the line, kg.
+    /// Air held by the line's nodes, kg (with frequency-dependent losses each node at the wall
+    /// temperature plus its modes' excesses).
     pub fn mass_kg(&self, s: &LineState) -> f64 {
-        s.p[..self.n].iter().sum::<f64>() * self.v_seg_m3 / self.rt + s.p[0] * self.manifold_m3 / self.rt
+        if !self.has_modes() {
+            return s.p[..self.n].iter().sum::<f64>() * self.v_seg_m3 / self.rt + s.p[0] * self.manifold_m3 / self.rt;
+        }
+        (0..self.n)
+            .map(|j| {
+                let t = self.t_wall_k + s.th[j * NT..(j + 1) * NT].iter().sum::<f64>();
+                let v = if j == 0 { self.node0_volume_m3() } else { self.v_seg_m3 };
+                s.p[j] * v / (R_AIR * t)
+            })
+            .sum()
     }
 
     /// Advances a line by `dt` (symplectic Euler: element flows first, from the node pressures,
@@ -258,8 +425,16 @@ impl Line {
     /// the same bits. The caller picks the instruction set once for all its lines
     /// (`Line::advance_body` inlined into a `target_feature` function); this entry point
     /// compiles for the baseline.
+    ///
+    /// A line with frequency-dependent losses takes its modes' factors at its mean pressure at
+    /// the step's start ([`Line::advance_modes`]; the plant takes them once per substep).
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
+        if self.has_modes() {
+            let f = self.mode_factors(self.mean_pressure(&s.p), dt);
+            let LineState { p, q, y, th } = s;
+            return self.advance_modes(p, q, y, th, &f, q0, s0, p_ch, dt);
+        }
         self.advance_body(s, q0, s0, p_ch, dt)
     }
 
@@ -316,6 +491,158 @@ impl Line {
         p[0] = p[0] + delta;
         for j in 1..n {
             p[j] = node(c, q[j - 1], q[j], p[j]);
+        }
+        (delta, q[n - 1])
+    }
+
+    /// The modes' factors for one substep's steps of `dt` at the line's mean pressure `p_mean`
+    /// (absolute, Pa), lane by lane: one `exp_m1` for the shear modes and one for the conduction
+    /// modes, the rest by the poles' ratios of 4 ([`pow4`]).
+    #[inline(always)]
+    pub(crate) fn mode_factors<R: Real>(&self, p_mean: R, dt: R) -> ModeFactors<R> {
+        let r0_sq = 0.25 * self.d_m * self.d_m;
+        // u = ν dt/r0² with ν = μ R T/p̄; its inverse, once.
+        let brake = dt * R::splat(self.mu_pa_s * self.rt);
+        let inv_u = p_mean.max(R::splat(1.0)) * r0_sq / brake;
+        let u = brake / (p_mean.max(R::splat(1.0)) * r0_sq);
+        let one = R::splat(1.0);
+        let mut e = [one; NF];
+        let mut he = [R::zero(); NF];
+        he[0] = -(-(u * FRICTION_MODES[0].0)).exp_m1();
+        e[0] = one - he[0];
+        for k in 1..NF {
+            (e[k], he[k]) = pow4(e[k - 1], he[k - 1]);
+        }
+        let (mut w, mut mw, mut c1) = ([R::zero(); NF], [R::zero(); NF], R::zero());
+        for k in 0..NF {
+            let (n, m) = FRICTION_MODES[k];
+            w[k] = he[k] * inv_u * (1.0 / n);
+            mw[k] = w[k] * m;
+            c1 = c1 + (one - w[k]) * inv_u * (m / n);
+        }
+        let inv_ut = inv_u * PRANDTL_AIR;
+        let mut et = [one; NT];
+        let mut het = [R::zero(); NT];
+        het[0] = -(-(u * (THERMAL_MODES[0].0 / PRANDTL_AIR))).exp_m1();
+        et[0] = one - het[0];
+        for k in 1..NT {
+            (et[k], het[k]) = pow4(et[k - 1], het[k - 1]);
+        }
+        let (mut cw, mut c_w) = ([R::zero(); NT], R::zero());
+        for k in 0..NT {
+            let (r, c) = THERMAL_MODES[k];
+            cw[k] = het[k] * inv_ut * (c / r);
+            c_w = c_w + cw[k];
+        }
+        ModeFactors { e, w, mw, c1, et, cw, c_w }
+    }
+
+    /// The mean of a line's node pressures (what its modes' rates are taken at), Pa.
+    #[inline(always)]
+    pub(crate) fn mean_pressure<R: Real>(&self, p: &[R]) -> R {
+        let mut s = R::zero();
+        for &x in &p[..self.n] {
+            s = s + x;
+        }
+        s * (1.0 / self.n as f64)
+    }
+
+    /// One step of `dt` of a line with frequency-dependent losses, element by element (one
+    /// plant's, or a pack's lane by lane: the same bits either way), with the modes' factors `f`
+    /// of its substep; as [`Line::advance`] otherwise.
+    ///
+    /// Element (mass flow q from node pressure p_a to p_b, the wall shear of the steady law at
+    /// the developed flow's Reynolds number plus the shear modes, Crank–Nicolson in the
+    /// steady friction and exact in the modes for a flow changing linearly over the step):
+    /// q' (1 + c(4 f + C1)) = q (1 − c(4 f − C1)) + dt (A/dx)(p_a − p_b) − c Σ m_k w_k y_k,
+    /// y_k' = e_k y_k + w_k (q' − q), c = ν dt/r0² (the element's own density), f = (f·Re)/64
+    /// of the developed flow z_1 = q − y_1 (the slowest mode's relaxed part).
+    ///
+    /// Node (its gas temperature T = T_w + Σ θ_k, each mode heated by compression and relaxing
+    /// to the wall, dθ_k/dt = c_k T d(ln ρ)/dt − r_k θ_k, exact for a density changing
+    /// exponentially over the step): its mass after the step m' = m + dt (q_in − q_out) exactly,
+    /// θ_k' = e_k θ_k + c_k w_k T ln(ρ'/ρ), p' = m' R T'/V with T' = T_w + Σ θ_k'; node 0 implicit
+    /// in its valves' linearised flow as in [`Line::advance`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn advance_modes<R: Real>(
+        &self,
+        p: &mut [R],
+        q: &mut [R],
+        y: &mut [R],
+        th: &mut [R],
+        f: &ModeFactors<R>,
+        q0: R,
+        s0: R,
+        p_ch: R,
+        dt: R,
+    ) -> (R, R) {
+        let n = self.n;
+        let r0_sq = 0.25 * self.d_m * self.d_m;
+        let re_per_q = self.d_m / (self.area_m2 * self.mu_pa_s);
+        let gain = dt * R::splat(self.area_m2 / self.dx_m);
+        let brake = dt * R::splat(self.mu_pa_s * self.rt);
+        for j in 0..n {
+            let pb = if j + 1 < n { p[j + 1] } else { p_ch };
+            let ys = &mut y[j * NF..(j + 1) * NF];
+            let q_old = q[j];
+            let (num, d2) = friction_fraction((q_old - ys[0]).abs() * R::splat(re_per_q));
+            let pr = (R::splat(0.5) * (p[j] + pb)).max(R::splat(1.0)) * r0_sq;
+            let mut sum_y = R::zero();
+            for k in 0..NF {
+                sum_y = f.mw[k].mul_add(ys[k], sum_y);
+            }
+            let a = pr * d2;
+            let b = brake * num * (1.0 / 16.0);
+            let c = brake * f.c1 * d2;
+            let rhs = q_old * (a - b + c) + d2 * (pr * gain * (p[j] - pb) - brake * sum_y);
+            let q_new = rhs / (a + b + c);
+            let dq = q_new - q_old;
+            for k in 0..NF {
+                ys[k] = f.e[k].mul_add(ys[k], f.w[k] * dq);
+            }
+            q[j] = q_new;
+        }
+        // Per node, in σ = p/T = R ρ: its air after the step, σ' = σ + dt R/V (q_in − q_out),
+        // exactly; each mode heated by the step's log density change, ln(σ'/σ) ≈ 2(σ' − σ)/(σ' + σ),
+        // θ_k' = e_k θ_k + c_k w_k T ln(σ'/σ); and p' = σ' T' with T' = T_w + Σ θ_k'.
+        let c_seg = dt * R::splat(R_AIR / self.v_seg_m3);
+        let c_0 = dt * R::splat(R_AIR / self.node0_volume_m3());
+        let tw = R::splat(self.t_wall_k);
+        let mut delta = R::zero();
+        for j in 0..n {
+            let ts = &mut th[j * NT..(j + 1) * NT];
+            let (mut excess, mut t_e) = (R::zero(), tw);
+            for k in 0..NT {
+                excess = excess + ts[k];
+                t_e = f.et[k].mul_add(ts[k], t_e);
+            }
+            let t = excess + self.t_wall_k;
+            let pj = p[j];
+            let sigma = pj / t;
+            let heat = f.c_w * t;
+            let s_new = if j == 0 {
+                // Node 0's valves deliver q0 + s0 δ: δ from the balance linearised in σ', then
+                // the air they booked.
+                let sa = c_0.mul_add(q0 - q[0], sigma);
+                let kappa = c_0 * s0;
+                let sum = sa + sigma;
+                let pa = sa * heat.mul_add(R::splat(2.0) * (sa - sigma) / sum, t_e);
+                let slope = pa / sa + sa * heat * R::splat(4.0) * sigma / (sum * sum);
+                let d = (pa - pj) / (R::splat(1.0) - slope * kappa);
+                delta = d;
+                kappa.mul_add(d, sa)
+            } else {
+                c_seg.mul_add(q[j - 1] - q[j], sigma)
+            };
+            let lnr = R::splat(2.0) * (s_new - sigma) / (s_new + sigma);
+            let drive = t * lnr;
+            let mut t_new = tw;
+            for k in 0..NT {
+                ts[k] = f.et[k].mul_add(ts[k], f.cw[k] * drive);
+                t_new = t_new + ts[k];
+            }
+            p[j] = s_new * t_new;
         }
         (delta, q[n - 1])
     }
@@ -477,6 +804,119 @@ mod tests {
         }
         let m1 = line.mass_kg(&s);
         assert!((m0 - m1 - delivered).abs() < 1e-15 * m0.max(1.0) + 1e-18, "{m0} − {m1} ≠ {delivered}");
+    }
+
+    /// The fitted modes are the theory's shear ratio and compliance to within a per cent
+    /// over x ≤ 10⁴ (a 4 mm bore to about 1 kHz at 2 bar), with the low- and high-frequency
+    /// limits held exactly.
+    #[test]
+    fn the_modes_are_the_theory_to_a_fraction_of_a_percent() {
+        use super::super::line_theory::{shear_ratio, thermal_ratio, C64};
+        let beta = (GAMMA_AIR - 1.0) / GAMMA_AIR;
+        let (mut worst_z, mut worst_y): (f64, f64) = (0.0, 0.0);
+        for i in 0..=600 {
+            let x = C64::new(0.0, 10f64.powf(-2.0 + 6.0 * i as f64 / 600.0));
+            let zeta: C64 = C64::new(8.0, 0.0) + x + FRICTION_MODES.iter().map(|&(n, m)| x / (x + n) * m).sum::<C64>();
+            let g: C64 = THERMAL_MODES.iter().map(|&(r, c)| x / (x + r) * c).sum();
+            worst_z = worst_z.max((zeta / shear_ratio(x) - 1.0).norm());
+            let one = C64::new(1.0, 0.0);
+            worst_y = worst_y.max((one / ((one + g) * (one - thermal_ratio(x) * beta)) - 1.0).norm());
+        }
+        assert!(worst_z < 0.007, "shear: {worst_z}");
+        assert!(worst_y < 0.006, "compliance: {worst_y}");
+        let inertance: f64 = FRICTION_MODES.iter().map(|&(n, m)| m / n).sum();
+        assert!((inertance - 1.0 / 3.0).abs() < 1e-9, "{inertance}");
+        let (adiabatic, slope): (f64, f64) = THERMAL_MODES.iter().fold((0.0, 0.0), |(s, t), &(r, c)| (s + c, t + c / r));
+        assert!((adiabatic - (GAMMA_AIR - 1.0)).abs() < 1e-8 && (slope - beta / 8.0).abs() < 1e-8, "{adiabatic} {slope}");
+        // The first of each is the bore's slowest mode, exactly.
+        assert!((FRICTION_MODES[0].0 - 5.135_622_301_840_683f64.powi(2)).abs() < 1e-9);
+    }
+
+    /// The modes' factors over a step are the exponentials they stand for, whatever the density.
+    #[test]
+    fn mode_factors_are_the_exponentials() {
+        let line = Line::new(&TubeParams { losses: LineLosses::FrequencyDependent, ..Default::default() }, 293.15);
+        for p in [2e3, 101_325.0, 1e6] {
+            let dt = line.max_dt_s();
+            let f = line.mode_factors(p, dt);
+            let u = line.mu_pa_s * line.rt / p * dt / (0.25 * line.d_m * line.d_m);
+            for (k, &(n, m)) in FRICTION_MODES.iter().enumerate() {
+                let a = n * u;
+                assert!((f.e[k] - (-a).exp()).abs() < 1e-13, "p = {p}, mode {k}");
+                assert!((f.w[k] / (-(-a).exp_m1() / a) - 1.0).abs() < 1e-12);
+                assert!((f.mw[k] - m * f.w[k]).abs() < 1e-12 * m);
+            }
+            for (k, &(b, _)) in THERMAL_MODES.iter().enumerate() {
+                assert!((f.et[k] - (-b * u / PRANDTL_AIR).exp()).abs() < 1e-13, "p = {p}, conduction mode {k}");
+            }
+            assert!(f.c_w >= 0.0 && f.c_w < GAMMA_AIR - 1.0);
+        }
+    }
+
+    /// A closed line with frequency-dependent losses keeps its mass exactly while a pulse rings
+    /// along it and its nodes heat and cool, and comes to rest at the wall temperature.
+    #[test]
+    fn a_closed_frequency_dependent_line_conserves_mass_and_relaxes_to_the_wall() {
+        let line = Line::new(&TubeParams { losses: LineLosses::FrequencyDependent, ..Default::default() }, 293.15);
+        let mut s = line.at_rest(150e3);
+        s.p[0] = 170e3;
+        let m0 = line.mass_kg(&s);
+        let dt = line.max_dt_s();
+        let mut delivered = 0.0;
+        for _ in 0..4000 {
+            let (_, q) = line.advance(&mut s, 0.0, 0.0, 150e3, dt);
+            delivered += q * dt;
+            assert!(s.th.iter().all(|t| t.abs() < 10.0));
+        }
+        let m1 = line.mass_kg(&s);
+        assert!((m0 - m1 - delivered).abs() < 1e-13 * m0, "{m0} − {m1} ≠ {delivered}");
+        // The ringing has decayed into the chamber's fixed pressure, the gas at the wall's temperature.
+        let t_max = s.th.chunks(NT).map(|c| c.iter().sum::<f64>().abs()).fold(0.0, f64::max);
+        assert!(t_max < 0.01, "node temperatures {t_max} K off the wall");
+        assert!(s.p.iter().all(|p| (p - 150e3).abs() < 5.0), "{:?}", s.p);
+    }
+
+    /// The frequency-dependent step is the same bits for one line and for a pack of lines lane
+    /// by lane (each lane its own state and mean pressure).
+    #[test]
+    fn the_frequency_dependent_step_is_the_same_for_a_pack() {
+        let line = Line::new(&TubeParams { losses: LineLosses::FrequencyDependent, segments: 7, ..Default::default() }, 293.15);
+        let n = line.n;
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut uniform = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        const L: usize = 8;
+        let mut states: Vec<LineState> = (0..L).map(|_| line.at_rest(101_325.0)).collect();
+        for st in &mut states {
+            for j in 0..n {
+                st.p[j] = 101_325.0 + 300e3 * uniform();
+                st.q[j] = (uniform() - 0.5) * 10f64.powf(-7.0 + 5.0 * uniform());
+            }
+            st.y.iter_mut().for_each(|v| *v = (uniform() - 0.5) * 1e-4);
+            st.th.iter_mut().for_each(|v| *v = (uniform() - 0.5) * 20.0);
+        }
+        let (q0, s0, p_ch, dt) = (1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s());
+        let lanes = |f: &dyn Fn(&LineState) -> &[f64], len: usize| -> Vec<F64s<L>> {
+            (0..len).map(|k| F64s(std::array::from_fn(|l| f(&states[l])[k]))).collect()
+        };
+        let (mut p, mut q) = (lanes(&|s| &s.p, n), lanes(&|s| &s.q, n));
+        let (mut y, mut th) = (lanes(&|s| &s.y, n * NF), lanes(&|s| &s.th, n * NT));
+        let dtl = F64s::<L>::splat(dt);
+        let f = line.mode_factors(line.mean_pressure(&p), dtl);
+        let r = line.advance_modes(&mut p, &mut q, &mut y, &mut th, &f, F64s::splat(q0), F64s::splat(s0), F64s::splat(p_ch), dtl);
+        for (l, st) in states.iter_mut().enumerate() {
+            let one = line.advance(st, q0, s0, p_ch, dt);
+            assert_eq!((one.0.to_bits(), one.1.to_bits()), (r.0 .0[l].to_bits(), r.1 .0[l].to_bits()));
+            for j in 0..n {
+                assert_eq!((st.p[j].to_bits(), st.q[j].to_bits()), (p[j].0[l].to_bits(), q[j].0[l].to_bits()), "lane {l}, node {j}");
+            }
+            assert!(st.y.iter().zip(&y).all(|(a, b)| a.to_bits() == b.0[l].to_bits()));
+            assert!(st.th.iter().zip(&th).all(|(a, b)| a.to_bits() == b.0[l].to_bits()));
+        }
     }
 
     /// The logarithm of the friction law is libm's to a few ulp over the range Re takes.

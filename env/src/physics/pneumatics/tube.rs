@@ -427,7 +427,7 @@ impl Line {
     /// compiles for the baseline.
     ///
     /// A line with frequency-dependent losses takes its modes' factors at its mean pressure at
-    /// the step's start ([`Line::advance_modes`]; the plant takes them once per substep).
+    /// the step's start (the plant takes them once per substep).
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         if self.has_modes() {

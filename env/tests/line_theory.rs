@@ -168,7 +168,7 @@ fn a_steps_arrival_and_settling_follow_line_theory() {
     }
 }
 
-/// The steady law follows the developed flow: a steady flow at Re ≈ 5000 meets the turbulent
+/// The steady law follows the developed flow: a steady flow at Re ≈ 24 000 meets the turbulent
 /// (Haaland) friction, p_in² − p_out² = f q² R T L/(D A²) for isothermal flow, while a flow
 /// oscillating at the first resonance with a larger peak Reynolds number but a Stokes-layer
 /// Reynolds number U δ/ν of a few hundred (laminar: Hino, Sawamoto & Takasu 1976, J. Fluid

@@ -450,7 +450,7 @@ fn line_converges_in_the_number_of_segments() {
             rel[1] * 100.0,
             rel[2] * 100.0
         );
-        assert!(rel[0] > rel[2] && rel[1] > rel[2], "{losses}: refining the line brings it closer: {rel:?}");
+        assert!(rel[0] > rel[1] && rel[1] > rel[2], "{losses}: refining the line brings it closer: {rel:?}");
         assert!(rel[2] < 0.005, "{losses}: N = {} differs from N = {} by {:.3} %", coarse[2], 2 * coarse[2], rel[2] * 100.0);
     }
 }
@@ -789,4 +789,37 @@ fn a_chamber_resonance_the_mechanics_step_cannot_follow_is_refused() {
         step(&m, &mut st, &Action::Pressure(&sp)).expect("simulates");
     }
     build(&[]).expect("the BHA's own line, segmented, at its 5 ms step");
+}
+
+/// The frequency-dependent line holds under valves far larger than its bore: 3 s of random
+/// setpoints on the ExtenSA rig with on-off valves of 10 dm³/(s·bar) (30× the rig's, the tube's
+/// own conductance 0.76) and with proportional valves of 2 dm³/(s·bar), every node's pressure
+/// positive and finite (the line's sonic and half-a-node limits on its elements; without them a
+/// fill drove the flow past Mach 1 and a node below vacuum).
+#[test]
+fn the_frequency_dependent_line_holds_under_oversized_valves() {
+    for overrides in [
+        &["valve.sonic_conductance_dm3_s_bar=10.0", "valve.outlet_sonic_conductance_dm3_s_bar=10.0"][..],
+        &["valve_kind=\"proportional\"", "controller.exhaust=\"atmosphere\"", "proportional_valve.sonic_conductance_dm3_s_bar=2.0"][..],
+    ] {
+        let mut all = vec!["tube.losses=\"frequency_dependent\""];
+        all.extend_from_slice(overrides);
+        let m = common::model_with("include = \"extensa_hold.toml\"", &all);
+        let mut st = m.reset(1, 0).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let space = m.action_space();
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for k in 0..300 {
+            let a: Vec<f64> = space.low.iter().zip(&space.high).map(|(l, h)| l + (h - l) * rng.random::<f64>()).collect();
+            step(&m, &mut st, &Action::Pressure(&a)).unwrap_or_else(|e| panic!("{overrides:?}, step {k}: {e}"));
+            for line in st.pneu.lines.iter() {
+                for &p in line.p.iter() {
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                }
+            }
+        }
+        println!("{overrides:?}: line pressures within [{lo:.0}, {hi:.0}] Pa");
+        assert!(lo > 0.0 && hi.is_finite(), "{overrides:?}: [{lo}, {hi}]");
+    }
 }

@@ -11,7 +11,7 @@
 //!
 //! - Z(s) = μ/(A r0² ρ̄) · ζ(s r0²/ν), ζ(x) = x / (1 − F(−x)): the series impedance per length,
 //!   8 (Poiseuille) + 4x/3 (the parabolic profile's inertance) at low frequency and
-//!   x + √(2x)(1 + i)/… (a viscous boundary layer) at high frequency;
+//!   x + 2√x (at x = iω̂: iω̂ + √(2ω̂)(1 + i), a viscous boundary layer) at high frequency;
 //! - Y(s) = s A/(R T) · (1 − (γ − 1)/γ · φ(s r0² Pr/ν)), φ(x) = 1 − F(−x): the shunt admittance
 //!   per length, isothermal (polytropic exponent 1) at low frequency and adiabatic (γ) at high;
 //!
@@ -124,8 +124,8 @@ impl DissipativeLine {
     /// there), at `times` (s, in (0, `horizon_s`]), by the damped Fourier series of the inverse
     /// Laplace transform of [`DissipativeLine::end_response`]/s (Crump 1976, J. ACM 23(1):89):
     /// f(t) ≈ e^{σt}/T [½ F(σ) + Σ_k Re F(σ + ikπ/T) e^{ikπt/T}] with T = 2·horizon, σT = 18
-    /// (aliasing below e^{−2σT}·e^{σt}), Lanczos σ-factors on the terms, and terms up to
-    /// `f_max_hz`.
+    /// (the aliased copies add e^{−2σT} f(t + 2T) ≈ e^{−36} f), Lanczos σ-factors on the terms,
+    /// and terms up to `f_max_hz`.
     pub fn step_response(&self, end_volume_m3: f64, end_exponent: f64, times: &[f64], horizon_s: f64, f_max_hz: f64) -> Vec<f64> {
         let period = 2.0 * horizon_s;
         let sigma = 18.0 / period;

@@ -98,7 +98,7 @@ crate::param_table! {
         model: TubeModel = TubeModel::Delay;
         /// Losses of the segmented line: `frequency_dependent` (the line of line theory: within 10 % in gain and 10° in phase of it up to the third resonance, docs/pneumatics.md) or `quasi_steady` (the zero-frequency limits: steady friction, isothermal nodes; cheaper).
         losses: LineLosses = LineLosses::QuasiSteady;
-        /// Number of lumped segments of the segmented line (convergence study in docs/pneumatics.md: quasi-steady, 16 is within 0.5 % of 32; frequency-dependent, 32 within 0.5 % of 64, 16 within 1 %).
+        /// Number of lumped segments of the segmented line (convergence study in docs/pneumatics.md: quasi-steady, 16 is within 0.5 % of 32; frequency-dependent, 32 within 0.5 % of 64, 16 within 1.1 %).
         segments: usize = 16, range = [1, 64];
         /// Tube length. 0 removes the tube (no delay, resistance or volume).
         length_m: f64 = 2.0, range = [0.0, 50.0], unit = "m";
@@ -257,7 +257,8 @@ pub struct LineState {
 }
 
 impl LineState {
-    /// A quasi-steady line of `n` segments at rest at pressure `p`.
+    /// A quasi-steady line of `n` segments at rest at pressure `p` (a frequency-dependent line's
+    /// state, with its modes, is [`Line::at_rest`]).
     pub fn at_rest(n: usize, p: f64) -> Self {
         Self { p: vec![p; n].into_boxed_slice(), q: vec![0.0; n].into_boxed_slice(), y: Box::new([]), th: Box::new([]) }
     }
@@ -374,7 +375,8 @@ impl Line {
     /// (its implicit friction is first order in dt, so the line's step is kept independent of the
     /// plant's substep: at the default 16 segments a 0.5 ms substep and a 0.25 ms one both give
     /// the line 0.17 ms steps); the frequency-dependent one, second order in time (Crank–Nicolson
-    /// friction, the modes integrated exactly), at 0.8 of it for its fastest (adiabatic) waves.
+    /// friction, the modes integrated exactly), at 0.8 of it for its fastest (adiabatic) waves
+    /// (the staggered scheme's dispersion in space and in time cancel as it nears 1).
     pub fn max_dt_s(&self) -> f64 {
         let courant = if self.has_modes() { 0.8 } else { 0.4 };
         courant * self.dx_m / self.wave_speed_m_s
@@ -402,7 +404,8 @@ impl Line {
         }
         (0..self.n)
             .map(|j| {
-                let t = self.t_wall_k + s.th[j * NT..(j + 1) * NT].iter().sum::<f64>();
+                // Summed from the wall's temperature up, in the order the step sums it.
+                let t = s.th[j * NT..(j + 1) * NT].iter().fold(self.t_wall_k, |t, x| t + x);
                 let v = if j == 0 { self.node0_volume_m3() } else { self.v_seg_m3 };
                 s.p[j] * v / (R_AIR * t)
             })
@@ -431,6 +434,10 @@ impl Line {
     #[inline]
     pub fn advance(&self, s: &mut LineState, q0: f64, s0: f64, p_ch: f64, dt: f64) -> (f64, f64) {
         if self.has_modes() {
+            assert!(self.fits(s), "a state of this line's shape (Line::at_rest), with its modes' states");
+            if dt <= 0.0 {
+                return (0.0, s.q[self.n - 1]);
+            }
             let f = self.mode_factors(self.mean_pressure(&s.p), dt);
             let LineState { p, q, y, th } = s;
             return self.advance_modes(p, q, y, th, &f, q0, s0, p_ch, dt);
@@ -553,7 +560,8 @@ impl Line {
     ///
     /// Element (mass flow q from node pressure p_a to p_b, the wall shear of the steady law at
     /// the developed flow's Reynolds number plus the shear modes, Crank–Nicolson in the
-    /// steady friction and exact in the modes for a flow changing linearly over the step):
+    /// steady friction, or the θ-method with θ = 1 − 1/λ where its rate λ = 8 f c exceeds 2,
+    /// and exact in the modes for a flow changing linearly over the step):
     /// q' (1 + c(4 f + C1)) = q (1 − c(4 f − C1)) + dt (A/dx)(p_a − p_b) − c Σ m_k w_k y_k,
     /// y_k' = e_k y_k + w_k (q' − q), c = ν dt/r0² (the element's own density), f = (f·Re)/64
     /// of the developed flow z_1 = q − y_1 (the slowest mode's relaxed part).
@@ -582,6 +590,10 @@ impl Line {
         let re_per_q = self.d_m / (self.area_m2 * self.mu_pa_s);
         let gain = dt * R::splat(self.area_m2 / self.dx_m);
         let brake = dt * R::splat(self.mu_pa_s * self.rt);
+        let choke = self.area_m2 * (GAMMA_AIR / self.rt).sqrt();
+        // Half a node's air per unit pressure, per step: V/(2 R T dt).
+        let hold = R::splat(0.5 * self.v_seg_m3 / self.rt) / dt;
+        let hold_0 = R::splat(0.5 * self.node0_volume_m3() / self.rt) / dt;
         for j in 0..n {
             let pb = if j + 1 < n { p[j + 1] } else { p_ch };
             let ys = &mut y[j * NF..(j + 1) * NF];
@@ -592,11 +604,24 @@ impl Line {
             for k in 0..NF {
                 sum_y = f.mw[k].mul_add(ys[k], sum_y);
             }
+            // The steady friction's rate over the step, λ = 8 f ν dt/r0², times P d2: B. Its
+            // explicit share is Crank–Nicolson's half while λ ≤ 2 and at most 1 beyond (the
+            // θ-method with θ = max(½, 1 − 1/λ)), so a stiff friction decays without the
+            // trapezoid's sign flips.
             let a = pr * d2;
-            let b = brake * num * (1.0 / 16.0);
+            let b_all = brake * num * 0.125;
+            let b_ex = (R::splat(0.5) * b_all).min(a);
+            let b_im = b_all - b_ex;
             let c = brake * f.c1 * d2;
-            let rhs = q_old * (a - b + c) + d2 * (pr * gain * (p[j] - pb) - brake * sum_y);
-            let q_new = rhs / (a + b + c);
+            let rhs = q_old * (a - b_ex + c) + d2 * (pr * gain * (p[j] - pb) - brake * sum_y);
+            // No element carries more than its upstream gas at the speed of sound, nor more than
+            // half of its upstream node's air in one step: the line has no convective term, so
+            // nothing else stops a flow past Mach 1 where a real tube chokes, and the nodes are
+            // explicit in it (at this step's Courant number a node would otherwise empty within a
+            // step at Mach ≈ 0.6, beyond which the line's physics does not hold anyway).
+            let forward = (p[j] * choke).min(p[j] * if j == 0 { hold_0 } else { hold });
+            let backward = if j + 1 < n { (pb * choke).min(pb * hold) } else { pb * choke };
+            let q_new = (rhs / (a + b_im + c)).max(-backward).min(forward);
             let dq = q_new - q_old;
             for k in 0..NF {
                 ys[k] = f.e[k].mul_add(ys[k], f.w[k] * dq);
@@ -612,24 +637,24 @@ impl Line {
         let mut delta = R::zero();
         for j in 0..n {
             let ts = &mut th[j * NT..(j + 1) * NT];
-            let (mut excess, mut t_e) = (R::zero(), tw);
+            let (mut t, mut t_e) = (tw, tw);
             for k in 0..NT {
-                excess = excess + ts[k];
+                t = t + ts[k];
                 t_e = f.et[k].mul_add(ts[k], t_e);
             }
-            let t = excess + self.t_wall_k;
             let pj = p[j];
             let sigma = pj / t;
             let heat = f.c_w * t;
             let s_new = if j == 0 {
                 // Node 0's valves deliver q0 + s0 δ: δ from the balance linearised in σ', then
                 // the air they booked.
+                // p'(σ') = σ' (T_e + c_w T ln(σ'/σ)) is linearised about the step's start σ,
+                // where it is σ T_e with slope T_e + c_w T; with s0 ≤ 0 the booked σ' stays
+                // positive however stiff the valve.
                 let sa = c_0.mul_add(q0 - q[0], sigma);
                 let kappa = c_0 * s0;
-                let sum = sa + sigma;
-                let pa = sa * heat.mul_add(R::splat(2.0) * (sa - sigma) / sum, t_e);
-                let slope = pa / sa + sa * heat * R::splat(4.0) * sigma / (sum * sum);
-                let d = (pa - pj) / (R::splat(1.0) - slope * kappa);
+                let slope = t_e + heat;
+                let d = slope.mul_add(sa - sigma, sigma.mul_add(t_e, -pj)) / (R::splat(1.0) - slope * kappa);
                 delta = d;
                 kappa.mul_add(d, sa)
             } else {
@@ -846,8 +871,12 @@ mod tests {
                 assert!((f.w[k] / (-(-a).exp_m1() / a) - 1.0).abs() < 1e-12);
                 assert!((f.mw[k] - m * f.w[k]).abs() < 1e-12 * m);
             }
-            for (k, &(b, _)) in THERMAL_MODES.iter().enumerate() {
-                assert!((f.et[k] - (-b * u / PRANDTL_AIR).exp()).abs() < 1e-13, "p = {p}, conduction mode {k}");
+            let c1: f64 = FRICTION_MODES.iter().map(|&(n, m)| m * (1.0 - (-(-n * u).exp_m1() / (n * u))) / (n * u)).sum();
+            assert!((f.c1 / c1 - 1.0).abs() < 1e-10, "p = {p}: C1 {} against {c1}", f.c1);
+            for (k, &(r, c)) in THERMAL_MODES.iter().enumerate() {
+                let a = r * u / PRANDTL_AIR;
+                assert!((f.et[k] - (-a).exp()).abs() < 1e-13, "p = {p}, conduction mode {k}");
+                assert!((f.cw[k] / (c * -(-a).exp_m1() / a) - 1.0).abs() < 1e-10, "p = {p}, conduction mode {k}");
             }
             assert!(f.c_w >= 0.0 && f.c_w < GAMMA_AIR - 1.0);
         }
@@ -899,16 +928,22 @@ mod tests {
             st.y.iter_mut().for_each(|v| *v = (uniform() - 0.5) * 1e-4);
             st.th.iter_mut().for_each(|v| *v = (uniform() - 0.5) * 20.0);
         }
-        let (q0, s0, p_ch, dt) = (1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s());
+        // Each lane its own valve flow, slope, chamber pressure and step.
+        let inputs: Vec<[f64; 4]> = (0..L)
+            .map(|_| {
+                [1e-3 * (uniform() - 0.5), -1e-8 * uniform(), 101_325.0 + 300e3 * uniform(), line.max_dt_s() * (0.5 + 0.5 * uniform())]
+            })
+            .collect();
+        let lane_of = |i: usize| F64s::<L>(std::array::from_fn(|l| inputs[l][i]));
         let lanes = |f: &dyn Fn(&LineState) -> &[f64], len: usize| -> Vec<F64s<L>> {
             (0..len).map(|k| F64s(std::array::from_fn(|l| f(&states[l])[k]))).collect()
         };
         let (mut p, mut q) = (lanes(&|s| &s.p, n), lanes(&|s| &s.q, n));
         let (mut y, mut th) = (lanes(&|s| &s.y, n * NF), lanes(&|s| &s.th, n * NT));
-        let dtl = F64s::<L>::splat(dt);
-        let f = line.mode_factors(line.mean_pressure(&p), dtl);
-        let r = line.advance_modes(&mut p, &mut q, &mut y, &mut th, &f, F64s::splat(q0), F64s::splat(s0), F64s::splat(p_ch), dtl);
+        let f = line.mode_factors(line.mean_pressure(&p), lane_of(3));
+        let r = line.advance_modes(&mut p, &mut q, &mut y, &mut th, &f, lane_of(0), lane_of(1), lane_of(2), lane_of(3));
         for (l, st) in states.iter_mut().enumerate() {
+            let [q0, s0, p_ch, dt] = inputs[l];
             let one = line.advance(st, q0, s0, p_ch, dt);
             assert_eq!((one.0.to_bits(), one.1.to_bits()), (r.0 .0[l].to_bits(), r.1 .0[l].to_bits()));
             for j in 0..n {
@@ -916,6 +951,52 @@ mod tests {
             }
             assert!(st.y.iter().zip(&y).all(|(a, b)| a.to_bits() == b.0[l].to_bits()));
             assert!(st.th.iter().zip(&th).all(|(a, b)| a.to_bits() == b.0[l].to_bits()));
+        }
+    }
+
+    /// Node 0 under a valve far stiffer than its half cell (a choked exhaust, q0 = −K p0, s0 = −K,
+    /// at K dt R T/V0 up to 100): every step its pressure stays positive and below the line's,
+    /// and the valve's booked flow q0 + s0 δ = −K (p0 + δ) is an outflow, as the
+    /// quasi-steady node's p/(1 + K dt R T/V0) would have it (at ratio ≤ 1 within 10 % of it, the
+    /// gas's expansion cooling it a little further).
+    #[test]
+    fn node_0_under_a_stiff_valve_stays_positive() {
+        let line = Line::new(&TubeParams { losses: LineLosses::FrequencyDependent, ..Default::default() }, 293.15);
+        let dt = line.max_dt_s();
+        for ratio in [0.5, 1.0, 2.0, 3.0, 10.0, 100.0] {
+            let k = ratio * line.node0_volume_m3() / (dt * line.rt);
+            let mut s = line.at_rest(6e5);
+            for step in 0..50 {
+                let p0 = s.p[0];
+                let (d, _) = line.advance(&mut s, -k * p0, -k, 6e5, dt);
+                assert!(p0 + d > 0.0, "ratio {ratio}, step {step}: the valve booked air inward");
+                assert!(s.p.iter().all(|&p| p > 0.0 && p.is_finite()), "ratio {ratio}, step {step}: {:?}", s.p);
+                assert!(s.p[0] < 6e5, "ratio {ratio}, step {step}: node 0 at {}", s.p[0]);
+                if step == 0 && ratio <= 1.0 {
+                    let iso = p0 / (1.0 + ratio);
+                    assert!(s.p[0] <= iso * 1.001 && s.p[0] > 0.9 * iso, "ratio {ratio}: {} against {iso}", s.p[0]);
+                }
+            }
+        }
+    }
+
+    /// A stiff steady friction (a 0.5 mm bore near vacuum, or one segment) decays without the
+    /// trapezoid's alternating sign: the θ-method takes over where λ = 8 f ν dt/r0² > 2.
+    #[test]
+    fn a_stiff_friction_decays_without_flipping_sign() {
+        for (segments, p) in [(1, 101_325.0), (16, 11e3)] {
+            let line = Line::new(
+                &TubeParams { losses: LineLosses::FrequencyDependent, inner_diameter_mm: 0.5, segments, ..Default::default() },
+                293.15,
+            );
+            let mut s = line.at_rest(p);
+            s.q.iter_mut().for_each(|q| *q = 1e-9);
+            let dt = line.max_dt_s() * 20.0;
+            let nu = line.mu_pa_s * line.rt / p;
+            assert!(8.0 * nu * dt / (0.25 * line.d_m * line.d_m) > 2.0, "the case is stiff");
+            let q_before = s.q[0];
+            line.advance(&mut s, 0.0, 0.0, p, dt);
+            assert!(s.q[0] >= 0.0 && s.q[0] < q_before, "{segments} segments at {p} Pa: {q_before} → {}", s.q[0]);
         }
     }
 

@@ -911,13 +911,9 @@ mod tests {
     fn the_frequency_dependent_step_is_the_same_for_a_pack() {
         let line = Line::new(&TubeParams { losses: LineLosses::FrequencyDependent, segments: 7, ..Default::default() }, 293.15);
         let n = line.n;
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut uniform = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut uniform = || rng.random::<f64>();
         const L: usize = 8;
         let mut states: Vec<LineState> = (0..L).map(|_| line.at_rest(101_325.0)).collect();
         for st in &mut states {
@@ -1059,13 +1055,9 @@ mod tests {
             line.advance(&mut a, 0.0, 0.0, 101_325.0, dt);
             assert!((a.q[0] / textbook - 1.0).abs() < 1e-14, "{} vs {textbook}", a.q[0]);
         }
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut uniform = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut uniform = || rng.random::<f64>();
         let (mut laminar, mut turbulent) = (0, 0);
         for segments in [1, 3, 7, 8, 9, 16, 17, 31, 32] {
             let line = Line::new(&TubeParams { segments, ..TubeParams::default() }, 293.15);

@@ -393,13 +393,9 @@ mod tests {
     /// `open_time` gives it, over random duties, dead times and window splits.
     #[test]
     fn a_window_gives_the_bits_of_open_time_in_every_part() {
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut uniform = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut uniform = || rng.random::<f64>();
         let mut open = 0;
         for case in 0..200 {
             let h = 0.0005 * (1.0 + 3.0 * uniform());

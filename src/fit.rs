@@ -78,7 +78,6 @@ pub fn run(args: &Args) -> Result<()> {
         seed: args.seed,
         loss: Loss::parse(&args.loss)?,
         weights,
-        signals: None,
         noise_samples: args.noise_samples,
         bootstrap: args.bootstrap,
         ..Default::default()

@@ -1,9 +1,12 @@
 //! The fit's intervals against the truth over many synthetic rigs (docs/fitting.md, "Coverage"):
-//! for each case, 20 rigs that differ only in their sensors' noise (seeds 100–119), each fitted
+//! for each case, 60 rigs that differ only in their sensors' noise (seeds 100–159), each fitted
 //! at the fit's default settings; every estimate within 5 % of its truth (25 % for a weakly
-//! identified damping), and each 95 % interval holding the truth in at least 18 of the 20
-//! where the fit reaches that today (the misses are printed and listed in the docs). A soak of
-//! about 5 minutes: run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo test --release
+//! identified damping), and each 95 % interval holding the truth in at least 90 % of the rigs
+//! (54 of 60) where the fit reaches that today (the misses are printed and listed in the docs).
+//! Sixty, not twenty: an exact 95 % interval holds the truth in fewer than 18 of 20 rigs 7.5 %
+//! of the time (binomial), so a count over 20 cannot tell 95 % from 90 % coverage; over 60 the
+//! count's standard deviation is 1.7 rigs where the gap between the two is 3. A soak of about
+//! 25 minutes: run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo test --release
 //! --test fit_coverage -- --ignored --nocapture`.
 
 use softpneu::fit::{self, FitOptions, Log, ParamSpec};
@@ -12,7 +15,7 @@ use softpneu::{Model, Scenario};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-const RIGS: u64 = 20;
+const RIGS: u64 = 60;
 const SEED0: u64 = 100;
 
 fn file(rel: &str) -> PathBuf {
@@ -30,6 +33,8 @@ fn coverage(name: &str, scenario: &str, truth: &[(&str, f64)], params: &[&str], 
     let rig = Arc::new(Model::new(Scenario::load(Some(&path), &sets).unwrap()).unwrap());
     let specs: Vec<ParamSpec> = params.iter().map(|p| ParamSpec::parse(p).unwrap()).collect();
     let mut out = vec![(0.0f64, 0u64); truth.len()];
+    // Σ ((estimate − truth) / standard error)² per field: an RMS of 1 is a calibrated error.
+    let mut z2 = vec![0.0f64; truth.len()];
     for seed in SEED0..SEED0 + RIGS {
         let mut trace = softpneu::protocol::run(rig.clone(), seed, &softpneu::error::no_progress).unwrap();
         if !with_valve_log {
@@ -41,10 +46,15 @@ fn coverage(name: &str, scenario: &str, truth: &[(&str, f64)], params: &[&str], 
             let p = r.params.iter().find(|p| p.field == *field).unwrap();
             out[k].0 = out[k].0.max((p.value / value - 1.0).abs());
             out[k].1 += u64::from(p.ci95[0] <= *value && *value <= p.ci95[1]);
+            z2[k] += ((p.value - value) / p.std).powi(2);
         }
     }
-    for ((field, value), (err, held)) in truth.iter().zip(&out) {
-        println!("{name}: {field} = {value}: largest error {:.2} %, truth in {held} of {RIGS} intervals", 100.0 * err);
+    for (((field, value), (err, held)), z2) in truth.iter().zip(&out).zip(&z2) {
+        let rms = (z2 / RIGS as f64).sqrt();
+        println!(
+            "{name}: {field} = {value}: largest error {:.2} %, truth in {held} of {RIGS} intervals, error RMS {rms:.2} standard errors",
+            100.0 * err
+        );
     }
     out
 }
@@ -92,7 +102,7 @@ fn closed_loop_on_the_valve_log() {
     let truth = [("tube.length_m", 1.7), ("valve.sonic_conductance_dm3_s_bar", 0.21)];
     let params = ["tube.length_m=0.5..5", "valve.sonic_conductance_dm3_s_bar=0.05..1"];
     let rows = coverage("closed loop on the valve log, ExtenSA steps", "examples/fit/extensa_steps.toml", &truth, &params, true);
-    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, false]);
+    assert_coverage(&rows, &truth, &[0.05, 0.05], &[true, true]);
 }
 
 /// Closed loop without a valve log (the averaged replay): the bench.
@@ -102,5 +112,5 @@ fn closed_loop_averaged() {
     let truth = [("tube.length_m", 3.2), ("valve.sonic_conductance_dm3_s_bar", 0.24)];
     let params = ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"];
     let rows = coverage("closed loop averaged, bench", "scenarios/pneumatic_demo.toml", &truth, &params, false);
-    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, true]);
+    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, false]);
 }

@@ -39,7 +39,6 @@ pub fn fit_json(
             seed,
             loss: Loss::parse(&loss)?,
             weights,
-            signals: None,
             noise_samples,
             bootstrap,
             ..Default::default()

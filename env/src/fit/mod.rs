@@ -221,8 +221,6 @@ pub struct FitOptions {
     /// Per-signal weights by name (`pressure_meas_0_kpa`, `imu_u_deg`, …), replacing the default
     /// 1 / the sensor's noise standard deviation.
     pub weights: Vec<(String, f64)>,
-    /// Only these signals (names as in `weights`); `None`: every signal the logs have.
-    pub signals: Option<Vec<String>>,
     /// Iterations per start at most.
     pub max_iterations: usize,
     /// Parametric bootstrap replicates (0: none): logs simulated from the fitted twin with its
@@ -245,7 +243,6 @@ impl Default for FitOptions {
             seed: 0,
             loss: Loss::Linear,
             weights: Vec::new(),
-            signals: None,
             max_iterations: 30,
             auto_starts: true,
             noise_samples: None,

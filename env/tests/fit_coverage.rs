@@ -3,10 +3,11 @@
 //! at the fit's default settings; every estimate within 5 % of its truth (25 % for a weakly
 //! identified damping), and each 95 % interval holding the truth in at least 90 % of the rigs
 //! (54 of 60) where the fit reaches that today (the misses are printed and listed in the docs).
-//! Sixty, not twenty: an exact 95 % interval holds the truth in fewer than 18 of 20 rigs 7.5 %
-//! of the time (binomial), so a count over 20 cannot tell 95 % from 90 % coverage; over 60 the
-//! count's standard deviation is 1.7 rigs where the gap between the two is 3. A soak of about
-//! 25 minutes: run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo test --release
+//! Sixty, not twenty, so that a calibrated interval rarely fails the count: an exact 95 % interval
+//! holds the truth in fewer than 18 of 20 rigs 7.5 % of the time (binomial), in fewer than 54 of
+//! 60 3.0 % of the time. The count still cannot tell a 95 % interval from a 90 % one (that takes
+//! hundreds of rigs); the error RMS in standard errors, printed per field, is the sharper
+//! measure (1 when calibrated, about ±0.09 over 60 rigs). A soak of about 25 minutes: run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo test --release
 //! --test fit_coverage -- --ignored --nocapture`.
 
 use softpneu::fit::{self, FitOptions, Log, ParamSpec};
@@ -46,6 +47,9 @@ fn coverage(name: &str, scenario: &str, truth: &[(&str, f64)], params: &[&str], 
             let p = r.params.iter().find(|p| p.field == *field).unwrap();
             out[k].0 = out[k].0.max((p.value / value - 1.0).abs());
             out[k].1 += u64::from(p.ci95[0] <= *value && *value <= p.ci95[1]);
+            // A flat field's std is infinite and a delay's interval is not ±1.96 std: neither
+            // is a case here.
+            assert!(p.std.is_finite() && p.std > 0.0, "{field}: standard error {}", p.std);
             z2[k] += ((p.value - value) / p.std).powi(2);
         }
     }

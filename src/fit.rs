@@ -49,6 +49,11 @@ pub struct Args {
     /// the noise-free replay; default 8 for closed-loop logs, 0 for open-loop ones.
     #[arg(long = "noise-samples", value_name = "M")]
     pub noise_samples: Option<usize>,
+    /// Refits of an averaged replay, each from the fit's result on its own independent set of
+    /// noise realisations; the estimate is their mean and the intervals carry their spread
+    /// (docs/fitting.md "Closed-loop logs"; default 3 for an averaged replay, else 0; at most 64).
+    #[arg(long, value_name = "K")]
+    pub refits: Option<usize>,
     /// Parametric bootstrap replicates: logs simulated from the fitted twin with its sensors'
     /// noise, each refitted, for a percentile interval beside the linearised one (0: none; each
     /// replicate costs about one fit).
@@ -79,6 +84,7 @@ pub fn run(args: &Args) -> Result<()> {
         loss: Loss::parse(&args.loss)?,
         weights,
         noise_samples: args.noise_samples,
+        refits: args.refits,
         bootstrap: args.bootstrap,
         ..Default::default()
     };

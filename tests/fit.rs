@@ -462,6 +462,21 @@ fn a_closed_loop_log_is_fitted_without_the_noise_free_bias_and_a_biased_fit_warn
     let r = fit::fit(&scenario, &[], &logs, &params, &FitOptions::default()).unwrap();
     assert_eq!((r.replay_mode(), r.noise_samples), ("averaged", fit::DEFAULT_NOISE_SAMPLES));
     assert_recovered(&r, &truth);
+    // The estimate is the mean of the fit and its refits, each on its own realisations (so
+    // they differ), and their spread widened the intervals beyond the loop's spread alone.
+    assert_eq!(r.refits.len(), fit::DEFAULT_REFITS + 1);
+    for (i, p) in r.params.iter().enumerate() {
+        let mean = r.refits.iter().map(|x| x[i]).sum::<f64>() / r.refits.len() as f64;
+        assert!((p.value - mean).abs() <= 1e-12 * mean, "{}: {} is not the refits' mean {mean}", p.field, p.value);
+        assert!(r.refits.iter().any(|x| x[i] != r.refits[0][i]), "{}: every refit gave {}", p.field, r.refits[0][i]);
+    }
+    let once = fit::fit(&scenario, &[], &logs, &params, &FitOptions { refits: Some(0), ..FitOptions::default() }).unwrap();
+    assert!(once.refits.is_empty());
+    assert_eq!(once.params[0].value.to_bits(), r.refits[0][0].to_bits(), "refit 0 is the fit itself");
+    let e = fit::fit(&scenario, &[], &logs, &params, &FitOptions { refits: Some(fit::MAX_REFITS + 1), ..FitOptions::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("refits"), "{e}");
     for ((field, value), p) in truth.iter().zip(&r.params) {
         assert!((p.value / value - 1.0).abs() < 0.01, "{field}: {} for {value}", p.value);
     }
@@ -584,6 +599,10 @@ fn a_closed_loop_log_with_its_valve_log_is_fitted_open_loop() {
     for (field, ratio) in &r.curvature {
         assert!(ratio.iter().all(|x| (0.5..2.0).contains(x)), "{field}: {ratio:?}");
     }
+    // A deterministic replay has no realisations to refit on: refits are refused, by name.
+    assert!(r.refits.is_empty());
+    let e = fit::fit(&scenario, &[], &logs, &params, &FitOptions { refits: Some(2), ..FitOptions::default() }).unwrap_err().to_string();
+    assert!(e.contains("refits") && e.contains("deterministic"), "{e}");
 }
 
 /// `softpneu run` writes the valve log beside the trace, `softpneu fit` reads it back (exact

@@ -69,6 +69,7 @@ pub fn json(r: &FitResult) -> serde_json::Value {
                 "realisations": r.realisations,
                 "widening": r.spread_widening.iter().map(|(n, w)| (n.clone(), num(*w))).collect::<serde_json::Map<_, _>>(),
             },
+            "refits": r.refits.iter().map(|x| r.params.iter().zip(x).map(|(p, v)| (p.field.clone(), num(*v))).collect::<serde_json::Map<_, _>>()).collect::<Vec<_>>(),
             "curvature_ratio": r.curvature.iter().map(|(n, r)| (n.clone(), json!([num(r[0]), num(r[1])]))).collect::<serde_json::Map<_, _>>(),
         },
         "starts": r.starts.iter().map(|s| json!({"from": s.from, "to": s.to, "cost": num(s.cost), "iterations": s.iterations})).collect::<Vec<_>>(),
@@ -105,8 +106,16 @@ pub fn markdown(r: &FitResult, title: &str, figures: &[String]) -> String {
 ));
     if r.realisations > 0 {
         let widened: Vec<String> = r.spread_widening.iter().map(|(n, w)| format!("`{n}` ×{w:.2}")).collect();
+        let refits = if r.refits.len() > 1 {
+            format!(
+                " and how far the fit moves from one set of noise realisations to another ({} sets, the value their mean)",
+                r.refits.len()
+            )
+        } else {
+            String::new()
+        };
         s.push_str(&format!(
-            "\nThe intervals carry how far one run of the closed loop strays from the mean run, estimated from {} further runs at the fit: their standard errors widened {}.\n",
+            "\nThe intervals carry how far one run of the closed loop strays from the mean run, estimated from {} further runs at the fit{refits}: their standard errors widened {}.\n",
             r.realisations,
             widened.join(", ")
         ));

@@ -152,15 +152,33 @@ def test_a_closed_loop_log_replays_on_its_valve_log_or_averaged_without_it(tmp_p
     (bare / "pneumatic_demo.csv").write_text(log.read_text())
     r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=2)
     assert r["replay"] == {"mode": "averaged", "noise_samples": 2, "commanded_logs": 0}
-    assert set(r["diagnostics"]) == {"residual_autocorrelation", "basins", "curvature_ratio", "realisation_spread"}
+    assert set(r["diagnostics"]) == {
+        "residual_autocorrelation",
+        "basins",
+        "curvature_ratio",
+        "realisation_spread",
+        "refits",
+    }
     spread = r["diagnostics"]["realisation_spread"]
     assert spread["realisations"] == 64 and spread["widening"]["tube.length_m"] >= 1.0, spread
+    # The averaged replay's value is the mean of the fit and its 3 refits.
+    tubes = [x["tube.length_m"] for x in r["diagnostics"]["refits"]]
+    assert len(tubes) == 4 and r["params"]["tube.length_m"]["value"] == pytest.approx(sum(tubes) / 4, rel=1e-12)
     r = softpneu.fit(BENCH, [bare / "pneumatic_demo.csv"], ["tube.length_m=0.5..6"], noise_samples=0)
     assert r["replay"]["mode"] == "noise-free"
     assert any("replayed noise-free" in w for w in r["warnings"]), r["warnings"]
+    assert r["diagnostics"]["refits"] == []
+    with pytest.raises(softpneu.exceptions.ArgumentError, match="deterministic"):
+        softpneu.fit(BENCH, [log], ["tube.length_m=0.5..6"], refits=2)
 
 
 @pytest.mark.parametrize("bad", [-1, 2.5, 1025, True])
 def test_noise_samples_must_be_an_integer_in_range(rig_log, bad):
     with pytest.raises(softpneu.exceptions.SoftpneuError, match="noise_samples"):
         softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT, noise_samples=bad)
+
+
+@pytest.mark.parametrize("bad", [-1, 2.5, 65, True])
+def test_refits_must_be_an_integer_in_range(rig_log, bad):
+    with pytest.raises(softpneu.exceptions.SoftpneuError, match="refits"):
+        softpneu.fit(EXAMPLE, [rig_log], PARAMS, overrides=SHORT, refits=bad)

@@ -11,7 +11,7 @@ use std::path::Path;
 /// Fits `params` (`FIELD` or `FIELD=LO..HI`) of the scenario (a TOML file, or a built-in name)
 /// to the CSV `logs`; the result as `fit.json`'s text, with `fitted_toml` added.
 #[pyfunction]
-#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals, noise_samples, bootstrap))]
+#[pyo3(signature = (scenario, logs, params, overrides, starts, seed, loss, weights, signals, noise_samples, refits, bootstrap))]
 #[allow(clippy::too_many_arguments)]
 pub fn fit_json(
     py: Python<'_>,
@@ -25,6 +25,7 @@ pub fn fit_json(
     weights: Vec<(String, f64)>,
     signals: Option<Vec<String>>,
     noise_samples: Option<usize>,
+    refits: Option<usize>,
     bootstrap: usize,
 ) -> PyResult<String> {
     guard::run(py, "fit", move |progress| {
@@ -40,6 +41,7 @@ pub fn fit_json(
             loss: Loss::parse(&loss)?,
             weights,
             noise_samples,
+            refits,
             bootstrap,
             ..Default::default()
         };

@@ -300,16 +300,17 @@ impl Covariance {
     /// white, so σ² (JᵀJ)⁻¹ misses it. With A = JᵀJ and S = Σ_m (Jᵀ d_m)(Jᵀ d_m)ᵀ / (M − 1)
     /// the covariance gains (1 + 1/k) A⁻¹ S A⁻¹, the sandwich of simulated least squares
     /// (Gouriéroux & Monfort, *Simulation-Based Econometric Methods*, 1996, ch. 2; Lee &
-    /// Ingram 1991 for the 1 + 1/k). The runs' deviations carry the trajectory's spread only
+    /// Ingram 1991 for the 1 + 1/k); with `k` None it gains A⁻¹ S A⁻¹ only, the simulated
+    /// mean's own error being measured instead ([`Self::with_simulation_error`]). The runs' deviations carry the trajectory's spread only
     /// (not the sensor's white noise, which σ² (JᵀJ)⁻¹ holds); σ² also counts the spread once
     /// as if it were white, so the sum errs wide by that share (σ² − 1 where the weights are
     /// the sensors' noise). Returns the covariance and, per parameter, the factor its standard
     /// error grew by.
-    pub fn with_realisations(mut self, j: &DMatrix<f64>, deviations: &[Vec<f64>], k: usize) -> (Self, Vec<f64>) {
+    pub fn with_realisations(mut self, j: &DMatrix<f64>, deviations: &[Vec<f64>], k: Option<usize>) -> (Self, Vec<f64>) {
         let p = self.cov.len();
         let mut widening = vec![1.0; p];
         let m = deviations.len();
-        if m < 2 || k == 0 || !self.sigma2.is_finite() || self.sigma2 <= 0.0 {
+        if m < 2 || k == Some(0) || !self.sigma2.is_finite() || self.sigma2 <= 0.0 {
             return (self, widening);
         }
         let keep: Vec<usize> = (0..p).filter(|&i| !self.flat[i]).collect();
@@ -322,7 +323,7 @@ impl Covariance {
             s += &g * g.transpose();
         }
         s /= (m - 1) as f64;
-        let extra = &a_inv * s * &a_inv * (1.0 + 1.0 / k as f64);
+        let extra = &a_inv * s * &a_inv * (1.0 + k.map_or(0.0, |k| 1.0 / k as f64));
         for u in 0..q {
             let i = keep[u];
             let before = self.cov[i][i];
@@ -331,13 +332,43 @@ impl Covariance {
             }
             widening[i] = (self.cov[i][i] / before).sqrt();
         }
-        for u in 0..q {
-            for v in 0..q {
-                let (i, l) = (keep[u], keep[v]);
+        self.correlate(&keep);
+        (self, widening)
+    }
+
+    /// The same with the simulation's own error measured: `estimates` are the fits of one log
+    /// on independent sets of simulated realisations (an averaged replay's refits), and the
+    /// reported value is their mean, so the covariance gains their sample covariance over
+    /// their count, C / n with C = Σ (x_j − x̄)(x_j − x̄)ᵀ / (n − 1). This is the simulated
+    /// mean's 1/k term of [`Self::with_realisations`] as it is, where that term assumes a
+    /// smooth cost (an averaged closed loop's is rough, and its minimum moves further from one
+    /// set of realisations to another; Gouriéroux & Monfort 1996, ch. 2, on simulators that
+    /// are not smooth). Fewer than two estimates leave it unchanged.
+    pub fn with_simulation_error(mut self, estimates: &[Vec<f64>]) -> Self {
+        let n = estimates.len();
+        if n < 2 {
+            return self;
+        }
+        let p = self.cov.len();
+        let keep: Vec<usize> = (0..p).filter(|&i| !self.flat[i]).collect();
+        let mean: Vec<f64> = (0..p).map(|i| estimates.iter().map(|x| x[i]).sum::<f64>() / n as f64).collect();
+        for &i in &keep {
+            for &l in &keep {
+                let c = estimates.iter().map(|x| (x[i] - mean[i]) * (x[l] - mean[l])).sum::<f64>() / (n - 1) as f64;
+                self.cov[i][l] += c / n as f64;
+            }
+        }
+        self.correlate(&keep);
+        self
+    }
+
+    /// The correlations of the parameters `keep` from the covariance.
+    fn correlate(&mut self, keep: &[usize]) {
+        for &i in keep {
+            for &l in keep {
                 self.corr[i][l] = self.cov[i][l] / (self.cov[i][i] * self.cov[l][l]).sqrt();
             }
         }
-        (self, widening)
     }
 }
 
@@ -387,14 +418,42 @@ mod tests {
         let mean = offsets.iter().sum::<f64>() / 4.0;
         let var = offsets.iter().map(|c| (c - mean) * (c - mean)).sum::<f64>() / 3.0;
         let deviations: Vec<Vec<f64>> = offsets.iter().map(|c| vec![c - mean; n]).collect();
-        let (spread, widening) = covariance(&r, &j, 1).with_realisations(&j, &deviations, 8);
+        let (spread, widening) = covariance(&r, &j, 1).with_realisations(&j, &deviations, Some(8));
         let want = white.cov[0][0] + (1.0 + 1.0 / 8.0) * var;
         assert!((spread.cov[0][0] - want).abs() < 1e-12 * want, "{} vs {want}", spread.cov[0][0]);
         assert!((widening[0] - (want / white.cov[0][0]).sqrt()).abs() < 1e-9);
         assert_eq!(spread.corr[0][0], 1.0);
         // No runs, or one: nothing to estimate the spread from, the covariance unchanged.
-        let (same, w) = covariance(&r, &j, 1).with_realisations(&j, &deviations[..1], 8);
+        let (same, w) = covariance(&r, &j, 1).with_realisations(&j, &deviations[..1], Some(8));
         assert_eq!((same.cov[0][0], w[0]), (white.cov[0][0], 1.0));
+        // The simulated mean's error measured instead: the rig's run alone, A⁻¹ S A⁻¹.
+        let (run, _) = covariance(&r, &j, 1).with_realisations(&j, &deviations, None);
+        assert!((run.cov[0][0] - (white.cov[0][0] + var)).abs() < 1e-12 * want);
+    }
+
+    /// Refits of two parameters on independent realisations: the mean's covariance gains their
+    /// sample covariance over their count, cross term included; a flat parameter gains nothing
+    /// and one estimate changes nothing.
+    #[test]
+    fn the_refits_spread_enters_as_the_means_error() {
+        let n = 50;
+        let j = DMatrix::from_fn(n, 3, |k, i| if i == 2 { 0.0 } else { 1.0 + (k * (i + 1)) as f64 * 0.01 });
+        let r: Vec<f64> = (0..n).map(|k| ((k * 7919) % 13) as f64 / 13.0 - 0.5).collect();
+        let base = covariance(&r, &j, 3);
+        assert!(base.flat[2] && !base.flat[0] && !base.flat[1]);
+        let est = [vec![1.0, 2.0, 5.0], vec![1.2, 1.9, 6.0], vec![0.9, 2.3, 4.0], vec![1.1, 1.8, 5.0]];
+        let m = [1.05, 2.0];
+        let c = |a: usize, b: usize| est.iter().map(|x| (x[a] - m[a]) * (x[b] - m[b])).sum::<f64>() / 3.0;
+        let with = base.clone().with_simulation_error(&est);
+        for (a, b) in [(0, 0), (0, 1), (1, 1)] {
+            let want = base.cov[a][b] + c(a, b) / 4.0;
+            assert!((with.cov[a][b] - want).abs() < 1e-12 * want.abs().max(1e-12), "({a},{b}): {} vs {want}", with.cov[a][b]);
+        }
+        assert_eq!(with.cov[2][2].to_bits(), base.cov[2][2].to_bits());
+        let corr = with.cov[0][1] / (with.cov[0][0] * with.cov[1][1]).sqrt();
+        assert!((with.corr[0][1] - corr).abs() < 1e-15);
+        let one = base.clone().with_simulation_error(&est[..1]);
+        assert_eq!(one.cov[0][0].to_bits(), base.cov[0][0].to_bits());
     }
 
     #[test]

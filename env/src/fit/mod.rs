@@ -30,6 +30,11 @@
 //!   pressure sensor the controller reads ([`replay_averaged`], one pack of the packed kernel),
 //!   with the same realisations for every candidate (common random numbers), so the cost is a
 //!   deterministic function of the parameters. Sensors no controller reads stay noise-free.
+//!   That function is rough at small scales (each realisation's valve pulses move by a tick
+//!   as the parameters do), so where the minimum falls depends on which realisations were
+//!   drawn: the fit is repeated from its result on [`DEFAULT_REFITS`] independent sets of
+//!   realisations, the estimate is the mean of the fits, and the intervals carry their spread
+//!   ([`lm::Covariance::with_simulation_error`]).
 
 pub mod judge;
 pub mod lm;
@@ -230,6 +235,11 @@ pub struct FitOptions {
     /// Whether a single start (`starts` = 1) whose end looks like a local minimum
     /// ([`judge::trouble`]) is followed by [`AUTO_STARTS`] drawn ones.
     pub auto_starts: bool,
+    /// Refits of an averaged replay, each on its own independent set of noise realisations
+    /// (module docs): `None` chooses ([`DEFAULT_REFITS`] where the replay is averaged over
+    /// closed-loop logs, else 0). The estimate is the mean of the fit and its refits. At most
+    /// [`MAX_REFITS`].
+    pub refits: Option<usize>,
     /// Noise realisations the replay averages over (module docs): `None` chooses
     /// ([`noise_samples_for`]: [`DEFAULT_NOISE_SAMPLES`] for closed-loop logs, 0 for open-loop
     /// ones); `Some(0)` is the noise-free replay; at most [`MAX_NOISE_SAMPLES`].
@@ -246,6 +256,7 @@ impl Default for FitOptions {
             max_iterations: 30,
             auto_starts: true,
             noise_samples: None,
+            refits: None,
             bootstrap: 0,
         }
     }
@@ -268,6 +279,19 @@ pub const SPREAD_REALISATIONS: usize = 8 * PACK;
 
 /// Most noise realisations a replay may average over.
 pub const MAX_NOISE_SAMPLES: usize = 1024;
+
+/// Refits of an averaged replay by default (each from the fit's result, on its own set of
+/// realisations): on the bench the estimate moves by 0.35–1.1 standard errors from one set to
+/// another, so the mean of four sets halves that and their spread measures it.
+pub const DEFAULT_REFITS: usize = 3;
+
+/// Most refits of an averaged replay.
+pub const MAX_REFITS: usize = 64;
+
+/// The seed of refit `j`'s noise realisations (j ≥ 1; refit 0 is the fit itself, on `seed`).
+fn refit_seed(seed: u64, j: u64) -> u64 {
+    seed ^ j.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
 
 /// Rows of a log per sample of `s`'s sensor: the log's row rate over the sensor's rate, at
 /// least 1 (a 50 Hz cable sensor in a 100 Hz log: 2).
@@ -408,9 +432,13 @@ pub struct FitResult {
     /// Runs of the closed loop the intervals' spread term was estimated from (0: the replay is
     /// deterministic, open loop or on a valve log; [`SPREAD_REALISATIONS`] in an averaged one).
     pub realisations: usize,
-    /// Per parameter, the factor the closed loop's run-to-run spread widened its standard error
-    /// by (1 without it; [`lm::Covariance::with_realisations`]).
+    /// Per parameter, the factor the closed loop's run-to-run spread and the refits' spread
+    /// widened its standard error by (1 without them; [`lm::Covariance::with_realisations`],
+    /// [`lm::Covariance::with_simulation_error`]).
     pub spread_widening: Vec<(String, f64)>,
+    /// An averaged replay's estimates on independent sets of noise realisations, the fit's own
+    /// first ([`FitOptions::refits`]; empty without refits): the reported value is their mean.
+    pub refits: Vec<Vec<f64>>,
     /// Distinct minima the starts ended in.
     pub basins: usize,
     /// Per parameter checked, the cost's rise 2 standard errors below and above the fit over
@@ -482,6 +510,16 @@ impl<'a> Problem<'a> {
 
     /// The same replay of other logs (of the same rig and experiments: the weights are kept).
     fn with_logs<'b>(&'b self, logs: &'b [Log]) -> Problem<'b> {
+        self.derived(logs, self.seed)
+    }
+
+    /// The same problem replayed on the noise realisations of `seed` (an averaged replay's
+    /// refit; its rollouts counted apart).
+    fn with_seed(&self, seed: u64) -> Problem<'_> {
+        self.derived(self.logs, seed)
+    }
+
+    fn derived<'b>(&'b self, logs: &'b [Log], seed: u64) -> Problem<'b> {
         Problem {
             base: self.base.clone(),
             label: self.label.clone(),
@@ -489,7 +527,7 @@ impl<'a> Problem<'a> {
             params: self.params,
             logs,
             weights: self.weights.clone(),
-            seed: self.seed,
+            seed,
             rollouts: AtomicU64::new(0),
             progress: self.progress,
             pressure_expect: self.pressure_expect,
@@ -906,6 +944,22 @@ fn fit_inner(
     if samples > MAX_NOISE_SAMPLES {
         return Err(ArgumentError::out_of_range("fit", "noise_samples", samples as f64, 0.0, MAX_NOISE_SAMPLES as f64, "").into());
     }
+    let averaged = samples > 0 && logs.iter().any(|l| closed_loop(&nominal, l));
+    let refits = opts.refits.unwrap_or(if averaged { DEFAULT_REFITS } else { 0 });
+    if refits > MAX_REFITS {
+        return Err(ArgumentError::out_of_range("fit", "refits", refits as f64, 0.0, MAX_REFITS as f64, "").into());
+    }
+    if refits > 0 && !averaged {
+        return Err(ArgumentError::invalid(
+            "fit",
+            "refits",
+            format!(
+                "{refits} refits asked for, but this replay is deterministic (no closed-loop log averaged over noise realisations): \
+                 a refit would repeat the fit; give 0"
+            ),
+        )
+        .into());
+    }
     let mut spreads: Vec<(Signal, f64, f64)> = Vec::new();
     for (s, _) in logs.iter().flat_map(|l| l.signals.iter()) {
         if matches!(s, Signal::Wire | Signal::Cable(_) | Signal::Force(_)) && !spreads.iter().any(|(t, _, _)| t == s) {
@@ -932,27 +986,39 @@ fn fit_inner(
     let mut warnings = Vec::new();
     let (best, results) = search.multistart(&initial, &nominal, n_eff, &mut warnings)?;
     let (best, cov, checks, jac) = search.polish(best, n_eff)?;
+    // An averaged replay's minimum depends on the realisations drawn: the estimate is the mean
+    // of the fit and its refits on independent sets, and their spread enters the intervals.
+    let estimates = if refits > 0 { search.refit(&best, refits, &mut warnings)? } else { Vec::new() };
+    let best = if estimates.len() > 1 {
+        let x = search.mean_estimate(&estimates, &best.x);
+        let r = problem.residuals(&x)?;
+        lm::Solution { cost: lm::cost(&r, opts.loss), x, r, iterations: best.iterations }
+    } else {
+        best
+    };
     // An averaged replay: the rig's log is one run of a stochastic closed loop, so the intervals
     // carry how far one run strays from the mean one (lm::Covariance::with_realisations).
-    let unwidened = (cov.clone(), vec![1.0; params.len()], 0);
-    let (cov, widening, realisations) = if samples > 0 && logs.iter().any(|l| closed_loop(&nominal, l)) {
+    let unwidened = cov.clone();
+    let mean_of = if estimates.len() > 1 { None } else { Some(samples) };
+    let (cov, realisations) = if averaged {
         match problem.realisation_deviations(&best.x, SPREAD_REALISATIONS, &nominal) {
-            Ok(deviations) => {
-                let (cov, widening) = cov.with_realisations(&jac, &deviations, samples);
-                (cov, widening, SPREAD_REALISATIONS)
-            }
+            Ok(deviations) => (cov.with_realisations(&jac, &deviations, mean_of).0, SPREAD_REALISATIONS),
             // A run that diverges costs the intervals their spread, not the fit its result.
             Err(Error::Numerical(e)) => {
                 warnings.push(format!(
                     "the closed loop's run-to-run spread could not be estimated ({e}): the intervals are the noise's alone, too narrow"
                 ));
-                unwidened
+                (cov, 0)
             }
             Err(e) => return Err(e),
         }
     } else {
-        unwidened
+        (cov, 0)
     };
+    let cov = cov.with_simulation_error(&estimates);
+    let widening: Vec<f64> = (0..params.len())
+        .map(|i| if unwidened.flat[i] || unwidened.cov[i][i] <= 0.0 { 1.0 } else { (cov.cov[i][i] / unwidened.cov[i][i]).sqrt() })
+        .collect();
     let mut fitted = fitted_params(&best, &cov, &search.rates, params, &initial, &mut warnings);
     check_finite(&best, &cov, &fitted)?;
     if samples == 0 && noise_samples_for(&nominal, logs) > 0 {
@@ -985,6 +1051,7 @@ fn fit_inner(
         autocorrelation: judged.autocorrelation,
         realisations,
         spread_widening: params.iter().map(|p| p.field.clone()).zip(widening).collect(),
+        refits: estimates,
         basins: judged.basins,
         curvature: judged.curvature,
         starts: results,
@@ -1253,6 +1320,47 @@ impl<'a> Search<'a> {
                 _ => return Ok((best, cov, checks, jac)),
             }
         }
+    }
+
+    /// The fit repeated from `best` on `refits` further independent sets of the averaged
+    /// replay's noise realisations (module docs, [`refit_seed`]): each set's estimate, the
+    /// fit's own first. A refit that diverges is left out, with a warning.
+    fn refit(&self, best: &lm::Solution, refits: usize, warnings: &mut Vec<String>) -> Result<Vec<Vec<f64>>> {
+        let problem = self.problem;
+        let each: Vec<Result<Vec<f64>>> = (1..=refits as u64)
+            .into_par_iter()
+            .map(|j| {
+                let sub = problem.with_seed(refit_seed(problem.seed, j));
+                let fitted = self.solve(&sub, &best.x).and_then(|mut sol| self.snap(&sub, &mut sol).map(|()| sol.x));
+                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
+                fitted
+            })
+            .collect();
+        let mut estimates = vec![best.x.clone()];
+        for (j, e) in each.into_iter().enumerate() {
+            match e {
+                Ok(x) => estimates.push(x),
+                Err(Error::Numerical(e)) => {
+                    warnings.push(format!("refit {} on its own noise realisations diverged ({e}) and is left out", j + 1))
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(estimates)
+    }
+
+    /// The mean of the refits' estimates; a delay's rounded to the nearest sample instant (the
+    /// fit's own where that instant leaves the box).
+    fn mean_estimate(&self, estimates: &[Vec<f64>], own: &[f64]) -> Vec<f64> {
+        (0..own.len())
+            .map(|i| {
+                let m = estimates.iter().map(|x| x[i]).sum::<f64>() / estimates.len() as f64;
+                match self.rates[i] {
+                    Some(rate) => Some((m * rate).round() / rate).filter(|d| *d >= self.lo[i] && *d <= self.hi[i]).unwrap_or(own[i]),
+                    None => m,
+                }
+            })
+            .collect()
     }
 
     /// The parametric bootstrap's intervals beside the linearised ones.

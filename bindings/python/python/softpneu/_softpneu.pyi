@@ -329,6 +329,7 @@ def fit_json(
     weights: list[tuple[str, float]],
     signals: list[str] | None,
     noise_samples: int | None,
+    refits: int | None,
     bootstrap: int,
 ) -> str: ...
 def evaluation_settings() -> list[tuple[str, float, float, float, str]]: ...

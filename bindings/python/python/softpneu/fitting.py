@@ -29,6 +29,7 @@ def fit(
     weights: Mapping[str, float] | None = None,
     signals: Sequence[str] | None = None,
     noise_samples: int | None = None,
+    refits: int | None = None,
     bootstrap: int = 0,
 ) -> dict[str, Any]:
     """Fit scenario fields to recorded logs by replaying their inputs through the twin.
@@ -63,6 +64,11 @@ def fit(
         Noise realisations each replay averages over (docs/fitting.md, "Closed-loop logs"):
         ``0`` is the noise-free replay; by default 8 for closed-loop logs (pressure mode, on-off
         valves, a noisy pressure sensor, no valve log) and 0 for open-loop ones. At most 1024.
+    refits : int, optional
+        Refits of an averaged replay, each from the fit's result on its own independent set of
+        noise realisations: the estimate is their mean, the intervals carry their spread, and
+        ``diagnostics["refits"]`` lists each one's estimate. By default 3 for an averaged
+        replay; a deterministic replay takes none (any other number is an error). At most 64.
     bootstrap : int, default 0
         Parametric bootstrap replicates: logs simulated from the fitted twin with its sensors'
         noise, each refitted; ``params[field]["ci95_bootstrap"]`` is then the 2.5 and 97.5
@@ -105,6 +111,7 @@ def fit(
         _weights(weights),
         None if signals is None else _strings("signals", signals),
         None if noise_samples is None else _config.integer("fit", "noise_samples", noise_samples, 0, 1024),
+        None if refits is None else _config.integer("fit", "refits", refits, 0, 64),
         _config.integer("fit", "bootstrap", bootstrap, 0, 1000),
     )
     result: dict[str, Any] = json.loads(text)

@@ -465,10 +465,13 @@ fn a_closed_loop_log_is_fitted_without_the_noise_free_bias_and_a_biased_fit_warn
     // The estimate is the mean of the fit and its refits, each on its own realisations (so
     // they differ), and their spread widened the intervals beyond the loop's spread alone.
     assert_eq!(r.refits.len(), fit::DEFAULT_REFITS + 1);
+    let n = r.refits.len() as f64;
     for (i, p) in r.params.iter().enumerate() {
-        let mean = r.refits.iter().map(|x| x[i]).sum::<f64>() / r.refits.len() as f64;
+        let mean = r.refits.iter().map(|x| x[i]).sum::<f64>() / n;
         assert!((p.value - mean).abs() <= 1e-12 * mean, "{}: {} is not the refits' mean {mean}", p.field, p.value);
         assert!(r.refits.iter().any(|x| x[i] != r.refits[0][i]), "{}: every refit gave {}", p.field, r.refits[0][i]);
+        let c = r.refits.iter().map(|x| (x[i] - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        assert!(p.std * p.std > c / n, "{}: std {} leaves out the refits' spread {}", p.field, p.std, (c / n).sqrt());
     }
     let once = fit::fit(&scenario, &[], &logs, &params, &FitOptions { refits: Some(0), ..FitOptions::default() }).unwrap();
     assert!(once.refits.is_empty());

@@ -156,8 +156,9 @@ pub const CURVATURE_LIMIT: f64 = 0.25;
 /// trend's minimum. A steep rise on one side only (the interval is wide there) is reported in
 /// the diagnostics only. `ratio` are the actual rises below and above over the predicted ones,
 /// `predicted` their mean.
-/// `widened` is the factor the closed loop's run-to-run spread widened the field's standard
-/// error by (1 without it; `lm::Covariance::with_realisations`).
+/// `widened` is the factor the closed loop's run-to-run spread and the refits' spread widened
+/// the field's standard error by (1 without them; `lm::Covariance::with_realisations`,
+/// `lm::Covariance::with_simulation_error`).
 pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64, widened: f64) -> Option<String> {
     let rises = format!(
         "2 standard errors below and above the fit it rises {:.3} and {:.3} times the predicted {predicted:.3e}",
@@ -173,7 +174,7 @@ pub fn curvature_warning(field: &str, ratio: [f64; 2], predicted: f64, widened: 
         let tail = if widened > 1.05 {
             format!(
                 "these probes sit 2 of the noise's standard errors out, and the interval, widened ×{widened:.2} by the closed \
-                 loop's run-to-run spread, reaches past them"
+                 loop's run-to-run spread (and the refits' spread), reaches past them"
             )
         } else {
             "the interval is not calibrated".to_string()

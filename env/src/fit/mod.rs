@@ -288,6 +288,19 @@ pub const DEFAULT_REFITS: usize = 3;
 /// Most refits of an averaged replay.
 pub const MAX_REFITS: usize = 64;
 
+/// The mean of the refits' estimates (the fit's own first; at least one). With delays
+/// (index, sample rate), the mean over the estimates whose delays sit on the instants most of
+/// them chose (the fit's own instants on a tie): a delay stays on a sample instant, and the
+/// fields correlated with it are averaged over estimates that share it.
+fn mean_estimate(estimates: &[Vec<f64>], delays: &[(usize, f64)]) -> Vec<f64> {
+    let instants = |x: &[f64]| -> Vec<i64> { delays.iter().map(|&(i, rate)| (x[i] * rate).round() as i64).collect() };
+    let count = |k: &[i64]| estimates.iter().filter(|x| instants(x) == k).count();
+    let own = instants(&estimates[0]);
+    let modal = estimates.iter().map(|x| instants(x)).fold(own, |best, k| if count(&k) > count(&best) { k } else { best });
+    let chosen: Vec<&Vec<f64>> = estimates.iter().filter(|x| instants(x) == modal).collect();
+    (0..estimates[0].len()).map(|i| chosen.iter().map(|x| x[i]).sum::<f64>() / chosen.len() as f64).collect()
+}
+
 /// The seed of refit `j`'s noise realisations (j ≥ 1; refit 0 is the fit itself, on `seed`).
 fn refit_seed(seed: u64, j: u64) -> u64 {
     seed ^ j.wrapping_mul(0x9e37_79b9_7f4a_7c15)
@@ -437,7 +450,10 @@ pub struct FitResult {
     /// [`lm::Covariance::with_simulation_error`]).
     pub spread_widening: Vec<(String, f64)>,
     /// An averaged replay's estimates on independent sets of noise realisations, the fit's own
-    /// first ([`FitOptions::refits`]; empty without refits): the reported value is their mean.
+    /// first ([`FitOptions::refits`]; empty without refits, or when every refit diverged): the
+    /// reported values are their mean, and `cost_after`, the residuals, the signals' RMS and the
+    /// overlays are the fit's realisations' at that mean; `sigma2`, `condition`, `curvature`
+    /// and the Jacobian the intervals come from are the fit's own minimum's (the first row).
     pub refits: Vec<Vec<f64>>,
     /// Distinct minima the starts ended in.
     pub basins: usize,
@@ -954,8 +970,9 @@ fn fit_inner(
             "fit",
             "refits",
             format!(
-                "{refits} refits asked for, but this replay is deterministic (no closed-loop log averaged over noise realisations): \
-                 a refit would repeat the fit; give 0"
+                "{refits} refits asked for, but this replay is deterministic: refits repeat the averaged replay of closed-loop \
+                 logs (pressure mode, on-off valves, no valve log) on other noise realisations, and these logs' replay does not \
+                 depend on them; give 0"
             ),
         )
         .into());
@@ -990,7 +1007,7 @@ fn fit_inner(
     // of the fit and its refits on independent sets, and their spread enters the intervals.
     let estimates = if refits > 0 { search.refit(&best, refits, &mut warnings)? } else { Vec::new() };
     let best = if estimates.len() > 1 {
-        let x = search.mean_estimate(&estimates, &best.x);
+        let x = search.mean_estimate(&estimates);
         let r = problem.residuals(&x)?;
         lm::Solution { cost: lm::cost(&r, opts.loss), x, r, iterations: best.iterations }
     } else {
@@ -1006,7 +1023,7 @@ fn fit_inner(
             // A run that diverges costs the intervals their spread, not the fit its result.
             Err(Error::Numerical(e)) => {
                 warnings.push(format!(
-                    "the closed loop's run-to-run spread could not be estimated ({e}): the intervals are the noise's alone, too narrow"
+                    "the closed loop's run-to-run spread could not be estimated ({e}): the intervals leave it out and are too narrow"
                 ));
                 (cov, 0)
             }
@@ -1051,7 +1068,7 @@ fn fit_inner(
         autocorrelation: judged.autocorrelation,
         realisations,
         spread_widening: params.iter().map(|p| p.field.clone()).zip(widening).collect(),
-        refits: estimates,
+        refits: if estimates.len() > 1 { estimates } else { Vec::new() },
         basins: judged.basins,
         curvature: judged.curvature,
         starts: results,
@@ -1349,18 +1366,9 @@ impl<'a> Search<'a> {
         Ok(estimates)
     }
 
-    /// The mean of the refits' estimates; a delay's rounded to the nearest sample instant (the
-    /// fit's own where that instant leaves the box).
-    fn mean_estimate(&self, estimates: &[Vec<f64>], own: &[f64]) -> Vec<f64> {
-        (0..own.len())
-            .map(|i| {
-                let m = estimates.iter().map(|x| x[i]).sum::<f64>() / estimates.len() as f64;
-                match self.rates[i] {
-                    Some(rate) => Some((m * rate).round() / rate).filter(|d| *d >= self.lo[i] && *d <= self.hi[i]).unwrap_or(own[i]),
-                    None => m,
-                }
-            })
-            .collect()
+    /// [`mean_estimate`] with this search's delays.
+    fn mean_estimate(&self, estimates: &[Vec<f64>]) -> Vec<f64> {
+        mean_estimate(estimates, &self.delays)
     }
 
     /// The parametric bootstrap's intervals beside the linearised ones.
@@ -1627,5 +1635,26 @@ impl FitResult {
             0 => "noise-free (open loop: no controller reads a noisy sensor)".into(),
             m => format!("averaged over {m} realisations of the controller's sensor noise (closed loop){on}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Without delays the refits' mean is the plain mean; with a delay (1 kHz) the mean is over
+    /// the estimates on the instant most chose, so the delay stays on it and the tube beside it
+    /// is averaged over those estimates only; a tie keeps the fit's own instant.
+    #[test]
+    fn the_refits_mean_keeps_a_delay_on_its_sample_instant() {
+        let plain = [vec![1.0, 10.0], vec![2.0, 20.0], vec![4.0, 30.0]];
+        assert_eq!(mean_estimate(&plain, &[]), vec![7.0 / 3.0, 20.0]);
+        // (tube, delay): the delay at 3, 2, 2, 3 ms would average to 2.5 ms, between instants.
+        let est = [vec![1.70, 0.0030], vec![1.72, 0.0020], vec![1.74, 0.0020], vec![1.66, 0.0030]];
+        let tie = mean_estimate(&est, &[(1, 1000.0)]);
+        assert!((tie[0] - 1.68).abs() < 1e-12 && tie[1] == 0.0030, "{tie:?}");
+        let est = [vec![1.70, 0.0030], vec![1.72, 0.0020], vec![1.74, 0.0020]];
+        let modal = mean_estimate(&est, &[(1, 1000.0)]);
+        assert!((modal[0] - 1.73).abs() < 1e-12 && modal[1] == 0.0020, "{modal:?}");
     }
 }

@@ -66,7 +66,8 @@ def fit(
         valves, a noisy pressure sensor, no valve log) and 0 for open-loop ones. At most 1024.
     refits : int, optional
         Refits of an averaged replay, each from the fit's result on its own independent set of
-        noise realisations: the estimate is their mean, the intervals carry their spread, and
+        noise realisations (docs/fitting.md, "Closed-loop logs"): the estimate is their mean,
+        the intervals carry their spread, and
         ``diagnostics["refits"]`` lists each one's estimate. By default 3 for an averaged
         replay; a deterministic replay takes none (any other number is an error). At most 64.
     bootstrap : int, default 0

@@ -24,5 +24,5 @@ echo "== versions"
 .venv-rl/bin/python -c "import importlib.metadata as m; print(', '.join(f'{p} {m.version(p)}' for p in ('softpneu', 'torch', 'stable-baselines3', 'ray', 'gymnasium')))"
 echo "== tests/rl"
 .venv-rl/bin/python -m pytest tests/rl -q "$@"
-echo "== the fit's coverage soak (env/tests/fit_coverage.rs, 60 rigs per case; about 25 minutes)"
+echo "== the fit's coverage soak (env/tests/fit_coverage.rs, 60 rigs per case; about 45 minutes)"
 cargo test --release -q --test fit_coverage -- --ignored --nocapture --test-threads 1

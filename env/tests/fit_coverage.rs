@@ -2,13 +2,15 @@
 //! for each case, 60 rigs that differ only in their sensors' noise (seeds 100–159), each fitted
 //! at the fit's default settings; every estimate within 5 % of its truth (25 % for a weakly
 //! identified damping), and each 95 % interval holding the truth in at least 90 % of the rigs
-//! (54 of 60) where the fit reaches that today (the misses are printed and listed in the docs).
-//! Sixty, not twenty, so that a calibrated interval rarely fails the count: an exact 95 % interval
-//! holds the truth in fewer than 18 of 20 rigs 7.5 % of the time (binomial), in fewer than 54 of
-//! 60 3.0 % of the time. The count still cannot tell a 95 % interval from a 90 % one (that takes
-//! hundreds of rigs); the error RMS in standard errors, printed per field, is the sharper
-//! measure (1 when calibrated, about ±0.09 over 60 rigs). A soak of about 25 minutes: run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo test --release
-//! --test fit_coverage -- --ignored --nocapture`.
+//! (54 of 60): every case reaches it today (a case that does not is marked in its call and
+//! printed as a miss, and listed in the docs). Sixty, not twenty, so that a calibrated interval
+//! rarely fails the count: an exact 95 % interval holds the truth in fewer than 18 of 20 rigs
+//! 7.5 % of the time (binomial), in fewer than 54 of 60 3.0 % of the time. The count still
+//! cannot tell a 95 % interval from a 90 % one (that takes hundreds of rigs); the error RMS in
+//! standard errors, printed per field, is the sharper measure (1 when calibrated, about ±0.09
+//! over 60 rigs). A soak of about 45 minutes on 2 cores (the averaged replay's 60 fits with
+//! their refits are most of it): run by the opt-in suite (`bash tests/run_rl.sh`), or `cargo
+//! test --release --test fit_coverage -- --ignored --nocapture`.
 
 use softpneu::fit::{self, FitOptions, Log, ParamSpec};
 use softpneu::scenario::parse_override;
@@ -116,5 +118,5 @@ fn closed_loop_averaged() {
     let truth = [("tube.length_m", 3.2), ("valve.sonic_conductance_dm3_s_bar", 0.24)];
     let params = ["tube.length_m=0.5..6", "valve.sonic_conductance_dm3_s_bar=0.05..1"];
     let rows = coverage("closed loop averaged, bench", "scenarios/pneumatic_demo.toml", &truth, &params, false);
-    assert_coverage(&rows, &truth, &[0.05, 0.05], &[false, false]);
+    assert_coverage(&rows, &truth, &[0.05, 0.05], &[true, true]);
 }

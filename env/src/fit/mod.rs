@@ -1007,7 +1007,7 @@ fn fit_inner(
     // of the fit and its refits on independent sets, and their spread enters the intervals.
     let estimates = if refits > 0 { search.refit(&best, refits, &mut warnings)? } else { Vec::new() };
     let best = if estimates.len() > 1 {
-        let x = search.mean_estimate(&estimates);
+        let x = mean_estimate(&estimates, &search.delays);
         let r = problem.residuals(&x)?;
         lm::Solution { cost: lm::cost(&r, opts.loss), x, r, iterations: best.iterations }
     } else {
@@ -1348,9 +1348,7 @@ impl<'a> Search<'a> {
             .into_par_iter()
             .map(|j| {
                 let sub = problem.with_seed(refit_seed(problem.seed, j));
-                let fitted = self.solve(&sub, &best.x).and_then(|mut sol| self.snap(&sub, &mut sol).map(|()| sol.x));
-                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
-                fitted
+                self.refit_on(&sub, &best.x)
             })
             .collect();
         let mut estimates = vec![best.x.clone()];
@@ -1366,9 +1364,12 @@ impl<'a> Search<'a> {
         Ok(estimates)
     }
 
-    /// [`mean_estimate`] with this search's delays.
-    fn mean_estimate(&self, estimates: &[Vec<f64>]) -> Vec<f64> {
-        mean_estimate(estimates, &self.delays)
+    /// LM on a problem derived from this search's (other logs, other realisations) from `x0`,
+    /// its delays settled, its rollouts counted in this search's: the refitted values.
+    fn refit_on(&self, sub: &Problem, x0: &[f64]) -> Result<Vec<f64>> {
+        let fitted = self.solve(sub, x0).and_then(|mut sol| self.snap(sub, &mut sol).map(|()| sol.x));
+        self.problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
+        fitted
     }
 
     /// The parametric bootstrap's intervals beside the linearised ones.
@@ -1384,11 +1385,7 @@ impl<'a> Search<'a> {
             .map(|b| -> Result<Vec<f64>> {
                 let synth: Vec<Log> =
                     logs.iter().enumerate().map(|(k, log)| synthesize(&rig, log, boot.wrapping_add(b), k as u64)).collect::<Result<_>>()?;
-                let sub = problem.with_logs(&synth);
-                let mut sol = self.solve(&sub, &best.x)?;
-                self.snap(&sub, &mut sol)?;
-                problem.rollouts.fetch_add(sub.rollouts.load(Ordering::Relaxed), Ordering::Relaxed);
-                Ok(sol.x)
+                self.refit_on(&problem.with_logs(&synth), &best.x)
             })
             .collect::<Result<_>>()?;
         for (i, p) in fitted.iter_mut().enumerate() {
